@@ -1,0 +1,45 @@
+"""momex_opt: satellite formations held by momentum exchange.
+
+Layers, each importing only those above it:
+
+1. :mod:`~momex_opt.orbit`, :mod:`~momex_opt.formation` -- reference orbit,
+   formations and their equilibria (Sec. II of the paper);
+2. :mod:`~momex_opt.linear` -- linearized Hill-frame models, python-control
+   ``StateSpace`` (Sec. III);
+3. :mod:`~momex_opt.stability` -- exact stability analysis and the paper's bounds;
+4. :mod:`~momex_opt.reconfiguration` -- the Eq. (39) law and its responses (Sec. IV);
+5. :mod:`~momex_opt.problems`, :mod:`~momex_opt.cli` -- problem files and ``momex``.
+
+All quantities are SI: m, s, kg, N; gains kp in 1/s^2 and kd in 1/s.
+"""
+
+from .constants import J2_EARTH, MU_EARTH, R_EARTH
+from .exceptions import (DimensionError, InfeasibleEquilibriumError, InputError, MomexError,
+                         ProblemFileError, SolveFailed)
+from .orbit import Orbit
+from .formation import (Equilibrium, center_of_mass_position, chain_equilibrium,
+                        chain_equilibrium_from_positions, combine_equilibria, dispersed_pairs,
+                        solve_equilibrium)
+from .linear import (coupling_eigenvalues, coupling_matrix, discretize, inplane_matrices,
+                     inplane_model, outofplane_matrices, outofplane_model)
+from .stability import (block_polynomial, characteristic_polynomial, critical_gain,
+                        paper_gain_bound, spectral_abscissa, stability_report, stable_gains,
+                        three_craft_gain_bound, two_craft_gain_bound)
+from .reconfiguration import reconfiguration_alpha, reconfiguration_response
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "J2_EARTH", "MU_EARTH", "R_EARTH",
+    "DimensionError", "InfeasibleEquilibriumError", "InputError", "MomexError",
+    "ProblemFileError", "SolveFailed",
+    "Orbit", "Equilibrium", "center_of_mass_position", "chain_equilibrium",
+    "chain_equilibrium_from_positions", "combine_equilibria", "dispersed_pairs",
+    "solve_equilibrium",
+    "coupling_eigenvalues", "coupling_matrix", "discretize", "inplane_matrices",
+    "inplane_model", "outofplane_matrices", "outofplane_model",
+    "block_polynomial", "characteristic_polynomial", "critical_gain", "paper_gain_bound",
+    "spectral_abscissa", "stability_report", "stable_gains", "three_craft_gain_bound",
+    "two_craft_gain_bound",
+    "reconfiguration_alpha", "reconfiguration_response",
+]

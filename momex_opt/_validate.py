@@ -1,0 +1,79 @@
+"""Input checks shared by the user-facing constructors (internal).
+
+Each helper raises a :mod:`momex_opt.exceptions` error that names the field, the
+value and the rule, so that bad input never reaches numpy or a solver.
+"""
+
+import math
+import numbers
+
+import numpy as np
+
+from .exceptions import DimensionError, InputError
+
+
+def real_scalar(name, value, *, positive=False, nonnegative=False):
+    """Return ``value`` as a finite float, or raise :class:`InputError`."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{name} = {value!r}: must be a real number", field=name) from None
+        if arr.ndim != 0:
+            raise DimensionError(
+                f"{name} has shape {arr.shape}: must be a scalar", field=name)
+        value = float(arr)
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f"{name} = {value}: must be finite", field=name)
+    if positive and not value > 0:
+        raise InputError(f"{name} = {value}: must be > 0", field=name)
+    if nonnegative and not value >= 0:
+        raise InputError(f"{name} = {value}: must be >= 0", field=name)
+    return value
+
+
+def real_array(name, value, *, shape=None, ndim=None, positive=False, nonnegative=False):
+    """Return ``value`` as a finite float ndarray (a copy) after checking it.
+
+    ``shape`` may contain ``None`` for a free dimension.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} = {value!r}: must be an array of real numbers",
+                         field=name) from None
+    if ndim is not None and arr.ndim != ndim:
+        raise DimensionError(f"{name} has shape {arr.shape}: expected {ndim} dimension(s)"
+                             + (f" with shape {_fmt_shape(shape)}" if shape else ""), field=name)
+    if shape is not None:
+        if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+            raise DimensionError(
+                f"{name} has shape {arr.shape}: expected {_fmt_shape(shape)}", field=name)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise InputError(f"{name}{list(idx)} = {arr[idx]}: must be finite", field=name)
+    if positive and (arr <= 0).any():
+        idx = tuple(int(i) for i in np.argwhere(arr <= 0)[0])
+        raise InputError(f"{name}{list(idx)} = {arr[idx]}: must be > 0", field=name)
+    if nonnegative and (arr < 0).any():
+        idx = tuple(int(i) for i in np.argwhere(arr < 0)[0])
+        raise InputError(f"{name}{list(idx)} = {arr[idx]}: must be >= 0", field=name)
+    return arr
+
+
+def gain(name, value, nsats, *, nonnegative=False):
+    """A gain given as a scalar (uniform) or one value per satellite, shape (nsats,)."""
+    arr = real_array(name, value, nonnegative=nonnegative)
+    if arr.ndim == 0:
+        return np.full(nsats, float(arr))
+    if arr.shape != (nsats,):
+        raise DimensionError(
+            f"{name} has shape {arr.shape}: expected a scalar or shape ({nsats},), one per satellite",
+            field=name)
+    return arr
+
+
+def _fmt_shape(shape):
+    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
