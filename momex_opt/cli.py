@@ -1,0 +1,138 @@
+"""The ``momex`` command line.
+
+::
+
+    momex equilibrium FILE [--json]
+    momex stability FILE [--kd KD] [--along-track {absolute,relative}] [--json]
+    momex reproduce [--out DIR] [--problems DIR]
+
+Exit status 0 on success, 2 on bad input (the message names the field and the rule).
+"""
+
+import argparse
+import json
+import math
+import sys
+
+from . import __version__
+from .exceptions import InputError, MomexError
+from .problems import load_problem
+from .results import _clean
+from .stability import stability_report
+
+
+def _table(headers, rows):
+    cells = [[str(h) for h in headers]] + [[str(c) for c in r] for r in rows]
+    widths = [max(len(r[k]) for r in cells) for k in range(len(headers))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _g(v, fmt=".6g"):
+    return "inf" if isinstance(v, float) and math.isinf(v) else format(v, fmt)
+
+
+def cmd_equilibrium(args):
+    p = load_problem(args.file)
+    eq = p.equilibrium
+    if args.json:
+        print(json.dumps(_clean({"problem": p.name, "source": p.source, **eq.to_dict()}), indent=2))
+        return 0
+    print(f"{p.title}  ({p.source})")
+    print(f"orbit radius {eq.orbit.radius:.6g} m, n = {eq.n:.6g} rad/s, "
+          f"exchange rate n^2 = {eq.orbit.exchange_rate * 1e6:.4g} uN/kg/m")
+    print()
+    print(_table(["sat", "mass kg", "x m", "y m", "z m"],
+                 [[i, _g(m), _g(x), _g(y), _g(z)] for i, (m, (x, y, z))
+                  in enumerate(zip(eq.masses, eq.positions))]))
+    print()
+    print(_table(["link", "i", "j", "d m", "alpha N", "alpha uN"],
+                 [[k, i, j, _g(d), _g(a), _g(a * 1e6, ".4f")] for k, ((i, j), d, a)
+                  in enumerate(zip(eq.links, eq.separations, eq.alpha))]))
+    print(f"\nmax Eq. (3) residual: {abs(eq.residual()).max(initial=0.0):.3e} N")
+    return 0
+
+
+def cmd_stability(args):
+    p = load_problem(args.file)
+    kd = p.kd if args.kd is None else args.kd
+    along = args.along_track or p.along_track
+    rep = stability_report(p.equilibrium, kd=kd, along_track=along)
+    from .reproduce import gain_verdicts
+    import dataclasses
+    verdicts = gain_verdicts(dataclasses.replace(p, kd=kd, along_track=along))
+    if args.json:
+        print(json.dumps(_clean({"problem": p.name, **rep, "gains": verdicts}), indent=2))
+        return 0
+    kind = "asymptotic" if kd > 0 else "Lyapunov (marginal)"
+    print(f"{p.title}  ({p.source})")
+    print(f"N = {rep['nsats']}, n = {rep['mean_motion_rad_s']:.6g} rad/s, kd = {kd:g} 1/s, "
+          f"along-track control: {along}")
+    if rep["coupling_eigenvalues_n2"] is not None:
+        print("coupling eigenvalues / n^2: "
+              + ", ".join(f"{v:.6g}" for v in rep["coupling_eigenvalues_n2"]))
+    print(f"exact critical gain: {rep['critical_gain_n2']:.6g} n^2 = "
+          f"{rep['critical_gain_per_s2']:.6g} 1/s^2")
+    if "paper_bound_n2" in rep:
+        valid = "valid here" if rep["paper_bound_valid"] else "NOT valid here (unequal masses or spacing)"
+        suff = "sufficient" if rep["paper_bound_sufficient"] else "NOT sufficient"
+        print(f"paper bound Eq. (38): {rep['paper_bound_n2']:.6g} n^2 ({valid}; {suff})")
+    print(f"\n{kind} stable gains:")
+    print(_table(["from n^2", "to n^2", "from 1/s^2", "to 1/s^2"],
+                 [[_g(a), _g(b), _g(c), _g(d)] for (a, b), (c, d)
+                  in zip(rep["stable_gains_n2"], rep["stable_gains_per_s2"])]))
+    if verdicts:
+        print()
+        print(_table(["Kp n^2", "Kp 1/s^2", "stable", "max Re(eig)/n"],
+                     [[_g(v["kp_n2"]), _g(v["kp_per_s2"]), "yes" if v["stable_exact"] else "no",
+                       _g(v.get("max_real_eig_n", float("nan")), ".3e")] for v in verdicts]))
+    return 0
+
+
+def cmd_reproduce(args):
+    from .reproduce import reproduce
+    reproduce(out=args.out, problems_dir=args.problems)
+    return 0
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(
+        prog="momex", description="Momentum-exchange satellite formations: equilibria, "
+        "stability and the paper's cases (SI units; gains also shown in units of n^2).")
+    ap.add_argument("--version", action="version", version=f"momex_opt {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    e = sub.add_parser("equilibrium", help="solve and print a problem file's equilibrium")
+    e.add_argument("file", help="problem file (.toml)")
+    e.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    e.set_defaults(func=cmd_equilibrium)
+    s = sub.add_parser("stability", help="exact stable gains of a problem file's formation")
+    s.add_argument("file", help="problem file (.toml)")
+    s.add_argument("--kd", type=float, default=None,
+                   help="uniform derivative gain, 1/s (default: the file's, else 0)")
+    s.add_argument("--along-track", choices=["absolute", "relative"], default=None,
+                   help="along-track law (default: the file's, else absolute)")
+    s.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    s.set_defaults(func=cmd_stability)
+    r = sub.add_parser("reproduce", help="reproduce the paper's cases into a new results folder")
+    r.add_argument("--out", default="results", help="parent folder for results (default: results)")
+    r.add_argument("--problems", default="problems",
+                   help="folder of problem files (default: problems)")
+    r.set_defaults(func=cmd_reproduce)
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as e:
+        print(f"momex: error: {e}", file=sys.stderr)
+        return 2
+    except MomexError as e:
+        print(f"momex: failed: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

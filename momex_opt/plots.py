@@ -1,0 +1,116 @@
+"""Figures: formations in the y-z plane (Figs. 2-3) and stable-gain sets.
+
+Uses matplotlib's non-interactive Agg backend; every function returns the Figure.
+Unit conversion (gains to units of n^2) happens here, at the boundary.
+"""
+
+import matplotlib
+import matplotlib.ticker
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .formation import chain_equilibrium  # noqa: E402
+from .stability import critical_gain, stable_gains  # noqa: E402
+
+
+def plot_formation(equilibrium, ax=None, title=None, arrow_scale=None, dot_scale=None):
+    """Draw a formation in the y-z plane as the paper's Figs. 2-3.
+
+    Dot area is proportional to mass; at each end of every link an arrow points away
+    from the partner (the repulsive force on that satellite), its length proportional
+    to alpha.
+
+    Parameters
+    ----------
+    equilibrium : Equilibrium
+    ax : matplotlib Axes, optional
+    title : str, optional
+    arrow_scale : float, optional
+        Arrow length per newton, m/N (default: longest arrow = 30 % of the formation size).
+    dot_scale : float, optional
+        Marker area per kg, pt^2/kg (default: heaviest satellite = 120 pt^2).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    eq = equilibrium
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 5))
+    else:
+        fig = ax.figure
+    y, z = eq.positions[:, 1], eq.positions[:, 2]
+    size = max(np.ptp(y), np.ptp(z), 1e-9)
+    amax = float(eq.alpha.max(initial=0.0))
+    if arrow_scale is None:
+        arrow_scale = 0.3 * size / amax if amax > 0 else 0.0
+    if dot_scale is None:
+        dot_scale = 120.0 / eq.masses.max()
+    for (i, j), a in zip(eq.links, eq.alpha):
+        if a <= 0:
+            continue
+        for s, o in ((i, j), (j, i)):
+            dz = np.sign(z[s] - z[o]) * a * arrow_scale
+            ax.annotate("", xy=(y[s], z[s] + dz), xytext=(y[s], z[s]),
+                        arrowprops=dict(arrowstyle="->", color="tab:red", lw=1.0))
+    ax.scatter(y, z, s=eq.masses * dot_scale, c="k", zorder=3)
+    ax.set_xlabel("y, along-track (m)")
+    ax.set_ylabel("z, orbit-normal (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def plot_stable_gain_sets(orbit, ratios=None, nsats=(3, 5), kd=0.0, mass=1000.0, spacing=10.0):
+    """Exact stable-gain sets of equal-mass chains with unequal spacing vs the paper's bound.
+
+    For each N, the separations are geometric, ``spacing * q**i`` (q on the horizontal
+    axis, log scale); q = 1 is the equal spacing of Eq. (37)/(38). Shaded: the exact
+    set from :func:`~momex_opt.stability.stable_gains` (Lyapunov with kd = 0);
+    solid line: :func:`~momex_opt.stability.critical_gain`; dashed: Eq. (37)/(38).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .stability import paper_gain_bound
+
+    if ratios is None:
+        ratios = np.geomspace(0.2, 5.0, 121)
+    n2 = orbit.n**2
+    fig, axes = plt.subplots(1, len(nsats), figsize=(5.5 * len(nsats), 4.5), squeeze=False)
+    for ax, N in zip(axes[0], nsats):
+        crit, wins = [], []
+        for q in ratios:
+            eq = chain_equilibrium([mass] * N, spacing * q ** np.arange(N - 1), orbit)
+            crit.append(critical_gain(eq) / n2)
+            wins += [(q, lo / n2, hi / n2) for lo, hi in stable_gains(eq, kd=kd) if hi < np.inf]
+        crit = np.array(crit)
+        top = 1.25 * crit.max()
+        ax.fill_between(ratios, crit, top, color="tab:green", alpha=0.3, lw=0,
+                        label="stable set (exact)")
+        ax.plot(ratios, crit, "k-", lw=1.2, label="exact critical gain")
+        if wins:
+            w = np.array(wins)
+            ax.vlines(w[:, 0], w[:, 1], w[:, 2] + 0.004 * top, color="darkgreen", lw=2.5,
+                      label="narrow stable windows, width < n^2/16")
+        bound = paper_gain_bound(N, orbit.n) / n2
+        eqno = {2: "32", 3: "37"}.get(N, "38")
+        ax.axhline(bound, color="tab:blue", ls="--", label=f"paper bound, Eq. ({eqno})")
+        ax.set_xscale("log")
+        ax.set_xticks([0.2, 0.5, 1, 2, 5])
+        ax.get_xaxis().set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.get_xaxis().set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_ylim(0, top)
+        ax.set_xlim(ratios[0], ratios[-1])
+        ax.set_xlabel("spacing ratio q (separations d q^i)")
+        ax.set_ylabel("K_p / n^2")
+        ax.set_title(f"N = {N} equal masses, kd = {kd:g} 1/s")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper center", fontsize=8)
+    fig.tight_layout()
+    return fig

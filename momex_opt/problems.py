@@ -1,0 +1,363 @@
+"""Problem files: declarative, sourced TOML descriptions of formations and studies.
+
+One function, :func:`load_problem`, reads and validates a file. Every key is checked:
+an unknown key, a missing field or a value of the wrong kind raises
+:class:`~momex_opt.exceptions.ProblemFileError` naming the file and the dotted field
+before anything is computed. Units are SI, except gains given as ``kp_n2`` (units of
+n^2, as the paper quotes them), converted here and nowhere else.
+
+Layout
+------
+::
+
+    source = "Sec. V, Eq. (45)"      # required: where in the paper it comes from
+    title = "..."                    # optional
+
+    [orbit]                          # exactly one of radius / altitude, m
+    radius = 6800e3
+
+    [formation]
+    kind = "chain"                   # chain | positions | pairs | pairs_circle | pairs_random | chains
+    ...                              # fields of that kind, see FORMATION_FIELDS
+
+    [perturbation]                   # optional, Eq. (46)
+    offsets = [[dx, dy, dz, dvx, dvy, dvz], ...]   # m and m/s, one row per satellite
+
+    [control]                        # optional
+    kp_n2 = [4.01, 3.99]             # or kp = [...] in 1/s^2
+    kd = 0.0                         # 1/s
+    along_track = "absolute"
+
+    [reconfiguration]                # optional, Sec. IV / Fig. 10
+    z1_final = 20.0                  # m
+    damping = 0.5                    # K_D
+    start_orbits = 1.0
+"""
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+import tomllib
+
+import numpy as np
+
+from .exceptions import InputError, ProblemFileError
+from .formation import (chain_equilibrium, chain_equilibrium_from_positions,
+                        combine_equilibria, dispersed_pairs, solve_equilibrium)
+from .linear import ALONG_TRACK_VARIANTS
+from .orbit import Orbit
+
+# field name -> (required, kind) ; kinds: float, int, str, floats, floats2, ints2, tables
+TOP_FIELDS = {"source": (True, "str"), "title": (False, "str"), "orbit": (True, "table"),
+              "formation": (True, "table"), "perturbation": (False, "table"),
+              "control": (False, "table"), "reconfiguration": (False, "table")}
+ORBIT_FIELDS = {"radius": (False, "float"), "altitude": (False, "float")}
+FORMATION_FIELDS = {
+    "chain": {"masses": (True, "floats"), "separations": (False, "floats"),
+              "z": (False, "floats"), "y": (False, "float")},
+    "positions": {"masses": (True, "floats"), "positions": (True, "floats2"),
+                  "links": (True, "ints2"), "clearance": (False, "float")},
+    "pairs": {"y": (True, "floats"), "z_upper": (True, "floats"), "z_lower": (True, "floats"),
+              "masses_upper": (True, "floats_or_float"),
+              "masses_lower": (False, "floats_or_float")},
+    "pairs_circle": {"radii": (True, "floats"), "counts": (True, "ints"),
+                     "masses_upper": (True, "float")},
+    "pairs_random": {"count": (True, "int"), "seed": (True, "int"), "y_range": (True, "floats"),
+                     "z_upper_range": (True, "floats"), "z_lower_range": (True, "floats"),
+                     "masses_upper": (True, "float")},
+    "chains": {"chains": (True, "tables")},
+}
+CHAIN_TABLE_FIELDS = {"masses": (True, "floats"), "separations": (True, "floats"),
+                      "y": (True, "float")}
+PERTURBATION_FIELDS = {"offsets": (True, "floats2")}
+CONTROL_FIELDS = {"kp_n2": (False, "floats"), "kp": (False, "floats"), "kd": (False, "float"),
+                  "along_track": (False, "str")}
+RECONFIG_FIELDS = {"z1_final": (True, "float"), "damping": (True, "float"),
+                   "start_orbits": (False, "float")}
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A loaded, validated problem file.
+
+    Attributes
+    ----------
+    name : str
+        File stem.
+    path : pathlib.Path
+    source : str
+        Where in the paper the case comes from.
+    title : str
+    orbit : Orbit
+    equilibrium : Equilibrium
+    perturbation : ndarray, shape (N, 6) or None
+        Hill-frame initial offsets (m, m/s), Eq. (46).
+    kp : tuple of float
+        Proportional gains to study, 1/s^2.
+    kd : float
+        Derivative gain, 1/s.
+    along_track : str
+    reconfiguration : dict or None
+        ``z1_final`` (m), ``damping``, ``start_orbits``.
+    """
+
+    name: str
+    path: Path
+    source: str
+    title: str
+    orbit: Orbit
+    equilibrium: object
+    perturbation: object
+    kp: tuple
+    kd: float
+    along_track: str
+    reconfiguration: object
+
+
+def _err(path, field, msg):
+    return ProblemFileError(f"{path}: {field}: {msg}", field=field)
+
+
+def _check_keys(path, where, table, spec):
+    if not isinstance(table, dict):
+        raise _err(path, where, f"must be a table, got {type(table).__name__}")
+    for key in table:
+        if key not in spec:
+            raise _err(path, f"{where}.{key}" if where else key,
+                       f"unknown key; allowed here: {', '.join(sorted(spec))}")
+    out = {}
+    for key, (required, kind) in spec.items():
+        field = f"{where}.{key}" if where else key
+        if key not in table:
+            if required:
+                raise _err(path, field, "missing required field")
+            continue
+        out[key] = _convert(path, field, table[key], kind)
+    return out
+
+
+def _convert(path, field, value, kind):
+    def num(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise _err(path, field, f"expected a number, got {v!r}")
+        if not math.isfinite(v):
+            raise _err(path, field, f"{v} is not finite")
+        return float(v)
+
+    def integer(v):
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise _err(path, field, f"expected an integer, got {v!r}")
+        return v
+
+    def lst(v):
+        if not isinstance(v, list):
+            raise _err(path, field, f"expected an array, got {v!r}")
+        return v
+
+    if kind == "str":
+        if not isinstance(value, str):
+            raise _err(path, field, f"expected a string, got {value!r}")
+        return value
+    if kind == "table":
+        if not isinstance(value, dict):
+            raise _err(path, field, f"must be a table, got {value!r}")
+        return value
+    if kind == "tables":
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise _err(path, field, "expected an array of tables ([[...]])")
+        return value
+    if kind == "float":
+        return num(value)
+    if kind == "int":
+        return integer(value)
+    if kind == "floats":
+        return [num(v) for v in lst(value)]
+    if kind == "ints":
+        return [integer(v) for v in lst(value)]
+    if kind == "floats_or_float":
+        return [num(v) for v in value] if isinstance(value, list) else num(value)
+    if kind in ("floats2", "ints2"):
+        conv = num if kind == "floats2" else integer
+        rows = lst(value)
+        return [[conv(v) for v in lst(r)] for r in rows]
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def _formation(path, orbit, spec):
+    kinds = FORMATION_FIELDS
+    if "kind" not in spec:
+        raise _err(path, "formation.kind", f"missing required field; one of {', '.join(kinds)}")
+    kind = spec["kind"]
+    if kind not in kinds:
+        raise _err(path, "formation.kind", f"{kind!r} is not one of {', '.join(kinds)}")
+    body = {k: v for k, v in spec.items() if k != "kind"}
+    f = _check_keys(path, "formation", body, kinds[kind])
+    try:
+        if kind == "chain":
+            if ("separations" in f) == ("z" in f):
+                raise _err(path, "formation.separations",
+                           "give exactly one of separations (Eq. 17) or z (Eq. 15)")
+            if "z" in f:
+                return chain_equilibrium_from_positions(f["masses"], f["z"], orbit, f.get("y", 0.0))
+            return chain_equilibrium(f["masses"], f["separations"], orbit, f.get("y", 0.0))
+        if kind == "positions":
+            return solve_equilibrium(f["masses"], f["positions"], f["links"], orbit,
+                                     f.get("clearance", 0.0))
+        if kind == "pairs":
+            return dispersed_pairs(f["y"], f["z_upper"], f["z_lower"], f["masses_upper"], orbit,
+                                   f.get("masses_lower"))
+        if kind == "pairs_circle":
+            y, zu = circle_pairs(f["radii"], f["counts"])
+            return dispersed_pairs(y, zu, -zu, f["masses_upper"], orbit)
+        if kind == "pairs_random":
+            y, zu, zl = random_pairs(f["count"], f["seed"], f["y_range"], f["z_upper_range"],
+                                     f["z_lower_range"])
+            return dispersed_pairs(y, zu, zl, f["masses_upper"], orbit)
+        if kind == "chains":
+            eqs = []
+            for k, t in enumerate(f["chains"]):
+                c = _check_keys(path, f"formation.chains[{k}]", t, CHAIN_TABLE_FIELDS)
+                eqs.append(chain_equilibrium(c["masses"], c["separations"], orbit, c["y"]))
+            return combine_equilibria(eqs)
+    except ProblemFileError:
+        raise
+    except InputError as e:
+        sub = e.field or "formation"
+        raise _err(path, f"formation.{sub}", str(e)) from e
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def circle_pairs(radii, counts):
+    """Pairs on concentric circles in the y-z plane (Fig. 2a, 2c).
+
+    Circle k holds ``counts[k]`` pairs at angles theta_j = pi (j + 1/2) / counts[k] from
+    the +y axis: the upper satellite at (y, z) = R (cos theta, sin theta), the lower one
+    mirrored to -z (so the masses are equal by Eq. 9).
+
+    Returns
+    -------
+    y, z_upper : ndarray, shape (sum(counts),)
+        Sorted by y, m.
+    """
+    if len(radii) != len(counts):
+        raise InputError(f"radii has {len(radii)} entries, counts {len(counts)}: give one "
+                         f"count per circle", field="counts")
+    ys, zs = [], []
+    for k, (r, c) in enumerate(zip(radii, counts)):
+        if not r > 0:
+            raise InputError(f"radii[{k}] = {r}: must be > 0", field=f"radii[{k}]")
+        if c < 1:
+            raise InputError(f"counts[{k}] = {c}: must be >= 1", field=f"counts[{k}]")
+        th = np.pi * (np.arange(c) + 0.5) / c
+        ys.append(r * np.cos(th))
+        zs.append(r * np.sin(th))
+    y, z = np.concatenate(ys), np.concatenate(zs)
+    order = np.argsort(y)
+    return y[order], z[order]
+
+
+def random_pairs(count, seed, y_range, z_upper_range, z_lower_range):
+    """Pairs at evenly spaced along-track locations with random heights (Fig. 2b).
+
+    Upper z ~ U(z_upper_range), lower z ~ U(z_lower_range), from
+    ``numpy.random.default_rng(seed)``.
+
+    Returns
+    -------
+    y, z_upper, z_lower : ndarray, shape (count,), m
+    """
+    for name, r in (("y_range", y_range), ("z_upper_range", z_upper_range),
+                    ("z_lower_range", z_lower_range)):
+        if len(r) != 2 or not r[0] < r[1]:
+            raise InputError(f"{name} = {r}: must be [low, high] with low < high", field=name)
+    if count < 1:
+        raise InputError(f"count = {count}: must be >= 1", field="count")
+    rng = np.random.default_rng(seed)
+    y = np.linspace(y_range[0], y_range[1], count)
+    zu = rng.uniform(*z_upper_range, size=count)
+    zl = rng.uniform(*z_lower_range, size=count)
+    return y, zu, zl
+
+
+def load_problem(path):
+    """Read and validate a problem file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A ``.toml`` file in the layout of this module's docstring.
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ProblemFileError
+        Unreadable file, TOML syntax error, unknown key, missing field, wrong type or
+        an invalid value (the message names the file and the dotted field), or a
+        formation with no equilibrium (message from the equilibrium solver).
+    """
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ProblemFileError(f"{path}: no such problem file", field="path") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ProblemFileError(f"{path}: not valid TOML: {e}", field="path") from None
+    top = _check_keys(path, "", raw, TOP_FIELDS)
+    o = _check_keys(path, "orbit", top["orbit"], ORBIT_FIELDS)
+    if ("radius" in o) == ("altitude" in o):
+        raise _err(path, "orbit.radius", "give exactly one of radius or altitude (m)")
+    try:
+        orbit = Orbit(radius=o["radius"]) if "radius" in o else Orbit.from_altitude(o["altitude"])
+    except InputError as e:
+        raise _err(path, f"orbit.{e.field}", str(e)) from e
+    eq = _formation(path, orbit, top["formation"])
+
+    pert = None
+    if "perturbation" in top:
+        p = _check_keys(path, "perturbation", top["perturbation"], PERTURBATION_FIELDS)
+        rows = p["offsets"]
+        if len(rows) != eq.nsats or any(len(r) != 6 for r in rows):
+            raise _err(path, "perturbation.offsets",
+                       f"expected {eq.nsats} rows of 6 values (dx, dy, dz in m, dvx, dvy, dvz "
+                       f"in m/s), one per satellite")
+        pert = np.array(rows, dtype=float)
+        pert.setflags(write=False)
+
+    kp, kd, along = (), 0.0, "absolute"
+    if "control" in top:
+        c = _check_keys(path, "control", top["control"], CONTROL_FIELDS)
+        if "kp" in c and "kp_n2" in c:
+            raise _err(path, "control.kp", "give kp (1/s^2) or kp_n2 (units of n^2), not both")
+        if "kp_n2" in c:
+            kp = tuple(v * orbit.n**2 for v in c["kp_n2"])
+        elif "kp" in c:
+            kp = tuple(c["kp"])
+        kd = c.get("kd", 0.0)
+        if kd < 0:
+            raise _err(path, "control.kd", f"{kd}: must be >= 0 (1/s)")
+        along = c.get("along_track", "absolute")
+        if along not in ALONG_TRACK_VARIANTS:
+            raise _err(path, "control.along_track",
+                       f"{along!r} is not one of {', '.join(ALONG_TRACK_VARIANTS)}")
+
+    reconf = None
+    if "reconfiguration" in top:
+        r = _check_keys(path, "reconfiguration", top["reconfiguration"], RECONFIG_FIELDS)
+        if eq.nsats != 2:
+            raise _err(path, "reconfiguration", f"the Eq. (39) law is for a two-craft pair; "
+                       f"this formation has {eq.nsats} satellites")
+        if not r["z1_final"] > 0:
+            raise _err(path, "reconfiguration.z1_final", f"{r['z1_final']}: must be > 0 (m)")
+        if not r["damping"] > 0:
+            raise _err(path, "reconfiguration.damping", f"{r['damping']}: must be > 0")
+        r.setdefault("start_orbits", 0.0)
+        if r["start_orbits"] < 0:
+            raise _err(path, "reconfiguration.start_orbits", f"{r['start_orbits']}: must be >= 0")
+        reconf = r
+
+    return Problem(name=path.stem, path=path, source=top["source"], title=top.get("title", path.stem),
+                   orbit=orbit, equilibrium=eq, perturbation=pert, kp=kp, kd=kd,
+                   along_track=along, reconfiguration=reconf)

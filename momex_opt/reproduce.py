@@ -1,0 +1,160 @@
+"""``momex reproduce``: the paper's cases end to end, written to a new results folder.
+
+At this stage: the equilibria of every problem file, their exact stability analysis
+against the paper's bounds, the numbers quoted in Secs. II-IV recomputed beside the
+paper's values, and Figs. 2a-c and 3 plus the exact stable-gain sets of unequally
+spaced chains.
+"""
+
+import math
+from pathlib import Path
+import time
+
+import numpy as np
+
+from . import plots
+from .formation import chain_equilibrium
+from .linear import inplane_matrices
+from .orbit import Orbit
+from .problems import load_problem
+from .reconfiguration import reconfiguration_response
+from .results import save_figure, staged_run_dir, write_json
+from .stability import critical_gain, paper_gain_bound, stability_report, stable_gains
+from .exceptions import InputError
+
+FIGURES = {  # problem file stem -> (figure file, title)
+    "fig2a_circle_pairs": ("fig2a_circle_pairs.png", "Fig. 2a: circular formation of pairs"),
+    "fig2b_random_pairs": ("fig2b_random_pairs.png", "Fig. 2b: pairs at random heights"),
+    "fig2c_multi_circle_pairs": ("fig2c_multi_circle_pairs.png", "Fig. 2c: several circles"),
+    "fig3_five_chains": ("fig3_five_chains.png", "Fig. 3: five chains of five"),
+}
+
+
+def gain_verdicts(problem):
+    """For each gain of the problem: inside the exact stable set? and an eigenvalue check.
+
+    The eigenvalue check (spectral abscissa of the full 4N model, in units of n) is
+    run for N <= 200.
+    """
+    eq = problem.equilibrium
+    n = eq.n
+    sets = stable_gains(eq, kd=problem.kd, along_track=problem.along_track)
+    out = []
+    for kp in problem.kp:
+        inside = any(lo < kp < hi for lo, hi in sets)
+        row = {"kp_per_s2": kp, "kp_n2": kp / n**2, "stable_exact": inside}
+        if eq.nsats <= 200:
+            A, _ = inplane_matrices(eq, kp, problem.kd, problem.along_track)
+            row["max_real_eig_n"] = float(np.linalg.eigvals(A / n).real.max())
+        out.append(row)
+    return out
+
+
+def paper_checks():
+    """Numbers quoted in Secs. II-IV, recomputed. ``paper`` is the paper's printed value."""
+    rows = []
+    o = Orbit(radius=6800e3)
+    n2 = o.n**2
+    pair = chain_equilibrium([1000.0, 100.0], [110.0], o, y=10.0)
+    rows.append({"quantity": "alpha_12 of Eq. (45), N", "source": "Sec. V after Eq. (45)",
+                 "paper": 0.013, "computed": float(pair.alpha[0]),
+                 "agrees": round(float(pair.alpha[0]), 3) == 0.013})
+    kc = critical_gain(pair)
+    rows.append({"quantity": "minimum Kp of Eq. (45) case, 1/s^2", "source": "Eq. (32), Sec. V",
+                 "paper": 5.1e-6, "computed": kc, "agrees": round(kc, 7) == 5.1e-6})
+    for alt in (160e3, 2000e3):
+        r = Orbit.from_altitude(alt).exchange_rate * 1e6
+        rows.append({"quantity": f"exchange rate at {alt / 1e3:.0f} km, uN/kg/m",
+                     "source": "Sec. II.B.3", "paper": 1.0, "computed": r,
+                     "agrees": 0.5 < r < 1.5})
+    g = Orbit(radius=42164e3).exchange_rate * 1e6
+    rows.append({"quantity": "exchange rate in GEO, uN/kg/m", "source": "Sec. II.B.3",
+                 "paper": 0.005, "computed": g, "agrees": round(g, 3) == 0.005})
+    A, _ = inplane_matrices(pair)
+    ev = np.linalg.eigvals(A / o.n)
+    cplx = ev[np.abs(ev.real) > 0.5]
+    rows.append({"quantity": "Eq. (27) complex roots, units of n", "source": "text under Eq. (27)",
+                 "paper": [1.12, 0.87],
+                 "computed": [float(np.abs(cplx.real).max()), float(np.abs(cplx.imag).max())],
+                 "agrees": bool(np.allclose(np.round([np.abs(cplx.real).max(),
+                                                       np.abs(cplx.imag).max()], 2), [1.12, 0.87]))})
+    for N in range(2, 11):
+        eq = chain_equilibrium([1000.0] * N, [10.0] * (N - 1), o)
+        kcn = critical_gain(eq) / n2
+        pb = paper_gain_bound(N, o.n) / n2
+        rows.append({"quantity": f"critical Kp/n^2, N = {N} equal masses and spacing",
+                     "source": {2: "Eq. (32)", 3: "Eq. (37)"}.get(N, "Eq. (38)"),
+                     "paper": pb, "computed": kcn, "agrees": math.isclose(kcn, pb, rel_tol=1e-9)})
+    # unequal spacing: where Eq. (37) stops being sufficient
+    eq3 = chain_equilibrium([1000.0] * 3, [10.0, 30.0], o)
+    k3 = critical_gain(eq3) / n2
+    rows.append({"quantity": "critical Kp/n^2, three equal masses, spacing 10 m / 30 m",
+                 "source": "Eq. (37), outside its validity (unequal spacing)", "paper": 6.0,
+                 "computed": k3, "agrees": math.isclose(k3, 6.0, rel_tol=1e-9),
+                 "expected_to_agree": False})
+    # Eq. (41)/(43) settle on z1f = 20 m, z2f = -200 m (Fig. 10)
+    t = np.array([40 * o.period])
+    z1, z2 = reconfiguration_response(t, 10.0, 20.0, 1000.0, 100.0, o.n, 0.5)
+    rows.append({"quantity": "Eq. (41)/(43) final positions z1, z2, m", "source": "Sec. V, Fig. 10",
+                 "paper": [20.0, -200.0], "computed": [float(z1[0]), float(z2[0])],
+                 "agrees": bool(np.allclose([z1[0], z2[0]], [20.0, -200.0], atol=1e-6))})
+    for r in rows:
+        r.setdefault("expected_to_agree", True)
+    return rows
+
+
+def reproduce(out="results", problems_dir="problems", progress=print):
+    """Run every case and write ``out/reproduce-<timestamp>/``.
+
+    Parameters
+    ----------
+    out : str or Path
+        Parent folder for the new results folder (created if missing).
+    problems_dir : str or Path
+        Folder of ``*.toml`` problem files (default ``problems`` in the current folder).
+    progress : callable or None
+        Called with one line of text per step.
+
+    Returns
+    -------
+    pathlib.Path
+        The results folder, holding ``summary.json`` and the PNG figures.
+    """
+    say = progress or (lambda *_: None)
+    pdir = Path(problems_dir)
+    files = sorted(pdir.glob("*.toml"))
+    if not files:
+        raise InputError(f"problems_dir = {str(pdir)!r}: no *.toml problem files there "
+                         f"(run from the repository root or pass --problems)",
+                         field="problems_dir")
+    t0 = time.perf_counter()
+    with staged_run_dir(out, "reproduce") as (tmp, holder):
+        summary = {"paper_checks": paper_checks(), "problems": {}, "figures": []}
+        checks = summary["paper_checks"]
+        bad = [r["quantity"] for r in checks if r["agrees"] != r["expected_to_agree"]]
+        say(f"paper checks: {len(checks) - len(bad)} of {len(checks)} as expected"
+            + (f"; UNEXPECTED: {'; '.join(bad)}" if bad else "")
+            + f" ({sum(not r['expected_to_agree'] for r in checks)} show where a bound "
+              f"stops holding)")
+        for f in files:
+            p = load_problem(f)
+            eq = p.equilibrium
+            entry = {"source": p.source, "title": p.title,
+                     "equilibrium": eq.to_dict() if eq.nsats <= 100 else
+                     {"nsats": eq.nsats, "alpha_N": eq.alpha.tolist()},
+                     "stability": stability_report(eq, kd=p.kd, along_track=p.along_track),
+                     "gains": gain_verdicts(p)}
+            summary["problems"][p.name] = entry
+            say(f"{p.name}: N = {eq.nsats}, critical Kp = "
+                f"{entry['stability']['critical_gain_n2']:.4f} n^2")
+            if p.name in FIGURES:
+                name, title = FIGURES[p.name]
+                save_figure(plots.plot_formation(eq, title=title), tmp / name)
+                summary["figures"].append(name)
+        o = Orbit(radius=6800e3)
+        save_figure(plots.plot_stable_gain_sets(o), tmp / "stable_gain_sets.png")
+        summary["figures"].append("stable_gain_sets.png")
+        summary["elapsed_s"] = time.perf_counter() - t0
+        write_json(tmp / "summary.json", summary)
+    say(f"wrote {holder['path']}")
+    return holder["path"]
