@@ -130,6 +130,8 @@ def coupling_eigenvalues(equilibrium, select="all"):
     ndarray, shape (N,) or ()
     """
     _check_eq(equilibrium)
+    if select not in ("all", "max"):
+        raise InputError(f"select = {select!r}: must be 'all' or 'max'", field="select")
     _, d, e = coupling_tridiagonal(equilibrium)
     if d.size == 1:
         lam = d.copy()
@@ -138,8 +140,6 @@ def coupling_eigenvalues(equilibrium, select="all"):
         k = d.size - 1
         return float(scipy.linalg.eigvalsh_tridiagonal(
             d, e, select="i", select_range=(k, k), lapack_driver="stebz")[0])
-    if select != "all":
-        raise InputError(f"select = {select!r}: must be 'all' or 'max'", field="select")
     return scipy.linalg.eigvalsh_tridiagonal(d, e)
 
 
@@ -276,6 +276,12 @@ def outofplane_matrices(equilibrium, kp=0.0, kd=0.0):
 
 def outofplane_model(equilibrium, kp=0.0, kd=0.0):
     """Linearized out-of-plane model as a python-control ``StateSpace`` (Eq. 33).
+
+    Parameters
+    ----------
+    equilibrium : Equilibrium
+    kp, kd : float or array_like, shape (N,)
+        Optional thruster PD gains on z, 1/s^2 and 1/s (see :func:`outofplane_matrices`).
 
     Returns
     -------

@@ -194,6 +194,17 @@ def block_polynomial(lam, n, kp, kd=0.0):
     ``s^4 + 2kd s^3 + (kd^2 + 2k + n^2) s^2 + kd (2k - 3n^2) s + k (k - 3n^2)`` with
     ``k = kp - lam``.
 
+    Parameters
+    ----------
+    lam : float
+        Eigenvalue of the coupling G, 1/s^2.
+    n : float
+        Mean motion, rad/s.
+    kp : float
+        Uniform proportional gain, 1/s^2.
+    kd : float, optional
+        Uniform derivative gain, 1/s.
+
     Returns
     -------
     ndarray, shape (5,)
@@ -224,7 +235,18 @@ def characteristic_polynomial(equilibrium, kp, kd=0.0):
 
 
 def spectral_abscissa(A):
-    """Largest real part of the eigenvalues of a square matrix or ``StateSpace``."""
+    """Largest real part of the eigenvalues of a square matrix or ``StateSpace``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n), or control.StateSpace
+        State matrix (its ``A`` is used for a ``StateSpace``), units 1/s.
+
+    Returns
+    -------
+    float
+        max Re(eig(A)), 1/s.
+    """
     A = getattr(A, "A", A)
     A = real_array("A", A, ndim=2)
     if A.shape[0] != A.shape[1]:
@@ -283,7 +305,19 @@ def paper_gain_bound(N, n):
 def stability_report(equilibrium, kd=0.0, along_track="absolute"):
     """Summary of the exact analysis and the paper's bound, JSON-ready.
 
-    Gains are given in 1/s^2 and in units of n^2 (the paper's).
+    Parameters
+    ----------
+    equilibrium : Equilibrium
+    kd : float, optional
+        Uniform derivative gain, 1/s.
+    along_track : {"absolute", "relative"}
+
+    Returns
+    -------
+    dict
+        Critical gain and stable sets in 1/s^2 and in units of n^2 (the paper's); for a
+        single chain also Eq. (38)'s bound, whether it is valid (equal masses and
+        spacing, or N = 2) and whether it is sufficient.
     """
     _check_eq(equilibrium)
     eq = equilibrium
