@@ -14,7 +14,9 @@ from .exceptions import DimensionError, InputError
 
 def real_scalar(name, value, *, positive=False, nonnegative=False):
     """Return ``value`` as a finite float, or raise :class:`InputError`."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} = {value!r}: must be a real number, not a boolean", field=name)
+    if not isinstance(value, numbers.Real):
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):

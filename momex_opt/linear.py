@@ -314,6 +314,7 @@ def discretize(sys, dt):
     """
     dt = real_scalar("dt", dt, positive=True)
     if not isinstance(sys, control.StateSpace) or not control.isctime(sys, strict=True):
-        raise InputError(f"sys = {sys!r}: must be a continuous-time control.StateSpace",
-                         field="sys")
+        raise InputError(f"sys is a {type(sys).__name__}"
+                         + (f" with dt = {sys.dt}" if hasattr(sys, "dt") else "")
+                         + ": must be a continuous-time control.StateSpace", field="sys")
     return control.sample_system(sys, dt, method="zoh")

@@ -1,0 +1,246 @@
+"""Linearized models (Sec. III): matrices of Eq. (21)/(24)/(29)/(34), python-control
+StateSpace objects, ZOH discretization and the out-of-plane response of Eq. (23)."""
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg
+
+import momex_opt as mx
+from momex_opt.exceptions import DimensionError, InputError
+
+
+
+def _eq24_state_matrix(n, psi1, psi2, kp=0.0):
+    """A = [[0, I], [-K, -C]] from the mass, Coriolis and stiffness matrices of Eq. (24),
+    (29), typed from the paper (q = [x1, y1, x2, y2], M = I)."""
+    C = np.array([[0, -2 * n, 0, 0], [2 * n, 0, 0, 0], [0, 0, 0, -2 * n], [0, 0, 2 * n, 0]])
+    K = np.array([[-3 * n**2 - psi1 + kp, 0, psi1, 0],
+                  [0, -psi1 + kp, 0, psi1],
+                  [psi2, 0, -3 * n**2 - psi2 + kp, 0],
+                  [0, psi2, 0, -psi2 + kp]])
+    return np.block([[np.zeros((4, 4)), np.eye(4)], [-K, -C]])
+
+
+def test_eq24_eq29_matrices(paper_pair):
+    # Eq. (24) open loop and Eq. (29) with kp: psi_i = alpha/(m_i d) (Eq. 25).
+    eq = paper_pair
+    n = eq.n
+    d = 110.0                                   # z1 - z2 of Eq. (45)
+    psi1, psi2 = eq.alpha[0] / (1000.0 * d), eq.alpha[0] / (100.0 * d)
+    # Eq. (25)-(26): psi1 = z1 n^2/d, psi2 = -z2 n^2/d, psi1 + psi2 = n^2
+    assert psi1 == pytest.approx(10.0 * n**2 / d, rel=1e-13)
+    assert psi1 + psi2 == pytest.approx(n**2, rel=1e-13)
+    scale = n**2                                 # size of the stiffness entries
+    for kp in (0.0, 4.01 * n**2):
+        A, B = mx.inplane_matrices(eq, kp=kp)
+        np.testing.assert_allclose(A, _eq24_state_matrix(n, psi1, psi2, kp), rtol=0,
+                                   atol=1e-13 * scale)
+        np.testing.assert_array_equal(B, np.vstack([np.zeros((4, 4)), np.eye(4)]))
+
+
+def test_eq34_matrix_three_unequal(leo):
+    # Eq. (34) for three unequal masses / spacings: the x and y rows of satellite 2 are
+    # alpha12/(m2 d1) (dq2 - dq1) + alpha23/(m2 d2)(dq2 - dq3) - Kp dq2 (+3n^2 dx2, Coriolis).
+    m = np.array([300.0, 80.0, 150.0])
+    dz = np.array([4.0, 9.0])
+    eq = mx.chain_equilibrium(m, dz, leo)
+    n, kp, kd = leo.n, 7.0 * leo.n**2, 0.3 * leo.n
+    a12, a23 = eq.alpha
+    G_ref = np.array([[a12 / (m[0] * dz[0]), -a12 / (m[0] * dz[0]), 0],
+                      [-a12 / (m[1] * dz[0]), a12 / (m[1] * dz[0]) + a23 / (m[1] * dz[1]),
+                       -a23 / (m[1] * dz[1])],
+                      [0, -a23 / (m[2] * dz[1]), a23 / (m[2] * dz[1])]])
+    np.testing.assert_allclose(mx.coupling_matrix(eq), G_ref, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(mx.coupling_matrix(eq, sparse=True).toarray(), G_ref, rtol=1e-13)
+    A, _ = mx.inplane_matrices(eq, kp=kp, kd=kd)
+    # Rows of satellite index 1 (x: state 2, y: state 3) of the acceleration block
+    ax, ay = A[6 + 2], A[6 + 3]
+    exp_x = np.zeros(12)
+    exp_x[[0, 2, 4]] = G_ref[1] * [1, 1, 1]
+    exp_x[2] += 3 * n**2 - kp
+    exp_x[6 + 3] = 2 * n                  # +2n dy2'
+    exp_x[6 + 2] = -kd
+    exp_y = np.zeros(12)
+    exp_y[[1, 3, 5]] = G_ref[1]
+    exp_y[3] -= kp
+    exp_y[6 + 2] = -2 * n                 # -2n dx2'
+    exp_y[6 + 3] = -kd
+    np.testing.assert_allclose(ax, exp_x, rtol=0, atol=1e-13 * np.abs(G_ref).max())
+    np.testing.assert_allclose(ay, exp_y, rtol=0, atol=1e-13 * np.abs(G_ref).max())
+
+
+def test_coupling_eigenvalues_and_tilt_mode(leo):
+    # G = M^-1 L is similar to a symmetric PSD matrix: real eigenvalues >= 0, one 0 per
+    # chain (translation), and G z* = n^2 z* (z rows of Eq. 3). Reference: numpy's
+    # general (nonsymmetric) eigensolver on the dense G.
+    eq = mx.chain_equilibrium([40.0, 3.0, 900.0, 12.0, 60.0], [2.0, 0.5, 7.0, 1.0], leo)
+    G = mx.coupling_matrix(eq)
+    ref = np.sort(np.linalg.eigvals(G).real)
+    lam = mx.coupling_eigenvalues(eq)
+    scale = np.abs(ref).max()
+    np.testing.assert_allclose(lam, ref, rtol=0, atol=1e-12 * scale)
+    assert mx.coupling_eigenvalues(eq, select="max") == pytest.approx(ref[-1], rel=1e-12)
+    np.testing.assert_allclose(G @ eq.positions[:, 2], leo.n**2 * eq.positions[:, 2],
+                               rtol=0, atol=1e-12 * scale * np.abs(eq.positions[:, 2]).max())
+    assert abs(lam[0]) < 1e-12 * scale
+
+
+def test_inplane_statespace(five_craft):
+    N = 5
+    sys = mx.inplane_model(five_craft, kp=13.5 * five_craft.n**2, kd=0.1 * five_craft.n)
+    assert isinstance(sys, control.StateSpace)
+    assert (sys.nstates, sys.ninputs, sys.noutputs) == (4 * N, 2 * N, 4 * N)
+    assert control.isctime(sys, strict=True)
+    assert sys.state_labels == ([f"d{a}{i}" for i in range(N) for a in "xy"]
+                                + [f"v{a}{i}" for i in range(N) for a in "xy"])
+    assert sys.input_labels == [f"u{a}{i}" for i in range(N) for a in "xy"]
+    assert sys.output_labels == sys.state_labels
+    np.testing.assert_array_equal(sys.C, np.eye(4 * N))
+    np.testing.assert_array_equal(sys.D, np.zeros((4 * N, 2 * N)))
+    A, B = mx.inplane_matrices(five_craft, kp=13.5 * five_craft.n**2, kd=0.1 * five_craft.n)
+    np.testing.assert_array_equal(sys.A, A)
+    np.testing.assert_array_equal(sys.B, B)
+
+
+def test_outofplane_statespace(leo):
+    eq = mx.chain_equilibrium([10.0, 20.0, 30.0], [1.0, 2.0], leo)
+    sys = mx.outofplane_model(eq)
+    assert isinstance(sys, control.StateSpace)
+    assert (sys.nstates, sys.ninputs, sys.noutputs) == (6, 3 + 2, 6)
+    assert sys.state_labels == ["dz0", "dz1", "dz2", "vz0", "vz1", "vz2"]
+    assert sys.input_labels == ["uz0", "uz1", "uz2", "dalpha0", "dalpha1"]
+
+
+def test_outofplane_poles_eq23(paper_pair, five_craft):
+    # Eq. (21)-(23), (33): decoupled harmonic oscillators dz'' + n^2 dz = 0, poles +-i n.
+    # Both numpy and python-control's poles(); for a diagonalizable matrix with
+    # entries O(1) in units of n the eigenvalue error is O(eps).
+    for eq in (paper_pair, five_craft):
+        sys = mx.outofplane_model(eq)
+        for p in (np.linalg.eigvals(sys.A), sys.poles()):
+            p = np.asarray(p) / eq.n
+            np.testing.assert_allclose(p.real, 0.0, atol=1e-12)
+            np.testing.assert_allclose(np.abs(p.imag), 1.0, rtol=1e-12)
+            assert (p.imag > 0).sum() == eq.nsats
+
+
+def test_eq23_initial_response(paper_pair):
+    # Eq. (23): dz_i(t) = dz_i(0) cos nt + dz_i'(0)/n sin nt, with the Eq. (46)
+    # initial perturbation dz1(0) = 0.01 m and an assumed rate on satellite 2.
+    eq = paper_pair
+    n = eq.n
+    sys = mx.outofplane_model(eq)
+    x0 = np.array([0.01, 0.0, 0.0, 2e-5])
+    T = np.linspace(0.0, 3 * 2 * np.pi / n, 601)
+    resp = control.initial_response(sys, T, x0)
+    z_ref = np.vstack([x0[0] * np.cos(n * T) + x0[2] / n * np.sin(n * T),
+                       x0[1] * np.cos(n * T) + x0[3] / n * np.sin(n * T)])
+    # python-control propagates with the exact matrix exponential per step; 600 steps
+    # accumulate ~1e-13 relative error, so rtol-equivalent atol 1e-10 * amplitude.
+    amp = np.abs(z_ref).max()
+    np.testing.assert_allclose(resp.outputs[:2], z_ref, rtol=0, atol=1e-10 * amp)
+
+
+def test_outofplane_alpha_step_forced_response(paper_pair):
+    # A step d alpha on the link pushes 1 up and 2 down: dz_i'' + n^2 dz_i = +-d alpha/m_i,
+    # solution (d alpha/(m_i n^2)) (1 - cos nt) with signs +, - (closed form).
+    eq = paper_pair
+    n = eq.n
+    sys = mx.outofplane_model(eq)
+    T = np.linspace(0.0, 2 * 2 * np.pi / n, 401)
+    U = np.zeros((3, T.size))
+    U[2] = 1e-4                                    # d alpha = 0.1 mN
+    resp = control.forced_response(sys, T, U)
+    ref = 1e-4 / (np.array([[1000.0], [-100.0]]) * n**2) * (1 - np.cos(n * T))
+    np.testing.assert_allclose(resp.outputs[:2], ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("dt", [1.0, 60.0, 600.0])
+def test_discretize_zoh_matches_expm(paper_pair, dt):
+    # ZOH: [[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt) (Van Loan's block exponential).
+    n = paper_pair.n
+    sys = mx.inplane_model(paper_pair, kp=5 * n**2, kd=0.5 * n)
+    dsys = mx.discretize(sys, dt)
+    assert isinstance(dsys, control.StateSpace) and dsys.dt == dt
+    ns, ni = sys.nstates, sys.ninputs
+    M = np.zeros((ns + ni, ns + ni))
+    M[:ns, :ns], M[:ns, ns:] = sys.A, sys.B
+    E = scipy.linalg.expm(M * dt)
+    # Both are scaling-and-squaring Pade exponentials of the same matrix: agreement to
+    # ~1e-13 of the entries' size.
+    np.testing.assert_allclose(dsys.A, E[:ns, :ns], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(dsys.B, E[:ns, ns:], rtol=0, atol=1e-12 * max(dt, 1.0) ** 2)
+    np.testing.assert_array_equal(dsys.C, sys.C)
+    # Ad = expm(A dt) also from the eigen-decomposition (second method; A is
+    # diagonalizable for this kd > 0 case).
+    w, V = np.linalg.eig(sys.A)
+    Ad = (V @ np.diag(np.exp(w * dt)) @ np.linalg.inv(V)).real
+    np.testing.assert_allclose(dsys.A, Ad, rtol=0, atol=1e-9)
+
+
+def test_discretize_bad_input(paper_pair):
+    sys = mx.inplane_model(paper_pair)
+    with pytest.raises(InputError, match=r"dt = -1\.0: must be > 0") as err:
+        mx.discretize(sys, -1.0)
+    assert err.value.field == "dt"
+    with pytest.raises(InputError, match=r"sys is a StateSpace with dt = 1\.0: must be a continuous-time control\.StateSpace"):
+        mx.discretize(mx.discretize(sys, 1.0), 1.0)
+
+
+def test_relative_along_track_projector(paper_pair):
+    # Variant after Eq. (28): y feedback acts on dy_i - ybar, ybar = (m1 dy1 + m2 dy2)/(m1 + m2);
+    # so a common along-track shift gets no restoring force and kp does not touch y rows
+    # along the centroid direction.
+    eq = paper_pair
+    n, kp = eq.n, 2 * eq.n**2
+    A, _ = mx.inplane_matrices(eq, kp=kp, along_track="relative")
+    A0, _ = mx.inplane_matrices(eq, kp=0.0)
+    m = np.array([1000.0, 100.0])
+    P = np.eye(2) - np.outer(np.ones(2), m / m.sum())
+    Ky = A[4:, :4][1::2, 1::2] - A0[4:, :4][1::2, 1::2]
+    np.testing.assert_allclose(Ky, -kp * P, rtol=1e-13, atol=1e-13 * kp)
+    shift = np.zeros(8)
+    shift[[1, 3]] = 1.0                          # dy1 = dy2 = 1 m
+    np.testing.assert_allclose((A - A0) @ shift, 0.0, atol=1e-13 * kp)
+
+
+def test_gain_shapes(paper_pair, five_craft):
+    n = paper_pair.n
+    with pytest.raises(DimensionError,
+                       match=r"kp has shape \(3,\): expected a scalar or shape \(2,\)") as err:
+        mx.inplane_matrices(paper_pair, kp=[n**2] * 3)
+    assert err.value.field == "kp"
+    with pytest.raises(DimensionError, match=r"kd has shape \(2, 2\): expected a scalar or shape \(5,\)"):
+        mx.inplane_model(five_craft, kp=1e-5, kd=np.ones((2, 2)))
+    with pytest.raises(DimensionError, match=r"kp has shape \(1,\): expected a scalar or shape \(2,\)"):
+        mx.outofplane_matrices(paper_pair, kp=[1e-6])
+    with pytest.raises(InputError, match=r"kp\[1\] = nan: must be finite"):
+        mx.inplane_matrices(paper_pair, kp=[1e-6, np.nan])
+    with pytest.raises(InputError, match=r"along_track = 'sideways'"):
+        mx.inplane_matrices(paper_pair, along_track="sideways")
+    with pytest.raises(InputError, match=r"equilibrium = .*must be an Equilibrium"):
+        mx.inplane_model("not an equilibrium")
+
+
+def test_per_satellite_gains(paper_pair):
+    # kp_i, kd_i per satellite: Eq. (29) with Kp replaced by Kp_i on satellite i's x and
+    # y rows, plus the rate term kd_i on the Coriolis matrix's diagonal.
+    eq = paper_pair
+    n = eq.n
+    kp = np.array([4.5, 6.0]) * n**2
+    kd = np.array([0.2, 0.7]) * n
+    A, _ = mx.inplane_matrices(eq, kp=kp, kd=kd)
+    psi1, psi2 = eq.alpha[0] / (1000.0 * 110.0), eq.alpha[0] / (100.0 * 110.0)
+    ref = _eq24_state_matrix(n, psi1, psi2)
+    ref[4:, :4] -= np.diag(np.repeat(kp, 2))
+    ref[4:, 4:] -= np.diag(np.repeat(kd, 2))
+    np.testing.assert_allclose(A, ref, rtol=0, atol=1e-13 * n**2)
+
+
+def test_coupling_eigenvalues_select_validated(leo):
+    # Bad input raises for every formation size (a single satellite included).
+    for eq in (mx.chain_equilibrium([5.0], [], leo), mx.chain_equilibrium([1.0] * 3, [1, 1], leo)):
+        with pytest.raises(InputError, match=r"select = 'top': must be 'all' or 'max'") as err:
+            mx.coupling_eigenvalues(eq, select="top")
+        assert err.value.field == "select"
