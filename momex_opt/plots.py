@@ -43,18 +43,26 @@ def plot_formation(equilibrium, ax=None, title=None, arrow_scale=None, dot_scale
         fig = ax.figure
     y, z = eq.positions[:, 1], eq.positions[:, 2]
     size = max(np.ptp(y), np.ptp(z), 1e-9)
+    act = eq.alpha > 0
     amax = float(eq.alpha.max(initial=0.0))
     if arrow_scale is None:
-        arrow_scale = 0.3 * size / amax if amax > 0 else 0.0
+        longest = min(0.3 * size, 0.9 * float(eq.separations[act].min(initial=size)))
+        arrow_scale = longest / amax if amax > 0 else 0.0
     if dot_scale is None:
         dot_scale = 120.0 / eq.masses.max()
-    for (i, j), a in zip(eq.links, eq.alpha):
-        if a <= 0:
-            continue
+    shift = 0.012 * size      # upward arrows left of the dot, downward ones right
+    tips = []
+    for (i, j), a in zip(eq.links[act], eq.alpha[act]):
         for s, o in ((i, j), (j, i)):
-            dz = np.sign(z[s] - z[o]) * a * arrow_scale
-            ax.annotate("", xy=(y[s], z[s] + dz), xytext=(y[s], z[s]),
+            up = z[s] > z[o]
+            y0 = y[s] - shift if up else y[s] + shift
+            tip = z[s] + (1 if up else -1) * a * arrow_scale
+            ax.annotate("", xy=(y0, tip), xytext=(y0, z[s]), annotation_clip=False,
                         arrowprops=dict(arrowstyle="->", color="tab:red", lw=1.0))
+            tips.append((y0, tip))
+    if tips:
+        t = np.array(tips)
+        ax.plot(t[:, 0], t[:, 1], ls="none", marker="none")  # keep arrow tips in view
     ax.scatter(y, z, s=eq.masses * dot_scale, c="k", zorder=3)
     ax.set_xlabel("y, along-track (m)")
     ax.set_ylabel("z, orbit-normal (m)")
