@@ -8,7 +8,9 @@ Layers, each importing only those above it:
    ``StateSpace`` (Sec. III);
 3. :mod:`~momex_opt.stability` -- exact stability analysis and the paper's bounds;
 4. :mod:`~momex_opt.reconfiguration` -- the Eq. (39) law and its responses (Sec. IV);
-5. :mod:`~momex_opt.problems`, :mod:`~momex_opt.cli` -- problem files and ``momex``.
+5. :mod:`~momex_opt.sim` -- nonlinear simulation, two-body + J2, Eq. (44) and Sec. V;
+6. :mod:`~momex_opt.problems`, :mod:`~momex_opt.reproduce`, :mod:`~momex_opt.cli` --
+   problem files, the paper's cases end to end, and ``momex``.
 
 All quantities are SI: m, s, kg, N; gains kp in 1/s^2 and kd in 1/s.
 """
@@ -26,6 +28,11 @@ from .stability import (block_polynomial, characteristic_polynomial, critical_ga
                         paper_gain_bound, spectral_abscissa, stability_report, stable_gains,
                         three_craft_gain_bound, two_craft_gain_bound)
 from .reconfiguration import reconfiguration_alpha, reconfiguration_response
+from .sim import (DEFAULT_INCLINATION, REFERENCE_STARTS, Command, CombinedController,
+                  ConstantAlpha, Controller, PDController, ReconfigurationController,
+                  SimContext, SimStatus, SimulationResult, eci_to_hill, hill_to_eci,
+                  inclination_study, j2_gain_study, nonlinear_critical_gain,
+                  reference_initial_state, reproduce_section5, simulate)
 
 __version__ = "0.1.0"
 
@@ -42,4 +49,8 @@ __all__ = [
     "spectral_abscissa", "stability_report", "stable_gains", "three_craft_gain_bound",
     "two_craft_gain_bound",
     "reconfiguration_alpha", "reconfiguration_response",
+    "DEFAULT_INCLINATION", "REFERENCE_STARTS", "Command", "CombinedController", "ConstantAlpha",
+    "Controller", "PDController", "ReconfigurationController", "SimContext", "SimStatus",
+    "SimulationResult", "eci_to_hill", "hill_to_eci", "inclination_study", "j2_gain_study",
+    "nonlinear_critical_gain", "reference_initial_state", "reproduce_section5", "simulate",
 ]

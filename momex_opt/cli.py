@@ -4,7 +4,8 @@
 
     momex equilibrium FILE [--json]
     momex stability FILE [--kd KD] [--along-track {absolute,relative}] [--json]
-    momex reproduce [--out DIR] [--problems DIR]
+    momex reproduce [--out DIR] [--problems DIR] [--no-simulation] [--quick]
+                    [--inclination-study] [--gain-study]
 
 Exit status 0 on success, 2 on bad input (the message names the field and the rule).
 """
@@ -92,7 +93,9 @@ def cmd_stability(args):
 
 def cmd_reproduce(args):
     from .reproduce import reproduce
-    reproduce(out=args.out, problems_dir=args.problems)
+    reproduce(out=args.out, problems_dir=args.problems, simulation=not args.no_simulation,
+              quick=args.quick, inclination_study=args.inclination_study,
+              gain_study=args.gain_study)
     return 0
 
 
@@ -118,6 +121,13 @@ def build_parser():
     r.add_argument("--out", default="results", help="parent folder for results (default: results)")
     r.add_argument("--problems", default="problems",
                    help="folder of problem files (default: problems)")
+    r.add_argument("--no-simulation", action="store_true",
+                   help="skip the Sec. V nonlinear simulations (Figs. 4-10)")
+    r.add_argument("--quick", action="store_true", help="short simulations (smoke test)")
+    r.add_argument("--inclination-study", action="store_true",
+                   help="also rerun Figs. 6-7 at 0, 45 and 90 deg inclination")
+    r.add_argument("--gain-study", action="store_true",
+                   help="also bisect the critical gain with J2 (several minutes)")
     r.set_defaults(func=cmd_reproduce)
     return ap
 

@@ -1,9 +1,11 @@
 """``momex reproduce``: the paper's cases end to end, written to a new results folder.
 
-At this stage: the equilibria of every problem file, their exact stability analysis
-against the paper's bounds, the numbers quoted in Secs. II-IV recomputed beside the
-paper's values, and Figs. 2a-c and 3 plus the exact stable-gain sets of unequally
-spaced chains.
+The equilibria of every problem file, their exact stability analysis against the
+paper's bounds, the numbers quoted in Secs. II-IV recomputed beside the paper's
+values, Figs. 2a-c and 3 plus the exact stable-gain sets of unequally spaced chains,
+and (unless skipped) the nonlinear simulations of Sec. V, Figs. 4-10
+(:func:`momex_opt.sim.reproduce_section5`), optionally with the inclination and
+J2 gain studies.
 """
 
 import math
@@ -103,7 +105,8 @@ def paper_checks():
     return rows
 
 
-def reproduce(out="results", problems_dir="problems", progress=print):
+def reproduce(out="results", problems_dir="problems", progress=print, simulation=True,
+              quick=False, inclination_study=False, gain_study=False):
     """Run every case and write ``out/reproduce-<timestamp>/``.
 
     Parameters
@@ -114,6 +117,13 @@ def reproduce(out="results", problems_dir="problems", progress=print):
         Folder of ``*.toml`` problem files (default ``problems`` in the current folder).
     progress : callable or None
         Called with one line of text per step.
+    simulation : bool
+        Run the Sec. V nonlinear simulations (Figs. 4-10, about half a minute).
+    quick : bool
+        Shorter simulations (smoke test).
+    inclination_study, gain_study : bool
+        Also run the inclination study (12 more runs) and the bisection for the
+        critical gain with J2 (several minutes), see :func:`momex_opt.sim.reproduce_section5`.
 
     Returns
     -------
@@ -154,6 +164,20 @@ def reproduce(out="results", problems_dir="problems", progress=print):
         o = Orbit(radius=6800e3)
         save_figure(plots.plot_stable_gain_sets(o), tmp / "stable_gain_sets.png")
         summary["figures"].append("stable_gain_sets.png")
+        if simulation:
+            from .sim import reproduce_section5
+            say("Sec. V nonlinear simulations (Figs. 4-10)"
+                + (", inclination study" if inclination_study else "")
+                + (", J2 gain study (several minutes)" if gain_study else "") + " ...")
+            sec5 = reproduce_section5(str(tmp), quick=quick, study_inclination=inclination_study,
+                                      gain_study=gain_study)
+            summary["section5"] = sec5
+            summary["figures"] += sorted(p.name for p in tmp.glob("fig[0-9]*.png")
+                                         if p.name not in summary["figures"])
+            for case, fom in sec5.items():
+                if isinstance(fom, dict) and "kp_over_n2" in fom:
+                    say(f"  {case}: Kp = {fom['kp_over_n2']:g} n^2, J2 {'on' if fom['j2'] else 'off'}"
+                        + (", unstable" if fom.get("unstable_by_growth_criterion") else ", bounded"))
         summary["elapsed_s"] = time.perf_counter() - t0
         write_json(tmp / "summary.json", summary)
     say(f"wrote {holder['path']}")

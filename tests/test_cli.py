@@ -64,8 +64,11 @@ def test_bad_file_exits_2_with_message(tmp_path, capsys):
 
 def test_reproduce_writes_a_new_folder_each_run(tmp_path, capsys):
     out = tmp_path / "res"
-    assert main(["reproduce", "--out", str(out), "--problems", str(ROOT / "problems")]) == 0
-    assert main(["reproduce", "--out", str(out), "--problems", str(ROOT / "problems")]) == 0
+    # Sec. V simulations are exercised by tests/test_sim_section5.py; skip them here
+    args = ["reproduce", "--out", str(out), "--problems", str(ROOT / "problems"),
+            "--no-simulation"]
+    assert main(args) == 0
+    assert main(args) == 0
     runs = sorted(p for p in out.iterdir() if not p.name.startswith("."))
     assert len(runs) == 2, "a second run must not overwrite the first"
     assert not any(p.name.endswith(".partial") for p in out.iterdir())

@@ -1,0 +1,288 @@
+"""Controllers for the nonlinear simulator: a small plug-in interface.
+
+A controller maps the time and the Hill-frame states of all satellites to a
+:class:`Command`: thruster accelerations (Hill frame, m/s^2) and/or exchange forces
+(N per link). :func:`~momex_opt.sim.simulate` calls ``setup`` once with a
+:class:`SimContext`, then ``command(t, hill)`` either inside the right-hand side
+(continuous control) or at every sample of a control period (sample-and-hold).
+
+Rules
+-----
+* ``command`` must be a pure function of ``(t, hill)`` under continuous control (it
+  is called at trial states of the integrator, and again at the output times to
+  record the history). A stateful controller (MPC, estimators) must be run with a
+  ``control_period``: then it is called exactly once per sample, in time order.
+* ``thrust = None`` means "no thrust from this controller"; ``alpha = None`` means
+  "no opinion on the exchange forces". Several controllers can be given as a list:
+  thrusts add, and the last controller with an ``alpha`` sets the forces; if none
+  does, the equilibrium's nominal forces are used.
+* Exchange forces are clipped to ``alpha >= 0`` by the simulator (a momentum exchange
+  link can only push, Eq. 2); thruster saturation is a simulator setting
+  (``max_thrust``) because it belongs to the hardware, not the law.
+
+To write a new controller, subclass :class:`Controller` and implement ``command``.
+"""
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .._validate import gain, real_array, real_scalar
+from ..exceptions import DimensionError, InputError
+from ..formation import Equilibrium
+
+ALONG_TRACK_VARIANTS = ("absolute", "relative")
+
+
+@dataclass(frozen=True)
+class SimContext:
+    """What a controller may know about the simulated system.
+
+    Attributes
+    ----------
+    equilibrium : Equilibrium
+        Nominal formation (masses, positions, links, nominal alpha, orbit).
+    n : float
+        Mean motion of the nominal orbit, rad/s.
+    t0 : float
+        Start time, s.
+    """
+
+    equilibrium: Equilibrium
+    n: float
+    t0: float = 0.0
+
+
+@dataclass(frozen=True)
+class Command:
+    """Output of a controller at one instant.
+
+    Attributes
+    ----------
+    thrust : ndarray, shape (N, 3), or None
+        Thruster accelerations in the Hill frame, m/s^2.
+    alpha : ndarray, shape (L,), or None
+        Exchange-force magnitudes, N.
+    """
+
+    thrust: Optional[np.ndarray] = None
+    alpha: Optional[np.ndarray] = None
+
+
+class Controller:
+    """Base class of simulator controllers (see the module docstring for the rules)."""
+
+    def setup(self, context):
+        """Bind to a simulated system; called once before integration. Returns ``self``.
+
+        Parameters
+        ----------
+        context : SimContext
+        """
+        self.context = context
+        return self
+
+    def command(self, t, hill):
+        """Command at time ``t`` (s) for Hill states ``hill``, shape (N, 6).
+
+        Returns
+        -------
+        Command
+        """
+        raise NotImplementedError
+
+
+class PDController(Controller):
+    """In-plane PD thruster law, Eq. (28) with the sign of Eq. (29).
+
+    ``u_x = -kp dx - kd dx'``, ``u_y = -kp dy - kd dy'``, ``u_z = 0``, with ``d`` the
+    displacement from the equilibrium position in the Hill frame of the reference.
+
+    Parameters
+    ----------
+    kp : float or array_like, shape (N,)
+        Proportional gain, 1/s^2 (>= 0; the paper's K_p, e.g. ``4.01 * n**2``).
+    kd : float or array_like, shape (N,)
+        Derivative gain, 1/s (>= 0).
+    along_track : {"absolute", "relative"}
+        ``"absolute"`` controls each satellite's own ``dy``; ``"relative"`` controls
+        ``dy_i - ybar`` (and its rate), ``ybar`` the mass-weighted along-track
+        displacement of the satellite's chain: zero net along-track thrust, the chain
+        drifts as a whole (the variant mentioned after Eq. 28; same law as
+        :func:`momex_opt.linear.inplane_matrices`).
+    target : array_like, shape (N, 3), optional
+        Positions to hold, m (default: the equilibrium positions).
+
+    References
+    ----------
+    Eq. (28)-(29), (34).
+    """
+
+    def __init__(self, kp, kd=0.0, along_track="absolute", target=None):
+        if along_track not in ALONG_TRACK_VARIANTS:
+            raise InputError(f"along_track = {along_track!r}: must be one of "
+                             f"{ALONG_TRACK_VARIANTS}", field="along_track")
+        self.kp_in = real_array("kp", kp, nonnegative=True)
+        self.kd_in = real_array("kd", kd, nonnegative=True)
+        self.along_track = along_track
+        self.target_in = None if target is None else real_array("target", target, ndim=2)
+
+    def setup(self, context):
+        eq = context.equilibrium
+        N = eq.nsats
+        self.kp = gain("kp", self.kp_in, N, nonnegative=True)
+        self.kd = gain("kd", self.kd_in, N, nonnegative=True)
+        if self.target_in is None:
+            self.target = np.array(eq.positions)
+        else:
+            if self.target_in.shape != (N, 3):
+                raise DimensionError(f"target has shape {self.target_in.shape}: expected "
+                                     f"({N}, 3)", field="target")
+            self.target = self.target_in
+        P = np.eye(N)
+        if self.along_track == "relative":
+            for c in eq.chains():
+                mc = eq.masses[c]
+                P[np.ix_(c, c)] -= np.outer(np.ones(c.size), mc / mc.sum())
+        self.P = P
+        return super().setup(context)
+
+    def command(self, t, hill):
+        dx = hill[:, 0] - self.target[:, 0]
+        dy = hill[:, 1] - self.target[:, 1]
+        vx, vy = hill[:, 3], hill[:, 4]
+        if self.along_track == "relative":
+            dy, vy = self.P @ dy, self.P @ vy
+        u = np.zeros((hill.shape[0], 3))
+        u[:, 0] = -self.kp * dx - self.kd * vx
+        u[:, 1] = -self.kp * dy - self.kd * vy
+        return Command(thrust=u)
+
+
+class ConstantAlpha(Controller):
+    """Constant exchange forces (the nominal open-loop law of Sec. III).
+
+    Parameters
+    ----------
+    alpha : array_like, shape (L,), optional
+        Forces, N (>= 0, Eq. 2). Default: the equilibrium's own forces.
+
+    Raises
+    ------
+    InputError
+        A negative or non-finite force.
+    """
+
+    def __init__(self, alpha=None):
+        self.alpha_in = None if alpha is None else real_array("alpha", alpha, ndim=1,
+                                                              nonnegative=True)
+
+    def setup(self, context):
+        L = context.equilibrium.nlinks
+        if self.alpha_in is None:
+            self.alpha = np.array(context.equilibrium.alpha)
+        elif self.alpha_in.shape != (L,):
+            raise DimensionError(f"alpha has shape {self.alpha_in.shape}: expected ({L},), "
+                                 f"one per link", field="alpha")
+        else:
+            self.alpha = self.alpha_in
+        return super().setup(context)
+
+    def command(self, t, hill):
+        return Command(alpha=self.alpha)
+
+
+class ReconfigurationController(Controller):
+    """Exchange-force law of Eq. (39) on one link, switched on at ``t_switch``.
+
+    ``alpha_l(t) = -2 m_i n K_D z_i' + m_i n^2 z_if`` for ``t >= t_switch``, with i the
+    upper satellite of link ``l`` (larger nominal z) and ``z_if`` its new nominal
+    position; before ``t_switch`` and on the other links the nominal forces are used.
+    Negative values (fast upward motion) are clipped to 0 by the simulator.
+
+    Parameters
+    ----------
+    z_final : float
+        New nominal z of the upper satellite, m (> 0).
+    damping : float
+        K_D, dimensionless (> 0), Eq. (40).
+    t_switch : float, optional
+        Time the law switches on, s (>= 0).
+    link : int, optional
+        Index of the link (default 0).
+
+    References
+    ----------
+    Eq. (39)-(43).
+    """
+
+    def __init__(self, z_final, damping, t_switch=0.0, link=0):
+        self.z_final = real_scalar("z_final", z_final, positive=True)
+        self.damping = real_scalar("damping", damping, positive=True)
+        self.t_switch = real_scalar("t_switch", t_switch, nonnegative=True)
+        if not isinstance(link, (int, np.integer)) or link < 0:
+            raise InputError(f"link = {link!r}: must be a link index >= 0", field="link")
+        self.link = int(link)
+
+    def setup(self, context):
+        eq = context.equilibrium
+        if self.link >= eq.nlinks:
+            raise InputError(f"link = {self.link}: the formation has {eq.nlinks} link(s)",
+                             field="link")
+        i, j = eq.links[self.link]
+        self.top = int(i if eq.positions[i, 2] >= eq.positions[j, 2] else j)
+        self.m = float(eq.masses[self.top])
+        self.alpha0 = np.array(eq.alpha)
+        return super().setup(context)
+
+    def command(self, t, hill):
+        a = self.alpha0.copy()
+        if t >= self.context.t0 + self.t_switch:
+            n = self.context.n
+            a[self.link] = (-2.0 * self.m * n * self.damping * hill[self.top, 5]
+                            + self.m * n**2 * self.z_final)
+        return Command(alpha=a)
+
+
+class CombinedController(Controller):
+    """Several controllers acting together: thrusts add, the last ``alpha`` wins.
+
+    Parameters
+    ----------
+    controllers : sequence of Controller
+    """
+
+    def __init__(self, controllers):
+        self.controllers = list(controllers)
+        for k, c in enumerate(self.controllers):
+            if not isinstance(c, Controller):
+                raise InputError(f"controller[{k}] = {c!r}: must be a Controller",
+                                 field=f"controller[{k}]")
+
+    def setup(self, context):
+        for c in self.controllers:
+            c.setup(context)
+        return super().setup(context)
+
+    def command(self, t, hill):
+        thrust, alpha = None, None
+        for c in self.controllers:
+            cmd = c.command(t, hill)
+            if cmd.thrust is not None:
+                thrust = cmd.thrust if thrust is None else thrust + cmd.thrust
+            if cmd.alpha is not None:
+                alpha = cmd.alpha
+        return Command(thrust=thrust, alpha=alpha)
+
+
+def as_controller(controller):
+    """``None``, a Controller or a sequence of them -> one Controller (internal)."""
+    if controller is None:
+        return CombinedController([])
+    if isinstance(controller, Controller):
+        return controller
+    if isinstance(controller, (list, tuple)):
+        return CombinedController(controller)
+    raise InputError(f"controller = {controller!r}: must be a Controller, a list of them, "
+                     f"or None", field="controller")
