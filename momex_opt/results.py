@@ -47,8 +47,15 @@ def staged_run_dir(parent, prefix="run"):
             break
         except FileExistsError:
             k += 1
+    os.chmod(tmp, 0o777 & ~_umask())    # mkdtemp makes it private (0700)
     os.rename(tmp, final)
     holder["path"] = final
+
+
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_atomic(path, data):
@@ -64,6 +71,7 @@ def write_atomic(path, data):
     try:
         with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as f:
             f.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private (0600)
         os.link(tmp, path)  # fails if path appeared meanwhile
     finally:
         os.unlink(tmp)

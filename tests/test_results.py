@@ -31,3 +31,15 @@ def test_staged_dir_moves_into_a_new_name(tmp_path):
             (tmp / "f.txt").write_text("x")
         names.append(holder["path"])
     assert len(set(names)) == 3 and all((p / "f.txt").exists() for p in names)
+
+
+def test_results_get_the_usual_permissions_not_private_temp_ones(tmp_path):
+    import os
+    mask = os.umask(0o022)
+    try:
+        with staged_run_dir(tmp_path, "run") as (tmp, holder):
+            write_json(tmp / "summary.json", {"x": 1})
+        assert (holder["path"].stat().st_mode & 0o777) == 0o755
+        assert ((holder["path"] / "summary.json").stat().st_mode & 0o777) == 0o644
+    finally:
+        os.umask(mask)

@@ -29,6 +29,8 @@ def test_outputs_written(summary):
     with open(os.path.join(summary["_dir"], "section5_summary.json")) as fh:
         data = json.load(fh)
     assert set(CASES) <= set(data)
+    for name in CASES:   # figure paths relative to the results folder, which gets renamed
+        assert data[name]["figure"] == f"{name}.png"
 
 
 def test_fig4_stable_and_z_amplitude(summary):

@@ -301,7 +301,7 @@ def reproduce_section5(outdir, quick=False, cases=CASES, study_inclination=False
                                                    / res.equilibrium.masses[1])]
         path = os.path.join(outdir, f"{name}.png")
         plot_case(res, path)
-        fom["figure"] = path
+        fom["figure"] = os.path.basename(path)  # relative to the results folder
         out[name] = fom
     if study_inclination:
         out["inclination_study"] = inclination_study(quick=quick)
