@@ -7,6 +7,8 @@ Layers, each importing only those above it:
 2. :mod:`~momex_opt.linear` -- linearized Hill-frame models, python-control
    ``StateSpace`` (Sec. III);
 3. :mod:`~momex_opt.stability` -- exact stability analysis and the paper's bounds;
+   :mod:`~momex_opt.certify` -- Lyapunov certificates (LMIs in cvxpy, modal blocks),
+   re-checked in numpy;
 4. :mod:`~momex_opt.reconfiguration` -- the Eq. (39) law and its responses (Sec. IV);
 5. :mod:`~momex_opt.sim` -- nonlinear simulation, two-body + J2, Eq. (44) and Sec. V;
 6. :mod:`~momex_opt.problems`, :mod:`~momex_opt.reproduce`, :mod:`~momex_opt.cli` --
@@ -27,9 +29,13 @@ from .linear import (coupling_eigenvalues, coupling_matrix, discretize, inplane_
 from .stability import (block_polynomial, characteristic_polynomial, critical_gain,
                         paper_gain_bound, spectral_abscissa, stability_report, stable_gains,
                         three_craft_gain_bound, two_craft_gain_bound)
+from .certify import (Certificate, CertificateError, NotCertifiable, NotStabilizable,
+                      SolverNotAvailable, certify, certify_model, certify_robust,
+                      synthesize_gains)
 from .reconfiguration import reconfiguration_alpha, reconfiguration_response
 from .sim import (DEFAULT_INCLINATION, REFERENCE_STARTS, Command, CombinedController,
                   ConstantAlpha, Controller, PDController, ReconfigurationController,
+                  StateFeedbackController,
                   SimContext, SimStatus, SimulationResult, eci_to_hill, hill_to_eci,
                   inclination_study, j2_gain_study, nonlinear_critical_gain,
                   reference_initial_state, reproduce_section5, simulate)
@@ -48,9 +54,12 @@ __all__ = [
     "block_polynomial", "characteristic_polynomial", "critical_gain", "paper_gain_bound",
     "spectral_abscissa", "stability_report", "stable_gains", "three_craft_gain_bound",
     "two_craft_gain_bound",
+    "Certificate", "CertificateError", "NotCertifiable", "NotStabilizable",
+    "SolverNotAvailable", "certify", "certify_model", "certify_robust", "synthesize_gains",
     "reconfiguration_alpha", "reconfiguration_response",
     "DEFAULT_INCLINATION", "REFERENCE_STARTS", "Command", "CombinedController", "ConstantAlpha",
     "Controller", "PDController", "ReconfigurationController", "SimContext", "SimStatus",
+    "StateFeedbackController",
     "SimulationResult", "eci_to_hill", "hill_to_eci", "inclination_study", "j2_gain_study",
     "nonlinear_critical_gain", "reference_initial_state", "reproduce_section5", "simulate",
 ]

@@ -129,6 +129,8 @@ def build_parser():
     r.add_argument("--gain-study", action="store_true",
                    help="also bisect the critical gain with J2 (several minutes)")
     r.set_defaults(func=cmd_reproduce)
+    from .certify.cli import add_parsers
+    add_parsers(sub)
     return ap
 
 

@@ -8,7 +8,8 @@ integration), :mod:`~momex_opt.sim.frames` (Hill <-> ECI), :mod:`~momex_opt.sim.
 """
 
 from .controllers import (Command, CombinedController, ConstantAlpha, Controller,
-                          PDController, ReconfigurationController, SimContext)
+                          PDController, ReconfigurationController, SimContext,
+                          StateFeedbackController)
 from .frames import REFERENCE_STARTS, eci_to_hill, hill_to_eci, reference_initial_state
 from .simulate import DEFAULT_INCLINATION, SimStatus, SimulationResult, simulate
 from .section5 import (inclination_study, j2_gain_study, nonlinear_critical_gain,
@@ -16,6 +17,7 @@ from .section5 import (inclination_study, j2_gain_study, nonlinear_critical_gain
 
 __all__ = [
     "Command", "CombinedController", "ConstantAlpha", "Controller", "PDController",
+    "StateFeedbackController",
     "ReconfigurationController", "SimContext",
     "REFERENCE_STARTS", "eci_to_hill", "hill_to_eci", "reference_initial_state",
     "DEFAULT_INCLINATION", "SimStatus", "SimulationResult", "simulate",

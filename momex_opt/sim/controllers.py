@@ -160,6 +160,51 @@ class PDController(Controller):
         return Command(thrust=u)
 
 
+class StateFeedbackController(Controller):
+    """In-plane linear state feedback ``u = K x`` on the Hill-frame deviations.
+
+    ``x`` is the in-plane state of :mod:`momex_opt.linear`, shape (4N,):
+    ``[dx_0, dy_0, dx_1, dy_1, ..., dx'_0, dy'_0, ...]`` (m, m/s), ``u`` the in-plane
+    thruster accelerations ``[u_x0, u_y0, u_x1, ...]`` (m/s^2); ``u_z = 0``. Use it to
+    fly gains from :func:`momex_opt.synthesize_gains` (``momex_opt.certify.full_gain``
+    expands a per-satellite 2 x 4 gain).
+
+    Parameters
+    ----------
+    K : array_like, shape (2N, 4N)
+        Gain, SI (1/s^2 on positions, 1/s on rates).
+    target : array_like, shape (N, 3), optional
+        Positions to hold, m (default: the equilibrium positions).
+    """
+
+    def __init__(self, K, target=None):
+        self.K_in = real_array("K", K, ndim=2)
+        self.target_in = None if target is None else real_array("target", target, ndim=2)
+
+    def setup(self, context):
+        eq = context.equilibrium
+        N = eq.nsats
+        if self.K_in.shape != (2 * N, 4 * N):
+            raise DimensionError(f"K has shape {self.K_in.shape}: expected ({2 * N}, {4 * N}) "
+                                 f"for {N} satellites (u = K x, in-plane)", field="K")
+        self.K = self.K_in
+        if self.target_in is None:
+            self.target = np.array(eq.positions)
+        elif self.target_in.shape != (N, 3):
+            raise DimensionError(f"target has shape {self.target_in.shape}: expected "
+                                 f"({N}, 3)", field="target")
+        else:
+            self.target = self.target_in
+        return super().setup(context)
+
+    def command(self, t, hill):
+        N = hill.shape[0]
+        x = np.concatenate([(hill[:, :2] - self.target[:, :2]).ravel(), hill[:, 3:5].ravel()])
+        u = np.zeros((N, 3))
+        u[:, :2] = (self.K @ x).reshape(N, 2)
+        return Command(thrust=u)
+
+
 class ConstantAlpha(Controller):
     """Constant exchange forces (the nominal open-loop law of Sec. III).
 

@@ -1,0 +1,22 @@
+"""Stability certificates for the linearized in-plane motion, re-checked in numpy.
+
+``certify`` / ``certify_model`` / ``certify_robust`` / ``synthesize_gains`` build
+certificates (cvxpy and a conic solver for the LMI routes, imported lazily; plain
+numpy for the modal route of uniform gains); :class:`Certificate` stores one, saves
+and loads it as JSON, and :meth:`Certificate.verify` re-checks it with numpy alone,
+so verifying needs no cvxpy.
+
+Modules: :mod:`.certificate` (object, checks), :mod:`.scaling`
+(nondimensionalization), :mod:`.modal` (modal blocks), :mod:`.lmi` (LMIs),
+:mod:`.api` (entry points), :mod:`.cli` (``momex certify`` / ``momex verify``).
+"""
+
+from .certificate import Certificate, CertificateError, NotCertifiable, model_hash, verify_file
+from .scaling import Scaling
+from .api import (certify, certify_model, certify_robust, full_gain, min_certified_gain,
+                  synthesize_gains)
+from .lmi import NotStabilizable, SolverNotAvailable
+
+__all__ = ["Certificate", "CertificateError", "NotCertifiable", "NotStabilizable",
+           "Scaling", "SolverNotAvailable", "certify", "certify_model", "certify_robust",
+           "full_gain", "min_certified_gain", "model_hash", "synthesize_gains", "verify_file"]

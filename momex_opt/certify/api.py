@@ -1,0 +1,436 @@
+"""User-facing entry points: certify, certify_model, certify_robust, synthesize_gains.
+
+Failure policy (as in :mod:`momex_opt.exceptions`): bad input (shapes, signs, an
+unknown or missing solver, a model no gain can stabilize) raises an
+:class:`~momex_opt.exceptions.InputError` subclass before any solver runs; when no
+certificate exists or the solver's answer fails :meth:`Certificate.verify`,
+:class:`~momex_opt.certify.NotCertifiable` (a :class:`SolveFailed`) is raised with the
+failed attempt in ``.result`` (``check=False`` returns it instead, ``success=False``).
+"""
+
+import time
+
+import numpy as np
+
+from .._validate import gain, real_scalar
+from ..exceptions import InputError
+from ..formation import Equilibrium
+from ..linear import ALONG_TRACK_VARIANTS, coupling_eigenvalues, inplane_matrices
+from .certificate import Certificate, CertificateError, NotCertifiable, pd_gain_matrix
+from .scaling import Scaling
+
+METHODS = ("auto", "modal", "lmi")
+
+
+def _check_eq(eq, name="equilibrium"):
+    if not isinstance(eq, Equilibrium):
+        raise InputError(f"{name} = {eq!r}: must be an Equilibrium", field=name)
+
+
+def _problem(eq, name=None):
+    d = eq.to_dict()
+    d.pop("max_residual_N", None)
+    if name:
+        d["name"] = name
+    return d
+
+
+def _rate(decay_rate):
+    if decay_rate is None:
+        return None
+    return real_scalar("decay_rate", decay_rate, positive=True)
+
+
+def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", method="auto",
+            solver=None, check=True, name=None):
+    """Certify the PD-stabilized in-plane motion of a formation.
+
+    Parameters
+    ----------
+    equilibrium : Equilibrium
+    kp : float or array_like, shape (N,)
+        Proportional gain, 1/s^2 (uniform or per satellite).
+    kd : float or array_like, shape (N,)
+        Derivative gain, 1/s (>= 0). ``kd = 0`` gives at best marginal stability: the
+        certificate is then of kind ``"lyapunov"`` (a non-strict LMI, no decay rate).
+    decay_rate : float, optional
+        sigma to certify, 1/s (> 0). Default: the largest certifiable rate found by the
+        search of :mod:`~momex_opt.certify.lmi` (compare with ``spectral_abscissa``).
+    along_track : {"absolute", "relative"}
+        ``"relative"`` leaves each chain's along-track drift uncontrolled, so the full
+        state has no certificate: refused with :class:`NotCertifiable`.
+    method : {"auto", "modal", "lmi"}
+        ``"modal"``: uniform gains only, N 4 x 4 blocks solved in numpy (any N).
+        ``"lmi"``: dense LMI on the 4N-state model. ``"auto"``: modal when the gains
+        are uniform, else lmi.
+    solver : str, optional
+        For the LMI route: a cvxpy conic solver ("CLARABEL", "SCS"), or
+        "BARTELS_STEWART", the closed-form minimizer of the same analysis LMI for one
+        model with kd > 0 (see :mod:`momex_opt.certify.lmi`). Default: BARTELS_STEWART
+        when kd > 0, else CLARABEL up to 60 states and SCS above.
+    check : bool
+        Raise on failure (default) or return the failed attempt.
+    name : str, optional
+        Problem name stored in the certificate.
+
+    Returns
+    -------
+    Certificate
+        Verified (``verify()`` has passed; margins filled).
+
+    Raises
+    ------
+    InputError, DimensionError
+        Bad equilibrium, gain shapes, negative kd, unknown method or solver.
+    NotCertifiable
+        No certificate exists (e.g. kp below :func:`~momex_opt.critical_gain`) or none
+        verified.
+
+    References
+    ----------
+    Eq. (28)-(38) for the PD law and the paper's gain bounds.
+    """
+    _check_eq(equilibrium)
+    eq = equilibrium
+    N = eq.nsats
+    kp = gain("kp", kp, N)
+    kd = gain("kd", kd, N, nonnegative=True)
+    if along_track not in ALONG_TRACK_VARIANTS:
+        raise InputError(f"along_track = {along_track!r}: must be one of {ALONG_TRACK_VARIANTS}",
+                         field="along_track")
+    if method not in METHODS:
+        raise InputError(f"method = {method!r}: must be one of {METHODS}", field="method")
+    decay_rate = _rate(decay_rate)
+    lyap = bool(np.all(kd == 0))
+    if lyap and decay_rate is not None:
+        raise InputError("decay_rate given with kd = 0: an undamped loop has no decay rate "
+                         "(at best Lyapunov stability); give kd > 0", field="decay_rate")
+    if not lyap and np.any(kd == 0):
+        raise InputError("kd is zero on some satellites and not others: give kd > 0 on every "
+                         "satellite for an exponential certificate, or kd = 0 on all for a "
+                         "Lyapunov one", field="kd")
+    uniform = np.ptp(kp) == 0 and np.ptp(kd) == 0 and along_track == "absolute"
+    if method == "modal" and not uniform:
+        raise InputError("method='modal' needs uniform kp and kd with along_track='absolute'",
+                         field="method")
+    problem = _problem(eq, name)
+    if along_track == "relative":
+        msg = ("along_track='relative' leaves each chain's along-track position uncontrolled "
+               "(a neutral drift mode), so no certificate of the full in-plane state exists; "
+               "use along_track='absolute'")
+        c = Certificate(kind="lyapunov" if lyap else "exponential", form="dense", decay_rate=0.0,
+                        P=np.zeros((4 * N, 4 * N)), K=np.zeros((2 * N, 4 * N)),
+                        status="not_certifiable", success=False, message=msg, problem=problem)
+        if check:
+            raise NotCertifiable(msg, result=c)
+        return c
+    if uniform and method in ("auto", "modal"):
+        from .modal import pd_modal_certificate
+        try:
+            return pd_modal_certificate(eq, float(kp[0]), float(kd[0]), decay_rate, problem)
+        except NotCertifiable as e:
+            if check:
+                raise
+            return e.result
+    from .lmi import BARTELS_STEWART, certify_dense
+    if solver is None and not lyap:
+        solver = BARTELS_STEWART
+    A, B = inplane_matrices(eq, 0.0, 0.0)
+    K = pd_gain_matrix(kp, kd)
+    gains = {"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(), "along_track": along_track}
+    return certify_dense([A], [B], K, Scaling.for_equilibrium(eq), decay_rate, lyap, solver,
+                         gains=gains, problem=problem, check=check)
+
+
+def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling="auto",
+                  check=True):
+    """Certify users' own matrices: x' = (A + B K) x (or a polytope of (A_i, B_i)).
+
+    Parameters
+    ----------
+    A : array_like (m, m), or list of them (robust: one P for all vertices)
+        Open-loop state matrix, SI (1/s, 1/s^2 ...).
+    B : array_like (m, k), or list matching A
+    K : array_like (k, m)
+        Gain, u = K x.
+    decay_rate : float, optional
+        sigma, 1/s; default the largest certifiable found.
+    lyapunov : bool
+        Certify marginal stability with the non-strict LMI ``A^T P + P A <= 0``.
+    solver : str, optional
+    scaling : "auto", "none" or Scaling
+        "auto" balances A + B K (``Scaling.for_matrices``); "none" solves the raw
+        problem (for comparison only).
+    check : bool
+
+    Returns
+    -------
+    Certificate
+
+    Raises
+    ------
+    DimensionError
+        Non-square A, mismatched A/B/K.
+    NotCertifiable
+    """
+    from .lmi import _check_models, certify_dense
+    As = list(A) if isinstance(A, (list, tuple)) else [A]
+    Bs = list(B) if isinstance(B, (list, tuple)) else [B] * len(As)
+    if len(Bs) != len(As):
+        raise InputError(f"{len(As)} A vertices but {len(Bs)} B vertices", field="B")
+    As, Bs, K = _check_models(As, Bs, np.asarray(K, float) if K is not None else None)
+    if K is None:
+        raise InputError("K is required (use zeros for an open-loop certificate)", field="K")
+    decay_rate = _rate(decay_rate)
+    if isinstance(scaling, Scaling):
+        sc = scaling
+    elif scaling == "auto":
+        sc = Scaling.for_matrices(sum(A + B @ K for A, B in zip(As, Bs)) / len(As))
+    elif scaling == "none":
+        sc = Scaling.identity(As[0].shape[0])
+    else:
+        raise InputError(f"scaling = {scaling!r}: must be 'auto', 'none' or a Scaling",
+                         field="scaling")
+    return certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver, check=check)
+
+
+def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True):
+    """One Lyapunov matrix for several frozen models (a polytope from its vertices).
+
+    Build the vertices with e.g. masses at their bounds, separations along a
+    reconfiguration, or orbit radii; all need the same N. See the caveats on the
+    convex hull and on time variation in :mod:`momex_opt.certify.lmi`: the
+    certificate covers ``x' = A(t) x`` for ``A(t)`` anywhere in the hull of the
+    vertex matrices, even varying fast, but not models outside the hull nor the forcing
+    terms of a moving equilibrium; no rate-bounded variant is offered.
+
+    Parameters
+    ----------
+    equilibria : sequence of Equilibrium
+    kp, kd : float or array_like (N,)
+        PD gains (1/s^2, 1/s); kd > 0.
+    decay_rate : float, optional
+        1/s; default the largest certifiable.
+
+    Returns
+    -------
+    Certificate
+        Dense, with one model per vertex; the scaling uses the first vertex's n and the
+        largest formation length.
+    """
+    eqs = list(equilibria)
+    if not eqs:
+        raise InputError("equilibria is empty", field="equilibria")
+    for k, e in enumerate(eqs):
+        _check_eq(e, f"equilibria[{k}]")
+    N = eqs[0].nsats
+    if any(e.nsats != N for e in eqs):
+        raise InputError("all vertex equilibria need the same number of satellites",
+                         field="equilibria")
+    kp = gain("kp", kp, N)
+    kd = gain("kd", kd, N, nonnegative=True)
+    if np.any(kd == 0):
+        raise InputError("robust certificates are exponential: kd must be > 0", field="kd")
+    from .lmi import certify_dense
+    mats = [inplane_matrices(e, 0.0, 0.0) for e in eqs]
+    sc = Scaling.for_equilibrium(eqs[0], max(e.length_scale for e in eqs))
+    gains = {"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(), "along_track": "absolute"}
+    problem = {"vertices": [_problem(e) for e in eqs]}
+    return certify_dense([a for a, _ in mats], [b for _, b in mats], pd_gain_matrix(kp, kd), sc,
+                         _rate(decay_rate), False, solver, gains=gains, problem=problem,
+                         check=check)
+
+
+def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
+                     disturbance=None, control_weight=1.0, solver=None, check=True):
+    """State-feedback gains from LMIs (Q > 0, Y = K Q), returned with their certificate.
+
+    Parameters
+    ----------
+    model : Equilibrium or tuple (A, B)
+        A formation (its in-plane model, SI) or users' own matrices (SI).
+    decay_rate : float
+        Required closed-loop decay rate sigma, 1/s (> 0). The certificate is issued at
+        ``0.98 sigma`` (strict margin) and verified.
+    structure : {"uniform", "decentralized", "full"}
+        ``"uniform"`` (formations): one 2 x 4 gain that every satellite applies to its
+        own ``[dx, dy, dx', dy']``; 4 x 4 LMIs at the extreme coupling eigenvalues
+        (fast for any N; certificate by modal blocks). ``"decentralized"``: each
+        satellite its own 2 x 4 gain on its own state (block-diagonal Q, Y).
+        ``"full"``: unstructured K.
+    objective : {"gain", "h2", "hinf"}
+        Minimize a bound on ||K|| (nondimensional), or the H2 / H-infinity norm from a
+        disturbance acceleration input (J2-like) to z = [x; rho u] (nondimensional).
+        ``"uniform"`` supports ``"gain"`` only.
+    disturbance : array_like (m, kw), optional
+        Disturbance input matrix, SI (default: B, accelerations on every satellite axis).
+    control_weight : float
+        rho in z = [x; rho u] (nondimensional).
+    solver : str, optional
+    check : bool
+
+    Returns
+    -------
+    Certificate
+        ``K`` holds the gain (SI, u = K x; for ``"uniform"`` the 2 x 4 per-satellite
+        gain); ``stats`` holds the synthesis solve, the objective value and a
+        comparison with python-control's LQR on the same nondimensional model.
+
+    Raises
+    ------
+    DimensionError, InputError
+        Bad shapes or options, missing solver.
+    NotStabilizable
+        An unstable mode (Re s >= -sigma) is uncontrollable: no gain exists.
+    NotCertifiable
+        The LMI is infeasible / inaccurate or the result fails verify().
+    """
+    from . import lmi
+    sigma = real_scalar("decay_rate", decay_rate, positive=True)
+    rho = real_scalar("control_weight", control_weight, positive=True)
+    if structure not in ("uniform", "decentralized", "full"):
+        raise InputError(f"structure = {structure!r}: must be 'uniform', 'decentralized' or "
+                         f"'full'", field="structure")
+    if objective not in ("gain", "h2", "hinf"):
+        raise InputError(f"objective = {objective!r}: must be 'gain', 'h2' or 'hinf'",
+                         field="objective")
+    if isinstance(model, Equilibrium):
+        eq = model
+        A, B = inplane_matrices(eq, 0.0, 0.0)
+        sc = Scaling.for_equilibrium(eq)
+        problem = _problem(eq)
+        nsats = eq.nsats
+    else:
+        try:
+            A, B = model
+        except (TypeError, ValueError):
+            raise InputError("model must be an Equilibrium or a tuple (A, B)",
+                             field="model") from None
+        (A,), (B,), _ = lmi._check_models([A], [B], None)
+        eq, problem, nsats = None, None, None
+        sc = Scaling.for_matrices(A, B)
+        if structure != "full":
+            raise InputError(f"structure = {structure!r} needs an Equilibrium; users' own "
+                             f"matrices take structure='full'", field="structure")
+    if structure == "uniform" and objective != "gain":
+        raise InputError("structure='uniform' supports objective='gain' only; use "
+                         "'decentralized' or 'full' for h2 / hinf", field="objective")
+    sn = sc.rate(sigma)
+    An, Bn = sc.A(A), sc.B(B)
+    Bw = Bn if disturbance is None else sc.t0 * np.asarray(disturbance, float) * sc.su \
+        / sc.d[:, None]
+    if Bw.ndim != 2 or Bw.shape[0] != A.shape[0]:
+        from ..exceptions import DimensionError
+        raise DimensionError(f"disturbance has shape {np.shape(disturbance)}: expected "
+                             f"({A.shape[0]}, kw)", field="disturbance")
+    if structure != "uniform":
+        lmi._stabilizable(An, Bn, sn)
+    solver_name = lmi.check_solver(solver, 4 if structure == "uniform" else A.shape[0])
+    t_start = time.perf_counter()
+
+    def fail(msg, info):
+        c = Certificate(kind="exponential", form="dense", decay_rate=0.0, P=np.zeros((0, 0)),
+                        K=np.zeros((0, 0)), status=info.get("status", "not_certifiable"),
+                        success=False, message=msg, solver=solver_name, stats=info,
+                        problem=problem)
+        if check:
+            raise NotCertifiable(msg, result=c)
+        return c
+
+    if structure == "uniform":
+        from .modal import modal_certificate
+        lam = np.asarray(coupling_eigenvalues(eq)) / eq.n**2
+        K1n, info = lmi.synthesize_uniform(lam, sn, solver_name)
+        if K1n is None:
+            return fail(f"uniform synthesis LMI: status {info['status']}", info)
+        n = eq.n
+        K1 = K1n * n**2 / np.array([1.0, 1.0, n, n])[None, :]
+        try:
+            cert = modal_certificate(eq, K1, lmi.CERT_RATE_FRACTION * sigma, problem=problem)
+        except NotCertifiable as e:
+            return fail(f"synthesized gain did not verify: {e}", info)
+        Kfull_n = sc.K(_block_to_full(K1, nsats))
+    else:
+        Kn, Qn, info = lmi.synthesize_dense(An, Bn, sn, objective, structure, Bw, rho,
+                                            solver_name, nsats)
+        if Kn is None:
+            return fail(f"synthesis LMI ({structure}, {objective}): status {info['status']}",
+                        info)
+        K = sc.K_to_si(Kn)
+        Pn = np.linalg.inv(Qn)
+        cert = Certificate(kind="exponential", form="dense",
+                           decay_rate=lmi.CERT_RATE_FRACTION * sigma,
+                           P=sc.P_to_si(0.5 * (Pn + Pn.T)), K=K, models=[{"A": A, "B": B}],
+                           scaling=sc.to_dict(), gains={"type": "matrix", "structure": structure},
+                           problem=problem, solver=solver_name, iterations=info["iterations"],
+                           solve_time=info["solve_time"],
+                           spectral_abscissa=float(np.linalg.eigvals(A + B @ K).real.max()))
+        from .certificate import model_hash
+        cert.model_hash = model_hash(cert.models, None, problem)
+        try:
+            cert.verify()
+        except CertificateError as e:
+            return fail(f"synthesized gain: optimal but the certificate check failed: {e}", info)
+        Kfull_n = Kn
+    cert.stats = {"synthesis": info, "structure": structure, "objective": objective,
+                  "requested_decay_rate": sigma, "wall_time": time.perf_counter() - t_start}
+    if A.shape[0] <= 200:
+        lq = lmi.lqr_comparison(An, Bn, rho)
+        cert.stats["lqr"] = {"abscissa": sc.rate_to_si(lq["abscissa_nd"]),
+                             "gain_norm_nd": lq["gain_norm_nd"],
+                             "K": sc.K_to_si(lq["K"]).tolist()}
+        cert.stats["lmi_gain_norm_nd"] = float(np.linalg.norm(Kfull_n, 2))
+        cert.stats["lmi_abscissa"] = float(
+            np.linalg.eigvals(An + Bn @ Kfull_n).real.max()) / sc.t0
+    cert.message = (f"synthesized ({structure}, {objective}); certified decay rate "
+                    f"{cert.decay_rate:.6g} 1/s")
+    return cert
+
+
+def _block_to_full(K1, N):
+    """Full (2N, 4N) gain in the state order of :mod:`momex_opt.linear` from a 2 x 4 block."""
+    from .certificate import satellite_major_permutation
+    perm = satellite_major_permutation(N)
+    Ks = np.kron(np.eye(N), np.asarray(K1, float))     # acts on x_sat = x[perm]
+    K = np.zeros((2 * N, 4 * N))
+    K[:, perm] = Ks
+    return K
+
+
+def full_gain(cert):
+    """The (2N, 4N) gain matrix (SI, u = K x) of a certificate (expands a modal 2 x 4)."""
+    if cert.form == "modal":
+        return _block_to_full(cert.K, len(cert.modal["masses"]))
+    return np.asarray(cert.K, float)
+
+
+def min_certified_gain(equilibrium, kd, lo, hi, rtol=1e-3, method="lmi", solver=None):
+    """Smallest uniform kp (1/s^2) in [lo, hi] that gets a verified certificate (bisection).
+
+    Compare with :func:`~momex_opt.critical_gain`: the two must agree (the LMI route
+    is exact for a single model). ``lo`` must be refused and ``hi`` certified.
+
+    Returns
+    -------
+    float
+        The smallest certified kp found, within ``rtol`` relative of the threshold.
+    """
+    kd = real_scalar("kd", kd, positive=True)
+
+    def ok(kp):
+        try:
+            certify(equilibrium, kp, kd, method=method, solver=solver)
+            return True
+        except NotCertifiable:
+            return False
+    if ok(lo):
+        raise InputError(f"lo = {lo}: already certified; lower it", field="lo")
+    if not ok(hi):
+        raise InputError(f"hi = {hi}: not certified; raise it", field="hi")
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi

@@ -1,0 +1,487 @@
+"""Analysis, robust and synthesis LMIs (cvxpy formulates, a conic solver solves).
+
+Every LMI is built on the nondimensional model of :mod:`momex_opt.certify.scaling`
+and every answer becomes a :class:`~momex_opt.certify.Certificate` only after
+:meth:`~momex_opt.certify.Certificate.verify` passes; cvxpy is imported here, lazily,
+and nowhere on the verify path.
+
+Formulations (nondimensional A, B; s = sigma t0)
+------------------------------------------------
+Analysis, exponential
+    ``A_i^T P + P A_i + 2 s P <= -I`` for every vertex, minimize ``trace P``. The
+    ``-I`` normalizes the homogeneous LMI and gives the residual a margin; ``P > 0``
+    is implied (Lyapunov's inertia theorem, each ``A_i + s I`` being Hurwitz, which is
+    checked in numpy first), so only one PSD cone per vertex is needed.
+Analysis, Lyapunov (marginal)
+    ``P >= I``, ``A_i^T P + P A_i <= 0``: a non-strict LMI, labelled ``"lyapunov"``.
+Largest certifiable rate
+    Search over ``s = f (-alpha)`` for the fractions in ``RATE_FRACTIONS`` (alpha the
+    largest spectral abscissa of the vertices), which bounds every certifiable s;
+    the first that solves OPTIMAL and verifies is returned (a coarse bisection; for
+    one model the supremum is exactly ``-alpha``).
+Analysis of one model without a conic solver
+    For a single model the minimum-trace solution of the exponential analysis LMI is
+    known in closed form: if ``A_s = A + s I`` is Hurwitz, every feasible P satisfies
+    ``A_s^T P + P A_s = -I - R`` with ``R >= 0``, so ``P = P0 + int e^{A_s^T t} R
+    e^{A_s t} dt >= P0`` where ``A_s^T P0 + P0 A_s = -I``: P0 is the least element of
+    the feasible set in the Loewner order, hence the unique minimizer of ``trace P``.
+    ``solver="BARTELS_STEWART"`` computes P0 with
+    ``scipy.linalg.solve_continuous_lyapunov`` (O(m^3) once, no interior-point
+    iterations on an m(m+1)/2-variable cone) and hands it to the same check; the
+    conic solvers remain for several vertices (robust), the marginal (kd = 0) LMI and
+    synthesis, and the tests compare the two routes on the same LMI.
+Synthesis (Q > 0, Y = K Q)
+    ``A Q + Q A^T + B Y + Y^T B^T + 2 s Q <= 0``, ``Q >= I`` and one objective:
+    ``"gain"``: minimize t with ``[[t I, Y], [Y^T, I]] >= 0`` (so ||K|| <= ||Y|| <= sqrt t);
+    ``"h2"``: add ``Bw Bw^T`` to the decay LMI and minimize ``trace Q + rho^2 trace W``
+    with ``[[W, Y], [Y^T, Q]] >= 0`` (H2 bound from w to z = [x; rho u]);
+    ``"hinf"``: bounded-real lemma with gamma minimized, decay LMI kept.
+    The certificate is then issued at ``CERT_RATE_FRACTION * sigma`` (which gives the
+    residual a strict margin ``-2 (1 - f) s Q``) and re-verified.
+Structures
+    ``"full"``: dense Q, Y. ``"decentralized"``: Q and Y block diagonal per satellite
+    (each satellite's own 2 x 4 gain on its own state; Q = Pi^T blkdiag(Q_i) Pi).
+    ``"uniform"`` (formations only): one 4 x 4 Q and 2 x 4 Y for every satellite; the
+    coupling enters affinely through its eigenvalues, so the LMI at the two extreme
+    eigenvalues covers every modal block (4 x 4 LMIs whatever N).
+
+Robust certificates and time variation
+--------------------------------------
+:func:`certify_robust` finds one P for all vertex models. A common quadratic
+Lyapunov function certifies every model in the *convex hull* of the vertex matrices,
+and even ``x' = A(t) x`` with ``A(t)`` moving arbitrarily fast inside that hull. It
+does **not** certify (i) models outside the hull: when A depends non-affinely on the
+parameters (masses, separations, orbit radius all enter through alpha/(m d) and n),
+the vertices of a parameter box need not contain the family -- pass enough sampled
+models; (ii) the error dynamics about a *moving* equilibrium (a reconfiguration),
+which has forcing terms from the reference's motion that a frozen-time certificate
+ignores. No rate-bounded (parameter-dependent Lyapunov) variant is offered.
+"""
+
+import time
+import warnings
+
+import numpy as np
+
+from ..exceptions import InputError
+from .certificate import Certificate, CertificateError, NotCertifiable, model_hash
+from .scaling import Scaling
+
+RATE_FRACTIONS = (0.99, 0.9, 0.7, 0.5, 0.25, 0.1)
+CERT_RATE_FRACTION = 0.98
+DEFAULT_DENSE_SOLVER_LIMIT = 60   # states; above, SCS is the default (Clarabel too slow)
+
+
+class SolverNotAvailable(InputError):
+    """The requested conic solver (or cvxpy itself) is not installed."""
+
+
+class NotStabilizable(InputError):
+    """No state feedback can stabilize the model (an uncontrollable unstable mode)."""
+
+
+def _cvxpy():
+    try:
+        import cvxpy
+    except ImportError:
+        raise SolverNotAvailable("cvxpy is not installed: LMI certification needs it "
+                                 "(Certificate.verify and `momex verify` do not)",
+                                 field="solver") from None
+    return cvxpy
+
+
+#: not a conic solver: the closed-form optimum of the single-model analysis LMI (see above)
+BARTELS_STEWART = "BARTELS_STEWART"
+
+
+def check_solver(solver, nstates, allow_closed_form=False):
+    """Return the solver name to use (upper case) or raise :class:`SolverNotAvailable`.
+
+    ``allow_closed_form``: accept ``"BARTELS_STEWART"`` (single-model exponential analysis).
+    """
+    if not isinstance(solver, (str, type(None))):
+        raise InputError(f"solver = {solver!r}: must be a solver name", field="solver")
+    if solver is not None and solver.upper().replace("-", "_") == BARTELS_STEWART:
+        if not allow_closed_form:
+            raise InputError(f"solver = {solver!r} solves the single-model exponential "
+                             f"analysis LMI only (one model, kd > 0); use CLARABEL or SCS "
+                             f"here", field="solver")
+        return BARTELS_STEWART
+    cp = _cvxpy()
+    installed = cp.installed_solvers()
+    if solver is None:
+        solver = "CLARABEL" if nstates <= DEFAULT_DENSE_SOLVER_LIMIT else "SCS"
+    name = solver.upper()
+    if name not in installed:
+        raise SolverNotAvailable(f"solver = {solver!r} is not installed; installed conic "
+                                 f"solvers: {sorted(installed)}", field="solver")
+    if name not in ("CLARABEL", "SCS", "MOSEK", "CVXOPT", "COPT", "SDPA"):
+        raise SolverNotAvailable(f"solver = {solver!r} cannot solve semidefinite programs; "
+                                 f"use CLARABEL or SCS", field="solver")
+    return name
+
+
+def _solve(prob, solver, **opts):
+    """Solve, never raise for numerical trouble; return (status, info dict)."""
+    cp = _cvxpy()
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)   # the status says it
+            prob.solve(solver=solver, **opts)
+        status = prob.status
+    except cp.error.SolverError as e:
+        status = "solver_error"
+        msg = str(e)
+    else:
+        msg = ""
+    st = getattr(prob, "solver_stats", None)
+    info = {"solver": solver, "status": status, "message": msg,
+            "wall_time": time.perf_counter() - t0,
+            "solve_time": getattr(st, "solve_time", None) if st else None,
+            "iterations": getattr(st, "num_iters", None) if st else None}
+    return status, info
+
+
+def _check_models(As, Bs, K):
+    As = [np.asarray(A, float) for A in As]
+    Bs = [np.asarray(B, float) for B in Bs]
+    if not As:
+        raise InputError("no model given", field="A")
+    m = As[0].shape[0] if As[0].ndim == 2 else -1
+    for k, (A, B) in enumerate(zip(As, Bs)):
+        if A.ndim != 2 or A.shape[0] != A.shape[1]:
+            from ..exceptions import DimensionError
+            raise DimensionError(f"A[{k}] has shape {A.shape}: must be square (nstates, nstates)",
+                                 field="A")
+        if A.shape[0] != m:
+            from ..exceptions import DimensionError
+            raise DimensionError(f"A[{k}] has shape {A.shape}: all vertices need ({m}, {m})",
+                                 field="A")
+        if B.ndim != 2 or B.shape[0] != m:
+            from ..exceptions import DimensionError
+            raise DimensionError(f"B[{k}] has shape {B.shape}: expected ({m}, ninputs)", field="B")
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+            raise InputError(f"A[{k}] or B[{k}] has non-finite entries", field="A")
+    if len({B.shape[1] for B in Bs}) != 1:
+        from ..exceptions import DimensionError
+        raise DimensionError("B vertices have different numbers of inputs", field="B")
+    if K is not None:
+        K = np.asarray(K, float)
+        if K.shape != (Bs[0].shape[1], m):
+            from ..exceptions import DimensionError
+            raise DimensionError(f"K has shape {K.shape}: expected ({Bs[0].shape[1]}, {m}) "
+                                 f"(ninputs, nstates), u = K x", field="K")
+        if not np.all(np.isfinite(K)):
+            raise InputError("K has non-finite entries", field="K")
+    return As, Bs, K
+
+
+# ------------------------------------------------------------------ analysis
+def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=None,
+                  gains=None, problem=None, check=True):
+    """Dense LMI certificate for x' = (A_i + B_i K) x, i over vertices (see module doc).
+
+    Parameters
+    ----------
+    As, Bs : list of ndarray
+        Open-loop vertices, SI.
+    K : ndarray (ninputs, nstates)
+        Gain, SI, u = K x.
+    scaling : Scaling
+        Map to solver units (``Scaling.identity`` for the raw problem).
+    decay_rate : float, optional
+        sigma, 1/s; None searches for the largest (``RATE_FRACTIONS``).
+    lyapunov : bool
+        Certify marginal stability with the non-strict LMI instead.
+    solver : str, optional
+    gains, problem : dict, optional
+        Stored in the certificate.
+    check : bool
+        Raise :class:`NotCertifiable` on failure (else return the failed Certificate).
+
+    Returns
+    -------
+    Certificate
+    """
+    As, Bs, K = _check_models(As, Bs, K)
+    m = As[0].shape[0]
+    solver = check_solver(solver, m, allow_closed_form=(len(As) == 1 and not lyapunov))
+    Acl = [A + B @ K for A, B in zip(As, Bs)]
+    Ans = [scaling.A(A) for A in Acl]
+    alpha_nd = max(float(np.linalg.eigvals(A).real.max()) for A in Ans)
+    models = [{"A": A, "B": B} for A, B in zip(As, Bs)]
+    base = dict(form="dense", K=K, models=models, scaling=scaling.to_dict(),
+                gains=gains or {"type": "matrix"}, problem=problem,
+                model_hash=model_hash(models, None, problem),
+                spectral_abscissa=scaling.rate_to_si(alpha_nd), solver=solver)
+    kind = "lyapunov" if lyapunov else "exponential"
+
+    def failed(msg, info=None, P=None):
+        info = info or {}
+        c = Certificate(kind=kind, decay_rate=0.0, P=np.zeros((m, m)) if P is None else P,
+                        status=info.get("status", "not_certifiable"), success=False, message=msg,
+                        iterations=info.get("iterations"), solve_time=info.get("solve_time"),
+                        **base)
+        if check:
+            raise NotCertifiable(msg, result=c)
+        return c
+
+    scale = max(float(np.abs(np.linalg.eigvals(A)).max()) for A in Ans) or 1.0
+    if lyapunov:
+        if alpha_nd > 1e-9 * scale:
+            return failed(f"closed loop unstable: spectral abscissa "
+                          f"{scaling.rate_to_si(alpha_nd):.3e} 1/s > 0")
+        cp = _cvxpy()
+        P = cp.Variable((m, m), symmetric=True)
+        conservative = max(float(np.abs(np.linalg.eigvals(A).real).max()) for A in Ans) \
+            <= 1e-9 * scale
+        # all eigenvalues imaginary: every feasible P has A^T P + P A = 0 exactly, and the
+        # inequality form has no interior (interior-point solvers end inaccurate)
+        cons = [P >> np.eye(m)]
+        for A in Ans:
+            R = A.T @ P + P @ A
+            # upper triangle only: the lower one repeats it (duplicate rows upset Clarabel)
+            cons += ([cp.upper_tri(R) == 0, cp.diag(R) == 0] if conservative else [R << 0])
+        prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
+        status, info = _solve(prob, solver)
+        candidates = []
+        if status == "optimal" and P.value is not None:
+            candidates.append((P.value, solver, "non-strict LMI A^T P + P A <= 0"))
+        if conservative and len(Ans) == 1:
+            # fallback for the degenerate equality-constrained SDP: the exact quadratic
+            # invariant Re(V^-H V^-1) of a diagonalizable conservative A (numpy); it is
+            # judged by the same non-strict check
+            try:
+                W = np.linalg.inv(np.linalg.eig(Ans[0])[1])
+                Pi = np.real(W.conj().T @ W)
+                candidates.append((0.5 * (Pi + Pi.T) / np.abs(Pi).max(),
+                                   "numpy (eigenvector invariant)",
+                                   f"non-strict LMI A^T P + P A <= 0; {solver}: {status}"))
+            except np.linalg.LinAlgError:
+                pass
+        errors = [] if candidates and candidates[0][1] == solver else [f"{solver}: {status}"]
+        for Pn, who, how in candidates:
+            cert = Certificate(kind="lyapunov", decay_rate=0.0, P=scaling.P_to_si(Pn),
+                               iterations=info["iterations"], solve_time=info["solve_time"],
+                               message=f"marginal (Lyapunov) stability: {how}, no decay rate",
+                               stats=info, **{**base, "solver": who})
+            try:
+                cert.verify()
+                return cert
+            except CertificateError as e:
+                errors.append(f"{who}: check failed ({e})")
+        return failed("no Lyapunov certificate: " + "; ".join(errors), info)
+
+    if not alpha_nd < 0:
+        return failed(f"closed loop not asymptotically stable: spectral abscissa "
+                      f"{scaling.rate_to_si(alpha_nd):.3e} 1/s >= 0, so no decay rate exists")
+    if decay_rate is not None:
+        sns = [scaling.rate(float(decay_rate))]
+        if not sns[0] < -alpha_nd:
+            return failed(f"decay_rate {decay_rate:.6g} 1/s >= -spectral abscissa "
+                          f"{-scaling.rate_to_si(alpha_nd):.6g} 1/s: no certificate can exist")
+    else:
+        sns = [f * -alpha_nd for f in RATE_FRACTIONS]
+    if solver == BARTELS_STEWART:
+        import scipy.linalg
+
+        def solve_at(sn):
+            t0 = time.perf_counter()
+            As_ = Ans[0] + sn * np.eye(m)
+            Pv = scipy.linalg.solve_continuous_lyapunov(As_.T, -np.eye(m))
+            ok = bool(np.all(np.isfinite(Pv)))
+            return ("optimal" if ok else "solver_error"), (0.5 * (Pv + Pv.T) if ok else None), {
+                "solver": solver, "status": "optimal" if ok else "solver_error",
+                "message": "closed-form minimizer of trace P (Lyapunov equation)",
+                "wall_time": time.perf_counter() - t0, "solve_time": time.perf_counter() - t0,
+                "iterations": 0}
+    else:
+        cp = _cvxpy()
+        P = cp.Variable((m, m), symmetric=True)
+        s = cp.Parameter(nonneg=True)
+        cons = [A.T @ P + P @ A + 2 * s * P << -np.eye(m) for A in Ans]
+        prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
+
+        def solve_at(sn):
+            s.value = sn
+            status, info = _solve(prob, solver)
+            return status, P.value, info
+    tried = []
+    total = 0.0
+    for sn in sns:
+        status, Pval, info = solve_at(sn)
+        total += info["solve_time"] or 0.0
+        if status != "optimal" or Pval is None:
+            tried.append(f"s={sn:.4g}: {status}")
+            continue
+        cert = Certificate(kind="exponential", decay_rate=scaling.rate_to_si(sn),
+                           P=scaling.P_to_si(Pval), iterations=info["iterations"],
+                           solve_time=total, stats={**info, "tried": tried}, **base)
+        try:
+            cert.verify()
+        except CertificateError as e:
+            tried.append(f"s={sn:.4g}: optimal but check failed ({e})")
+            continue
+        cert.message = (f"decay rate {cert.decay_rate:.6g} 1/s = "
+                        f"{sn / -alpha_nd:.4g} x (-spectral abscissa)")
+        return cert
+    info = dict(info)
+    info["solve_time"] = total
+    return failed("no certificate: " + "; ".join(tried), info)
+
+
+# ------------------------------------------------------------------ synthesis
+def _stabilizable(An, Bn, sn):
+    """PBH test on the modes with Re >= -sn; raise NotStabilizable if one is uncontrollable."""
+    m = An.shape[0]
+    w = np.linalg.eigvals(An)
+    scale = max(float(np.abs(w).max()), 1.0)
+    for lam in w[w.real >= -sn - 1e-12 * scale]:
+        M = np.hstack([An - lam * np.eye(m), Bn.astype(complex)])
+        sv = np.linalg.svd(M, compute_uv=False)
+        if sv[-1] <= 1e-9 * max(sv[0], 1.0):
+            raise NotStabilizable(
+                f"no gain can stabilize this model at decay rate s = {sn:.4g} "
+                f"(nondimensional): the mode s = {lam:.4g} is uncontrollable from B "
+                f"(PBH rank test)", field="B")
+
+
+def _perm_matrix(perm):
+    Pi = np.zeros((perm.size, perm.size))
+    Pi[np.arange(perm.size), perm] = 1.0
+    return Pi
+
+
+def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rho=1.0,
+                     solver=None, nsats=None):
+    """Solve a synthesis LMI in nondimensional units; returns (Kn, Qn, info).
+
+    Parameters
+    ----------
+    An, Bn : ndarray
+        Nondimensional open-loop model.
+    sn : float
+        Nondimensional decay rate (> 0).
+    objective : {"gain", "h2", "hinf"}
+    structure : {"full", "decentralized"}
+        ``"decentralized"`` needs ``nsats`` and the in-plane state order.
+    Bw : ndarray, optional
+        Disturbance input (nondimensional); default ``Bn``.
+    rho : float
+        Weight of u in z = [x; rho u].
+    """
+    cp = _cvxpy()
+    m, k = Bn.shape
+    Bw = Bn if Bw is None else Bw
+    if structure == "full":
+        Q = cp.Variable((m, m), symmetric=True)
+        Y = cp.Variable((k, m))
+        Qe, Ye = Q, Y
+    elif structure == "decentralized":
+        from .certificate import satellite_major_permutation
+        if nsats is None or m != 4 * nsats or k != 2 * nsats:
+            raise InputError("structure='decentralized' needs the in-plane model of a "
+                             "formation (4N states, 2N inputs)", field="structure")
+        Pi = _perm_matrix(satellite_major_permutation(nsats))
+        Qs = [cp.Variable((4, 4), symmetric=True) for _ in range(nsats)]
+        Ys = [cp.Variable((2, 4)) for _ in range(nsats)]
+        Qe = Pi.T @ cp.bmat([[Qs[i] if i == j else np.zeros((4, 4)) for j in range(nsats)]
+                             for i in range(nsats)]) @ Pi
+        Ye = cp.bmat([[Ys[i] if i == j else np.zeros((2, 4)) for j in range(nsats)]
+                      for i in range(nsats)]) @ Pi
+        Q, Y = Qe, Ye
+    else:
+        raise InputError(f"structure = {structure!r}: must be 'full', 'decentralized' or "
+                         f"'uniform'", field="structure")
+    Lyap = An @ Qe + Qe @ An.T + Bn @ Ye + Ye.T @ Bn.T
+    cons = [Qe >> np.eye(m)]
+    if objective == "gain":
+        t = cp.Variable()
+        cons += [Lyap + 2 * sn * Qe << 0, cp.bmat([[t * np.eye(k), Ye], [Ye.T, np.eye(m)]]) >> 0]
+        obj = t
+    elif objective == "h2":
+        W = cp.Variable((k, k), symmetric=True)
+        cons += [Lyap + 2 * sn * Qe + Bw @ Bw.T << 0, cp.bmat([[W, Ye], [Ye.T, Qe]]) >> 0]
+        obj = cp.trace(Qe) + rho**2 * cp.trace(W)
+    elif objective == "hinf":
+        g = cp.Variable()
+        kw = Bw.shape[1]
+        Cz = np.vstack([np.eye(m), np.zeros((k, m))])
+        Dz = np.vstack([np.zeros((m, k)), rho * np.eye(k)])
+        Z = Cz @ Qe + Dz @ Ye
+        nz = m + k
+        cons += [Lyap + 2 * sn * Qe << 0,
+                 cp.bmat([[Lyap, Bw, Z.T], [Bw.T, -g * np.eye(kw), np.zeros((kw, nz))],
+                          [Z, np.zeros((nz, kw)), -g * np.eye(nz)]]) << 0]
+        obj = g
+    else:
+        raise InputError(f"objective = {objective!r}: must be 'gain', 'h2' or 'hinf'",
+                         field="objective")
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    status, info = _solve(prob, solver)
+    info["objective"] = float(prob.value) if prob.value is not None and status == "optimal" \
+        else None
+    if status != "optimal" or Qe.value is None:
+        return None, None, info
+    Qv = 0.5 * (Qe.value + Qe.value.T)
+    Kn = np.linalg.solve(Qv, Ye.value.T).T       # K = Y Q^-1
+    if structure == "decentralized":              # exact zeros off the satellite blocks
+        from .certificate import satellite_major_permutation
+        perm = satellite_major_permutation(nsats)
+        Ks = Kn[:, perm]
+        mask = np.kron(np.eye(nsats), np.ones((2, 4)))
+        Kn = np.zeros_like(Kn)
+        Kn[:, perm] = Ks * mask
+    return Kn, Qv, info
+
+
+def synthesize_uniform(lam_nd, sn, solver=None):
+    """One per-satellite gain for every modal block: 4 x 4 LMIs at the extreme eigenvalues.
+
+    Parameters
+    ----------
+    lam_nd : array_like
+        Coupling eigenvalues / n^2 (only min and max matter: the LMI is affine in lambda).
+    sn : float
+        Nondimensional decay rate.
+
+    Returns
+    -------
+    K1n : ndarray (2, 4) or None
+        Nondimensional gain on ``[x, y, x'/n, y'/n]`` (accelerations in units of n^2).
+    info : dict
+    """
+    from .certificate import BLOCK_B, modal_block
+    cp = _cvxpy()
+    Q = cp.Variable((4, 4), symmetric=True)
+    Y = cp.Variable((2, 4))
+    t = cp.Variable()
+    lam_nd = np.asarray(lam_nd, float)
+    cons = [Q >> np.eye(4), cp.bmat([[t * np.eye(2), Y], [Y.T, np.eye(4)]]) >> 0]
+    for lam in {float(lam_nd.min()), float(lam_nd.max())}:
+        A = modal_block(lam, 1.0)
+        cons.append(A @ Q + Q @ A.T + BLOCK_B @ Y + Y.T @ BLOCK_B.T + 2 * sn * Q << 0)
+    prob = cp.Problem(cp.Minimize(t), cons)
+    status, info = _solve(prob, solver)
+    info["objective"] = float(prob.value) if status == "optimal" else None
+    if status != "optimal" or Q.value is None:
+        return None, info
+    Qv = 0.5 * (Q.value + Q.value.T)
+    return np.linalg.solve(Qv, Y.value.T).T, info
+
+
+def lqr_comparison(An, Bn, rho=1.0):
+    """python-control's LQR on the nondimensional model (Q = I, R = rho^2 I).
+
+    Returns
+    -------
+    dict
+        ``K`` (nondimensional, u = K x), ``abscissa_nd``, ``gain_norm_nd``.
+    """
+    import control
+    m, k = Bn.shape
+    Kl, _, _ = control.lqr(An, Bn, np.eye(m), rho**2 * np.eye(k))
+    Kl = -np.asarray(Kl)
+    return {"K": Kl, "abscissa_nd": float(np.linalg.eigvals(An + Bn @ Kl).real.max()),
+            "gain_norm_nd": float(np.linalg.norm(Kl, 2))}
