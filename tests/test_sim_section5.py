@@ -6,6 +6,7 @@ start of the reference orbit, in-plane gain of Fig. 10).
 """
 
 import json
+import math
 import os
 
 import numpy as np
@@ -75,6 +76,16 @@ def test_fig7_higher_gain_reduces_deviation(summary):
         assert b < a / 5
     # "maximum out-of-plane deviations are reduced" (the paper: "by a fifth")
     assert f7["max_outofplane_deviation_m"][0] < f6["max_outofplane_deviation_m"][0]
+
+
+def test_fig8_j2_depends_on_inclination(summary):
+    # The paper shows Fig. 8 (13.01 n^2, J2) stable, 0.01 n^2 above the J2-free bound.
+    # Here, at the default 45 deg / j2_mean, J2 lifts the bound above 13.01 n^2 and the
+    # run grows (docs/j2_gain_study.md); near-polar, J2 lowers it and the run is bounded.
+    # Reported as found, not tuned to match the figure.
+    assert summary["fig8"]["unstable_by_growth_criterion"]
+    polar = run_case("fig8", inclination=math.radians(90.0))
+    assert polar.success and not is_unstable(polar)
 
 
 def test_fig9_five_craft_below_bound_unstable(summary):
