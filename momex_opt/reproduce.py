@@ -52,6 +52,38 @@ def gain_verdicts(problem):
     return out
 
 
+def gain_certificates(problem, folder=None):
+    """A Lyapunov certificate for each gain of the problem, or the reason there is none.
+
+    Uses :func:`momex_opt.certify` (modal blocks for these uniform gains; kd = 0 gives at
+    best a marginal, ``"lyapunov"`` certificate). Each certificate found is re-checked by
+    ``verify()`` and, when ``folder`` is given, saved there as
+    ``<problem>_kp<value>n2.certificate.json``. Only for absolute along-track control
+    (the relative variant has a neutral drift mode and no certificate).
+    """
+    from .certify import NotCertifiable, certify
+    eq = problem.equilibrium
+    n2 = eq.n**2
+    out = []
+    if problem.along_track != "absolute":
+        return out
+    for kp in problem.kp:
+        row = {"kp_n2": kp / n2, "kd_per_s": problem.kd}
+        try:
+            cert = certify(eq, kp, problem.kd, name=problem.name)
+        except NotCertifiable as e:
+            row.update(certified=False, reason=str(e))
+        else:
+            row.update(certified=bool(cert.verify()), kind=cert.kind,
+                       decay_rate_per_s=cert.decay_rate, model_hash=cert.model_hash)
+            if folder is not None:
+                name = f"{problem.name}_kp{kp / n2:g}n2.certificate.json"
+                cert.save(Path(folder) / name)
+                row["file"] = name
+        out.append(row)
+    return out
+
+
 def paper_checks():
     """Numbers quoted in Secs. II-IV, recomputed. ``paper`` is the paper's printed value."""
     rows = []
@@ -154,6 +186,13 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
                      {"nsats": eq.nsats, "alpha_N": eq.alpha.tolist()},
                      "stability": stability_report(eq, kd=p.kd, along_track=p.along_track),
                      "gains": gain_verdicts(p)}
+            if p.kp and eq.nsats <= 1000:
+                (tmp / "certificates").mkdir(exist_ok=True)
+                entry["certificates"] = gain_certificates(p, tmp / "certificates")
+                for g, c in zip(entry["gains"], entry["certificates"]):
+                    if c["certified"] and not g["stable_exact"]:
+                        raise AssertionError(f"{p.name}: certificate at kp = {c['kp_n2']} n^2 "
+                                             f"outside the exact stable set")
             summary["problems"][p.name] = entry
             say(f"{p.name}: N = {eq.nsats}, critical Kp = "
                 f"{entry['stability']['critical_gain_n2']:.4f} n^2")
