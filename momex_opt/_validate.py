@@ -55,13 +55,13 @@ def real_array(name, value, *, shape=None, ndim=None, positive=False, nonnegativ
     bad = ~np.isfinite(arr)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise InputError(f"{name}{list(idx)} = {arr[idx]}: must be finite", field=name)
+        raise InputError(f"{_at(name, idx)} = {arr[idx]}: must be finite", field=name)
     if positive and (arr <= 0).any():
         idx = tuple(int(i) for i in np.argwhere(arr <= 0)[0])
-        raise InputError(f"{name}{list(idx)} = {arr[idx]}: must be > 0", field=name)
+        raise InputError(f"{_at(name, idx)} = {arr[idx]}: must be > 0", field=name)
     if nonnegative and (arr < 0).any():
         idx = tuple(int(i) for i in np.argwhere(arr < 0)[0])
-        raise InputError(f"{name}{list(idx)} = {arr[idx]}: must be >= 0", field=name)
+        raise InputError(f"{_at(name, idx)} = {arr[idx]}: must be >= 0", field=name)
     return arr
 
 
@@ -75,6 +75,11 @@ def gain(name, value, nsats, *, nonnegative=False):
             f"{name} has shape {arr.shape}: expected a scalar or shape ({nsats},), one per satellite",
             field=name)
     return arr
+
+
+def _at(name, idx):
+    """``name[i, j]`` for an element, plain ``name`` for a scalar."""
+    return f"{name}{list(idx)}" if idx else name
 
 
 def _fmt_shape(shape):

@@ -125,6 +125,9 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
             raise NotCertifiable(msg, result=c)
         return c
     if uniform and method in ("auto", "modal"):
+        if solver is not None:   # the modal route needs none; still refuse a bad name
+            from .lmi import check_solver
+            check_solver(solver, 4 * N, allow_closed_form=True)
         from .modal import pd_modal_certificate
         try:
             return pd_modal_certificate(eq, float(kp[0]), float(kd[0]), decay_rate, problem)
@@ -317,12 +320,13 @@ def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
                          "'decentralized' or 'full' for h2 / hinf", field="objective")
     sn = sc.rate(sigma)
     An, Bn = sc.A(A), sc.B(B)
-    Bw = Bn if disturbance is None else sc.t0 * np.asarray(disturbance, float) * sc.su \
-        / sc.d[:, None]
-    if Bw.ndim != 2 or Bw.shape[0] != A.shape[0]:
+    Bw = Bn if disturbance is None else np.asarray(disturbance, float)
+    if Bw.ndim != 2 or Bw.shape[0] != A.shape[0]:   # checked before scaling (no broadcast)
         from ..exceptions import DimensionError
         raise DimensionError(f"disturbance has shape {np.shape(disturbance)}: expected "
                              f"({A.shape[0]}, kw)", field="disturbance")
+    if disturbance is not None:
+        Bw = sc.t0 * Bw * sc.su / sc.d[:, None]
     if structure != "uniform":
         lmi._stabilizable(An, Bn, sn)
     solver_name = lmi.check_solver(solver, 4 if structure == "uniform" else A.shape[0])

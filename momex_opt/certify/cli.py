@@ -11,7 +11,7 @@ problem file's formation under uniform (one value) or per-satellite (N values) P
 gains. Without ``--kp``/``--kp-n2`` the file's ``[control]`` kp is used when it is a
 single value or one per satellite (a file listing gains to study asks you to pick). ``verify`` needs numpy only (no
 cvxpy). Exit status: 0 certified / verified, 1 refused (no certificate, or a failed
-check), 2 bad input.
+check, or a file that is not a certificate), 2 bad input (including a missing file).
 """
 
 import json
@@ -58,7 +58,11 @@ def cmd_certify(args):
 
 
 def cmd_verify(args):
+    from pathlib import Path
+    from ..exceptions import InputError
     from .certificate import Certificate, CertificateError
+    if not Path(args.cert).is_file():
+        raise InputError(f"cert = {args.cert!r}: no such file", field="cert")
     try:
         cert = Certificate.load(args.cert)
         cert.verify()

@@ -32,8 +32,12 @@ Analysis of one model without a conic solver
     synthesis, and the tests compare the two routes on the same LMI.
 Synthesis (Q > 0, Y = K Q)
     ``A Q + Q A^T + B Y + Y^T B^T + 2 s Q <= 0``, ``Q >= I`` and one objective:
-    ``"gain"``: minimize t with ``[[t I, Y], [Y^T, I]] >= 0`` (so ||K|| <= ||Y|| <= sqrt t);
+    ``"gain"``: minimize t with ``[[t I, Y], [Y^T, I]] >= 0`` (so ||K|| <= ||Y|| <= sqrt t),
+    plus ``GAIN_TRACE_WEIGHT * trace Q`` in the dense LMIs: without it the infimum of t
+    is approached as Q grows without bound along some directions, and interior-point
+    solvers end ``optimal_inaccurate`` (full structure, N = 2, 3);
     ``"h2"``: add ``Bw Bw^T`` to the decay LMI and minimize ``trace Q + rho^2 trace W``
+    (here ``Q >= 1e-6 I`` instead of ``Q >= I``: the H2 LMI fixes the scale of Q itself)
     with ``[[W, Y], [Y^T, Q]] >= 0`` (H2 bound from w to z = [x; rho u]);
     ``"hinf"``: bounded-real lemma with gamma minimized, decay LMI kept.
     The certificate is then issued at ``CERT_RATE_FRACTION * sigma`` (which gives the
@@ -69,6 +73,9 @@ from .scaling import Scaling
 
 RATE_FRACTIONS = (0.99, 0.9, 0.7, 0.5, 0.25, 0.1)
 CERT_RATE_FRACTION = 0.98
+H2_Q_FLOOR = 1e-6     # Q >= 1e-6 I (nondimensional) keeps Q invertible in the H2 synthesis
+#: weight of trace Q (Q >= I, nondimensional) in the dense "gain" synthesis objective
+GAIN_TRACE_WEIGHT = 1e-4
 DEFAULT_DENSE_SOLVER_LIMIT = 60   # states; above, SCS is the default (Clarabel too slow)
 
 
@@ -395,11 +402,13 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
         raise InputError(f"structure = {structure!r}: must be 'full', 'decentralized' or "
                          f"'uniform'", field="structure")
     Lyap = An @ Qe + Qe @ An.T + Bn @ Ye + Ye.T @ Bn.T
-    cons = [Qe >> np.eye(m)]
+    # Q >= I normalizes the homogeneous decay LMIs; the H2 LMI is not homogeneous
+    # (Bw Bw^T fixes the scale of Q), and Q >= I would only inflate the bound
+    cons = [Qe >> (H2_Q_FLOOR if objective == "h2" else 1.0) * np.eye(m)]
     if objective == "gain":
         t = cp.Variable()
         cons += [Lyap + 2 * sn * Qe << 0, cp.bmat([[t * np.eye(k), Ye], [Ye.T, np.eye(m)]]) >> 0]
-        obj = t
+        obj = t + GAIN_TRACE_WEIGHT * cp.trace(Qe)     # attained minimum (module docstring)
     elif objective == "h2":
         W = cp.Variable((k, k), symmetric=True)
         cons += [Lyap + 2 * sn * Qe + Bw @ Bw.T << 0, cp.bmat([[W, Ye], [Ye.T, Qe]]) >> 0]

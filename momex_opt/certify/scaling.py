@@ -2,7 +2,7 @@
 
 Raw in-plane models mix n^2 ~ 1e-6 1/s^2 with O(1) entries, and metre-scale states;
 conic solvers then stall or return inaccurate answers (see
-``benchmarks/bench_certify.py`` and ``tests/test_certify_scaling.py``). Before any LMI
+``benchmarks/bench_certify.py`` and ``tests/test_certify_api.py``). Before any LMI
 is built, states, time and inputs are rescaled:
 
 ``x = D xn`` (D = diag(d) > 0), ``t = t0 tau``, ``u = su un``, so that
