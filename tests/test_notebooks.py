@@ -27,3 +27,39 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
         assert ns["runs"][4.01].hill[-1, 0, 2] > 0
         assert min(abs(ns["runs"][3.99].hill[:, 0, 2] + 10.0)) < 1.0
         assert max(ns["diff"]) < 1.0
+    if path.stem == "certificate_five_craft":
+        # Eq. (38): the critical gain of five equal craft equally spaced is 13 n^2, and the
+        # notebook's chain is the formation of problems/eq47_five_craft.toml
+        import numpy as np
+
+        import momex_opt as mx
+        from momex_opt.problems import load_problem
+        n, n2, five = ns["n"], ns["n2"], ns["five"]
+        assert abs(ns["kc"] - mx.paper_gain_bound(5, n)) <= 1e-12 * ns["kc"]
+        assert abs(ns["kc"] / n2 - 13.0) < 1e-9
+        ref = load_problem(path.parents[1] / "problems" / "eq47_five_craft.toml").equilibrium
+        np.testing.assert_allclose(five.positions, ref.positions, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(five.alpha, ref.alpha, rtol=1e-12)
+        # certified just above, refused just below; references: dense eigvals of the
+        # 20-state closed loop (independent of the certificate's modal blocks)
+        alpha_good = max(np.linalg.eigvals(mx.inplane_matrices(five, 13.5 * n2, n)[0]).real)
+        alpha_bad = max(np.linalg.eigvals(mx.inplane_matrices(five, 12.9 * n2, n)[0]).real)
+        assert alpha_good < 0 < alpha_bad
+        cert = ns["cert"]
+        assert cert.success and cert.status == "optimal"
+        assert 0.9 * -alpha_good < cert.decay_rate < -alpha_good
+        assert isinstance(ns["refused"], mx.NotCertifiable)
+        assert not ns["lmi_bad"].success
+        # the two routes (modal blocks, dense LMI with Clarabel) certify the same rate
+        assert abs(ns["cert_lmi"].decay_rate - cert.decay_rate) <= 1e-9 * cert.decay_rate
+        # the saved file reloads and verifies; the forged copy does not
+        reloaded = mx.Certificate.load(tmp_path / ns["path"])
+        assert reloaded.verify() is True
+        assert reloaded.decay_rate == cert.decay_rate
+        with pytest.raises(mx.CertificateError, match="not negative definite"):
+            ns["forged"].verify()
+        # a certified rate never exceeds -spectral abscissa; the trajectory stays under
+        # the certified envelope (1e-9: rounding of expm and of V)
+        assert np.all(ns["rates"] < -ns["abscissas"]) and np.all(ns["rates"] > 0)
+        assert np.all(ns["v_ratio"] <= ns["envelope"] * (1 + 1e-9))
+        assert (tmp_path / ns["figure_path"]).stat().st_size > 10_000

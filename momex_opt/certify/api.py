@@ -42,7 +42,7 @@ def _rate(decay_rate):
 
 
 def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", method="auto",
-            solver=None, check=True, name=None):
+            solver=None, check=True, name=None, solver_options=None):
     """Certify the PD-stabilized in-plane motion of a formation.
 
     Parameters
@@ -72,6 +72,9 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
         Raise on failure (default) or return the failed attempt.
     name : str, optional
         Problem name stored in the certificate.
+    solver_options : dict, optional
+        Passed to ``cvxpy.Problem.solve`` for the conic solver (e.g.
+        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``).
 
     Returns
     -------
@@ -142,11 +145,12 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
     K = pd_gain_matrix(kp, kd)
     gains = {"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(), "along_track": along_track}
     return certify_dense([A], [B], K, Scaling.for_equilibrium(eq), decay_rate, lyap, solver,
-                         gains=gains, problem=problem, check=check)
+                         gains=gains, problem=problem, check=check,
+                         solver_options=solver_options)
 
 
 def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling="auto",
-                  check=True):
+                  check=True, solver_options=None):
     """Certify users' own matrices: x' = (A + B K) x (or a polytope of (A_i, B_i)).
 
     Parameters
@@ -161,6 +165,10 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     lyapunov : bool
         Certify marginal stability with the non-strict LMI ``A^T P + P A <= 0``.
     solver : str, optional
+        cvxpy conic solver (default CLARABEL), or BARTELS_STEWART for one model.
+    solver_options : dict, optional
+        Passed to ``cvxpy.Problem.solve`` for the conic solver (e.g.
+        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``).
     scaling : "auto", "none" or Scaling
         "auto" balances A + B K (``Scaling.for_matrices``); "none" solves the raw
         problem (for comparison only).
@@ -194,10 +202,12 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     else:
         raise InputError(f"scaling = {scaling!r}: must be 'auto', 'none' or a Scaling",
                          field="scaling")
-    return certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver, check=check)
+    return certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver, check=check,
+                         solver_options=solver_options)
 
 
-def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True):
+def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True,
+                   solver_options=None):
     """One Lyapunov matrix for several frozen models (a polytope from its vertices).
 
     Build the vertices with e.g. masses at their bounds, separations along a
@@ -214,6 +224,12 @@ def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True)
         PD gains (1/s^2, 1/s); kd > 0.
     decay_rate : float, optional
         1/s; default the largest certifiable.
+    solver : str, optional
+        cvxpy conic solver (default CLARABEL).
+    check : bool
+        Raise on failure (default) or return the failed attempt.
+    solver_options : dict, optional
+        Passed to ``cvxpy.Problem.solve``.
 
     Returns
     -------
@@ -241,11 +257,12 @@ def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True)
     problem = {"vertices": [_problem(e) for e in eqs]}
     return certify_dense([a for a, _ in mats], [b for _, b in mats], pd_gain_matrix(kp, kd), sc,
                          _rate(decay_rate), False, solver, gains=gains, problem=problem,
-                         check=check)
+                         check=check, solver_options=solver_options)
 
 
 def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
-                     disturbance=None, control_weight=1.0, solver=None, check=True):
+                     disturbance=None, control_weight=1.0, solver=None, check=True,
+                     solver_options=None):
     """State-feedback gains from LMIs (Q > 0, Y = K Q), returned with their certificate.
 
     Parameters
@@ -270,6 +287,10 @@ def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
     control_weight : float
         rho in z = [x; rho u] (nondimensional).
     solver : str, optional
+        cvxpy conic solver (default CLARABEL).
+    solver_options : dict, optional
+        Passed to ``cvxpy.Problem.solve`` for the conic solver (e.g.
+        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``).
     check : bool
 
     Returns
@@ -344,7 +365,7 @@ def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
     if structure == "uniform":
         from .modal import modal_certificate
         lam = np.asarray(coupling_eigenvalues(eq)) / eq.n**2
-        K1n, info = lmi.synthesize_uniform(lam, sn, solver_name)
+        K1n, info = lmi.synthesize_uniform(lam, sn, solver_name, solver_options)
         if K1n is None:
             return fail(f"uniform synthesis LMI: status {info['status']}", info)
         n = eq.n
@@ -356,7 +377,7 @@ def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
         Kfull_n = sc.K(_block_to_full(K1, nsats))
     else:
         Kn, Qn, info = lmi.synthesize_dense(An, Bn, sn, objective, structure, Bw, rho,
-                                            solver_name, nsats)
+                                            solver_name, nsats, solver_options)
         if Kn is None:
             return fail(f"synthesis LMI ({structure}, {objective}): status {info['status']}",
                         info)

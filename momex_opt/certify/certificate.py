@@ -120,10 +120,22 @@ def pd_gain_matrix(kp, kd, chains=None, masses=None, along_track="absolute"):
     ``u_i = -kp_i dq_i - kd_i dq'_i`` on x and y; with ``along_track="relative"`` the y
     part acts on ``dy_i - ybar`` of the satellite's chain (mass-weighted mean), which
     needs ``chains`` and ``masses``. State order as in :mod:`momex_opt.linear`.
+
+    Parameters
+    ----------
+    kp, kd : array_like, shape (N,)
+        One gain per satellite (1/s^2, 1/s); a scalar kd is used on every satellite.
     """
+    from ..exceptions import DimensionError
     kp = np.asarray(kp, dtype=float)
-    kd = np.asarray(kd, dtype=float)
+    if kp.ndim != 1:
+        raise DimensionError(f"kp has shape {kp.shape}: pd_gain_matrix needs one gain per "
+                             f"satellite, shape (N,) (e.g. numpy.full(N, kp))", field="kp")
     N = kp.size
+    kd = np.broadcast_to(np.asarray(kd, dtype=float), (N,)) if np.ndim(kd) == 0 \
+        else np.asarray(kd, dtype=float)
+    if kd.shape != (N,):
+        raise DimensionError(f"kd has shape {kd.shape}: expected ({N},) like kp", field="kd")
     Pr = np.eye(N)
     if along_track == "relative":
         if chains is None or masses is None:
@@ -609,7 +621,7 @@ def _verify_modal(cert, sigma, t0):
         raise CertificateError(f"modal: Lyapunov residual max eig {worst:.3e} (+ {slack:.1e} "
                                f"eigen-decomposition bound) > {tol_l:.3e}")
     return {"min_eig_P": minP, "max_eig_P": maxP, "cond_P": maxP / minP,
-            "max_eig_residual": worst, "tol_P": 0.0,
+            "max_eig_residual": worst, "tol_P": float(16 * 4 * EPS * nP.max(initial=0.0)),
             "tol_residual": tol if cert.kind == "exponential" else tol_l,
             "residual_margin": ((-worst - tol) if cert.kind == "exponential"
                                 else (tol_l - worst - slack)),

@@ -76,7 +76,10 @@ CERT_RATE_FRACTION = 0.98
 H2_Q_FLOOR = 1e-6     # Q >= 1e-6 I (nondimensional) keeps Q invertible in the H2 synthesis
 #: weight of trace Q (Q >= I, nondimensional) in the dense "gain" synthesis objective
 GAIN_TRACE_WEIGHT = 1e-4
-DEFAULT_DENSE_SOLVER_LIMIT = 60   # states; above, SCS is the default (Clarabel too slow)
+#: default conic solver: Clarabel (interior point) converges on every LMI here; SCS
+#: (first order) is faster on one fixed-rate analysis at 100 states but stalls
+#: (optimal_inaccurate) on the synthesis LMIs and near the largest rate (benchmarks)
+DEFAULT_SOLVER = "CLARABEL"
 
 
 class SolverNotAvailable(InputError):
@@ -117,7 +120,7 @@ def check_solver(solver, nstates, allow_closed_form=False):
     cp = _cvxpy()
     installed = cp.installed_solvers()
     if solver is None:
-        solver = "CLARABEL" if nstates <= DEFAULT_DENSE_SOLVER_LIMIT else "SCS"
+        solver = DEFAULT_SOLVER
     name = solver.upper()
     if name not in installed:
         raise SolverNotAvailable(f"solver = {solver!r} is not installed; installed conic "
@@ -186,7 +189,7 @@ def _check_models(As, Bs, K):
 
 # ------------------------------------------------------------------ analysis
 def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=None,
-                  gains=None, problem=None, check=True):
+                  gains=None, problem=None, check=True, solver_options=None):
     """Dense LMI certificate for x' = (A_i + B_i K) x, i over vertices (see module doc).
 
     Parameters
@@ -206,6 +209,9 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
         Stored in the certificate.
     check : bool
         Raise :class:`NotCertifiable` on failure (else return the failed Certificate).
+    solver_options : dict, optional
+        Passed to ``cvxpy.Problem.solve`` (e.g. ``{"max_iter": 200}``,
+        ``{"time_limit_secs": 10}`` for SCS).
 
     Returns
     -------
@@ -251,7 +257,7 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
             # upper triangle only: the lower one repeats it (duplicate rows upset Clarabel)
             cons += ([cp.upper_tri(R) == 0, cp.diag(R) == 0] if conservative else [R << 0])
         prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
-        status, info = _solve(prob, solver)
+        status, info = _solve(prob, solver, **(solver_options or {}))
         candidates = []
         if status == "optimal" and P.value is not None:
             candidates.append((P.value, solver, "non-strict LMI A^T P + P A <= 0"))
@@ -312,7 +318,7 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
 
         def solve_at(sn):
             s.value = sn
-            status, info = _solve(prob, solver)
+            status, info = _solve(prob, solver, **(solver_options or {}))
             return status, P.value, info
     tried = []
     total = 0.0
@@ -361,7 +367,7 @@ def _perm_matrix(perm):
 
 
 def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rho=1.0,
-                     solver=None, nsats=None):
+                     solver=None, nsats=None, solver_options=None):
     """Solve a synthesis LMI in nondimensional units; returns (Kn, Qn, info).
 
     Parameters
@@ -428,7 +434,7 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
         raise InputError(f"objective = {objective!r}: must be 'gain', 'h2' or 'hinf'",
                          field="objective")
     prob = cp.Problem(cp.Minimize(obj), cons)
-    status, info = _solve(prob, solver)
+    status, info = _solve(prob, solver, **(solver_options or {}))
     info["objective"] = float(prob.value) if prob.value is not None and status == "optimal" \
         else None
     if status != "optimal" or Qe.value is None:
@@ -445,7 +451,7 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
     return Kn, Qv, info
 
 
-def synthesize_uniform(lam_nd, sn, solver=None):
+def synthesize_uniform(lam_nd, sn, solver=None, solver_options=None):
     """One per-satellite gain for every modal block: 4 x 4 LMIs at the extreme eigenvalues.
 
     Parameters
@@ -472,7 +478,7 @@ def synthesize_uniform(lam_nd, sn, solver=None):
         A = modal_block(lam, 1.0)
         cons.append(A @ Q + Q @ A.T + BLOCK_B @ Y + Y.T @ BLOCK_B.T + 2 * sn * Q << 0)
     prob = cp.Problem(cp.Minimize(t), cons)
-    status, info = _solve(prob, solver)
+    status, info = _solve(prob, solver, **(solver_options or {}))
     info["objective"] = float(prob.value) if status == "optimal" else None
     if status != "optimal" or Q.value is None:
         return None, info
