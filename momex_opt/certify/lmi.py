@@ -17,8 +17,9 @@ Analysis, Lyapunov (marginal)
 Largest certifiable rate
     Search over ``s = f (-alpha)`` for the fractions in ``RATE_FRACTIONS`` (alpha the
     largest spectral abscissa of the vertices), which bounds every certifiable s;
-    the first that solves OPTIMAL and verifies is returned (a coarse bisection; for
-    one model the supremum is exactly ``-alpha``).
+    the first that solves OPTIMAL and verifies is then refined by ``RATE_BISECTION_STEPS``
+    bisection steps towards the last refused fraction (for one model the supremum is
+    exactly ``-alpha`` and 0.99 succeeds at once; several vertices usually stop lower).
 Analysis of one model without a conic solver
     For a single model the minimum-trace solution of the exponential analysis LMI is
     known in closed form: if ``A_s = A + s I`` is Hurwitz, every feasible P satisfies
@@ -72,6 +73,7 @@ from .certificate import Certificate, CertificateError, NotCertifiable, model_ha
 from .scaling import Scaling
 
 RATE_FRACTIONS = (0.99, 0.9, 0.7, 0.5, 0.25, 0.1)
+RATE_BISECTION_STEPS = 4   # refinement between the last refused and first certified fraction
 CERT_RATE_FRACTION = 0.98
 H2_Q_FLOOR = 1e-6     # Q >= 1e-6 I (nondimensional) keeps Q invertible in the H2 synthesis
 #: weight of trace Q (Q >= I, nondimensional) in the dense "gain" synthesis objective
@@ -322,12 +324,15 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
             return status, P.value, info
     tried = []
     total = 0.0
-    for sn in sns:
+
+    def attempt(sn):
+        """A verified certificate at rate sn, or None (the reason goes to ``tried``)."""
+        nonlocal total, info
         status, Pval, info = solve_at(sn)
         total += info["solve_time"] or 0.0
         if status != "optimal" or Pval is None:
             tried.append(f"s={sn:.4g}: {status}")
-            continue
+            return None
         cert = Certificate(kind="exponential", decay_rate=scaling.rate_to_si(sn),
                            P=scaling.P_to_si(Pval), iterations=info["iterations"],
                            solve_time=total, stats={**info, "tried": tried}, **base)
@@ -335,7 +340,26 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
             cert.verify()
         except CertificateError as e:
             tried.append(f"s={sn:.4g}: optimal but check failed ({e})")
+            return None
+        return cert
+
+    info = {}
+    for k, sn in enumerate(sns):
+        cert = attempt(sn)
+        if cert is None:
             continue
+        if decay_rate is None and k > 0:
+            # refine between the last refused and this certified rate (bisection)
+            lo, hi = sn, sns[k - 1]
+            for _ in range(RATE_BISECTION_STEPS):
+                mid = 0.5 * (lo + hi)
+                better = attempt(mid)
+                if better is None:
+                    hi = mid
+                else:
+                    lo, cert = mid, better
+            cert.solve_time = total
+        sn = scaling.rate(cert.decay_rate)
         cert.message = (f"decay rate {cert.decay_rate:.6g} 1/s = "
                         f"{sn / -alpha_nd:.4g} x (-spectral abscissa)")
         return cert
