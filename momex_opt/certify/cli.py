@@ -1,4 +1,4 @@
-"""``momex certify`` and ``momex verify`` (wired into :mod:`momex_opt.cli` by add_parsers).
+"""``momex certify`` and ``momex verify`` (added to :mod:`momex_opt.cli` by add_parsers).
 
 ::
 
@@ -111,24 +111,3 @@ def add_parsers(subparsers):
     v.set_defaults(func=cmd_verify)
     return c, v
 
-
-def main(argv=None):
-    """Stand-alone entry (``python -m momex_opt.certify.cli``) until wired into momex."""
-    import argparse
-    from ..exceptions import InputError, MomexError
-    ap = argparse.ArgumentParser(prog="momex")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_parsers(sub)
-    args = ap.parse_args(argv)
-    try:
-        return args.func(args)
-    except InputError as e:
-        print(f"momex: error: {e}", file=sys.stderr)
-        return 2
-    except MomexError as e:
-        print(f"momex: failed: {e}", file=sys.stderr)
-        return 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
