@@ -3,8 +3,10 @@
 A :class:`Certificate` states: "for the linear model(s) ``x' = (A + B K) x`` the
 quadratic function ``V(x) = x^T P x`` is positive definite and decreases as
 ``V' <= -2 sigma V``" (``kind="exponential"``, so ``|x(t)| <= c e^{-sigma t} |x(0)|``),
-or, with ``kind="lyapunov"``, only ``V' <= 0`` within a stated tolerance (marginal,
-Lyapunov stability: bounded motion, no decay rate claimed).
+or, with ``kind="lyapunov"``, only ``V' <= 0`` within a stated tolerance: a numerical
+non-strict certificate cannot exclude an eigenvalue a rounding error to the right of
+the imaginary axis, so what it states is ``V(t) <= V(0) exp(g t)`` with the reported
+``growth_bound`` g (1/s, typically 1e-14 1/s: bounded over any mission, no decay rate).
 
 :meth:`Certificate.verify` recomputes everything from the stored numbers with plain
 numpy linear algebra and raises :class:`CertificateError` when a check fails; the
@@ -199,7 +201,32 @@ def _sym_check(name, X):
     return 0.5 * (X + X.T)
 
 
-def check_lmi(Pn, Ans, sn, kind):
+#: smallest magnitude accepted in the checked matrices after normalization: far above
+#: the subnormal range, where rounding is absolute and relative tolerances underflow
+TINY = 2.0 ** -900
+
+
+def _gamma(k):
+    """Higham's gamma_k = k eps / (1 - k eps): relative rounding bound of a k-term sum."""
+    return k * EPS / (1 - k * EPS)
+
+
+def _pow2_normalize(X):
+    """X scaled by an exact power of two to norm ~1 (definiteness is unchanged)."""
+    nx = float(np.linalg.norm(X))
+    if not (math.isfinite(nx) and nx > 0):
+        raise CertificateError("P is zero, subnormal or not finite")
+    return X * 2.0 ** -round(math.log2(nx))
+
+
+def _no_tiny(name, X):
+    X = np.abs(np.asarray(X, float))
+    if np.any((X > 0) & (X < TINY)):
+        raise CertificateError(f"{name} has entries below 2^-900 in magnitude (after "
+                               f"normalization): rounding there is not relative, refused")
+
+
+def check_lmi(Pn, Ans, sn, kind, Abounds=None):
     """Definiteness checks on the nondimensional P and residuals; returns the margins.
 
     Parameters
@@ -211,6 +238,11 @@ def check_lmi(Pn, Ans, sn, kind):
     sn : float
         Nondimensional decay rate (sigma t0).
     kind : {"exponential", "lyapunov"}
+    Abounds : list of float, optional
+        Per vertex, a bound on the rounding error of forming the closed loop
+        ``A + B K`` (Frobenius norm, nondimensional): ``gamma_{k+1} ||D^-1 (|A| + |B| |K|)
+        D t0||_F``. It enters the residual tolerance as ``2 ||P||_2`` times the bound
+        (cancellation in ``A + B K`` can hide a sign).
 
     Returns
     -------
@@ -225,6 +257,8 @@ def check_lmi(Pn, Ans, sn, kind):
         If a check fails.
     """
     m = Pn.shape[0]
+    Pn = _pow2_normalize(Pn)       # the LMI is homogeneous in P
+    _no_tiny("P", Pn)
     evp = np.linalg.eigvalsh(Pn)
     nP = float(np.linalg.norm(Pn))
     tol_p = 16 * m * EPS * nP
@@ -233,10 +267,13 @@ def check_lmi(Pn, Ans, sn, kind):
                                f"{tol_p:.3e} (16 m eps ||P||_F, nondimensional)")
     worst, tol_r, tol_l = -math.inf, 0.0, 0.0
     for k, An in enumerate(Ans):
+        _no_tiny(f"closed loop {k}", An)
         R = An.T @ Pn + Pn @ An + 2 * sn * Pn
         R = 0.5 * (R + R.T)
         lam = float(np.linalg.eigvalsh(R)[-1])
         tr = 16 * m * EPS * (2 * float(np.linalg.norm(An)) + 2 * abs(sn)) * nP
+        if Abounds is not None:
+            tr += 2 * float(evp[-1]) * float(Abounds[k])
         tl = LYAPUNOV_RTOL * float(np.linalg.norm(An, 2)) * float(evp[-1])
         if kind == "exponential" and not lam < -tr:
             raise CertificateError(
@@ -246,13 +283,15 @@ def check_lmi(Pn, Ans, sn, kind):
             raise CertificateError(
                 f"vertex {k}: Lyapunov residual A^T P + P A has max eig {lam:.3e} > "
                 f"{tl:.3e} (= {LYAPUNOV_RTOL:g} ||A||_2 ||P||_2, nondimensional)")
-        if lam > worst:
+        if lam + tr > worst + tol_r or k == 0:
             worst, tol_r, tol_l = lam, tr, tl
     return {"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
             "cond_P": float(evp[-1] / evp[0]), "max_eig_residual": worst,
             "tol_P": tol_p, "tol_residual": tol_r if kind == "exponential" else tol_l,
             "residual_margin": (-worst - tol_r) if kind == "exponential" else (tol_l - worst),
-            "growth_bound_nd": max(worst, 0.0) / float(evp[0]) if kind == "lyapunov" else 0.0}
+            # V(t) <= V(0) exp(g t): the residual plus its rounding bound over min eig P
+            "growth_bound_nd": (max(worst + tol_r, 0.0) / (float(evp[0]) - tol_p)
+                                if kind == "lyapunov" else 0.0)}
 
 
 # ------------------------------------------------------------------ the object
@@ -394,6 +433,7 @@ class Certificate:
         if h != self.model_hash:
             raise CertificateError("model hash mismatch: the stored model or problem is not the "
                                    "one this certificate was issued for")
+        self._check_problem()
         t0 = float(self.scaling.get("t0", 0.0))
         if not (math.isfinite(t0) and t0 > 0):
             raise CertificateError(f"scaling.t0 = {t0}: must be finite and > 0")
@@ -404,6 +444,59 @@ class Certificate:
         margins["growth_bound"] = margins.pop("growth_bound_nd") / t0
         self.margins = margins
         return True
+
+    def _check_problem(self):
+        """The stored formation (``problem``) must be the model that is checked.
+
+        A certificate from :func:`~momex_opt.certify` holds both the formation (masses,
+        positions, links, alpha, orbit) and the matrices or modal data the LMI is
+        checked on; the hash only detects accidental edits, so the model is rebuilt
+        from the formation and compared. Certificates for users' own matrices
+        (``certify_model``) have no formation and are about the stored matrices alone.
+        """
+        pr = self.problem or {}
+        items = pr.get("vertices") if "vertices" in pr else ([pr] if "masses_kg" in pr else [])
+        if not items:
+            return
+        from ..formation import Equilibrium
+        from ..linear import inplane_matrices
+        from ..orbit import Orbit
+        eqs = []
+        try:
+            for q in items:
+                r, n = float(q["orbit_radius_m"]), float(q["mean_motion_rad_s"])
+                eqs.append(Equilibrium(
+                    masses=np.asarray(q["masses_kg"], float),
+                    positions=np.asarray(q["positions_m"], float).reshape(-1, 3),
+                    links=np.asarray(q["links"], float).reshape(-1, 2),
+                    alpha=np.asarray(q["alpha_N"], float), orbit=Orbit(radius=r, mu=n * n * r**3)))
+        except (KeyError, TypeError, ValueError, MomexError) as e:
+            raise CertificateError(f"the stored formation (problem) is malformed: {e}") from None
+
+        def close(a, b, rtol=1e-12):
+            a, b = np.asarray(a, float), np.asarray(b, float)
+            return a.shape == b.shape and bool(
+                np.all(np.abs(a - b) <= rtol * max(float(np.abs(b).max(initial=0.0)), 1e-300)))
+        if self.form == "modal":
+            from .modal import modal_description
+            if len(eqs) != 1:
+                raise CertificateError("a modal certificate is for one formation")
+            want, got = modal_description(eqs[0]), self.modal or {}
+            if not (close(got.get("masses", []), want["masses"], 0)
+                    and close(got.get("links", []), want["links"], 0)
+                    and close(got.get("stiffness", []), want["stiffness"])
+                    and close(got.get("n", 0.0), want["n"])):
+                raise CertificateError("the modal data (masses, links, stiffness alpha/d, n) "
+                                       "are not those of the stored formation (problem)")
+            return
+        if len(eqs) != len(self.models or []):
+            raise CertificateError(f"{len(eqs)} formations stored for {len(self.models or [])} "
+                                   f"models")
+        for k, (e, v) in enumerate(zip(eqs, self.models)):
+            A, B = inplane_matrices(e, 0.0, 0.0)
+            if not (close(v["A"], A) and close(v["B"], B)):
+                raise CertificateError(f"vertex {k}: the stored A, B are not the in-plane model "
+                                       f"of the stored formation (problem)")
 
     def _check_gains(self, K):
         g = self.gains or {}
@@ -437,9 +530,18 @@ class Certificate:
                 raise CertificateError(f"vertex {k}: shapes A {A.shape}, B {B.shape}, K {K.shape}, "
                                        f"P {P.shape} do not fit")
         self._check_gains(K)
+        for k, v in enumerate(self.models):
+            if not (np.all(np.isfinite(_arr(v["A"]))) and np.all(np.isfinite(_arr(v["B"])))
+                    and np.all(np.isfinite(K))):
+                raise CertificateError(f"vertex {k}: A, B or K has non-finite entries")
         Pn = P * d[:, None] * d[None, :]
-        Ans = [(Acl * (d[None, :] / d[:, None])) * t0 for Acl in self.closed_loops()]
-        return check_lmi(Pn, Ans, sigma * t0, self.kind)
+        D = d[None, :] / d[:, None]
+        Ans = [(Acl * D) * t0 for Acl in self.closed_loops()]
+        kin = K.shape[0]
+        Abounds = [_gamma(kin + 1) * float(np.linalg.norm(
+            (np.abs(_arr(v["A"])) + np.abs(_arr(v["B"])) @ np.abs(K)) * D * t0))
+            for v in self.models]
+        return check_lmi(Pn, Ans, sigma * t0, self.kind, Abounds)
 
     # -------------------------------------------------------------- io
     def to_dict(self):
@@ -496,7 +598,9 @@ class Certificate:
         rate = f"decay rate {self.decay_rate:.6g} 1/s" + (f" = {self.decay_rate / n:.6g} n"
                                                           if n else "")
         if self.kind == "lyapunov":
-            rate = "Lyapunov (marginal) stability, no decay rate"
+            g = (self.margins or {}).get("growth_bound")
+            rate = ("no decay rate; V(t) <= V(0) exp(g t), g below" if g is None or g > 0
+                    else "Lyapunov (marginal) stability: V' <= 0, no decay rate")
         out = [f"{self.kind} certificate ({self.form}, {self.nstates} states): {rate}",
                f"spectral abscissa {self.spectral_abscissa:.6g} 1/s" if self.spectral_abscissa
                is not None else "spectral abscissa: not recorded",
@@ -508,7 +612,9 @@ class Certificate:
                        f"{mg['max_eig_residual']:.3e} (tol {mg['tol_residual']:.1e}), "
                        f"cond P {mg['cond_P']:.3g}")
             if self.kind == "lyapunov":
-                out.append(f"growth bound {mg['growth_bound']:.3e} 1/s (V(t) <= V(0) e^(g t))")
+                out.append(f"growth bound g = {mg['growth_bound']:.3e} 1/s (V(t) <= V(0) e^(g t), "
+                           f"residual plus its rounding bound): bounded motion only over "
+                           f"times t << 1/g")
         return "\n".join(out)
 
 
@@ -553,8 +659,18 @@ def _verify_modal(cert, sigma, t0):
     except KeyError as e:
         raise CertificateError(f"modal certificate lacks {e}") from None
     N = m.size
-    if not (math.isfinite(n) and n > 0) or np.any(~np.isfinite(m)) or np.any(m <= 0):
+    if m.ndim != 1 or not (math.isfinite(n) and n > 0) or np.any(~np.isfinite(m)) \
+            or np.any(m <= 0):
         raise CertificateError("modal: masses and n must be positive and finite")
+    lk = np.asarray(links, float).reshape(-1, 2) if np.size(links) else np.zeros((0, 2))
+    w = np.asarray(w, float).reshape(-1)
+    if not np.all(np.isfinite(lk)) or np.any(lk != np.round(lk)) or np.any(lk < 0) \
+            or np.any(lk >= N) or np.any(lk[:, 0] == lk[:, 1]):
+        raise CertificateError(f"modal: links must be pairs of distinct satellite indices "
+                               f"0..{N - 1}")
+    if w.shape != (lk.shape[0],) or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise CertificateError("modal: one finite stiffness alpha/d >= 0 per link is needed")
+    links = lk.astype(int)
     if abs(t0 * n - 1.0) > 1e-12:
         raise CertificateError("modal certificates use t0 = 1/n")
     P = np.asarray(cert.P, float)
@@ -564,11 +680,15 @@ def _verify_modal(cert, sigma, t0):
                                f"({N}, 4, 4) and (2, 4)")
     if not np.all(np.isfinite(P)):
         raise CertificateError("modal: P has non-finite entries")
+    P = _pow2_normalize(P)     # one exact power of two for every block: same claim
+    _no_tiny("modal P", P)
     asym = np.abs(P - np.transpose(P, (0, 2, 1))).max(axis=(1, 2))
     bad = np.nonzero(asym > 1e-12 * np.maximum(np.abs(P).max(axis=(1, 2)), np.finfo(float).tiny))[0]
     if bad.size:
         raise CertificateError(f"modal block {bad[0]}: P_k is not symmetric")
     cert._check_gains(K1)
+    if not np.all(np.isfinite(K1)):
+        raise CertificateError("modal: K has non-finite entries")
     S = symmetric_coupling(m, links, w) / n**2
     lam, U = np.linalg.eigh(S)
     # nondimensional per-satellite closed-loop pieces: u_nd = K1 diag(1,1,n,n) x_nd / n^2
@@ -590,6 +710,10 @@ def _verify_modal(cert, sigma, t0):
     evr = np.linalg.eigvalsh(0.5 * (R + np.transpose(R, (0, 2, 1))))[:, -1]
     nA = np.linalg.norm(Ak, axis=(1, 2))
     tol_k = 16 * 4 * EPS * (2 * nA + 2 * abs(sn)) * nP
+    # rounding of forming A_k itself (cancellation in 3 + lam_k - kp can hide a sign)
+    Aabs = np.abs(modal_block(0.0, 1.0)) + np.abs(BLOCK_B) @ np.abs(K1n)
+    nAabs = np.linalg.norm(Aabs[None] + np.abs(lam)[:, None, None] * E[None], axis=(1, 2))
+    tol_k = tol_k + 2 * evp[:, -1] * _gamma(8) * nAabs
     # eigen-decomposition error: ||W||_2 <= w (see docstring)
     import scipy.sparse
     Ssp = scipy.sparse.csr_matrix(S)
@@ -599,6 +723,9 @@ def _verify_modal(cert, sigma, t0):
     Rr = Ssp @ U - U * lam[None, :]
     rr_bound = gam_r * (abs(Ssp) @ absU + absU * np.abs(lam)[None, :])
     rn = (float(np.linalg.norm(Rr)) + float(np.linalg.norm(rr_bound))) * (1 + 1e-12)
+    # S itself is rounded (square roots of masses, products, division by n^2): the exact
+    # coupling differs by at most gamma_{r+7} |S| entrywise; it enters as (S_true - S) U
+    rn += _gamma(r + 7) * float(np.linalg.norm(S)) * math.sqrt(1.5)   # ||U||_2^2 <= 1 + f
     gam_n = N * EPS / (1 - N * EPS)
     f = float(np.linalg.norm(U.T @ U - np.eye(N))) + gam_n * float(np.linalg.norm(U)) ** 2 \
         + 2 * EPS
@@ -626,7 +753,7 @@ def _verify_modal(cert, sigma, t0):
             "residual_margin": ((-worst - tol) if cert.kind == "exponential"
                                 else (tol_l - worst - slack)),
             "eig_error_bound": w_bound,
-            "growth_bound_nd": (max(worst + slack, 0.0) / minP
+            "growth_bound_nd": (max(float((evr + tol_k).max()) + slack, 0.0) / minP
                                 if cert.kind == "lyapunov" else 0.0)}
 
 
