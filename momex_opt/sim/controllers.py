@@ -70,6 +70,16 @@ class Command:
     alpha: Optional[np.ndarray] = None
 
 
+def _target(target_in, eq):
+    """Positions to hold, shape (N, 3): ``target_in`` or the equilibrium's positions."""
+    if target_in is None:
+        return np.array(eq.positions)
+    if target_in.shape != (eq.nsats, 3):
+        raise DimensionError(f"target has shape {target_in.shape}: expected "
+                             f"({eq.nsats}, 3)", field="target")
+    return target_in
+
+
 class Controller:
     """Base class of simulator controllers (see the module docstring for the rules)."""
 
@@ -133,13 +143,7 @@ class PDController(Controller):
         N = eq.nsats
         self.kp = gain("kp", self.kp_in, N, nonnegative=True)
         self.kd = gain("kd", self.kd_in, N, nonnegative=True)
-        if self.target_in is None:
-            self.target = np.array(eq.positions)
-        else:
-            if self.target_in.shape != (N, 3):
-                raise DimensionError(f"target has shape {self.target_in.shape}: expected "
-                                     f"({N}, 3)", field="target")
-            self.target = self.target_in
+        self.target = _target(self.target_in, eq)
         P = np.eye(N)
         if self.along_track == "relative":
             for c in eq.chains():
@@ -188,13 +192,7 @@ class StateFeedbackController(Controller):
             raise DimensionError(f"K has shape {self.K_in.shape}: expected ({2 * N}, {4 * N}) "
                                  f"for {N} satellites (u = K x, in-plane)", field="K")
         self.K = self.K_in
-        if self.target_in is None:
-            self.target = np.array(eq.positions)
-        elif self.target_in.shape != (N, 3):
-            raise DimensionError(f"target has shape {self.target_in.shape}: expected "
-                                 f"({N}, 3)", field="target")
-        else:
-            self.target = self.target_in
+        self.target = _target(self.target_in, eq)
         return super().setup(context)
 
     def command(self, t, hill):
