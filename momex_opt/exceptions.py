@@ -6,6 +6,11 @@ Failure policy
   solver runs.  The message names the field, the offending value and the rule.
 * A numerical failure raises :class:`SolveFailed` carrying the result when the caller
   asked for ``check=True``; batch loops get the result back with ``success=False``.
+* A certificate that does not hold (a failed re-check, a malformed file) raises
+  :class:`CertificateError`; a certificate that could not be produced raises
+  :class:`NotCertifiable` (a :class:`SolveFailed`) carrying the failed attempt.
+* A solver that is requested by name but not installed (a conic solver for cvxpy, a
+  casadi or osqp plug-in) raises :class:`SolverNotAvailable`.
 """
 
 
@@ -65,3 +70,25 @@ class SolveFailed(MomexError, RuntimeError):
     def __init__(self, message, result=None):
         super().__init__(message)
         self.result = result
+
+
+class SolverNotAvailable(InputError):
+    """A solver requested by name (a cvxpy conic solver, a casadi or osqp plug-in) or
+    the package that provides it is not installed."""
+
+
+class NotStabilizable(InputError):
+    """No state feedback can stabilize the model (an uncontrollable unstable mode)."""
+
+
+class CertificateError(MomexError, ValueError):
+    """A certificate does not hold: verify() found a failed check, or it is malformed."""
+
+
+class NotCertifiable(SolveFailed):
+    """No certificate could be produced; ``result`` holds the failed attempt.
+
+    Raised when the closed loop is provably not (exponentially / Lyapunov) stable,
+    when the LMI is infeasible, or when the solver's answer does not survive
+    :meth:`~momex_opt.certify.Certificate.verify` (e.g. ``OPTIMAL_INACCURATE``).
+    """

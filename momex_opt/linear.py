@@ -143,19 +143,58 @@ def coupling_eigenvalues(equilibrium, select="all"):
     return scipy.linalg.eigvalsh_tridiagonal(d, e)
 
 
-def _along_track_projector(eq, variant):
-    if variant not in ALONG_TRACK_VARIANTS:
-        raise InputError(f"along_track = {variant!r}: must be one of {ALONG_TRACK_VARIANTS}",
-                         field="along_track")
-    N = eq.nsats
-    if variant == "absolute":
-        return np.eye(N)
-    # relative to the mass-weighted centroid of each chain: no net along-track thrust
+def along_track_projector(masses, chains, along_track="absolute"):
+    """The along-track law of the PD feedback: ``dy`` -> the ``dy`` the gain acts on.
+
+    ``"absolute"``: every satellite's own ``dy_i`` (identity). ``"relative"``:
+    ``dy_i - ybar_c``, ``ybar_c`` the mass-weighted along-track displacement of the
+    satellite's chain ``c``, so the chain's net along-track thrust is zero and it may
+    drift as a whole (the variant mentioned after Eq. 28). A chain of one satellite
+    (an unlinked satellite) projects to zero: there is nothing to be relative to.
+
+    This is the one definition of the law: :func:`inplane_matrices`, the simulator's
+    :class:`~momex_opt.sim.PDController` and the certificates' gain matrices use it.
+
+    Parameters
+    ----------
+    masses : array_like, shape (N,)
+        Satellite masses, kg.
+    chains : sequence of array_like of int
+        Satellite indices of each chain (``Equilibrium.chains()``).
+    along_track : {"absolute", "relative"}
+
+    Returns
+    -------
+    ndarray, shape (N, N)
+        ``P`` with ``(P dy)_i`` the along-track error of satellite i.
+
+    Raises
+    ------
+    InputError
+        An unknown ``along_track`` or a chain index outside ``0..N-1``.
+    """
+    check_along_track(along_track)
+    m = np.asarray(masses, dtype=float)
+    N = m.size
     P = np.eye(N)
-    for c in eq.chains():
-        mc = eq.masses[c]
+    if along_track == "absolute":
+        return P
+    for c in chains:
+        c = np.asarray(c, dtype=int)
+        if c.size and (c.min() < 0 or c.max() >= N):
+            raise InputError(f"chains: index {int(c.max()) if c.max() >= N else int(c.min())} "
+                             f"is not a satellite index 0..{N - 1}", field="chains")
+        mc = m[c]
         P[np.ix_(c, c)] -= np.outer(np.ones(c.size), mc / mc.sum())
     return P
+
+
+def check_along_track(along_track):
+    """Return ``along_track`` if it is one of :data:`ALONG_TRACK_VARIANTS`, else raise."""
+    if not (isinstance(along_track, str) and along_track in ALONG_TRACK_VARIANTS):
+        raise InputError(f"along_track = {along_track!r}: must be one of "
+                         f"{ALONG_TRACK_VARIANTS}", field="along_track")
+    return along_track
 
 
 def inplane_matrices(equilibrium, kp=0.0, kd=0.0, along_track="absolute"):
@@ -191,7 +230,7 @@ def inplane_matrices(equilibrium, kp=0.0, kd=0.0, along_track="absolute"):
     kd = gain("kd", kd, N)
     n = eq.n
     G = coupling_matrix(eq)
-    P = _along_track_projector(eq, along_track)
+    P = along_track_projector(eq.masses, eq.chains(), along_track)
     Kx = G + (3 * n**2) * np.eye(N) - np.diag(kp)
     Ky = G - np.diag(kp) @ P
     Dx = -np.diag(kd)

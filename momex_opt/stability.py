@@ -52,7 +52,7 @@ import numpy as np
 from ._validate import real_array, real_scalar
 from .exceptions import InputError
 from .formation import Equilibrium
-from .linear import ALONG_TRACK_VARIANTS, coupling_eigenvalues
+from .linear import check_along_track, coupling_eigenvalues
 
 INF = math.inf
 
@@ -60,12 +60,6 @@ INF = math.inf
 def _check_eq(eq):
     if not isinstance(eq, Equilibrium):
         raise InputError(f"equilibrium = {eq!r}: must be an Equilibrium", field="equilibrium")
-
-
-def _check_variant(along_track):
-    if along_track not in ALONG_TRACK_VARIANTS:
-        raise InputError(f"along_track = {along_track!r}: must be one of {ALONG_TRACK_VARIANTS}",
-                         field="along_track")
 
 
 def _mode_set(lam, n, kd, y_controlled=True):
@@ -136,7 +130,7 @@ def critical_gain(equilibrium, along_track="absolute"):
     Eq. (29)-(32), (34)-(38).
     """
     _check_eq(equilibrium)
-    _check_variant(along_track)
+    check_along_track(along_track)
     n2 = equilibrium.n**2
     lam_max = coupling_eigenvalues(equilibrium, select="max")
     if along_track == "relative":
@@ -174,7 +168,7 @@ def stable_gains(equilibrium, kd=0.0, along_track="absolute"):
         (64 N eps (lambda_max + 3n^2)) are dropped as round-off.
     """
     _check_eq(equilibrium)
-    _check_variant(along_track)
+    check_along_track(along_track)
     kd = real_scalar("kd", kd)
     n = equilibrium.n
     lam, ctrl = _modes(equilibrium, along_track)

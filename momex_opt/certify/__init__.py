@@ -11,11 +11,11 @@ Modules: :mod:`.certificate` (object, checks), :mod:`.scaling`
 :mod:`.api` (entry points), :mod:`.cli` (``momex certify`` / ``momex verify``).
 """
 
-from .certificate import Certificate, CertificateError, NotCertifiable, model_hash, verify_file
+from ..exceptions import CertificateError, NotCertifiable, NotStabilizable, SolverNotAvailable
+from .certificate import Certificate, model_hash, verify_file
 from .scaling import Scaling
 from .api import (certify, certify_model, certify_robust, full_gain, min_certified_gain,
                   synthesize_gains)
-from .lmi import NotStabilizable, SolverNotAvailable
 
 __all__ = ["Certificate", "CertificateError", "NotCertifiable", "NotStabilizable",
            "Scaling", "SolverNotAvailable", "certify", "certify_model", "certify_robust",

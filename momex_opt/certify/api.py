@@ -15,7 +15,7 @@ import numpy as np
 from .._validate import gain, real_scalar
 from ..exceptions import InputError
 from ..formation import Equilibrium
-from ..linear import ALONG_TRACK_VARIANTS, coupling_eigenvalues, inplane_matrices
+from ..linear import check_along_track, coupling_eigenvalues, inplane_matrices
 from .certificate import Certificate, CertificateError, NotCertifiable, pd_gain_matrix
 from .scaling import Scaling
 
@@ -98,9 +98,7 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
     N = eq.nsats
     kp = gain("kp", kp, N)
     kd = gain("kd", kd, N, nonnegative=True)
-    if along_track not in ALONG_TRACK_VARIANTS:
-        raise InputError(f"along_track = {along_track!r}: must be one of {ALONG_TRACK_VARIANTS}",
-                         field="along_track")
+    check_along_track(along_track)
     if method not in METHODS:
         raise InputError(f"method = {method!r}: must be one of {METHODS}", field="method")
     decay_rate = _rate(decay_rate)

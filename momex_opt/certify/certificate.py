@@ -47,7 +47,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import MomexError, SolveFailed, InputError
+from ..exceptions import CertificateError, DimensionError, InputError, MomexError, NotCertifiable
+from ..linear import along_track_projector, check_along_track
 
 FORMAT = "momex_opt.certificate/1"
 EPS = np.finfo(float).eps
@@ -58,19 +59,6 @@ FORMS = ("dense", "modal")
 STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate",
             "unbounded", "unbounded_inaccurate", "solver_error", "user_limit",
             "not_certifiable", "verify_failed")
-
-
-class CertificateError(MomexError, ValueError):
-    """A certificate does not hold: verify() found a failed check, or it is malformed."""
-
-
-class NotCertifiable(SolveFailed):
-    """No certificate could be produced; ``result`` holds the failed attempt.
-
-    Raised when the closed loop is provably not (exponentially / Lyapunov) stable,
-    when the LMI is infeasible, or when the solver's answer does not survive
-    :meth:`Certificate.verify` (e.g. ``OPTIMAL_INACCURATE``).
-    """
 
 
 def _arr(x):
@@ -120,15 +108,26 @@ def pd_gain_matrix(kp, kd, chains=None, masses=None, along_track="absolute"):
     """Gain matrix K (u = K x) of the PD law of ``inplane_matrices``, shape (2N, 4N).
 
     ``u_i = -kp_i dq_i - kd_i dq'_i`` on x and y; with ``along_track="relative"`` the y
-    part acts on ``dy_i - ybar`` of the satellite's chain (mass-weighted mean), which
-    needs ``chains`` and ``masses``. State order as in :mod:`momex_opt.linear`.
+    part acts on ``dy_i - ybar`` of the satellite's chain (mass-weighted mean,
+    :func:`momex_opt.linear.along_track_projector`), which needs ``chains`` and
+    ``masses``. State order as in :mod:`momex_opt.linear`.
 
     Parameters
     ----------
     kp, kd : array_like, shape (N,)
         One gain per satellite (1/s^2, 1/s); a scalar kd is used on every satellite.
+    chains : sequence of array_like of int, optional
+        Satellite indices of each chain (relative law only).
+    masses : array_like, shape (N,), optional
+        kg (relative law only).
+    along_track : {"absolute", "relative"}
+
+    Raises
+    ------
+    InputError
+        Wrong shapes, an unknown ``along_track``, or the relative law without chains
+        and masses.
     """
-    from ..exceptions import DimensionError
     kp = np.asarray(kp, dtype=float)
     if kp.ndim != 1:
         raise DimensionError(f"kp has shape {kp.shape}: pd_gain_matrix needs one gain per "
@@ -138,17 +137,15 @@ def pd_gain_matrix(kp, kd, chains=None, masses=None, along_track="absolute"):
         else np.asarray(kd, dtype=float)
     if kd.shape != (N,):
         raise DimensionError(f"kd has shape {kd.shape}: expected ({N},) like kp", field="kd")
-    Pr = np.eye(N)
-    if along_track == "relative":
-        if chains is None or masses is None:
-            raise CertificateError("relative along-track PD gains need chains and masses")
-        m = np.asarray(masses, float)
-        for c in chains:
-            c = np.asarray(c, int)
-            mc = m[c]
-            Pr[np.ix_(c, c)] -= np.outer(np.ones(c.size), mc / mc.sum())
-    elif along_track != "absolute":
-        raise CertificateError(f"along_track = {along_track!r}: unknown")
+    check_along_track(along_track)
+    if along_track == "relative" and (chains is None or masses is None):
+        raise InputError("along_track = 'relative': the PD gain matrix needs the chains and "
+                         "masses of the formation", field="chains")
+    if masses is not None and np.shape(masses) != (N,):
+        raise DimensionError(f"masses has shape {np.shape(masses)}: expected ({N},) like kp",
+                             field="masses")
+    Pr = along_track_projector(np.ones(N) if masses is None else masses, [] if chains is None else chains,
+                               along_track)
     K = np.zeros((2 * N, 4 * N))
     ix, iy = np.arange(0, 2 * N, 2), np.arange(1, 2 * N, 2)
     K[np.ix_(ix, ix)] = -np.diag(kp)
@@ -504,8 +501,11 @@ class Certificate:
             return
         models0 = self.models[0] if self.models else None
         if self.form == "dense":
-            Kpd = pd_gain_matrix(g["kp"], g["kd"], g.get("chains"), g.get("masses"),
-                                 g.get("along_track", "absolute"))
+            try:
+                Kpd = pd_gain_matrix(g["kp"], g["kd"], g.get("chains"), g.get("masses"),
+                                     g.get("along_track", "absolute"))
+            except (InputError, KeyError, TypeError, ValueError) as e:
+                raise CertificateError(f"gains: the PD gains cannot be rebuilt: {e}") from None
         else:
             kp, kd = np.asarray(g["kp"], float), np.asarray(g["kd"], float)
             if np.ptp(kp) != 0 or np.ptp(kd) != 0:
@@ -782,5 +782,4 @@ def verify_file(path):
     return cert
 
 
-__all__ = ["Certificate", "CertificateError", "NotCertifiable", "model_hash",
-           "pd_gain_matrix", "verify_file", "InputError"]
+__all__ = ["Certificate", "model_hash", "pd_gain_matrix", "verify_file"]

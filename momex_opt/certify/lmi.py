@@ -68,8 +68,9 @@ import warnings
 
 import numpy as np
 
-from ..exceptions import InputError
-from .certificate import Certificate, CertificateError, NotCertifiable, model_hash
+from ..exceptions import (CertificateError, DimensionError, InputError, NotCertifiable,
+                          NotStabilizable, SolverNotAvailable)
+from .certificate import Certificate, model_hash
 from .scaling import Scaling
 
 RATE_FRACTIONS = (0.99, 0.9, 0.7, 0.5, 0.25, 0.1)
@@ -82,14 +83,6 @@ GAIN_TRACE_WEIGHT = 1e-4
 #: (first order) is faster on one fixed-rate analysis at 100 states but stalls
 #: (optimal_inaccurate) on the synthesis LMIs and near the largest rate (benchmarks)
 DEFAULT_SOLVER = "CLARABEL"
-
-
-class SolverNotAvailable(InputError):
-    """The requested conic solver (or cvxpy itself) is not installed."""
-
-
-class NotStabilizable(InputError):
-    """No state feedback can stabilize the model (an uncontrollable unstable mode)."""
 
 
 def _cvxpy():
@@ -163,25 +156,20 @@ def _check_models(As, Bs, K):
     m = As[0].shape[0] if As[0].ndim == 2 else -1
     for k, (A, B) in enumerate(zip(As, Bs)):
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
-            from ..exceptions import DimensionError
             raise DimensionError(f"A[{k}] has shape {A.shape}: must be square (nstates, nstates)",
                                  field="A")
         if A.shape[0] != m:
-            from ..exceptions import DimensionError
             raise DimensionError(f"A[{k}] has shape {A.shape}: all vertices need ({m}, {m})",
                                  field="A")
         if B.ndim != 2 or B.shape[0] != m:
-            from ..exceptions import DimensionError
             raise DimensionError(f"B[{k}] has shape {B.shape}: expected ({m}, ninputs)", field="B")
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
             raise InputError(f"A[{k}] or B[{k}] has non-finite entries", field="A")
     if len({B.shape[1] for B in Bs}) != 1:
-        from ..exceptions import DimensionError
         raise DimensionError("B vertices have different numbers of inputs", field="B")
     if K is not None:
         K = np.asarray(K, float)
         if K.shape != (Bs[0].shape[1], m):
-            from ..exceptions import DimensionError
             raise DimensionError(f"K has shape {K.shape}: expected ({Bs[0].shape[1]}, {m}) "
                                  f"(ninputs, nstates), u = K x", field="K")
         if not np.all(np.isfinite(K)):

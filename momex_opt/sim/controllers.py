@@ -31,8 +31,7 @@ import numpy as np
 from .._validate import gain, real_array, real_scalar
 from ..exceptions import DimensionError, InputError
 from ..formation import Equilibrium
-
-ALONG_TRACK_VARIANTS = ("absolute", "relative")
+from ..linear import along_track_projector, check_along_track
 
 
 @dataclass(frozen=True)
@@ -130,12 +129,9 @@ class PDController(Controller):
     """
 
     def __init__(self, kp, kd=0.0, along_track="absolute", target=None):
-        if along_track not in ALONG_TRACK_VARIANTS:
-            raise InputError(f"along_track = {along_track!r}: must be one of "
-                             f"{ALONG_TRACK_VARIANTS}", field="along_track")
+        self.along_track = check_along_track(along_track)
         self.kp_in = real_array("kp", kp, nonnegative=True)
         self.kd_in = real_array("kd", kd, nonnegative=True)
-        self.along_track = along_track
         self.target_in = None if target is None else real_array("target", target, ndim=2)
 
     def setup(self, context):
@@ -144,12 +140,7 @@ class PDController(Controller):
         self.kp = gain("kp", self.kp_in, N, nonnegative=True)
         self.kd = gain("kd", self.kd_in, N, nonnegative=True)
         self.target = _target(self.target_in, eq)
-        P = np.eye(N)
-        if self.along_track == "relative":
-            for c in eq.chains():
-                mc = eq.masses[c]
-                P[np.ix_(c, c)] -= np.outer(np.ones(c.size), mc / mc.sum())
-        self.P = P
+        self.P = along_track_projector(eq.masses, eq.chains(), self.along_track)
         return super().setup(context)
 
     def command(self, t, hill):
