@@ -20,7 +20,7 @@ import numpy as np
 from momex_opt import Orbit, chain_equilibrium, combine_equilibria, critical_gain
 from momex_opt.constants import J2_EARTH, MU_EARTH, R_EARTH
 from momex_opt.sim import PDController, dynamics, simulate
-from momex_opt.sim.section5 import eq45_case
+from momex_opt.section5 import eq45_case
 
 
 def chains_formation(nchains, orbit, spacing=50.0, y_step=20.0):

@@ -1,25 +1,32 @@
 """momex_opt: satellite formations held by momentum exchange.
 
-Layers, each importing only those above it:
+Layers, from the bottom up; each module imports only from its own layer's lower
+modules and from the layers below it (``tests/test_layers.py`` reads every import
+and fails on one that points up):
 
+0. :mod:`~momex_opt.constants`, :mod:`~momex_opt.exceptions`, ``_validate``,
+   :mod:`~momex_opt.results` -- used by every layer;
 1. :mod:`~momex_opt.orbit`, :mod:`~momex_opt.formation` -- reference orbit,
    formations and their equilibria (Sec. II of the paper);
 2. :mod:`~momex_opt.linear` -- linearized Hill-frame models, python-control
-   ``StateSpace`` (Sec. III);
+   ``StateSpace`` (Sec. III), and the one along-track law of the PD feedback;
 3. :mod:`~momex_opt.stability` -- exact stability analysis and the paper's bounds;
    :mod:`~momex_opt.certify` -- Lyapunov certificates (LMIs in cvxpy, modal blocks),
    re-checked in numpy;
 4. :mod:`~momex_opt.reconfiguration` -- the Eq. (39) law and its responses (Sec. IV);
-5. :mod:`~momex_opt.sim` -- nonlinear simulation, two-body + J2, Eq. (44) and Sec. V;
-6. :mod:`~momex_opt.problems`, :mod:`~momex_opt.reproduce`, :mod:`~momex_opt.cli` --
-   problem files, the paper's cases end to end, and ``momex``.
+5. :mod:`~momex_opt.sim` -- nonlinear simulation, two-body + J2, Eq. (44): one
+   right-hand-side kernel (``sim.dynamics``), frames, controller plug-ins, ``simulate``;
+6. :mod:`~momex_opt.problems`, :mod:`~momex_opt.plots`, :mod:`~momex_opt.section5`,
+   :mod:`~momex_opt.reproduce`, :mod:`~momex_opt.cli` -- problem files, figures, the
+   paper's Sec. V cases and the whole paper end to end, and ``momex``.
 
 All quantities are SI: m, s, kg, N; gains kp in 1/s^2 and kd in 1/s.
 """
 
 from .constants import J2_EARTH, MU_EARTH, R_EARTH
-from .exceptions import (DimensionError, InfeasibleEquilibriumError, InputError, MomexError,
-                         ProblemFileError, SolveFailed)
+from .exceptions import (CertificateError, DimensionError, InfeasibleEquilibriumError,
+                         InputError, MomexError, NotCertifiable, NotStabilizable,
+                         ProblemFileError, SolveFailed, SolverNotAvailable)
 from .orbit import Orbit
 from .formation import (Equilibrium, center_of_mass_position, chain_equilibrium,
                         chain_equilibrium_from_positions, combine_equilibria, dispersed_pairs,
@@ -28,17 +35,17 @@ from .linear import (coupling_eigenvalues, coupling_matrix, discretize, inplane_
                      inplane_model, outofplane_matrices, outofplane_model)
 from .stability import (block_polynomial, characteristic_polynomial, critical_gain,
                         paper_gain_bound, spectral_abscissa, stability_report, stable_gains,
-                        three_craft_gain_bound, two_craft_gain_bound)
-from .certify import (Certificate, CertificateError, NotCertifiable, NotStabilizable,
-                      SolverNotAvailable, certify, certify_model, certify_robust,
+                        StabilityReport, three_craft_gain_bound, two_craft_gain_bound)
+from .certify import (Certificate, certify, certify_model, certify_robust,
                       synthesize_gains)
 from .reconfiguration import reconfiguration_alpha, reconfiguration_response
 from .sim import (DEFAULT_INCLINATION, REFERENCE_STARTS, Command, CombinedController,
                   ConstantAlpha, Controller, PDController, ReconfigurationController,
                   StateFeedbackController,
                   SimContext, SimStatus, SimulationResult, eci_to_hill, hill_to_eci,
-                  inclination_study, j2_gain_study, nonlinear_critical_gain,
-                  reference_initial_state, reproduce_section5, simulate)
+                  reference_initial_state, simulate)
+from .section5 import (GainSearchResult, inclination_study, j2_gain_study,
+                       nonlinear_critical_gain, reproduce_section5)
 
 __version__ = "0.1.0"
 
@@ -52,7 +59,7 @@ __all__ = [
     "coupling_eigenvalues", "coupling_matrix", "discretize", "inplane_matrices",
     "inplane_model", "outofplane_matrices", "outofplane_model",
     "block_polynomial", "characteristic_polynomial", "critical_gain", "paper_gain_bound",
-    "spectral_abscissa", "stability_report", "stable_gains", "three_craft_gain_bound",
+    "spectral_abscissa", "stability_report", "stable_gains", "StabilityReport", "three_craft_gain_bound",
     "two_craft_gain_bound",
     "Certificate", "CertificateError", "NotCertifiable", "NotStabilizable",
     "SolverNotAvailable", "certify", "certify_model", "certify_robust", "synthesize_gains",
@@ -61,5 +68,6 @@ __all__ = [
     "Controller", "PDController", "ReconfigurationController", "SimContext", "SimStatus",
     "StateFeedbackController",
     "SimulationResult", "eci_to_hill", "hill_to_eci", "inclination_study", "j2_gain_study",
-    "nonlinear_critical_gain", "reference_initial_state", "reproduce_section5", "simulate",
+    "GainSearchResult", "nonlinear_critical_gain", "reference_initial_state",
+    "reproduce_section5", "simulate",
 ]

@@ -122,3 +122,79 @@ def plot_stable_gain_sets(orbit, ratios=None, nsats=(3, 5), kd=0.0, mass=1000.0,
         ax.legend(loc="upper center", fontsize=8)
     fig.tight_layout()
     return fig
+
+
+# ------------------------------------------------------------ Sec. V (Figs. 4-10)
+def _inplane(ax, res):
+    for i in range(res.equilibrium.nsats):
+        ax.plot(res.hill[:, i, 1], res.hill[:, i, 0], lw=0.8, label=f"m{i + 1}")
+    ax.set_xlabel("y, along-track (m)")
+    ax.set_ylabel("x, radial (m)")
+    ax.legend(fontsize=7)
+
+
+def _zplot(ax, res, idx, style="-", deviation=False):
+    for i in idx:
+        z = res.hill[:, i, 2] - (res.equilibrium.positions[i, 2] if deviation else 0.0)
+        ax.plot(res.orbits, z, style, lw=1.2, label=f"z{i + 1}" + (" - z*" if deviation else ""))
+    ax.set_xlabel("time (orbits)")
+    ax.set_ylabel("z - z*, out-of-plane deviation (m)" if deviation
+                  else "z, out-of-plane (m)")
+    ax.legend(fontsize=7)
+
+
+def plot_section5_case(case, res, analytic_z=None):
+    """The figure of one Sec. V case with the paper's panels (Figs. 4-10).
+
+    Parameters
+    ----------
+    case : momex_opt.section5.Section5Case
+        What was run (name, gain in units of n^2, J2 on or off).
+    res : SimulationResult
+        The run.
+    analytic_z : ndarray, shape (ntimes, 2), optional
+        Fig. 10 only: Eq. (41)/(43) on the run's times, m.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    name = case.name
+    if name == "fig4":
+        fig, ax = plt.subplots(2, 2, figsize=(10, 7))
+        _inplane(ax[0, 0], res)
+        ax[0, 0].set_title("a) in-plane motion")
+        ax[0, 1].plot(res.orbits, res.thrust[:, 0, 0], label="u_x")
+        ax[0, 1].plot(res.orbits, res.thrust[:, 0, 1], label="u_y")
+        ax[0, 1].set_xlabel("time (orbits)")
+        ax[0, 1].set_ylabel("control acceleration on m1 (m/s^2)")
+        ax[0, 1].set_title("b) control effort on m1")
+        ax[0, 1].legend(fontsize=7)
+        _zplot(ax[1, 0], res, [0])
+        ax[1, 0].set_title("c) out-of-plane motion of m1")
+        _zplot(ax[1, 1], res, [1])
+        ax[1, 1].set_title("d) out-of-plane motion of m2")
+    elif name == "fig10":
+        fig, ax = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+        for i in range(2):
+            ax[i].plot(res.orbits, res.hill[:, i, 2], "-", label=f"z{i + 1} simulation")
+            if analytic_z is not None:
+                ax[i].plot(res.orbits, analytic_z[:, i], "--", label=f"z{i + 1} Eq. ({41 + 2 * i})")
+            ax[i].set_ylabel("z (m)")
+            ax[i].legend(fontsize=7)
+        ax[1].set_xlabel("time (orbits)")
+        ax[0].set_title("Fig. 10 reconfiguration, K_D = 0.5, J2")
+    else:
+        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+        _inplane(ax[0], res)
+        ax[0].set_title("a) in-plane motion")
+        style = "-." if name in ("fig8", "fig9") else "-"
+        _zplot(ax[1], res, range(res.equilibrium.nsats), style,
+               deviation=name in ("fig6", "fig7", "fig8"))
+        ax[1].set_title("b) out-of-plane motion")
+    j2 = "with J2" if res.settings["j2"] else "no J2"
+    fig.suptitle(f"{name}: Kp = {case.kp_over_n2} n^2, {j2}, "
+                 f"{res.t[-1] / res.equilibrium.orbit.period:.0f} orbits, "
+                 f"i = {np.degrees(res.settings['inclination']):.0f} deg")
+    fig.tight_layout()
+    return fig

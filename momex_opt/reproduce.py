@@ -4,7 +4,7 @@ The equilibria of every problem file, their exact stability analysis against the
 paper's bounds, the numbers quoted in Secs. II-IV recomputed beside the paper's
 values, Figs. 2a-c and 3 plus the exact stable-gain sets of unequally spaced chains,
 and (unless skipped) the nonlinear simulations of Sec. V, Figs. 4-10
-(:func:`momex_opt.sim.reproduce_section5`), optionally with the inclination and
+(:func:`momex_opt.section5.reproduce_section5`), optionally with the inclination and
 J2 gain studies.
 """
 
@@ -21,6 +21,7 @@ from .orbit import Orbit
 from .problems import load_problem
 from .reconfiguration import reconfiguration_response
 from .results import save_figure, staged_run_dir, write_json
+from .section5 import reproduce_section5
 from .stability import critical_gain, paper_gain_bound, stability_report, stable_gains
 from .exceptions import InputError
 
@@ -155,7 +156,8 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
         Shorter simulations (smoke test).
     inclination_study, gain_study : bool
         Also run the inclination study (12 more runs) and the bisection for the
-        critical gain with J2 (several minutes), see :func:`momex_opt.sim.reproduce_section5`.
+        critical gain with J2 (several minutes), see
+        :func:`momex_opt.section5.reproduce_section5`.
 
     Returns
     -------
@@ -184,7 +186,7 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
             entry = {"source": p.source, "title": p.title,
                      "equilibrium": eq.to_dict() if eq.nsats <= 100 else
                      {"nsats": eq.nsats, "alpha_N": eq.alpha.tolist()},
-                     "stability": stability_report(eq, kd=p.kd, along_track=p.along_track),
+                     "stability": stability_report(eq, kd=p.kd, along_track=p.along_track).summary(),
                      "gains": gain_verdicts(p)}
             if p.kp and eq.nsats <= 1000:
                 (tmp / "certificates").mkdir(exist_ok=True)
@@ -204,7 +206,6 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
         save_figure(plots.plot_stable_gain_sets(o), tmp / "stable_gain_sets.png")
         summary["figures"].append("stable_gain_sets.png")
         if simulation:
-            from .sim import reproduce_section5
             say("Sec. V nonlinear simulations (Figs. 4-10)"
                 + (", inclination study" if inclination_study else "")
                 + (", J2 gain study (several minutes)" if gain_study else "") + " ...")

@@ -45,7 +45,9 @@ The tilt mode z* always has ``lambda = n^2`` (G z* = n^2 z* by Eq. 3), so every 
 chain needs kp > 4 n^2 (Eq. 32 is exact for any pair).
 """
 
+from dataclasses import dataclass
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -296,8 +298,71 @@ def paper_gain_bound(N, n):
     return (6 - N + sum(range(3, N + 1))) * n * n
 
 
+@dataclass(frozen=True)
+class StabilityReport:
+    """Result of :func:`stability_report`: the exact analysis beside the paper's bound.
+
+    Attributes
+    ----------
+    nsats : int
+    mean_motion : float
+        n, rad/s.
+    kd : float
+        Uniform derivative gain analysed, 1/s.
+    along_track : {"absolute", "relative"}
+    coupling_eigenvalues : ndarray, shape (N,)
+        Eigenvalues of the exchange coupling G, 1/s^2, ascending.
+    critical_gain : float
+        Exact critical kp, 1/s^2 (:func:`critical_gain`).
+    stable_gains : tuple of (float, float)
+        The exact stable set of kp, 1/s^2 (:func:`stable_gains`).
+    paper_bound : float or None
+        Eq. (38)'s bound, 1/s^2, for a single chain (None otherwise).
+    paper_bound_valid : bool or None
+        Whether Eq. (38) applies (equal masses and spacing, or N = 2).
+    paper_bound_sufficient : bool or None
+        Whether Eq. (38)'s bound lies at or above the exact critical gain.
+    """
+
+    nsats: int
+    mean_motion: float
+    kd: float
+    along_track: str
+    coupling_eigenvalues: np.ndarray
+    critical_gain: float
+    stable_gains: tuple
+    paper_bound: Optional[float] = None
+    paper_bound_valid: Optional[bool] = None
+    paper_bound_sufficient: Optional[bool] = None
+
+    def summary(self):
+        """JSON-ready dict: SI values and the same in units of n^2 (the paper's).
+
+        ``coupling_eigenvalues_n2`` is None beyond 50 satellites (the list would drown
+        the rest); the Eq. (38) keys appear for a single chain only.
+        """
+        n2 = self.mean_motion**2
+        lam = self.coupling_eigenvalues
+        out = {
+            "nsats": self.nsats,
+            "mean_motion_rad_s": self.mean_motion,
+            "kd_per_s": self.kd,
+            "along_track": self.along_track,
+            "coupling_eigenvalues_n2": (lam / n2).tolist() if lam.size <= 50 else None,
+            "critical_gain_per_s2": self.critical_gain,
+            "critical_gain_n2": self.critical_gain / n2,
+            "stable_gains_per_s2": [[lo, hi] for lo, hi in self.stable_gains],
+            "stable_gains_n2": [[lo / n2, hi / n2] for lo, hi in self.stable_gains],
+        }
+        if self.paper_bound is not None:
+            out["paper_bound_n2"] = self.paper_bound / n2
+            out["paper_bound_valid"] = self.paper_bound_valid
+            out["paper_bound_sufficient"] = self.paper_bound_sufficient
+        return out
+
+
 def stability_report(equilibrium, kd=0.0, along_track="absolute"):
-    """Summary of the exact analysis and the paper's bound, JSON-ready.
+    """The exact analysis and the paper's bound of one formation.
 
     Parameters
     ----------
@@ -308,35 +373,26 @@ def stability_report(equilibrium, kd=0.0, along_track="absolute"):
 
     Returns
     -------
-    dict
-        Critical gain and stable sets in 1/s^2 and in units of n^2 (the paper's); for a
-        single chain also Eq. (38)'s bound, whether it is valid (equal masses and
-        spacing, or N = 2) and whether it is sufficient.
+    StabilityReport
+        Critical gain and stable sets (1/s^2; :meth:`StabilityReport.summary` adds units
+        of n^2, the paper's); for a single chain also Eq. (38)'s bound, whether it is
+        valid (equal masses and spacing, or N = 2) and whether it is sufficient.
     """
     _check_eq(equilibrium)
     eq = equilibrium
-    n2 = eq.n**2
     kc = critical_gain(eq, along_track)
     sets = stable_gains(eq, kd=kd, along_track=along_track)
-    lam = np.asarray(coupling_eigenvalues(eq))
-    out = {
-        "nsats": int(eq.nsats),
-        "mean_motion_rad_s": eq.n,
-        "kd_per_s": float(kd),
-        "along_track": along_track,
-        "coupling_eigenvalues_n2": (lam / n2).tolist() if lam.size <= 50 else None,
-        "critical_gain_per_s2": kc,
-        "critical_gain_n2": kc / n2,
-        "stable_gains_per_s2": [[lo, hi] for lo, hi in sets],
-        "stable_gains_n2": [[lo / n2, hi / n2] for lo, hi in sets],
-    }
+    paper = {}
     chains = eq.chains()
     if len(chains) == 1 and eq.nsats >= 2:
         d = -np.diff(eq.positions[chains[0], 2])
         uniform = bool(np.allclose(eq.masses, eq.masses[0], rtol=1e-12)
                        and np.allclose(d, d[0], rtol=1e-12))
         pb = paper_gain_bound(eq.nsats, eq.n)
-        out["paper_bound_n2"] = pb / n2
-        out["paper_bound_valid"] = bool(uniform or eq.nsats == 2)
-        out["paper_bound_sufficient"] = bool(pb >= kc * (1 - 1e-12))
-    return out
+        paper = dict(paper_bound=pb, paper_bound_valid=bool(uniform or eq.nsats == 2),
+                     paper_bound_sufficient=bool(pb >= kc * (1 - 1e-12)))
+    return StabilityReport(nsats=int(eq.nsats), mean_motion=eq.n, kd=float(kd),
+                           along_track=along_track,
+                           coupling_eigenvalues=np.asarray(coupling_eigenvalues(eq)),
+                           critical_gain=kc, stable_gains=tuple(tuple(iv) for iv in sets),
+                           **paper)

@@ -64,7 +64,7 @@ def test_bad_file_exits_2_with_message(tmp_path, capsys):
 
 def test_reproduce_writes_a_new_folder_each_run(tmp_path, capsys):
     out = tmp_path / "res"
-    # Sec. V simulations are exercised by tests/test_sim_section5.py; skip them here
+    # Sec. V simulations are exercised by tests/test_section5.py; skip them here
     args = ["reproduce", "--out", str(out), "--problems", str(ROOT / "problems"),
             "--no-simulation"]
     assert main(args) == 0

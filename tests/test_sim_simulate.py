@@ -8,7 +8,7 @@ from momex_opt import (Equilibrium, InputError, Orbit, SolveFailed, chain_equili
                        inplane_matrices, outofplane_matrices)
 from momex_opt.sim import (Command, ConstantAlpha, Controller, PDController,
                            ReconfigurationController, SimStatus, simulate)
-from momex_opt.sim.section5 import eq45_case
+from momex_opt.section5 import eq45_case
 
 ORBIT = Orbit(radius=6800e3)
 N_ = ORBIT.n

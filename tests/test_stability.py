@@ -210,7 +210,7 @@ def test_eq37_not_sufficient_unequal_spacing(leo):
     for kd_n in (0.1, 0.5, 2.0):
         s = eigs_nd(mx.inplane_matrices(eq, 6.01 * n**2, kd_n * n)[0], n)
         assert s.real.max() > 1e-3
-    rep = mx.stability_report(eq, kd=0.5 * n)
+    rep = mx.stability_report(eq, kd=0.5 * n).summary()
     assert rep["paper_bound_sufficient"] is False and rep["paper_bound_valid"] is False
     assert rep["critical_gain_n2"] == pytest.approx(19 / 3, rel=1e-12)
 
@@ -308,7 +308,7 @@ def test_negative_kd_never_stable(paper_pair):
 
 # ------------------------------------------------------------------- report and input
 def test_stability_report_eq47(five_craft):
-    rep = mx.stability_report(five_craft)
+    rep = mx.stability_report(five_craft).summary()
     assert rep["critical_gain_n2"] == pytest.approx(13.0, rel=1e-12)       # Eq. (38)
     assert rep["paper_bound_n2"] == pytest.approx(13.0, rel=1e-14)
     assert rep["paper_bound_valid"] is True and rep["paper_bound_sufficient"] is True

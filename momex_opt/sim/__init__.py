@@ -3,8 +3,8 @@
 Layers: :mod:`~momex_opt.sim.dynamics` (ndarray kernels, Encke-style relative
 integration), :mod:`~momex_opt.sim.frames` (Hill <-> ECI), :mod:`~momex_opt.sim.controllers`
 (plug-in control laws), :mod:`~momex_opt.sim.simulate` (the user-facing
-:func:`simulate` and :class:`SimulationResult`), :mod:`~momex_opt.sim.section5`
-(reproduction of the paper's Figs. 4-10 and the J2 gain search).
+:func:`simulate` and :class:`SimulationResult`). The paper's Sec. V cases built on it
+live in :mod:`momex_opt.section5`.
 """
 
 from .controllers import (Command, CombinedController, ConstantAlpha, Controller,
@@ -12,8 +12,6 @@ from .controllers import (Command, CombinedController, ConstantAlpha, Controller
                           StateFeedbackController)
 from .frames import REFERENCE_STARTS, eci_to_hill, hill_to_eci, reference_initial_state
 from .simulate import DEFAULT_INCLINATION, SimStatus, SimulationResult, simulate
-from .section5 import (inclination_study, j2_gain_study, nonlinear_critical_gain,
-                       reproduce_section5)
 
 __all__ = [
     "Command", "CombinedController", "ConstantAlpha", "Controller", "PDController",
@@ -21,5 +19,4 @@ __all__ = [
     "ReconfigurationController", "SimContext",
     "REFERENCE_STARTS", "eci_to_hill", "hill_to_eci", "reference_initial_state",
     "DEFAULT_INCLINATION", "SimStatus", "SimulationResult", "simulate",
-    "inclination_study", "j2_gain_study", "nonlinear_critical_gain", "reproduce_section5",
 ]

@@ -1,4 +1,9 @@
-"""Reproduction of the paper's Sec. V (Figs. 4-10) and the J2 gain search (issue item 6).
+"""The paper's Sec. V end to end: Figs. 4-10 and the J2 gain search.
+
+This is a reproduction layer on top of the simulator (:mod:`momex_opt.sim`): it names
+the paper's cases, runs them, measures them, and writes figures
+(:func:`momex_opt.plots.plot_section5_case`) and JSON through
+:mod:`momex_opt.results` (new files only, atomic).
 
 Cases (all on the 6800 km orbit, Sec. V):
 
@@ -17,17 +22,18 @@ defaults of :func:`~momex_opt.sim.simulate` are used (45 deg, ``"j2_mean"``) and
 gain search reports other choices.
 """
 
-import json
+from dataclasses import dataclass, field
 import math
-import os
+from pathlib import Path
 
 import numpy as np
 
-from ..formation import chain_equilibrium
-from ..orbit import Orbit
-from ..reconfiguration import reconfiguration_response
-from .controllers import PDController, ReconfigurationController
-from .simulate import DEFAULT_INCLINATION, simulate
+from .exceptions import InputError
+from .formation import Equilibrium, chain_equilibrium
+from .orbit import Orbit
+from .reconfiguration import reconfiguration_response
+from .results import save_figure, write_json
+from .sim import DEFAULT_INCLINATION, PDController, ReconfigurationController, simulate
 
 #: Reference orbit radius of Sec. V, m.
 RADIUS = 6800e3
@@ -102,36 +108,87 @@ def _figures_of_merit(res):
     return s
 
 
-def run_case(name, quick=False, **overrides):
-    """Simulate one Sec. V case by name ("fig4" ... "fig10"); returns the result."""
-    orbits = 30
-    if quick:
-        orbits = 8
-    kw = dict(rtol=1e-9 if quick else 1e-10, samples_per_orbit=100)
+CASES = ("fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10")
+
+
+@dataclass(frozen=True)
+class Section5Case:
+    """One Sec. V run as the paper describes it (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        ``"fig4"`` ... ``"fig10"``.
+    equilibrium : Equilibrium
+    perturbation : ndarray, shape (N, 6)
+        Eq. (46), Hill frame, m and m/s.
+    kp_over_n2 : float
+        In-plane PD gain K_p in units of n^2.
+    j2 : bool
+    orbits : float
+        Duration, orbits (30, or 5 for Fig. 10).
+    """
+
+    name: str
+    equilibrium: Equilibrium
+    perturbation: np.ndarray
+    kp_over_n2: float
+    j2: bool
+    orbits: float
+
+    def controller(self):
+        """The control laws of the case: PD (Eq. 28), plus Eq. (39) after one orbit in Fig. 10."""
+        pd = PDController(self.kp_over_n2 * self.equilibrium.n**2)
+        if self.name != "fig10":
+            return pd
+        return [pd, ReconfigurationController(z_final=20.0, damping=0.5,
+                                              t_switch=self.equilibrium.orbit.period)]
+
+
+def section5_case(name):
+    """The :class:`Section5Case` called ``name`` (one of :data:`CASES`).
+
+    Raises
+    ------
+    InputError
+        An unknown name.
+    """
     if name in ("fig4", "fig5", "fig6", "fig7"):
         eq, pert = eq45_case()
         kp = {"fig4": 4.01, "fig5": 3.99, "fig6": 4.01, "fig7": 8.0}[name]
-        j2 = name in ("fig6", "fig7")
-        ctrl = PDController(kp * eq.n**2)
-    elif name in ("fig8", "fig9"):
+        return Section5Case(name, eq, pert, kp, j2=name in ("fig6", "fig7"), orbits=30)
+    if name in ("fig8", "fig9"):
         eq, pert = eq47_case()
-        kp = 13.01 if name == "fig8" else 12.99
-        j2 = True
-        ctrl = PDController(kp * eq.n**2)
-    elif name == "fig10":
+        return Section5Case(name, eq, pert, 13.01 if name == "fig8" else 12.99, j2=True,
+                            orbits=30)
+    if name == "fig10":
         eq, pert = eq45_case()
-        kp, j2 = 8.0, True
-        orbits = 5
-        ctrl = [PDController(kp * eq.n**2),
-                ReconfigurationController(z_final=20.0, damping=0.5, t_switch=eq.orbit.period)]
-    else:
-        raise ValueError(f"unknown case {name!r}")
-    kw.update(dict(orbits=orbits, controller=ctrl, j2=j2, perturbation=pert))
+        return Section5Case(name, eq, pert, 8.0, j2=True, orbits=5)
+    raise InputError(f"case = {name!r}: must be one of {CASES}", field="case")
+
+
+def run_case(name, quick=False, **overrides):
+    """Simulate one Sec. V case by name ("fig4" ... "fig10").
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`CASES`.
+    quick : bool
+        8 orbits at rtol 1e-9 instead of 30 at 1e-10 (smoke tests; Fig. 10 keeps 5).
+    **overrides
+        Keywords of :func:`~momex_opt.sim.simulate` replacing the case's own.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    case = section5_case(name)
+    kw = dict(orbits=8 if quick and name != "fig10" else case.orbits,
+              controller=case.controller(), j2=case.j2, perturbation=case.perturbation,
+              rtol=1e-9 if quick else 1e-10, samples_per_orbit=100)
     kw.update(overrides)
-    res = simulate(eq, **kw)
-    res.settings["kp_over_n2"] = kp
-    res.settings["case"] = name
-    return res
+    return simulate(case.equilibrium, **kw)
 
 
 def fig10_analytic(res, z1_final=20.0, damping=0.5):
@@ -144,80 +201,6 @@ def fig10_analytic(res, z1_final=20.0, damping=0.5):
                                       eq.masses[0], eq.masses[1], eq.n, damping)
     z[after, 0], z[after, 1] = z1, z2
     return z, t_sw
-
-
-# ---------------------------------------------------------------------- plots
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _inplane(ax, res):
-    for i in range(res.equilibrium.nsats):
-        ax.plot(res.hill[:, i, 1], res.hill[:, i, 0], lw=0.8, label=f"m{i + 1}")
-    ax.set_xlabel("y, along-track (m)")
-    ax.set_ylabel("x, radial (m)")
-    ax.legend(fontsize=7)
-
-
-def _zplot(ax, res, idx, style="-", deviation=False):
-    for i in idx:
-        z = res.hill[:, i, 2] - (res.equilibrium.positions[i, 2] if deviation else 0.0)
-        ax.plot(res.orbits, z, style, lw=1.2, label=f"z{i + 1}" + (" - z*" if deviation else ""))
-    ax.set_xlabel("time (orbits)")
-    ax.set_ylabel("z - z*, out-of-plane deviation (m)" if deviation
-                  else "z, out-of-plane (m)")
-    ax.legend(fontsize=7)
-
-
-def plot_case(res, path):
-    """Write the figure of one case (same panels as the paper) to ``path`` (PNG)."""
-    plt = _plt()
-    name = res.settings["case"]
-    kp = res.settings["kp_over_n2"]
-    j2 = "with J2" if res.settings["j2"] else "no J2"
-    if name == "fig4":
-        fig, ax = plt.subplots(2, 2, figsize=(10, 7))
-        _inplane(ax[0, 0], res)
-        ax[0, 0].set_title("a) in-plane motion")
-        ax[0, 1].plot(res.orbits, res.thrust[:, 0, 0], label="u_x")
-        ax[0, 1].plot(res.orbits, res.thrust[:, 0, 1], label="u_y")
-        ax[0, 1].set_xlabel("time (orbits)")
-        ax[0, 1].set_ylabel("control acceleration on m1 (m/s^2)")
-        ax[0, 1].set_title("b) control effort on m1")
-        ax[0, 1].legend(fontsize=7)
-        _zplot(ax[1, 0], res, [0])
-        ax[1, 0].set_title("c) out-of-plane motion of m1")
-        _zplot(ax[1, 1], res, [1])
-        ax[1, 1].set_title("d) out-of-plane motion of m2")
-    elif name == "fig10":
-        fig, ax = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
-        za, _ = fig10_analytic(res)
-        for i in range(2):
-            ax[i].plot(res.orbits, res.hill[:, i, 2], "-", label=f"z{i + 1} simulation")
-            ax[i].plot(res.orbits, za[:, i], "--", label=f"z{i + 1} Eq. ({41 + 2 * i})")
-            ax[i].set_ylabel("z (m)")
-            ax[i].legend(fontsize=7)
-        ax[1].set_xlabel("time (orbits)")
-        ax[0].set_title("Fig. 10 reconfiguration, K_D = 0.5, J2")
-    else:
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-        _inplane(ax[0], res)
-        ax[0].set_title("a) in-plane motion")
-        style = "-." if name in ("fig8", "fig9") else "-"
-        _zplot(ax[1], res, range(res.equilibrium.nsats), style,
-               deviation=name in ("fig6", "fig7", "fig8"))
-        ax[1].set_title("b) out-of-plane motion")
-    fig.suptitle(f"{name}: Kp = {kp} n^2, {j2}, {res.t[-1] / res.equilibrium.orbit.period:.0f} "
-                 f"orbits, i = {math.degrees(res.settings['inclination']):.0f} deg")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-CASES = ("fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10")
 
 
 def inclination_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j2_mean"),
@@ -248,7 +231,7 @@ def inclination_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j
                 res = run_case(name, quick=quick, inclination=math.radians(inc),
                                reference_start=start, samples_per_orbit=50)
                 s = res.summary()
-                rows.append({"case": name, "kp_over_n2": res.settings["kp_over_n2"],
+                rows.append({"case": name, "kp_over_n2": section5_case(name).kp_over_n2,
                              "reference_start": start, "inclination_deg": inc,
                              "status": s["status"],
                              "max_inplane_deviation_m": s["max_inplane_deviation_m"],
@@ -284,14 +267,18 @@ def reproduce_section5(outdir, quick=False, cases=CASES, study_inclination=False
         fig10, the maximum simulation-vs-analytic z difference per satellite after the
         switch (the paper quotes 0.06 m and 0.15 m).
     """
-    os.makedirs(outdir, exist_ok=True)
+    from . import plots      # matplotlib only when figures are made
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
     out = {"settings": {"radius_m": RADIUS, "inclination_deg": math.degrees(DEFAULT_INCLINATION),
                         "reference_start": "j2_mean", "quick": bool(quick)}}
     for name in cases:
+        case = section5_case(name)
         res = run_case(name, quick=quick)
         fom = _figures_of_merit(res)
-        fom["kp_over_n2"] = res.settings["kp_over_n2"]
-        fom["j2"] = res.settings["j2"]
+        fom["kp_over_n2"] = case.kp_over_n2
+        fom["j2"] = case.j2
+        za = None
         if name == "fig10":
             za, t_sw = fig10_analytic(res)
             after = res.t >= t_sw
@@ -299,24 +286,50 @@ def reproduce_section5(outdir, quick=False, cases=CASES, study_inclination=False
                 float(v) for v in np.abs(res.hill[after, :, 2] - za[after]).max(axis=0)]
             fom["final_z_target_m"] = [20.0, float(-20.0 * res.equilibrium.masses[0]
                                                    / res.equilibrium.masses[1])]
-        path = os.path.join(outdir, f"{name}.png")
-        plot_case(res, path)
-        fom["figure"] = os.path.basename(path)  # relative to the results folder
+        save_figure(plots.plot_section5_case(case, res, za), outdir / f"{name}.png", dpi=110)
+        fom["figure"] = f"{name}.png"   # relative to the results folder
         out[name] = fom
     if study_inclination:
         out["inclination_study"] = inclination_study(quick=quick)
     if gain_study:
         out["j2_gain_study"] = j2_gain_study(starts=("j2_mean",))
-    with open(os.path.join(outdir, "section5_summary.json"), "w") as fh:
-        json.dump(out, fh, indent=2)
+    write_json(outdir / "section5_summary.json", out)
     return out
 
 
 # ------------------------------------------------------------ gain search
+@dataclass(frozen=True)
+class GainSearchResult:
+    """Result of :func:`nonlinear_critical_gain`.
+
+    Attributes
+    ----------
+    found : bool
+        True when ``lo`` tested unstable and ``hi`` stable, so a bracket exists.
+    bracket : tuple of float
+        Final (unstable, stable) gains, units of n^2.
+    kp_crit_over_n2 : float or None
+        Midpoint of the final bracket (None when not found).
+    trials : dict
+        Gain tried (units of n^2) -> unstable by :func:`is_unstable`?
+    """
+
+    found: bool
+    bracket: tuple
+    kp_crit_over_n2: float = None
+    trials: dict = field(default_factory=dict)
+
+    def summary(self):
+        """JSON-ready dict of the search."""
+        return {"found": self.found, "bracket": list(self.bracket),
+                "kp_crit_over_n2": self.kp_crit_over_n2,
+                "trials": {str(k): v for k, v in sorted(self.trials.items())}}
+
+
 def nonlinear_critical_gain(equilibrium, perturbation, lo, hi, j2=True,
                             inclination=DEFAULT_INCLINATION, reference_start="j2_mean",
                             orbits=20, iterations=6, ratio=2.0, rtol=1e-9):
-    """Critical K_p of the nonlinear simulation by bisection (issue item 6).
+    """Critical K_p of the nonlinear simulation by bisection.
 
     Each trial runs the PD law Eq. (28) (kd = 0) for ``orbits`` orbits and applies
     :func:`is_unstable` (growth of the in-plane deviation by more than ``ratio`` from
@@ -324,12 +337,29 @@ def nonlinear_critical_gain(equilibrium, perturbation, lo, hi, j2=True,
     unstable and ``hi`` stable (in units of n^2); otherwise the bracket is reported
     as not found.
 
+    Parameters
+    ----------
+    equilibrium : Equilibrium
+    perturbation : array_like, shape (N, 6)
+        Initial Hill-frame offsets, m and m/s.
+    lo, hi : float
+        Bracket of K_p, units of n^2 (``lo < hi``).
+    j2, inclination, reference_start, rtol
+        As in :func:`~momex_opt.sim.simulate`.
+    orbits : float
+        Length of each trial run, orbits.
+    iterations : int
+        Bisection steps after the bracket is confirmed.
+    ratio : float
+        Growth ratio of :func:`is_unstable`.
+
     Returns
     -------
-    dict
-        ``kp_crit_over_n2`` (midpoint of the final bracket), ``bracket``, ``trials``
-        (kp/n^2 -> unstable?), ``found``.
+    GainSearchResult
     """
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+        raise InputError(f"bracket (lo, hi) = ({lo!r}, {hi!r}): must be finite with "
+                         f"0 <= lo < hi (units of n^2)", field="lo")
     n2 = equilibrium.n**2
     trials = {}
 
@@ -342,22 +372,21 @@ def nonlinear_critical_gain(equilibrium, perturbation, lo, hi, j2=True,
         return u
 
     if not unstable(lo) or unstable(hi):
-        return {"found": False, "bracket": [lo, hi], "trials": trials,
-                "kp_crit_over_n2": None}
+        return GainSearchResult(found=False, bracket=(lo, hi), trials=trials)
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         if unstable(mid):
             lo = mid
         else:
             hi = mid
-    return {"found": True, "bracket": [lo, hi], "kp_crit_over_n2": 0.5 * (lo + hi),
-            "trials": trials}
+    return GainSearchResult(found=True, bracket=(lo, hi), kp_crit_over_n2=0.5 * (lo + hi),
+                            trials=trials)
 
 
 def j2_gain_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j2_circular",
                                                                "j2_mean"),
                   orbits=20, iterations=6, brackets=None, cases=("eq45", "eq47")):
-    """Critical gains with J2 of the Eq. (45) and Eq. (47) cases (issue item 6).
+    """Critical gains with J2 of the Eq. (45) and Eq. (47) cases.
 
     For every case, reference start and inclination, :func:`nonlinear_critical_gain`
     bisects K_p / n^2 in ``brackets[case]`` (default (3.9, 4.3) and (12.8, 13.6)); a
@@ -384,16 +413,16 @@ def j2_gain_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j2_ci
             res = nonlinear_critical_gain(eq, pert, lo, hi, j2=j2, inclination=math.radians(inc),
                                           reference_start=start, orbits=orbits,
                                           iterations=iterations)
-            kc = res["kp_crit_over_n2"]
+            kc = res.kp_crit_over_n2
             row = {"case": case, "j2": j2, "reference_start": start, "inclination_deg": inc,
                    "orbits": orbits, "criterion": "growth ratio > 2 (last vs second quarter) "
                    "or any deviation > half the smallest link",
-                   "found": res["found"], "kp_crit_over_n2": kc, "bracket": res["bracket"],
+                   "found": res.found, "kp_crit_over_n2": kc, "bracket": list(res.bracket),
                    "paper_gain_over_n2": paper[case],
                    "paper_gain_stable_here": (None if kc is None else
-                                              bool(paper[case] > res["bracket"][1]) if
-                                              paper[case] > res["bracket"][1] or
-                                              paper[case] < res["bracket"][0] else None),
-                   "trials": {str(k): v for k, v in sorted(res["trials"].items())}}
+                                              bool(paper[case] > res.bracket[1]) if
+                                              paper[case] > res.bracket[1] or
+                                              paper[case] < res.bracket[0] else None),
+                   "trials": res.summary()["trials"]}
             rows.append(row)
     return rows

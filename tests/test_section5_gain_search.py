@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from momex_opt import critical_gain
-from momex_opt.sim.section5 import eq45_case, eq47_case, nonlinear_critical_gain, run_case
+from momex_opt.section5 import eq45_case, eq47_case, nonlinear_critical_gain, run_case
 
 
 def test_gain_search_recovers_linear_bound_without_j2():
@@ -12,8 +12,8 @@ def test_gain_search_recovers_linear_bound_without_j2():
     # critical_gain(eq) = 4 n^2 (Eq. 32), to the search resolution (0.2 / 2^3 n^2).
     eq, pert = eq45_case()
     res = nonlinear_critical_gain(eq, pert, 3.9, 4.1, j2=False, orbits=20, iterations=3)
-    lo, hi = res["bracket"]
-    assert res["found"] and lo <= critical_gain(eq) / eq.n**2 <= hi
+    lo, hi = res.bracket
+    assert res.found and lo <= critical_gain(eq) / eq.n**2 <= hi
 
 
 @pytest.mark.slow
@@ -21,8 +21,8 @@ def test_gain_search_five_craft_without_j2():
     # Eq. (38): 13 n^2 for five equal masses
     eq, pert = eq47_case()
     res = nonlinear_critical_gain(eq, pert, 12.8, 13.2, j2=False, orbits=20, iterations=4)
-    lo, hi = res["bracket"]
-    assert res["found"] and lo <= critical_gain(eq) / eq.n**2 <= hi
+    lo, hi = res.bracket
+    assert res.found and lo <= critical_gain(eq) / eq.n**2 <= hi
 
 
 def test_reference_start_changes_out_of_plane_response():

@@ -12,8 +12,7 @@ import os
 import numpy as np
 import pytest
 
-from momex_opt.sim.section5 import (CASES, growth_ratio, is_unstable, reproduce_section5,
-                                    run_case)
+from momex_opt.section5 import CASES, growth_ratio, is_unstable, reproduce_section5, run_case
 
 
 @pytest.fixture(scope="module")
