@@ -81,13 +81,9 @@ class Equilibrium:
     _chains: tuple = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
-        if not isinstance(self.orbit, Orbit):
-            raise InputError(f"orbit = {self.orbit!r}: must be an Orbit", field="orbit")
-        m = real_array("masses", self.masses, ndim=1, positive=True)
+        _check_orbit(self.orbit)
+        m = _check_masses(self.masses)
         nsats = m.shape[0]
-        if nsats < 1:
-            raise DimensionError("masses is empty: a formation needs at least one satellite",
-                                 field="masses")
         pos = real_array("positions", self.positions, shape=(nsats, 3))
         links = _check_links(self.links, nsats)
         alpha = real_array("alpha", self.alpha, shape=(links.shape[0],), nonnegative=True)
@@ -245,6 +241,15 @@ def _check_orbit(orbit):
                          field="orbit")
 
 
+def _check_masses(masses, what="a formation"):
+    """Masses as a positive finite 1-D array of at least one satellite, kg."""
+    m = real_array("masses", masses, ndim=1, positive=True)
+    if m.shape[0] < 1:
+        raise DimensionError(f"masses is empty: {what} needs at least one satellite",
+                             field="masses")
+    return m
+
+
 def chain_equilibrium(masses, separations, orbit, y=0.0):
     """Collinear z-axis chain from its separations, Eq. (17)-(18).
 
@@ -279,11 +284,8 @@ def chain_equilibrium(masses, separations, orbit, y=0.0):
     dz_i = z_i - z_{i+1} the consistent recursion is z_i = z_{i-1} - dz_{i-1}.)
     """
     _check_orbit(orbit)
-    m = real_array("masses", masses, ndim=1, positive=True)
+    m = _check_masses(masses, "a chain")
     nsats = m.shape[0]
-    if nsats < 1:
-        raise DimensionError("masses is empty: a chain needs at least one satellite",
-                             field="masses")
     dz = real_array("separations", separations, shape=(nsats - 1,), positive=True)
     y = real_scalar("y", y)
     # depth of each satellite below the top one, then shift so that sum m z = 0
@@ -514,11 +516,8 @@ def solve_equilibrium(masses, positions, links, orbit, clearance=0.0):
         * ``"unbalanced"``: a satellite with no usable link sits off z = 0.
     """
     _check_orbit(orbit)
-    m = real_array("masses", masses, ndim=1, positive=True)
+    m = _check_masses(masses)
     nsats = m.shape[0]
-    if nsats < 1:
-        raise DimensionError("masses is empty: a formation needs at least one satellite",
-                             field="masses")
     pos = real_array("positions", positions, shape=(nsats, 3))
     links = _check_links(links, nsats)
     clearance = real_scalar("clearance", clearance, nonnegative=True)

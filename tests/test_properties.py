@@ -58,15 +58,20 @@ def test_chain_equilibrium_residual_at_roundoff(chain):
 def test_solve_equilibrium_reproduces_alpha(chain):
     # The general solver (leaf peeling over the link graph) on the chain's positions and
     # links must find the same forces as the Eq. (18) recursion: both are exact
-    # solutions of the same nonsingular triangular system, differing by round-off of the
-    # largest force, hence atol 1e-12 * max alpha.
+    # solutions of the same nonsingular triangular system, differing by round-off. The
+    # round-off is that of the sums n^2 sum_j m_j z_j, whose terms can be far larger
+    # than their result (a heavy satellite near the centre of mass carries z rounded
+    # at eps * the chain length): bound it by 64 eps n^2 sum(m) max|z|, which for equal
+    # masses is within a factor N of the old 1e-12 * max alpha.
     m, dz, radius, y = chain
     orbit = mx.Orbit(radius=radius)
     eq = mx.chain_equilibrium(m, dz, orbit, y=y)
     # links listed in a shuffled order and orientation must not matter
     links = eq.links[::-1][:, ::-1]
     sol = mx.solve_equilibrium(m, eq.positions, links, orbit)
-    np.testing.assert_allclose(sol.alpha[::-1], eq.alpha, rtol=0, atol=1e-12 * eq.alpha.max())
+    scale = orbit.n**2 * m.sum() * np.abs(eq.positions[:, 2]).max()
+    np.testing.assert_allclose(sol.alpha[::-1], eq.alpha, rtol=0,
+                               atol=64 * np.finfo(float).eps * scale)
 
 
 @SETTINGS
