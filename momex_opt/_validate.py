@@ -12,15 +12,45 @@ import numpy as np
 from .exceptions import DimensionError, InputError
 
 
+def _refuse_non_numbers(name, value):
+    """Booleans, strings and complex numbers are not real numbers: refuse, never coerce.
+
+    ``numpy.array(["1e-3"], dtype=float)`` parses strings and ``True`` becomes 1.0, so a
+    mistyped value would silently become a number (masses ``[True, True]`` = 1 kg each).
+    """
+    raw = value if isinstance(value, np.ndarray) else None
+    if raw is None:
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError, OverflowError):
+            return       # ragged or otherwise unconvertible: the float conversion reports it
+    kind = raw.dtype.kind
+    items = raw.ravel() if kind == "O" and raw.size <= 100_000 else ()
+    if kind == "b" or any(isinstance(v, (bool, np.bool_)) for v in items):
+        raise InputError(f"{name} = {_short(value)}: must be real numbers, not booleans",
+                         field=name)
+    if kind in "USV" or any(isinstance(v, (str, bytes)) for v in items):
+        raise InputError(f"{name} = {_short(value)}: must be numbers, not strings", field=name)
+    if kind == "c" or any(isinstance(v, complex) for v in items):
+        raise InputError(f"{name} = {_short(value)}: must be real, not complex", field=name)
+
+
+def _short(value, limit=60):
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def real_scalar(name, value, *, positive=False, nonnegative=False):
     """Return ``value`` as a finite float, or raise :class:`InputError`."""
     if isinstance(value, (bool, np.bool_)):
         raise InputError(f"{name} = {value!r}: must be a real number, not a boolean", field=name)
     if not isinstance(value, numbers.Real):
+        _refuse_non_numbers(name, value)
         try:
             arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{name} = {value!r}: must be a real number", field=name) from None
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"{name} = {_short(value)}: must be a real number",
+                             field=name) from None
         if arr.ndim != 0:
             raise DimensionError(
                 f"{name} has shape {arr.shape}: must be a scalar", field=name)
@@ -38,11 +68,13 @@ def real_scalar(name, value, *, positive=False, nonnegative=False):
 def real_array(name, value, *, shape=None, ndim=None, positive=False, nonnegative=False):
     """Return ``value`` as a finite float ndarray (a copy) after checking it.
 
-    ``shape`` may contain ``None`` for a free dimension.
+    ``shape`` may contain ``None`` for a free dimension. Booleans, strings and complex
+    numbers are refused, not coerced.
     """
+    _refuse_non_numbers(name, value)
     try:
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name} = {value!r}: must be an array of real numbers",
                          field=name) from None
     if ndim is not None and arr.ndim != ndim:

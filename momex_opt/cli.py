@@ -24,8 +24,11 @@ failed check, a file that is not a certificate) or a solver failed, 2 on bad inp
 import argparse
 import json
 import math
+import os
 from pathlib import Path
+import signal
 import sys
+import threading
 
 from . import __version__
 from .exceptions import CertificateError, InputError, MomexError
@@ -70,6 +73,9 @@ def cmd_equilibrium(args):
 def cmd_stability(args):
     p = load_problem(args.file)
     kd = p.kd if args.kd is None else args.kd
+    if not (math.isfinite(kd) and kd >= 0):
+        raise InputError(f"--kd {kd}: must be finite and >= 0 (1/s); a negative derivative "
+                         f"gain pumps energy in", field="kd")
     along = args.along_track or p.along_track
     rep = stability_report(p.equilibrium, kd=kd, along_track=along).summary()
     from .reproduce import gain_verdicts
@@ -128,17 +134,46 @@ def _gains(args, problem):
     return kp[0] if len(kp) == 1 else kp
 
 
+def check_new_file(path, option):
+    """Refuse an output path before any work is done: it must be a new file in an
+    existing, writable folder, with a name the file system accepts.
+
+    Raises
+    ------
+    InputError
+        Naming ``option`` (e.g. ``--out``), the path and the rule.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    field = option.lstrip("-")
+    if not folder.is_dir():
+        raise InputError(f"{option} {path}: the folder {folder} does not exist", field=field)
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.fsencode(path.name)) > limit:
+        raise InputError(f"{option} {str(path)[:60]}...: the file name is longer than {limit} "
+                         f"bytes", field=field)
+    if path.exists() or path.is_symlink():
+        raise InputError(f"{option} {path}: exists; results are written to new files only "
+                         f"(give another {option})", field=field)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {path}: the folder {folder} is not writable", field=field)
+    return path
+
+
 def cmd_certify(args):
     from .certify import certify     # cvxpy only for the LMI routes, imported there
     p = load_problem(args.file)
     kp = _gains(args, p)
     kd = p.kd if args.kd is None else args.kd
-    out = args.out or f"{p.name}.certificate.json"
-    if Path(out).exists():
-        raise InputError(f"--out {out}: the file exists; certificates are written to new files "
-                         f"only (give another --out)", field="out")
-    cert = certify(p.equilibrium, kp, kd, decay_rate=args.decay_rate, method=args.method,
-                   solver=args.solver, name=p.name)
+    if not (math.isfinite(kd) and kd >= 0):
+        raise InputError(f"--kd {kd}: must be finite and >= 0 (1/s)", field="kd")
+    out = check_new_file(args.out or f"{p.name}.certificate.json", "--out")
+    cert = certify(p.equilibrium, kp, kd, decay_rate=args.decay_rate,
+                   along_track=p.along_track, method=args.method, solver=args.solver,
+                   name=p.name)
     cert.save(out)
     print(cert.summary())
     print(f"wrote {out}")
@@ -229,8 +264,26 @@ def build_parser():
     return ap
 
 
+class Interrupted(BaseException):
+    """SIGINT, SIGTERM or SIGHUP during a command: unwinds like KeyboardInterrupt, so a
+    results folder being built is removed (:func:`momex_opt.results.staged_run_dir`)."""
+
+    def __init__(self, signum):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_interrupted(signum, frame):
+    raise Interrupted(signum)
+
+
 def main(argv=None):
+    """Run ``momex``; returns the exit status (0 ok, 1 refused or failed, 2 bad input,
+    128 + signal number when interrupted)."""
     args = build_parser().parse_args(argv)
+    handled = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    previous = ({s: signal.signal(s, _raise_interrupted) for s in handled}
+                if threading.current_thread() is threading.main_thread() else {})
     try:
         return args.func(args)
     except InputError as e:
@@ -239,6 +292,12 @@ def main(argv=None):
     except MomexError as e:
         print(f"momex: failed: {e}", file=sys.stderr)
         return 1
+    except Interrupted as e:
+        print(f"momex: interrupted by {e}; nothing partial was left behind", file=sys.stderr)
+        return 128 + e.signum
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -35,6 +35,12 @@ from .orbit import Orbit
 #: Relative tolerance used to decide that a coordinate is zero or two are equal
 #: (relative to the formation's size) and that Eq. (3) holds (relative to m n^2 size).
 RTOL = 1e-9
+#: Largest distance of a satellite from the reference accepted, as a fraction of the
+#: orbit radius. Eq. (1) keeps the gravity gradient to first order in |r| / R; the
+#: neglected second-order terms are (3/2) |r| / R of it, 7.5 % at this limit. Farther
+#: out the Hill model (and every equilibrium, stability and certificate built on it)
+#: says nothing about the real motion.
+HILL_EXTENT_LIMIT = 0.05
 
 
 def _readonly(a):
@@ -87,6 +93,8 @@ class Equilibrium:
         pos = real_array("positions", self.positions, shape=(nsats, 3))
         links = _check_links(self.links, nsats)
         alpha = real_array("alpha", self.alpha, shape=(links.shape[0],), nonnegative=True)
+        _check_hill_extent(pos, self.orbit)
+        _check_link_lengths(pos, links)
         for name, val in (("masses", m), ("positions", pos), ("links", links), ("alpha", alpha)):
             object.__setattr__(self, name, _readonly(val))
         res = np.abs(self.residual()).max(initial=0.0)
@@ -239,6 +247,29 @@ def _check_orbit(orbit):
     if not isinstance(orbit, Orbit):
         raise InputError(f"orbit = {orbit!r}: must be an Orbit (e.g. Orbit(radius=6800e3))",
                          field="orbit")
+
+
+def _check_hill_extent(pos, orbit):
+    """Refuse positions outside the validity of the Hill model (:data:`HILL_EXTENT_LIMIT`)."""
+    r = np.linalg.norm(pos, axis=1)
+    k = int(np.argmax(r)) if r.size else 0
+    if r.size and r[k] > HILL_EXTENT_LIMIT * orbit.radius:
+        raise InputError(f"positions[{k}] is {r[k]:.6g} m from the reference: beyond "
+                         f"{HILL_EXTENT_LIMIT:g} x the orbit radius ({orbit.radius:.6g} m), where "
+                         f"the linearized Hill model of Eq. (1) does not hold", field="positions")
+
+
+def _check_link_lengths(pos, links):
+    """Linked satellites must not coincide: the beam direction r_ij / |r_ij| needs r_ij != 0."""
+    if not links.shape[0]:
+        return
+    d = np.linalg.norm(pos[links[:, 0]] - pos[links[:, 1]], axis=1)
+    bad = np.nonzero(~(d > 0))[0]
+    if bad.size:
+        i, j = links[bad[0]]
+        raise InputError(f"links[{int(bad[0])}] = ({i}, {j}): the two satellites coincide "
+                         f"(separation 0 m), so the beam of Eq. (2) has no direction",
+                         field="links")
 
 
 def _check_masses(masses, what="a formation"):

@@ -350,10 +350,24 @@ def discretize(sys, dt):
     -------
     control.StateSpace
         Discrete-time model with ``sys.dt == dt``.
+
+    Raises
+    ------
+    InputError
+        ``dt`` not finite and positive, ``sys`` not a continuous-time StateSpace, or a
+        period so long that the matrix exponential overflows (an unstable model grows
+        as ``exp(s dt)``; the message gives the largest growth rate).
     """
     dt = real_scalar("dt", dt, positive=True)
     if not isinstance(sys, control.StateSpace) or not control.isctime(sys, strict=True):
         raise InputError(f"sys is a {type(sys).__name__}"
                          + (f" with dt = {sys.dt}" if hasattr(sys, "dt") else "")
                          + ": must be a continuous-time control.StateSpace", field="sys")
-    return control.sample_system(sys, dt, method="zoh")
+    with np.errstate(over="ignore", invalid="ignore"):
+        sysd = control.sample_system(sys, dt, method="zoh")
+    if not (np.all(np.isfinite(sysd.A)) and np.all(np.isfinite(sysd.B))):
+        rate = float(np.linalg.eigvals(np.asarray(sys.A)).real.max(initial=0.0))
+        raise InputError(f"dt = {dt:g} s: the zero-order-hold model overflows (largest growth "
+                         f"rate {rate:.3g} 1/s, so exp(rate dt) is not a float); use a shorter "
+                         f"period", field="dt")
+    return sysd
