@@ -44,7 +44,7 @@ import scipy
 
 import momex_opt as mx
 from momex_opt.certify import CertificateError, full_gain
-from momex_opt.certify.certificate import pd_gain_matrix
+from momex_opt.certify.models import pd_gain_matrix
 
 ORBIT = mx.Orbit(radius=6800e3)
 LMI_SIZES = (2, 5, 10, 25)

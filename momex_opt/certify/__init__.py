@@ -6,9 +6,11 @@ numpy for the modal route of uniform gains); :class:`Certificate` stores one, sa
 and loads it as JSON, and :meth:`Certificate.verify` re-checks it with numpy alone,
 so verifying needs no cvxpy.
 
-Modules: :mod:`.certificate` (object, checks), :mod:`.scaling`
-(nondimensionalization), :mod:`.modal` (modal blocks), :mod:`.lmi` (LMIs),
-:mod:`.api` (entry points), :mod:`.cli` (``momex certify`` / ``momex verify``).
+Modules, from the bottom up (each imports only those before it): :mod:`.models`
+(PD gain matrices, modal blocks, coupling: pure model pieces), :mod:`.scaling`
+(nondimensionalization), :mod:`.certificate` (object, checks), :mod:`.modal` (modal
+blocks), :mod:`.lmi` (LMIs and the registry of analysis backends), :mod:`.api` (entry
+points), :mod:`.cli` (``momex certify`` / ``momex verify``).
 """
 
 from ..exceptions import CertificateError, NotCertifiable, NotStabilizable, SolverNotAvailable

@@ -8,15 +8,19 @@ certificate exists or the solver's answer fails :meth:`Certificate.verify`,
 failed attempt in ``.result`` (``check=False`` returns it instead, ``success=False``).
 """
 
+import dataclasses
 import time
 
 import numpy as np
 
 from .._validate import gain, real_scalar
-from ..exceptions import InputError
+from ..exceptions import CertificateError, DimensionError, InputError, NotCertifiable
 from ..formation import Equilibrium
 from ..linear import check_along_track, coupling_eigenvalues, inplane_matrices
-from .certificate import Certificate, CertificateError, NotCertifiable, pd_gain_matrix
+from . import lmi
+from .certificate import Certificate, model_hash
+from .modal import modal_certificate, pd_modal_certificate
+from .models import pd_gain_matrix, satellite_major_permutation
 from .scaling import Scaling
 
 METHODS = ("auto", "modal", "lmi")
@@ -127,22 +131,19 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
         return c
     if uniform and method in ("auto", "modal"):
         if solver is not None:   # the modal route needs none; still refuse a bad name
-            from .lmi import check_solver
-            check_solver(solver, 4 * N, allow_closed_form=True)
-        from .modal import pd_modal_certificate
+            lmi.check_solver(solver, 4 * N, allow_closed_form=True)
         try:
             return pd_modal_certificate(eq, float(kp[0]), float(kd[0]), decay_rate, problem)
         except NotCertifiable as e:
             if check:
                 raise
             return e.result
-    from .lmi import BARTELS_STEWART, certify_dense
     if solver is None and not lyap:
-        solver = BARTELS_STEWART
+        solver = lmi.BARTELS_STEWART
     A, B = inplane_matrices(eq, 0.0, 0.0)
     K = pd_gain_matrix(kp, kd)
     gains = {"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(), "along_track": along_track}
-    return certify_dense([A], [B], K, Scaling.for_equilibrium(eq), decay_rate, lyap, solver,
+    return lmi.certify_dense([A], [B], K, Scaling.for_equilibrium(eq), decay_rate, lyap, solver,
                          gains=gains, problem=problem, check=check,
                          solver_options=solver_options)
 
@@ -182,12 +183,11 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
         Non-square A, mismatched A/B/K.
     NotCertifiable
     """
-    from .lmi import _check_models, certify_dense
     As = list(A) if isinstance(A, (list, tuple)) else [A]
     Bs = list(B) if isinstance(B, (list, tuple)) else [B] * len(As)
     if len(Bs) != len(As):
         raise InputError(f"{len(As)} A vertices but {len(Bs)} B vertices", field="B")
-    As, Bs, K = _check_models(As, Bs, np.asarray(K, float) if K is not None else None)
+    As, Bs, K = lmi._check_models(As, Bs, np.asarray(K, float) if K is not None else None)
     if K is None:
         raise InputError("K is required (use zeros for an open-loop certificate)", field="K")
     decay_rate = _rate(decay_rate)
@@ -200,7 +200,7 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     else:
         raise InputError(f"scaling = {scaling!r}: must be 'auto', 'none' or a Scaling",
                          field="scaling")
-    return certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver, check=check,
+    return lmi.certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver, check=check,
                          solver_options=solver_options)
 
 
@@ -248,12 +248,11 @@ def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True,
     kd = gain("kd", kd, N, nonnegative=True)
     if np.any(kd == 0):
         raise InputError("robust certificates are exponential: kd must be > 0", field="kd")
-    from .lmi import certify_dense
     mats = [inplane_matrices(e, 0.0, 0.0) for e in eqs]
     sc = Scaling.for_equilibrium(eqs[0], max(e.length_scale for e in eqs))
     gains = {"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(), "along_track": "absolute"}
     problem = {"vertices": [_problem(e) for e in eqs]}
-    return certify_dense([a for a, _ in mats], [b for _, b in mats], pd_gain_matrix(kp, kd), sc,
+    return lmi.certify_dense([a for a, _ in mats], [b for _, b in mats], pd_gain_matrix(kp, kd), sc,
                          _rate(decay_rate), False, solver, gains=gains, problem=problem,
                          check=check, solver_options=solver_options)
 
@@ -307,112 +306,182 @@ def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
     NotCertifiable
         The LMI is infeasible / inaccurate or the result fails verify().
     """
-    from . import lmi
     sigma = real_scalar("decay_rate", decay_rate, positive=True)
     rho = real_scalar("control_weight", control_weight, positive=True)
+    _check_synthesis_options(structure, objective)
+    A, B, eq, sc = _synthesis_model(model, structure)
+    spec = _SynthesisSpec(sigma=sigma, rho=rho, structure=structure, objective=objective,
+                          A=A, B=B, eq=eq, sc=sc, problem=_problem(eq) if eq else None,
+                          Bw=_disturbance(disturbance, sc, A.shape[0]))
+    if structure != "uniform":
+        lmi._stabilizable(spec.An, spec.Bn, spec.sn)
+    solver_name = lmi.check_solver(solver, 4 if structure == "uniform" else A.shape[0])
+    t_start = time.perf_counter()
+    solve = _synthesize_uniform if structure == "uniform" else _synthesize_dense
+    try:
+        cert, Kfull_n, info = solve(spec, solver_name, solver_options)
+    except _Refused as e:
+        return _synthesis_failed(spec, str(e), e.info, solver_name, check)
+    stats = {"synthesis": info, "structure": structure, "objective": objective,
+             "requested_decay_rate": sigma, "wall_time": time.perf_counter() - t_start,
+             **_lqr_stats(spec, Kfull_n)}
+    return dataclasses.replace(cert, stats=stats, message=(
+        f"synthesized ({structure}, {objective}); certified decay rate "
+        f"{cert.decay_rate:.6g} 1/s"))
+
+
+class _Refused(Exception):
+    """A synthesis step found no verified gain (message and solver info)."""
+
+    def __init__(self, message, info):
+        super().__init__(message)
+        self.info = info
+
+
+@dataclasses.dataclass(frozen=True)
+class _SynthesisSpec:
+    """What :func:`synthesize_gains` was asked, with the model in SI and solver units."""
+
+    sigma: float
+    rho: float
+    structure: str
+    objective: str
+    A: np.ndarray
+    B: np.ndarray
+    eq: object
+    sc: Scaling
+    problem: dict
+    Bw: np.ndarray
+
+    @property
+    def sn(self):
+        return self.sc.rate(self.sigma)
+
+    @property
+    def An(self):
+        return self.sc.A(self.A)
+
+    @property
+    def Bn(self):
+        return self.sc.B(self.B)
+
+
+def _check_synthesis_options(structure, objective):
     if structure not in ("uniform", "decentralized", "full"):
         raise InputError(f"structure = {structure!r}: must be 'uniform', 'decentralized' or "
                          f"'full'", field="structure")
     if objective not in ("gain", "h2", "hinf"):
         raise InputError(f"objective = {objective!r}: must be 'gain', 'h2' or 'hinf'",
                          field="objective")
-    if isinstance(model, Equilibrium):
-        eq = model
-        A, B = inplane_matrices(eq, 0.0, 0.0)
-        sc = Scaling.for_equilibrium(eq)
-        problem = _problem(eq)
-        nsats = eq.nsats
-    else:
-        try:
-            A, B = model
-        except (TypeError, ValueError):
-            raise InputError("model must be an Equilibrium or a tuple (A, B)",
-                             field="model") from None
-        (A,), (B,), _ = lmi._check_models([A], [B], None)
-        eq, problem, nsats = None, None, None
-        sc = Scaling.for_matrices(A, B)
-        if structure != "full":
-            raise InputError(f"structure = {structure!r} needs an Equilibrium; users' own "
-                             f"matrices take structure='full'", field="structure")
     if structure == "uniform" and objective != "gain":
         raise InputError("structure='uniform' supports objective='gain' only; use "
                          "'decentralized' or 'full' for h2 / hinf", field="objective")
-    sn = sc.rate(sigma)
-    An, Bn = sc.A(A), sc.B(B)
-    Bw = Bn if disturbance is None else np.asarray(disturbance, float)
-    if Bw.ndim != 2 or Bw.shape[0] != A.shape[0]:   # checked before scaling (no broadcast)
-        from ..exceptions import DimensionError
+
+
+def _synthesis_model(model, structure):
+    """(A, B, equilibrium or None, Scaling) of an Equilibrium or users' (A, B)."""
+    if isinstance(model, Equilibrium):
+        A, B = inplane_matrices(model, 0.0, 0.0)
+        return A, B, model, Scaling.for_equilibrium(model)
+    try:
+        A, B = model
+    except (TypeError, ValueError):
+        raise InputError("model must be an Equilibrium or a tuple (A, B)",
+                         field="model") from None
+    (A,), (B,), _ = lmi._check_models([A], [B], None)
+    if structure != "full":
+        raise InputError(f"structure = {structure!r} needs an Equilibrium; users' own "
+                         f"matrices take structure='full'", field="structure")
+    return A, B, None, Scaling.for_matrices(A, B)
+
+
+def _disturbance(disturbance, sc, m):
+    """Nondimensional disturbance input (default: Bn, accelerations on every axis)."""
+    if disturbance is None:
+        return None
+    Bw = np.asarray(disturbance, float)
+    if Bw.ndim != 2 or Bw.shape[0] != m:   # checked before scaling (no broadcast)
         raise DimensionError(f"disturbance has shape {np.shape(disturbance)}: expected "
-                             f"({A.shape[0]}, kw)", field="disturbance")
-    if disturbance is not None:
-        Bw = sc.t0 * Bw * sc.su / sc.d[:, None]
-    if structure != "uniform":
-        lmi._stabilizable(An, Bn, sn)
-    solver_name = lmi.check_solver(solver, 4 if structure == "uniform" else A.shape[0])
-    t_start = time.perf_counter()
+                             f"({m}, kw)", field="disturbance")
+    return sc.t0 * Bw * sc.su / sc.d[:, None]
 
-    def fail(msg, info):
-        c = Certificate(kind="exponential", form="dense", decay_rate=0.0, P=np.zeros((0, 0)),
-                        K=np.zeros((0, 0)), status=info.get("status", "not_certifiable"),
-                        success=False, message=msg, solver=solver_name, stats=info,
-                        problem=problem)
-        if check:
-            raise NotCertifiable(msg, result=c)
-        return c
 
-    if structure == "uniform":
-        from .modal import modal_certificate
-        lam = np.asarray(coupling_eigenvalues(eq)) / eq.n**2
-        K1n, info = lmi.synthesize_uniform(lam, sn, solver_name, solver_options)
-        if K1n is None:
-            return fail(f"uniform synthesis LMI: status {info['status']}", info)
-        n = eq.n
-        K1 = K1n * n**2 / np.array([1.0, 1.0, n, n])[None, :]
-        try:
-            cert = modal_certificate(eq, K1, lmi.CERT_RATE_FRACTION * sigma, problem=problem)
-        except NotCertifiable as e:
-            return fail(f"synthesized gain did not verify: {e}", info)
-        Kfull_n = sc.K(_block_to_full(K1, nsats))
-    else:
-        Kn, Qn, info = lmi.synthesize_dense(An, Bn, sn, objective, structure, Bw, rho,
-                                            solver_name, nsats, solver_options)
-        if Kn is None:
-            return fail(f"synthesis LMI ({structure}, {objective}): status {info['status']}",
-                        info)
-        K = sc.K_to_si(Kn)
-        Pn = np.linalg.inv(Qn)
-        cert = Certificate(kind="exponential", form="dense",
-                           decay_rate=lmi.CERT_RATE_FRACTION * sigma,
-                           P=sc.P_to_si(0.5 * (Pn + Pn.T)), K=K, models=[{"A": A, "B": B}],
-                           scaling=sc.to_dict(), gains={"type": "matrix", "structure": structure},
-                           problem=problem, solver=solver_name, iterations=info["iterations"],
-                           solve_time=info["solve_time"],
-                           spectral_abscissa=float(np.linalg.eigvals(A + B @ K).real.max()))
-        from .certificate import model_hash
-        cert.model_hash = model_hash(cert.models, None, problem)
-        try:
-            cert.verify()
-        except CertificateError as e:
-            return fail(f"synthesized gain: optimal but the certificate check failed: {e}", info)
-        Kfull_n = Kn
-    cert.stats = {"synthesis": info, "structure": structure, "objective": objective,
-                  "requested_decay_rate": sigma, "wall_time": time.perf_counter() - t_start}
-    if A.shape[0] <= 200:
-        lq = lmi.lqr_comparison(An, Bn, rho)
-        cert.stats["lqr"] = {"abscissa": sc.rate_to_si(lq["abscissa_nd"]),
-                             "gain_norm_nd": lq["gain_norm_nd"],
-                             "K": sc.K_to_si(lq["K"]).tolist()}
-        cert.stats["lmi_gain_norm_nd"] = float(np.linalg.norm(Kfull_n, 2))
-        cert.stats["lmi_abscissa"] = float(
-            np.linalg.eigvals(An + Bn @ Kfull_n).real.max()) / sc.t0
-    cert.message = (f"synthesized ({structure}, {objective}); certified decay rate "
-                    f"{cert.decay_rate:.6g} 1/s")
-    return cert
+def _synthesize_uniform(spec, solver_name, solver_options):
+    """One 2 x 4 gain for every satellite, certified by modal blocks.
+
+    Returns ``(cert, Kfull_n, info)``; raises :class:`_Refused` on failure.
+    """
+    eq, n = spec.eq, spec.eq.n
+    lam = np.asarray(coupling_eigenvalues(eq)) / n**2
+    K1n, info = lmi.synthesize_uniform(lam, spec.sn, solver_name, solver_options)
+    if K1n is None:
+        raise _Refused(f"uniform synthesis LMI: status {info['status']}", info)
+    K1 = K1n * n**2 / np.array([1.0, 1.0, n, n])[None, :]
+    try:
+        cert = modal_certificate(eq, K1, lmi.CERT_RATE_FRACTION * spec.sigma,
+                                 problem=spec.problem)
+    except NotCertifiable as e:
+        raise _Refused(f"synthesized gain did not verify: {e}", info) from None
+    return cert, spec.sc.K(_block_to_full(K1, eq.nsats)), info
+
+
+def _synthesize_dense(spec, solver_name, solver_options):
+    """Full or decentralized gain from the dense LMI, certified with P = Q^-1.
+
+    Returns ``(cert, Kn, info)``; raises :class:`_Refused` on failure.
+    """
+    Bw = spec.Bn if spec.Bw is None else spec.Bw
+    Kn, Qn, info = lmi.synthesize_dense(spec.An, spec.Bn, spec.sn, spec.objective,
+                                        spec.structure, Bw, spec.rho, solver_name,
+                                        spec.eq.nsats if spec.eq else None, solver_options)
+    if Kn is None:
+        raise _Refused(f"synthesis LMI ({spec.structure}, {spec.objective}): status "
+                       f"{info['status']}", info)
+    sc, A, B = spec.sc, spec.A, spec.B
+    K = sc.K_to_si(Kn)
+    Pn = np.linalg.inv(Qn)
+    models = [{"A": A, "B": B}]
+    cert = Certificate(kind="exponential", form="dense",
+                       decay_rate=lmi.CERT_RATE_FRACTION * spec.sigma,
+                       P=sc.P_to_si(0.5 * (Pn + Pn.T)), K=K, models=models,
+                       scaling=sc.to_dict(),
+                       gains={"type": "matrix", "structure": spec.structure},
+                       problem=spec.problem, model_hash=model_hash(models, None, spec.problem),
+                       solver=solver_name, iterations=info["iterations"],
+                       solve_time=info["solve_time"],
+                       spectral_abscissa=float(np.linalg.eigvals(A + B @ K).real.max()))
+    try:
+        cert.verify()
+    except CertificateError as e:
+        raise _Refused(f"synthesized gain: optimal but the certificate check failed: {e}",
+                       info) from None
+    return cert, Kn, info
+
+
+def _synthesis_failed(spec, msg, info, solver_name, check):
+    c = Certificate(kind="exponential", form="dense", decay_rate=0.0, P=np.zeros((0, 0)),
+                    K=np.zeros((0, 0)), status=info.get("status", "not_certifiable"),
+                    success=False, message=msg, solver=solver_name, stats=info,
+                    problem=spec.problem)
+    if check:
+        raise NotCertifiable(msg, result=c)
+    return c
+
+
+def _lqr_stats(spec, Kfull_n):
+    """python-control's LQR on the same nondimensional model (up to 200 states)."""
+    if spec.A.shape[0] > 200:
+        return {}
+    sc, An, Bn = spec.sc, spec.An, spec.Bn
+    lq = lmi.lqr_comparison(An, Bn, spec.rho)
+    return {"lqr": {"abscissa": sc.rate_to_si(lq["abscissa_nd"]),
+                    "gain_norm_nd": lq["gain_norm_nd"], "K": sc.K_to_si(lq["K"]).tolist()},
+            "lmi_gain_norm_nd": float(np.linalg.norm(Kfull_n, 2)),
+            "lmi_abscissa": float(np.linalg.eigvals(An + Bn @ Kfull_n).real.max()) / sc.t0}
 
 
 def _block_to_full(K1, N):
     """Full (2N, 4N) gain in the state order of :mod:`momex_opt.linear` from a 2 x 4 block."""
-    from .certificate import satellite_major_permutation
     perm = satellite_major_permutation(N)
     Ks = np.kron(np.eye(N), np.asarray(K1, float))     # acts on x_sat = x[perm]
     K = np.zeros((2 * N, 4 * N))

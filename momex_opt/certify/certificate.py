@@ -46,9 +46,16 @@ import math
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse
 
-from ..exceptions import CertificateError, DimensionError, InputError, MomexError, NotCertifiable
-from ..linear import along_track_projector, check_along_track
+from ..exceptions import CertificateError, InputError, MomexError
+from ..formation import Equilibrium
+from ..linear import inplane_matrices
+from ..orbit import Orbit
+from ..results import write_atomic
+from .models import (BLOCK_B, E4, closed_loop_blocks, modal_block, modal_description,
+                     pd_block_gain, pd_gain_matrix, satellite_major_permutation,
+                     symmetric_coupling)
 
 FORMAT = "momex_opt.certificate/1"
 EPS = np.finfo(float).eps
@@ -101,88 +108,6 @@ def model_hash(models=None, modal=None, problem=None):
         Hex SHA-256.
     """
     return _hash_obj({"models": models or [], "modal": modal or {}, "problem": problem or {}})
-
-
-# ------------------------------------------------------------------ PD gains
-def pd_gain_matrix(kp, kd, chains=None, masses=None, along_track="absolute"):
-    """Gain matrix K (u = K x) of the PD law of ``inplane_matrices``, shape (2N, 4N).
-
-    ``u_i = -kp_i dq_i - kd_i dq'_i`` on x and y; with ``along_track="relative"`` the y
-    part acts on ``dy_i - ybar`` of the satellite's chain (mass-weighted mean,
-    :func:`momex_opt.linear.along_track_projector`), which needs ``chains`` and
-    ``masses``. State order as in :mod:`momex_opt.linear`.
-
-    Parameters
-    ----------
-    kp, kd : array_like, shape (N,)
-        One gain per satellite (1/s^2, 1/s); a scalar kd is used on every satellite.
-    chains : sequence of array_like of int, optional
-        Satellite indices of each chain (relative law only).
-    masses : array_like, shape (N,), optional
-        kg (relative law only).
-    along_track : {"absolute", "relative"}
-
-    Raises
-    ------
-    InputError
-        Wrong shapes, an unknown ``along_track``, or the relative law without chains
-        and masses.
-    """
-    kp = np.asarray(kp, dtype=float)
-    if kp.ndim != 1:
-        raise DimensionError(f"kp has shape {kp.shape}: pd_gain_matrix needs one gain per "
-                             f"satellite, shape (N,) (e.g. numpy.full(N, kp))", field="kp")
-    N = kp.size
-    kd = np.broadcast_to(np.asarray(kd, dtype=float), (N,)) if np.ndim(kd) == 0 \
-        else np.asarray(kd, dtype=float)
-    if kd.shape != (N,):
-        raise DimensionError(f"kd has shape {kd.shape}: expected ({N},) like kp", field="kd")
-    check_along_track(along_track)
-    if along_track == "relative" and (chains is None or masses is None):
-        raise InputError("along_track = 'relative': the PD gain matrix needs the chains and "
-                         "masses of the formation", field="chains")
-    if masses is not None and np.shape(masses) != (N,):
-        raise DimensionError(f"masses has shape {np.shape(masses)}: expected ({N},) like kp",
-                             field="masses")
-    Pr = along_track_projector(np.ones(N) if masses is None else masses, [] if chains is None else chains,
-                               along_track)
-    K = np.zeros((2 * N, 4 * N))
-    ix, iy = np.arange(0, 2 * N, 2), np.arange(1, 2 * N, 2)
-    K[np.ix_(ix, ix)] = -np.diag(kp)
-    K[np.ix_(iy, iy)] = -np.diag(kp) @ Pr
-    K[np.ix_(ix, 2 * N + ix)] = -np.diag(kd)
-    K[np.ix_(iy, 2 * N + iy)] = -np.diag(kd) @ Pr
-    return K
-
-
-def pd_block_gain(kp, kd):
-    """The 2 x 4 per-satellite PD gain on ``[dx, dy, dx', dy']`` (uniform gains)."""
-    return np.array([[-kp, 0.0, -kd, 0.0], [0.0, -kp, 0.0, -kd]])
-
-
-def modal_block(lam, n):
-    """Open-loop 4 x 4 block ``[x, y, x', y']`` of one coupling eigenvalue lam (SI)."""
-    return np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0],
-                     [3 * n * n + lam, 0.0, 0.0, 2 * n], [0.0, lam, -2 * n, 0.0]])
-
-
-BLOCK_B = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-
-
-def symmetric_coupling(masses, links, stiffness):
-    """Dense ``S = M^-1/2 (D - W) M^-1/2`` (1/s^2) from masses, links and w = alpha/d."""
-    m = np.asarray(masses, float)
-    N = m.size
-    L = np.zeros((N, N))
-    links = np.asarray(links, int).reshape(-1, 2)
-    w = np.asarray(stiffness, float).reshape(-1)
-    for (i, j), wij in zip(links, w):
-        L[i, i] += wij
-        L[j, j] += wij
-        L[i, j] -= wij
-        L[j, i] -= wij
-    s = 1.0 / np.sqrt(m)
-    return L * s[:, None] * s[None, :]
 
 
 # ------------------------------------------------------------------ checks
@@ -455,9 +380,6 @@ class Certificate:
         items = pr.get("vertices") if "vertices" in pr else ([pr] if "masses_kg" in pr else [])
         if not items:
             return
-        from ..formation import Equilibrium
-        from ..linear import inplane_matrices
-        from ..orbit import Orbit
         eqs = []
         try:
             for q in items:
@@ -475,7 +397,6 @@ class Certificate:
             return a.shape == b.shape and bool(
                 np.all(np.abs(a - b) <= rtol * max(float(np.abs(b).max(initial=0.0)), 1e-300)))
         if self.form == "modal":
-            from .modal import modal_description
             if len(eqs) != 1:
                 raise CertificateError("a modal certificate is for one formation")
             want, got = modal_description(eqs[0]), self.modal or {}
@@ -578,7 +499,6 @@ class Certificate:
         FileExistsError
             If ``path`` exists.
         """
-        from ..results import write_atomic
         return write_atomic(Path(path), json.dumps(self.to_dict(), indent=1) + "\n")
 
     @classmethod
@@ -618,17 +538,6 @@ class Certificate:
         return "\n".join(out)
 
 
-def satellite_major_permutation(N):
-    """Index array ``perm`` with ``x_sat = x[perm]``: per satellite [dx, dy, dx', dy']."""
-    perm = np.empty(4 * N, int)
-    i = np.arange(N)
-    perm[0::4] = 2 * i
-    perm[1::4] = 2 * i + 1
-    perm[2::4] = 2 * N + 2 * i
-    perm[3::4] = 2 * N + 2 * i + 1
-    return perm
-
-
 def _verify_modal(cert, sigma, t0):
     """Check a modal certificate, including the error of the eigen-decomposition.
 
@@ -651,7 +560,20 @@ def _verify_modal(cert, sigma, t0):
     bound of forming ``R_k`` and its eigenvalues. ``P = T^-T blkdiag(P_k) T^-1 > 0``
     whenever every ``P_k > 0`` and U is invertible.
     """
-    md = cert.modal
+    m, n, links, w = _modal_data(cert.modal, t0)
+    P, K1 = _modal_P_K(cert, m.size)
+    cert._check_gains(K1)
+    S = symmetric_coupling(m, links, w) / n**2
+    lam, U = np.linalg.eigh(S)
+    Ak, K1n = closed_loop_blocks(K1, n, lam)
+    blocks = _block_residuals(P, Ak, sigma * t0, K1n, lam)
+    w_bound = _eig_error_bound(S, U, lam)
+    slack = 2 * w_bound * float(np.linalg.norm(P[:, :, 2:4], axis=(1, 2)).max(initial=0.0))
+    return {**_modal_margins(cert.kind, blocks, slack), "eig_error_bound": w_bound}
+
+
+def _modal_data(md, t0):
+    """Masses, n, links (int pairs), stiffness of a modal certificate, checked."""
     try:
         m = np.asarray(md["masses"], float)
         n = float(md["n"])
@@ -670,9 +592,13 @@ def _verify_modal(cert, sigma, t0):
                                f"0..{N - 1}")
     if w.shape != (lk.shape[0],) or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise CertificateError("modal: one finite stiffness alpha/d >= 0 per link is needed")
-    links = lk.astype(int)
     if abs(t0 * n - 1.0) > 1e-12:
         raise CertificateError("modal certificates use t0 = 1/n")
+    return m, n, lk.astype(int), w
+
+
+def _modal_P_K(cert, N):
+    """The N blocks P_k (power-of-two normalized, symmetric) and the 2 x 4 gain."""
     P = np.asarray(cert.P, float)
     K1 = np.asarray(cert.K, float)
     if P.shape != (N, 4, 4) or K1.shape != (2, 4):
@@ -680,25 +606,20 @@ def _verify_modal(cert, sigma, t0):
                                f"({N}, 4, 4) and (2, 4)")
     if not np.all(np.isfinite(P)):
         raise CertificateError("modal: P has non-finite entries")
+    if not np.all(np.isfinite(K1)):
+        raise CertificateError("modal: K has non-finite entries")
     P = _pow2_normalize(P)     # one exact power of two for every block: same claim
     _no_tiny("modal P", P)
     asym = np.abs(P - np.transpose(P, (0, 2, 1))).max(axis=(1, 2))
-    bad = np.nonzero(asym > 1e-12 * np.maximum(np.abs(P).max(axis=(1, 2)), np.finfo(float).tiny))[0]
+    bad = np.nonzero(asym > 1e-12 * np.maximum(np.abs(P).max(axis=(1, 2)),
+                                               np.finfo(float).tiny))[0]
     if bad.size:
         raise CertificateError(f"modal block {bad[0]}: P_k is not symmetric")
-    cert._check_gains(K1)
-    if not np.all(np.isfinite(K1)):
-        raise CertificateError("modal: K has non-finite entries")
-    S = symmetric_coupling(m, links, w) / n**2
-    lam, U = np.linalg.eigh(S)
-    # nondimensional per-satellite closed-loop pieces: u_nd = K1 diag(1,1,n,n) x_nd / n^2
-    K1n = K1 * np.array([1.0, 1.0, n, n])[None, :] / n**2
-    Acl0 = modal_block(0.0, 1.0) + BLOCK_B @ K1n
-    E = np.zeros((4, 4))
-    E[2, 0] = E[3, 1] = 1.0
-    Ak = Acl0[None, :, :] + lam[:, None, None] * E[None, :, :]
-    sn = sigma * t0
-    # blocks: P_k > 0 and the residual R_k, each with its own rounding bound
+    return P, K1
+
+
+def _block_residuals(P, Ak, sn, K1n, lam):
+    """P_k > 0 and the largest eigenvalue of each residual R_k with its rounding bound."""
     evp = np.linalg.eigvalsh(P)                                      # (N, 4)
     nP = np.linalg.norm(P, axis=(1, 2))
     badp = np.nonzero(~(evp[:, 0] > 16 * 4 * EPS * nP))[0]
@@ -712,49 +633,55 @@ def _verify_modal(cert, sigma, t0):
     tol_k = 16 * 4 * EPS * (2 * nA + 2 * abs(sn)) * nP
     # rounding of forming A_k itself (cancellation in 3 + lam_k - kp can hide a sign)
     Aabs = np.abs(modal_block(0.0, 1.0)) + np.abs(BLOCK_B) @ np.abs(K1n)
-    nAabs = np.linalg.norm(Aabs[None] + np.abs(lam)[:, None, None] * E[None], axis=(1, 2))
+    nAabs = np.linalg.norm(Aabs[None] + np.abs(lam)[:, None, None] * E4[None], axis=(1, 2))
     tol_k = tol_k + 2 * evp[:, -1] * _gamma(8) * nAabs
-    # eigen-decomposition error: ||W||_2 <= w (see docstring)
-    import scipy.sparse
+    return {"evp": evp, "evr": evr, "tol_k": tol_k, "nP": nP, "nA": nA}
+
+
+def _eig_error_bound(S, U, lam):
+    """Bound w >= ||W||_2, W = U^-1 (S_exact U - U diag(lam)) (see :func:`_verify_modal`)."""
+    N = lam.size
     Ssp = scipy.sparse.csr_matrix(S)
     absU = np.abs(U)
     r = int(np.diff(Ssp.indptr).max(initial=0))
-    gam_r = (r + 2) * EPS / (1 - (r + 2) * EPS)
     Rr = Ssp @ U - U * lam[None, :]
-    rr_bound = gam_r * (abs(Ssp) @ absU + absU * np.abs(lam)[None, :])
+    rr_bound = _gamma(r + 2) * (abs(Ssp) @ absU + absU * np.abs(lam)[None, :])
     rn = (float(np.linalg.norm(Rr)) + float(np.linalg.norm(rr_bound))) * (1 + 1e-12)
     # S itself is rounded (square roots of masses, products, division by n^2): the exact
     # coupling differs by at most gamma_{r+7} |S| entrywise; it enters as (S_true - S) U
     rn += _gamma(r + 7) * float(np.linalg.norm(S)) * math.sqrt(1.5)   # ||U||_2^2 <= 1 + f
-    gam_n = N * EPS / (1 - N * EPS)
-    f = float(np.linalg.norm(U.T @ U - np.eye(N))) + gam_n * float(np.linalg.norm(U)) ** 2 \
+    f = float(np.linalg.norm(U.T @ U - np.eye(N))) + _gamma(N) * float(np.linalg.norm(U)) ** 2 \
         + 2 * EPS
     if not f < 0.5:
         raise CertificateError(f"modal: eigenvectors far from orthogonal (||U^T U - I|| = {f:.2e})")
-    w_bound = rn / math.sqrt(1 - f)
-    nPE = np.linalg.norm(P[:, :, 2:4], axis=(1, 2))                  # ||P_k E4||_F
-    slack = 2 * w_bound * float(nPE.max(initial=0.0))
+    return rn / math.sqrt(1 - f)
+
+
+def _modal_margins(kind, b, slack):
+    """Apply the exponential or Lyapunov test to the block residuals; return the margins.
+
+    ``slack = 2 w max_k ||P_k E4||`` is the eigen-decomposition term of Weyl's bound.
+    """
+    evp, evr, tol_k = b["evp"], b["evr"], b["tol_k"]
     worst = float(evr.max(initial=-math.inf))
     minP, maxP = float(evp[:, 0].min()), float(evp[:, -1].max())
-    nAmax = float(nA.max(initial=0.0))
-    tol = float((evr + tol_k).max(initial=-math.inf)) - worst + slack   # effective margin used
-    tol_l = LYAPUNOV_RTOL * nAmax * maxP
-    if cert.kind == "exponential" and not float((evr + tol_k).max()) + slack < 0:
+    top = float((evr + tol_k).max(initial=-math.inf))
+    tol = top - worst + slack   # effective margin used
+    tol_l = LYAPUNOV_RTOL * float(b["nA"].max(initial=0.0)) * maxP
+    if kind == "exponential" and not top + slack < 0:
         k = int(np.argmax(evr + tol_k))
         raise CertificateError(f"modal: LMI residual not negative definite: block {k} max eig "
                                f"{evr[k]:.3e} + rounding {tol_k[k]:.1e} + eigen-decomposition "
                                f"bound {slack:.1e} >= 0")
-    if cert.kind == "lyapunov" and not worst + slack <= tol_l:
+    if kind == "lyapunov" and not worst + slack <= tol_l:
         raise CertificateError(f"modal: Lyapunov residual max eig {worst:.3e} (+ {slack:.1e} "
                                f"eigen-decomposition bound) > {tol_l:.3e}")
+    expo = kind == "exponential"
     return {"min_eig_P": minP, "max_eig_P": maxP, "cond_P": maxP / minP,
-            "max_eig_residual": worst, "tol_P": float(16 * 4 * EPS * nP.max(initial=0.0)),
-            "tol_residual": tol if cert.kind == "exponential" else tol_l,
-            "residual_margin": ((-worst - tol) if cert.kind == "exponential"
-                                else (tol_l - worst - slack)),
-            "eig_error_bound": w_bound,
-            "growth_bound_nd": (max(float((evr + tol_k).max()) + slack, 0.0) / minP
-                                if cert.kind == "lyapunov" else 0.0)}
+            "max_eig_residual": worst, "tol_P": float(16 * 4 * EPS * b["nP"].max(initial=0.0)),
+            "tol_residual": tol if expo else tol_l,
+            "residual_margin": (-worst - tol) if expo else (tol_l - worst - slack),
+            "growth_bound_nd": 0.0 if expo else max(top + slack, 0.0) / minP}
 
 
 def _jsonable(o):

@@ -63,15 +63,17 @@ which has forcing terms from the reference's motion that a frozen-time certifica
 ignores. No rate-bounded (parameter-dependent Lyapunov) variant is offered.
 """
 
+import dataclasses
 import time
 import warnings
 
 import numpy as np
+import scipy.linalg
 
 from ..exceptions import (CertificateError, DimensionError, InputError, NotCertifiable,
                           NotStabilizable, SolverNotAvailable)
 from .certificate import Certificate, model_hash
-from .scaling import Scaling
+from .models import BLOCK_B, modal_block, satellite_major_permutation
 
 RATE_FRACTIONS = (0.99, 0.9, 0.7, 0.5, 0.25, 0.1)
 RATE_BISECTION_STEPS = 4   # refinement between the last refused and first certified fraction
@@ -97,33 +99,6 @@ def _cvxpy():
 
 #: not a conic solver: the closed-form optimum of the single-model analysis LMI (see above)
 BARTELS_STEWART = "BARTELS_STEWART"
-
-
-def check_solver(solver, nstates, allow_closed_form=False):
-    """Return the solver name to use (upper case) or raise :class:`SolverNotAvailable`.
-
-    ``allow_closed_form``: accept ``"BARTELS_STEWART"`` (single-model exponential analysis).
-    """
-    if not isinstance(solver, (str, type(None))):
-        raise InputError(f"solver = {solver!r}: must be a solver name", field="solver")
-    if solver is not None and solver.upper().replace("-", "_") == BARTELS_STEWART:
-        if not allow_closed_form:
-            raise InputError(f"solver = {solver!r} solves the single-model exponential "
-                             f"analysis LMI only (one model, kd > 0); use CLARABEL or SCS "
-                             f"here", field="solver")
-        return BARTELS_STEWART
-    cp = _cvxpy()
-    installed = cp.installed_solvers()
-    if solver is None:
-        solver = DEFAULT_SOLVER
-    name = solver.upper()
-    if name not in installed:
-        raise SolverNotAvailable(f"solver = {solver!r} is not installed; installed conic "
-                                 f"solvers: {sorted(installed)}", field="solver")
-    if name not in ("CLARABEL", "SCS", "MOSEK", "CVXOPT", "COPT", "SDPA"):
-        raise SolverNotAvailable(f"solver = {solver!r} cannot solve semidefinite programs; "
-                                 f"use CLARABEL or SCS", field="solver")
-    return name
 
 
 def _solve(prob, solver, **opts):
@@ -177,6 +152,114 @@ def _check_models(As, Bs, K):
     return As, Bs, K
 
 
+# ------------------------------------------------------------------ backends
+#: analysis backends by (upper-case) name; see :class:`AnalysisBackend`
+BACKENDS = {}
+
+
+def register_backend(*names):
+    """Class decorator: make an :class:`AnalysisBackend` subclass selectable by ``names``."""
+    def add(cls):
+        for name in names:
+            BACKENDS[name] = cls
+        return cls
+    return add
+
+
+class AnalysisBackend:
+    """A way of solving the exponential analysis LMI at a fixed nondimensional rate.
+
+    Built once per :func:`certify_dense` call on the nondimensional closed loops;
+    :meth:`solve_at` is then called for each rate of the search. Adding a backend is
+    adding a subclass with :func:`register_backend`.
+
+    Attributes
+    ----------
+    conic : bool
+        True for cvxpy conic solvers (they must be installed; they also serve the
+        marginal and synthesis LMIs); False for closed forms, which solve the
+        single-model exponential analysis LMI only.
+    """
+
+    conic = True
+
+    def __init__(self, name, Ans, solver_options=None):
+        self.name = name
+        self.Ans = Ans
+        self.solver_options = solver_options or {}
+
+    def solve_at(self, sn):
+        """Return ``(status, Pn or None, info)`` for ``A^T P + P A + 2 sn P <= -I``."""
+        raise NotImplementedError
+
+
+@register_backend(BARTELS_STEWART)
+class ClosedFormLyapunov(AnalysisBackend):
+    """The minimum-trace solution of one model's analysis LMI: ``A_s^T P0 + P0 A_s = -I``
+    (``scipy.linalg.solve_continuous_lyapunov``; see the module docstring)."""
+
+    conic = False
+
+    def solve_at(self, sn):
+        t0 = time.perf_counter()
+        m = self.Ans[0].shape[0]
+        Pv = scipy.linalg.solve_continuous_lyapunov((self.Ans[0] + sn * np.eye(m)).T, -np.eye(m))
+        ok = bool(np.all(np.isfinite(Pv)))
+        status = "optimal" if ok else "solver_error"
+        elapsed = time.perf_counter() - t0
+        return status, (0.5 * (Pv + Pv.T) if ok else None), {
+            "solver": self.name, "status": status,
+            "message": "closed-form minimizer of trace P (Lyapunov equation)",
+            "wall_time": elapsed, "solve_time": elapsed, "iterations": 0}
+
+
+@register_backend("CLARABEL", "SCS", "MOSEK", "CVXOPT", "COPT", "SDPA")
+class ConicLMI(AnalysisBackend):
+    """cvxpy with a conic solver: minimize trace P over every vertex's LMI (one Parameter
+    for the rate, so the problem is built once)."""
+
+    def __init__(self, name, Ans, solver_options=None):
+        super().__init__(name, Ans, solver_options)
+        cp = _cvxpy()
+        m = Ans[0].shape[0]
+        self._P = cp.Variable((m, m), symmetric=True)
+        self._s = cp.Parameter(nonneg=True)
+        P, s = self._P, self._s
+        self._prob = cp.Problem(cp.Minimize(cp.trace(P)),
+                                [A.T @ P + P @ A + 2 * s * P << -np.eye(m) for A in Ans])
+
+    def solve_at(self, sn):
+        self._s.value = sn
+        status, info = _solve(self._prob, self.name, **self.solver_options)
+        return status, self._P.value, info
+
+
+def check_solver(solver, nstates, allow_closed_form=False):
+    """Return the solver name to use (upper case) or raise :class:`SolverNotAvailable`.
+
+    ``allow_closed_form``: accept a closed-form backend (``"BARTELS_STEWART"``, single-model
+    exponential analysis).
+    """
+    if not isinstance(solver, (str, type(None))):
+        raise InputError(f"solver = {solver!r}: must be a solver name", field="solver")
+    key = None if solver is None else solver.upper().replace("-", "_")
+    if key in BACKENDS and not BACKENDS[key].conic:
+        if not allow_closed_form:
+            raise InputError(f"solver = {solver!r} solves the single-model exponential "
+                             f"analysis LMI only (one model, kd > 0); use CLARABEL or SCS "
+                             f"here", field="solver")
+        return key
+    installed = _cvxpy().installed_solvers()
+    name = DEFAULT_SOLVER if solver is None else solver.upper()
+    if name not in installed:
+        raise SolverNotAvailable(f"solver = {solver!r} is not installed; installed conic "
+                                 f"solvers: {sorted(installed)}", field="solver")
+    if name not in BACKENDS:
+        raise SolverNotAvailable(f"solver = {solver!r} cannot solve semidefinite programs; "
+                                 f"use CLARABEL or SCS", field="solver")
+    return name
+
+
 # ------------------------------------------------------------------ analysis
 def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=None,
                   gains=None, problem=None, check=True, solver_options=None):
@@ -195,6 +278,7 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
     lyapunov : bool
         Certify marginal stability with the non-strict LMI instead.
     solver : str, optional
+        A name of :data:`BACKENDS`.
     gains, problem : dict, optional
         Stored in the certificate.
     check : bool
@@ -208,152 +292,165 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
     Certificate
     """
     As, Bs, K = _check_models(As, Bs, K)
-    m = As[0].shape[0]
-    solver = check_solver(solver, m, allow_closed_form=(len(As) == 1 and not lyapunov))
-    Acl = [A + B @ K for A, B in zip(As, Bs)]
-    Ans = [scaling.A(A) for A in Acl]
-    alpha_nd = max(float(np.linalg.eigvals(A).real.max()) for A in Ans)
-    models = [{"A": A, "B": B} for A, B in zip(As, Bs)]
-    base = dict(form="dense", K=K, models=models, scaling=scaling.to_dict(),
-                gains=gains or {"type": "matrix"}, problem=problem,
-                model_hash=model_hash(models, None, problem),
-                spectral_abscissa=scaling.rate_to_si(alpha_nd), solver=solver)
-    kind = "lyapunov" if lyapunov else "exponential"
+    solver = check_solver(solver, As[0].shape[0],
+                          allow_closed_form=(len(As) == 1 and not lyapunov))
+    job = _DenseJob(As, Bs, K, scaling, solver, gains, problem, check, lyapunov)
+    if lyapunov:
+        return job.marginal(solver_options)
+    return job.exponential(decay_rate, solver_options)
 
-    def failed(msg, info=None, P=None):
+
+class _DenseJob:
+    """The pieces every step of :func:`certify_dense` shares (built once, not mutated)."""
+
+    def __init__(self, As, Bs, K, scaling, solver, gains, problem, check, lyapunov):
+        self.scaling, self.solver, self.check = scaling, solver, check
+        self.kind = "lyapunov" if lyapunov else "exponential"
+        self.m = As[0].shape[0]
+        self.Ans = [scaling.A(A + B @ K) for A, B in zip(As, Bs)]
+        self.alpha_nd = max(float(np.linalg.eigvals(A).real.max()) for A in self.Ans)
+        self.scale = max(float(np.abs(np.linalg.eigvals(A)).max()) for A in self.Ans) or 1.0
+        models = [{"A": A, "B": B} for A, B in zip(As, Bs)]
+        self.base = dict(form="dense", K=K, models=models, scaling=scaling.to_dict(),
+                         gains=gains or {"type": "matrix"}, problem=problem,
+                         model_hash=model_hash(models, None, problem),
+                         spectral_abscissa=scaling.rate_to_si(self.alpha_nd), solver=solver)
+
+    def failed(self, msg, info=None):
+        """The failed attempt: raised as NotCertifiable (check=True) or returned."""
         info = info or {}
-        c = Certificate(kind=kind, decay_rate=0.0, P=np.zeros((m, m)) if P is None else P,
-                        status=info.get("status", "not_certifiable"), success=False, message=msg,
-                        iterations=info.get("iterations"), solve_time=info.get("solve_time"),
-                        **base)
-        if check:
+        c = Certificate(kind=self.kind, decay_rate=0.0, P=np.zeros((self.m, self.m)),
+                        status=info.get("status", "not_certifiable"), success=False,
+                        message=msg, iterations=info.get("iterations"),
+                        solve_time=info.get("solve_time"), **self.base)
+        if self.check:
             raise NotCertifiable(msg, result=c)
         return c
 
-    scale = max(float(np.abs(np.linalg.eigvals(A)).max()) for A in Ans) or 1.0
-    if lyapunov:
-        if alpha_nd > 1e-9 * scale:
-            return failed(f"closed loop unstable: spectral abscissa "
-                          f"{scaling.rate_to_si(alpha_nd):.3e} 1/s > 0")
-        cp = _cvxpy()
-        P = cp.Variable((m, m), symmetric=True)
-        conservative = max(float(np.abs(np.linalg.eigvals(A).real).max()) for A in Ans) \
-            <= 1e-9 * scale
-        # all eigenvalues imaginary: every feasible P has A^T P + P A = 0 exactly, and the
-        # inequality form has no interior (interior-point solvers end inaccurate)
-        cons = [P >> np.eye(m)]
-        for A in Ans:
-            R = A.T @ P + P @ A
-            # upper triangle only: the lower one repeats it (duplicate rows upset Clarabel)
-            cons += ([cp.upper_tri(R) == 0, cp.diag(R) == 0] if conservative else [R << 0])
-        prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
-        status, info = _solve(prob, solver, **(solver_options or {}))
+    # ---------------------------------------------------------- marginal (kd = 0)
+    def marginal(self, solver_options):
+        """Non-strict LMI ``A^T P + P A <= 0``, ``P >= I`` (plus the numpy invariant)."""
+        if self.alpha_nd > 1e-9 * self.scale:
+            return self.failed(f"closed loop unstable: spectral abscissa "
+                               f"{self.scaling.rate_to_si(self.alpha_nd):.3e} 1/s > 0")
+        status, Pv, info, conservative = self._marginal_lmi(solver_options)
         candidates = []
-        if status == "optimal" and P.value is not None:
-            candidates.append((P.value, solver, "non-strict LMI A^T P + P A <= 0"))
-        if conservative and len(Ans) == 1:
-            # fallback for the degenerate equality-constrained SDP: the exact quadratic
-            # invariant Re(V^-H V^-1) of a diagonalizable conservative A (numpy); it is
-            # judged by the same non-strict check
-            try:
-                W = np.linalg.inv(np.linalg.eig(Ans[0])[1])
-                Pi = np.real(W.conj().T @ W)
-                candidates.append((0.5 * (Pi + Pi.T) / np.abs(Pi).max(),
-                                   "numpy (eigenvector invariant)",
-                                   f"non-strict LMI A^T P + P A <= 0; {solver}: {status}"))
-            except np.linalg.LinAlgError:
-                pass
-        errors = [] if candidates and candidates[0][1] == solver else [f"{solver}: {status}"]
+        if status == "optimal" and Pv is not None:
+            candidates.append((Pv, self.solver, "non-strict LMI A^T P + P A <= 0"))
+        if conservative and len(self.Ans) == 1:
+            candidates += self._invariant_candidate(status)
+        errors = [] if candidates and candidates[0][1] == self.solver \
+            else [f"{self.solver}: {status}"]
         for Pn, who, how in candidates:
-            cert = Certificate(kind="lyapunov", decay_rate=0.0, P=scaling.P_to_si(Pn),
+            cert = Certificate(kind="lyapunov", decay_rate=0.0, P=self.scaling.P_to_si(Pn),
                                iterations=info["iterations"], solve_time=info["solve_time"],
                                message=f"marginal (Lyapunov) stability: {how}, no decay rate",
-                               stats=info, **{**base, "solver": who})
+                               stats=info, **{**self.base, "solver": who})
             try:
                 cert.verify()
                 return cert
             except CertificateError as e:
                 errors.append(f"{who}: check failed ({e})")
-        return failed("no Lyapunov certificate: " + "; ".join(errors), info)
+        return self.failed("no Lyapunov certificate: " + "; ".join(errors), info)
 
-    if not alpha_nd < 0:
-        return failed(f"closed loop not asymptotically stable: spectral abscissa "
-                      f"{scaling.rate_to_si(alpha_nd):.3e} 1/s >= 0, so no decay rate exists")
-    if decay_rate is not None:
-        sns = [scaling.rate(float(decay_rate))]
-        if not sns[0] < -alpha_nd:
-            return failed(f"decay_rate {decay_rate:.6g} 1/s >= -spectral abscissa "
-                          f"{-scaling.rate_to_si(alpha_nd):.6g} 1/s: no certificate can exist")
-    else:
-        sns = [f * -alpha_nd for f in RATE_FRACTIONS]
-    if solver == BARTELS_STEWART:
-        import scipy.linalg
-
-        def solve_at(sn):
-            t0 = time.perf_counter()
-            As_ = Ans[0] + sn * np.eye(m)
-            Pv = scipy.linalg.solve_continuous_lyapunov(As_.T, -np.eye(m))
-            ok = bool(np.all(np.isfinite(Pv)))
-            return ("optimal" if ok else "solver_error"), (0.5 * (Pv + Pv.T) if ok else None), {
-                "solver": solver, "status": "optimal" if ok else "solver_error",
-                "message": "closed-form minimizer of trace P (Lyapunov equation)",
-                "wall_time": time.perf_counter() - t0, "solve_time": time.perf_counter() - t0,
-                "iterations": 0}
-    else:
+    def _marginal_lmi(self, solver_options):
         cp = _cvxpy()
+        m = self.m
         P = cp.Variable((m, m), symmetric=True)
-        s = cp.Parameter(nonneg=True)
-        cons = [A.T @ P + P @ A + 2 * s * P << -np.eye(m) for A in Ans]
+        conservative = max(float(np.abs(np.linalg.eigvals(A).real).max()) for A in self.Ans) \
+            <= 1e-9 * self.scale
+        # all eigenvalues imaginary: every feasible P has A^T P + P A = 0 exactly, and the
+        # inequality form has no interior (interior-point solvers end inaccurate)
+        cons = [P >> np.eye(m)]
+        for A in self.Ans:
+            R = A.T @ P + P @ A
+            # upper triangle only: the lower one repeats it (duplicate rows upset Clarabel)
+            cons += ([cp.upper_tri(R) == 0, cp.diag(R) == 0] if conservative else [R << 0])
         prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
+        status, info = _solve(prob, self.solver, **(solver_options or {}))
+        return status, P.value, info, conservative
 
-        def solve_at(sn):
-            s.value = sn
-            status, info = _solve(prob, solver, **(solver_options or {}))
-            return status, P.value, info
-    tried = []
-    total = 0.0
+    def _invariant_candidate(self, status):
+        """The exact quadratic invariant Re(V^-H V^-1) of a diagonalizable conservative A
+        (fallback for the degenerate equality-constrained SDP; same non-strict check)."""
+        try:
+            W = np.linalg.inv(np.linalg.eig(self.Ans[0])[1])
+        except np.linalg.LinAlgError:
+            return []
+        Pi = np.real(W.conj().T @ W)
+        return [(0.5 * (Pi + Pi.T) / np.abs(Pi).max(), "numpy (eigenvector invariant)",
+                 f"non-strict LMI A^T P + P A <= 0; {self.solver}: {status}")]
 
-    def attempt(sn):
+    # ---------------------------------------------------------- exponential
+    def exponential(self, decay_rate, solver_options):
+        """Rate search (or one fixed rate) with the selected backend."""
+        if not self.alpha_nd < 0:
+            return self.failed(f"closed loop not asymptotically stable: spectral abscissa "
+                               f"{self.scaling.rate_to_si(self.alpha_nd):.3e} 1/s >= 0, so no "
+                               f"decay rate exists")
+        if decay_rate is not None:
+            sns = [self.scaling.rate(float(decay_rate))]
+            if not sns[0] < -self.alpha_nd:
+                return self.failed(f"decay_rate {decay_rate:.6g} 1/s >= -spectral abscissa "
+                                   f"{-self.scaling.rate_to_si(self.alpha_nd):.6g} 1/s: no "
+                                   f"certificate can exist")
+        else:
+            sns = [f * -self.alpha_nd for f in RATE_FRACTIONS]
+        search = _RateSearch(self, BACKENDS[self.solver](self.solver, self.Ans, solver_options))
+        cert = search.run(sns, refine=decay_rate is None)
+        if cert is None:
+            return self.failed("no certificate: " + "; ".join(search.tried),
+                               {**search.info, "solve_time": search.total})
+        sn = self.scaling.rate(cert.decay_rate)
+        return dataclasses.replace(
+            cert, solve_time=search.total, stats={**cert.stats, "tried": list(search.tried)},
+            message=(f"decay rate {cert.decay_rate:.6g} 1/s = "
+                     f"{sn / -self.alpha_nd:.4g} x (-spectral abscissa)"))
+
+
+class _RateSearch:
+    """Try rates in order; refine by bisection below the first refused one."""
+
+    def __init__(self, job, backend):
+        self.job, self.backend = job, backend
+        self.tried, self.total, self.info = [], 0.0, {}
+
+    def attempt(self, sn):
         """A verified certificate at rate sn, or None (the reason goes to ``tried``)."""
-        nonlocal total, info
-        status, Pval, info = solve_at(sn)
-        total += info["solve_time"] or 0.0
+        status, Pval, info = self.backend.solve_at(sn)
+        self.info = info
+        self.total += info["solve_time"] or 0.0
         if status != "optimal" or Pval is None:
-            tried.append(f"s={sn:.4g}: {status}")
+            self.tried.append(f"s={sn:.4g}: {status}")
             return None
-        cert = Certificate(kind="exponential", decay_rate=scaling.rate_to_si(sn),
-                           P=scaling.P_to_si(Pval), iterations=info["iterations"],
-                           solve_time=total, stats={**info, "tried": tried}, **base)
+        sc = self.job.scaling
+        cert = Certificate(kind="exponential", decay_rate=sc.rate_to_si(sn),
+                           P=sc.P_to_si(Pval), iterations=info["iterations"],
+                           solve_time=self.total, stats=dict(info), **self.job.base)
         try:
             cert.verify()
         except CertificateError as e:
-            tried.append(f"s={sn:.4g}: optimal but check failed ({e})")
+            self.tried.append(f"s={sn:.4g}: optimal but check failed ({e})")
             return None
         return cert
 
-    info = {}
-    for k, sn in enumerate(sns):
-        cert = attempt(sn)
-        if cert is None:
-            continue
-        if decay_rate is None and k > 0:
-            # refine between the last refused and this certified rate (bisection)
-            lo, hi = sn, sns[k - 1]
-            for _ in range(RATE_BISECTION_STEPS):
-                mid = 0.5 * (lo + hi)
-                better = attempt(mid)
-                if better is None:
-                    hi = mid
-                else:
-                    lo, cert = mid, better
-            cert.solve_time = total
-        sn = scaling.rate(cert.decay_rate)
-        cert.message = (f"decay rate {cert.decay_rate:.6g} 1/s = "
-                        f"{sn / -alpha_nd:.4g} x (-spectral abscissa)")
-        return cert
-    info = dict(info)
-    info["solve_time"] = total
-    return failed("no certificate: " + "; ".join(tried), info)
+    def run(self, sns, refine):
+        """The first rate of ``sns`` that verifies, refined towards the one before it."""
+        for k, sn in enumerate(sns):
+            cert = self.attempt(sn)
+            if cert is None:
+                continue
+            if refine and k > 0:
+                lo, hi = sn, sns[k - 1]
+                for _ in range(RATE_BISECTION_STEPS):
+                    mid = 0.5 * (lo + hi)
+                    better = self.attempt(mid)
+                    if better is None:
+                        hi = mid
+                    else:
+                        lo, cert = mid, better
+            return cert
+        return None
 
 
 # ------------------------------------------------------------------ synthesis
@@ -404,7 +501,6 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
         Y = cp.Variable((k, m))
         Qe, Ye = Q, Y
     elif structure == "decentralized":
-        from .certificate import satellite_major_permutation
         if nsats is None or m != 4 * nsats or k != 2 * nsats:
             raise InputError("structure='decentralized' needs the in-plane model of a "
                              "formation (4N states, 2N inputs)", field="structure")
@@ -454,7 +550,6 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
     Qv = 0.5 * (Qe.value + Qe.value.T)
     Kn = np.linalg.solve(Qv, Ye.value.T).T       # K = Y Q^-1
     if structure == "decentralized":              # exact zeros off the satellite blocks
-        from .certificate import satellite_major_permutation
         perm = satellite_major_permutation(nsats)
         Ks = Kn[:, perm]
         mask = np.kron(np.eye(nsats), np.ones((2, 4)))
@@ -479,7 +574,6 @@ def synthesize_uniform(lam_nd, sn, solver=None, solver_options=None):
         Nondimensional gain on ``[x, y, x'/n, y'/n]`` (accelerations in units of n^2).
     info : dict
     """
-    from .certificate import BLOCK_B, modal_block
     cp = _cvxpy()
     Q = cp.Variable((4, 4), symmetric=True)
     Y = cp.Variable((2, 4))

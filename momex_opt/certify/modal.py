@@ -18,24 +18,19 @@ The assembled certificate ``V = sum_k xi_k^T P_k xi_k`` is re-checked by
 and bounds its error. Everything is nondimensional (time in 1/n).
 """
 
+import dataclasses
 import time
 
 import numpy as np
 import scipy.linalg
 
-from ..linear import coupling_tridiagonal, link_stiffness
-from .certificate import (BLOCK_B, Certificate, CertificateError, NotCertifiable, model_hash,
-                          modal_block, pd_block_gain)
+from ..exceptions import CertificateError, NotCertifiable
+from ..linear import coupling_tridiagonal
+from .certificate import Certificate, model_hash
+from .models import closed_loop_blocks, modal_description, pd_block_gain
 
 #: fractions of the largest possible rate tried, in order, when decay_rate is None
 RATE_FRACTIONS = (0.99, 0.9, 0.5)
-
-
-def modal_description(equilibrium):
-    """What a modal certificate stores about the model (SI)."""
-    eq = equilibrium
-    return {"masses": eq.masses.tolist(), "links": eq.links.tolist(),
-            "stiffness": link_stiffness(eq).tolist(), "n": float(eq.n)}
 
 
 def block_matrices(equilibrium, K1):
@@ -51,11 +46,7 @@ def block_matrices(equilibrium, K1):
     _, d, e = coupling_tridiagonal(equilibrium)
     lam = d.copy() if d.size == 1 else scipy.linalg.eigvalsh_tridiagonal(d, e)
     lam = lam / n**2
-    K1n = np.asarray(K1, float) * np.array([1.0, 1.0, n, n])[None, :] / n**2
-    Acl0 = modal_block(0.0, 1.0) + BLOCK_B @ K1n
-    E = np.zeros((4, 4))
-    E[2, 0] = E[3, 1] = 1.0
-    return lam, Acl0[None] + lam[:, None, None] * E[None]
+    return lam, closed_loop_blocks(K1, n, lam)[0]
 
 
 def lyapunov_blocks(Ak, s):
@@ -138,9 +129,8 @@ def modal_certificate(equilibrium, K1, decay_rate=None, gains=None, problem=None
             cert.verify()
         except CertificateError as e:
             raise fail(f"no Lyapunov certificate: {e} (repeated or defective modes?)") from None
-        cert.solve_time = time.perf_counter() - t_start
-        cert.message = "marginal (Lyapunov) stability: V' <= 0, no decay rate"
-        return cert
+        return dataclasses.replace(cert, solve_time=time.perf_counter() - t_start,
+                                   message="marginal (Lyapunov) stability: V' <= 0, no decay rate")
     if not alpha_nd < 0:
         raise fail(f"closed loop not asymptotically stable: spectral abscissa "
                    f"{alpha_nd * n:.3e} 1/s >= 0, so no decay rate sigma > 0 exists")
@@ -160,10 +150,9 @@ def modal_certificate(equilibrium, K1, decay_rate=None, gains=None, problem=None
         except (CertificateError, np.linalg.LinAlgError) as e:
             last = e
             continue
-        cert.solve_time = time.perf_counter() - t_start
-        cert.message = (f"decay rate {sn * n:.6g} 1/s = {sn / -alpha_nd:.4g} x (-spectral "
-                        f"abscissa)")
-        return cert
+        return dataclasses.replace(
+            cert, solve_time=time.perf_counter() - t_start,
+            message=f"decay rate {sn * n:.6g} 1/s = {sn / -alpha_nd:.4g} x (-spectral abscissa)")
     raise fail(f"no modal certificate verified: {last}")
 
 
