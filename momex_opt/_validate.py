@@ -40,17 +40,21 @@ def _short(value, limit=60):
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
+def _float_array(name, value, what):
+    """``value`` as a new float ndarray; refuses non-numbers (:func:`_refuse_non_numbers`)."""
+    _refuse_non_numbers(name, value)
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} = {_short(value)}: must be {what}", field=name) from None
+
+
 def real_scalar(name, value, *, positive=False, nonnegative=False):
     """Return ``value`` as a finite float, or raise :class:`InputError`."""
     if isinstance(value, (bool, np.bool_)):
         raise InputError(f"{name} = {value!r}: must be a real number, not a boolean", field=name)
     if not isinstance(value, numbers.Real):
-        _refuse_non_numbers(name, value)
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError, OverflowError):
-            raise InputError(f"{name} = {_short(value)}: must be a real number",
-                             field=name) from None
+        arr = _float_array(name, value, "a real number")
         if arr.ndim != 0:
             raise DimensionError(
                 f"{name} has shape {arr.shape}: must be a scalar", field=name)
@@ -71,12 +75,7 @@ def real_array(name, value, *, shape=None, ndim=None, positive=False, nonnegativ
     ``shape`` may contain ``None`` for a free dimension. Booleans, strings and complex
     numbers are refused, not coerced.
     """
-    _refuse_non_numbers(name, value)
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name} = {value!r}: must be an array of real numbers",
-                         field=name) from None
+    arr = _float_array(name, value, "an array of real numbers")
     if ndim is not None and arr.ndim != ndim:
         raise DimensionError(f"{name} has shape {arr.shape}: expected {ndim} dimension(s)"
                              + (f" with shape {_fmt_shape(shape)}" if shape else ""), field=name)
