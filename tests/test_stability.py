@@ -353,3 +353,16 @@ def test_free_flyer_3n2(leo):
     # kd = 0: (-1/16, 0) U (3, inf) n^2
     sets = np.array(mx.stable_gains(eq)) / n**2
     np.testing.assert_allclose(sets, [[-1 / 16, 0], [3, np.inf]], rtol=1e-12, atol=1e-15)
+
+
+def test_stability_report_is_a_frozen_result(five_craft):
+    # the report's fields are the analysis functions' own results, in SI
+    import dataclasses
+    rep = mx.stability_report(five_craft, kd=0.1 * five_craft.n)
+    assert rep.critical_gain == mx.critical_gain(five_craft)
+    assert list(rep.stable_gains) == [tuple(iv) for iv in
+                                      mx.stable_gains(five_craft, kd=0.1 * five_craft.n)]
+    np.testing.assert_array_equal(rep.coupling_eigenvalues, mx.coupling_eigenvalues(five_craft))
+    assert rep.summary()["critical_gain_n2"] == rep.critical_gain / five_craft.n**2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rep.critical_gain = 0.0
