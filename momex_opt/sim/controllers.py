@@ -46,11 +46,21 @@ class SimContext:
         Mean motion of the nominal orbit, rad/s.
     t0 : float
         Start time, s.
+    control_period : float or None
+        Sample-and-hold period of the run, s (None: continuous control). A controller
+        built for one period (a discrete-time MPC) checks it in ``setup``.
+    max_thrust : float or None
+        Thruster saturation of the run, m/s^2 (None: none).
+    max_alpha : float, ndarray of shape (L,), or None
+        Upper limit of the exchange forces, N (None: none; alpha >= 0 always).
     """
 
     equilibrium: Equilibrium
     n: float
     t0: float = 0.0
+    control_period: Optional[float] = None
+    max_thrust: Optional[float] = None
+    max_alpha: Optional[object] = None
 
 
 @dataclass(frozen=True)
