@@ -187,21 +187,64 @@ def test_bad_input_control_period_longer_than_run():
 
 
 class _NaNController(Controller):
+    """NaN (or inf) in one field of the command after t = 100 s."""
+
+    def __init__(self, field="thrust", value=np.nan):
+        self.field, self.value = field, value
+
+    def command(self, t, hill):
+        u = np.zeros((hill.shape[0], 3))
+        a = np.array(self.context.equilibrium.alpha)
+        bad = t > 100.0
+        if bad and self.field == "thrust":
+            u[:] = self.value
+        if bad and self.field == "alpha":
+            a[:] = self.value
+        return Command(thrust=u, alpha=a)
+
+
+class _JumpThrustController(Controller):
+    """A finite thrust step of 1e20 m/s^2 on satellite 0 at t = 100 s: no step across the
+    jump meets the tolerances (its error is ~1e20 h^2 m, above atol = 1e-8 m for any step
+    h longer than the solver's minimum, 10 float spacings at t = 100 s, ~1.4e-13 s), so
+    the integrator stops with "step size too small"."""
+
     def command(self, t, hill):
         u = np.zeros((hill.shape[0], 3))
         if t > 100.0:
-            u[:] = np.nan
+            u[0, 0] = 1e20
         return Command(thrust=u)
 
 
 def test_integration_failure_reports_solver_message():
+    # (until the sim-kernel branch this used a NaN thrust, now refused as bad input:
+    # test_nonfinite_command_is_refused)
     eq, _ = eq45_case(ORBIT)
-    r = simulate(eq, orbits=0.5, controller=_NaNController(), j2=False)
+    r = simulate(eq, orbits=0.5, controller=_JumpThrustController(), j2=False)
     assert not r.success and r.status is SimStatus.FAILED
     assert "integration failed" in r.message and len(r.message) > 25
     assert r.t[-1] < 0.5 * ORBIT.period
     with pytest.raises(SolveFailed, match="integration failed"):
-        simulate(eq, orbits=0.5, controller=_NaNController(), j2=False, check=True)
+        simulate(eq, orbits=0.5, controller=_JumpThrustController(), j2=False, check=True)
+
+
+@pytest.mark.parametrize("field", ["thrust", "alpha"])
+@pytest.mark.parametrize("value", [np.nan, np.inf])
+@pytest.mark.parametrize("control_period", [None, 60.0])
+def test_nonfinite_command_is_refused(field, value, control_period):
+    # Issue 8: a non-finite command is bad input, refused before it is integrated; the
+    # message names the controller class, the time (> 100 s, when the controller
+    # turns bad) and the field.
+    eq, _ = eq45_case(ORBIT)
+    with pytest.raises(InputError, match=rf"_NaNController returned a non-finite {field} "
+                                         rf"at t = 1\d\d(\.\d+)? s") as err:
+        simulate(eq, orbits=0.5, controller=_NaNController(field, value), j2=False,
+                 control_period=control_period)
+    assert err.value.field == field
+    # inside a list the combination names its members
+    with pytest.raises(InputError, match=r"CombinedController\[PDController, _NaNController\]"):
+        simulate(eq, orbits=0.5, controller=[PDController(N_**2), _NaNController(field, value)],
+                 j2=False, control_period=control_period)
 
 
 def test_collision_event_stops_run():

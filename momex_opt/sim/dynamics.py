@@ -12,11 +12,25 @@ accumulated thruster delta-v of satellite i. Integrating ``d`` and ``w`` directl
 accurate to well below a millimetre; the differential point-mass gravity is formed
 without cancellation with Battin's f(q) function.
 
+Two implementations, one set of equations
+-----------------------------------------
+:func:`encke_rhs` is the reference definition of the right-hand side: plain,
+vectorized numpy built from the helpers below, readable line by line against
+Eq. (44). :class:`EnckeKernel` evaluates the same equations for one formation with
+far less Python overhead (the reference orbit's 3-vectors in Python floats, one pass
+over the satellites, one scatter for the links); it is what
+:func:`~momex_opt.sim.simulate` integrates, and the tests hold it equal to
+:func:`encke_rhs` at random states. Other models of Eq. (44) (e.g. CasADi
+expressions for an optimizer) are to be tested against :func:`encke_rhs` too.
+:func:`encke_rhs_loop` is a per-satellite loop kept for the benchmarks.
+
 References
 ----------
 R. H. Battin, *An Introduction to the Mathematics and Methods of Astrodynamics*,
 AIAA 1999, Sec. 9.3 (Encke's method, f(q)).
 """
+
+import math
 
 import numpy as np
 
@@ -113,7 +127,7 @@ def link_forces(d, links, alpha):
         return f
     i, j = links[:, 0], links[:, 1]
     r = d[i] - d[j]
-    u = r * (alpha / np.sqrt(np.sum(r * r, axis=1)))[:, None]
+    u = r * (alpha / np.sqrt((r * r).sum(axis=1)))[:, None]
     # np.add.at is slow; bincount per axis is O(N + L) and vectorized
     N = d.shape[0]
     for k in range(3):
@@ -200,7 +214,7 @@ def encke_rhs(t, y, masses, links, alpha, thrust_hill, mu, j2, re):
     out[3:6] = A0
     out[6:6 + 3 * N] = w.ravel()
     out[6 + 3 * N:6 + 6 * N] = acc.ravel()
-    out[6 + 6 * N:] = np.sqrt(np.sum(thrust_hill * thrust_hill, axis=1))
+    out[6 + 6 * N:] = np.sqrt((thrust_hill * thrust_hill).sum(axis=1))
     return out
 
 
@@ -233,3 +247,153 @@ def encke_rhs_loop(t, y, masses, links, alpha, thrust_hill, mu, j2, re):
         out[6 + 3 * N + 3 * i:9 + 3 * N + 3 * i] = acc[i]
         out[6 + 6 * N + i] = np.sqrt(thrust_hill[i] @ thrust_hill[i])
     return out
+
+
+class EnckeKernel:
+    """Fast right-hand side of Eq. (44) for one formation (the simulator's kernel).
+
+    Evaluates exactly the equations of :func:`encke_rhs` (same state layout, same
+    Battin form of the differential gravity, same J2 model, same Hill frame), with
+    the formation's constants bound once. Per call the reference orbit's 3-vectors
+    are handled in Python floats and the satellites in a single vectorized pass, so
+    that for a few satellites the cost is not dominated by numpy's per-call
+    overhead. Tests hold it equal to :func:`encke_rhs` at random states.
+
+    Parameters
+    ----------
+    masses : ndarray, shape (N,)
+        Satellite masses, kg.
+    links : ndarray of int, shape (L, 2)
+        Linked satellite pairs.
+    mu, j2, re : float
+        Gravity model (m^3/s^2, dimensionless, m), as in :func:`gravity`.
+
+    Notes
+    -----
+    A *frame* (from :meth:`frame`) is the tuple ``(A0, J0, C, omega)`` of the
+    reference's total acceleration and its J2 part (m/s^2, 3 floats each), the
+    Hill rotation (ndarray (3, 3), rows x, y, z in ECI) and the frame's angular
+    velocity (rad/s, 3 floats), as in :func:`hill_basis`. Pass it to :meth:`hill` and :meth:`rhs` to
+    compute it once per state.
+    """
+
+    def __init__(self, masses, links, mu, j2, re):
+        self.masses = np.asarray(masses, dtype=float)
+        self.links = np.asarray(links, dtype=int).reshape(-1, 2)
+        self.mu, self.j2, self.re = float(mu), float(j2), float(re)
+        N = self.nsats = self.masses.shape[0]
+        self.nstates = 6 + 7 * N
+        self._inv_m = 1.0 / self.masses[:, None]
+        self._kj2 = -1.5 * self.j2 * self.mu * self.re**2
+        # link scatter: +u_l to the 3 components of satellite i, -u_l to those of j
+        i, j = self.links[:, 0], self.links[:, 1]
+        xyz = np.arange(3)
+        self._scatter = np.concatenate([3 * i[:, None] + xyz, 3 * j[:, None] + xyz]).ravel()
+
+    def frame(self, y):
+        """Reference acceleration, Hill rotation and frame rate at state ``y``.
+
+        Parameters
+        ----------
+        y : ndarray, shape (6 + 7N,)
+
+        Returns
+        -------
+        tuple ``(A0, J0, C, omega)``, see the class notes.
+        """
+        x, yy, z, u, v, w = y[:6].tolist()
+        r2 = x * x + yy * yy + z * z
+        r = math.sqrt(r2)
+        g = -self.mu / (r2 * r)
+        J0 = (0.0, 0.0, 0.0)
+        if self.j2 != 0.0:
+            # Curtis Eq. 12.30, as j2_accel
+            k = self._kj2 / (r2 * r2 * r)
+            c = k * (1.0 - 5.0 * z * z / r2)
+            J0 = (c * x, c * yy, (c + 2.0 * k) * z)
+        ax, ay, az = g * x + J0[0], g * yy + J0[1], g * z + J0[2]
+        hx, hy, hz = yy * w - z * v, z * u - x * w, x * v - yy * u
+        h = math.sqrt(hx * hx + hy * hy + hz * hz)
+        ex = (x / r, yy / r, z / r)
+        ez = (hx / h, hy / h, hz / h)
+        ey = (ez[1] * ex[2] - ez[2] * ex[1], ez[2] * ex[0] - ez[0] * ex[2],
+              ez[0] * ex[1] - ez[1] * ex[0])
+        wz = h / r2
+        wx = (r / h) * (ax * ez[0] + ay * ez[1] + az * ez[2])
+        omega = tuple(wz * ez[k] + wx * ex[k] for k in range(3))
+        return (ax, ay, az), J0, np.array([ex, ey, ez]), omega
+
+    def hill(self, y, frame):
+        """Hill-frame states of the satellites, m and m/s, shape (N, 6).
+
+        Same as :func:`relative_to_hill` with the frame of :func:`hill_basis`:
+        ``[C d_i, C (w_i - omega x d_i)]``.
+        """
+        N = self.nsats
+        _, _, C, om = frame
+        rows = C.tolist()
+        # row a of C (omega x d) is (C_a x omega) . d
+        cw = [(c[1] * om[2] - c[2] * om[1], c[2] * om[0] - c[0] * om[2],
+               c[0] * om[1] - c[1] * om[0]) for c in rows]
+        # hill = [d, w] @ [[C^T, -(C W)^T], [0, C^T]], W = [omega]x
+        PQ = np.array([[rows[0][b], rows[1][b], rows[2][b], -cw[0][b], -cw[1][b], -cw[2][b]]
+                       for b in range(3)]
+                      + [[0.0, 0.0, 0.0, rows[0][b], rows[1][b], rows[2][b]] for b in range(3)])
+        dw = y[6:6 + 6 * N].reshape(2, N, 3).transpose(1, 0, 2).reshape(N, 6)
+        return dw @ PQ
+
+    def rhs(self, t, y, alpha, thrust_hill, frame=None):
+        """Right-hand side, as :func:`encke_rhs` with this formation's constants.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (unused).
+        y : ndarray, shape (6 + 7N,)
+        alpha : ndarray, shape (L,)
+            Exchange forces, N (>= 0).
+        thrust_hill : ndarray, shape (N, 3)
+            Thruster accelerations in the Hill frame, m/s^2.
+        frame : tuple, optional
+            :meth:`frame` of ``y`` if already computed.
+
+        Returns
+        -------
+        ndarray, shape (6 + 7N,)
+        """
+        N = self.nsats
+        A0, J0, C, _ = self.frame(y) if frame is None else frame
+        R0 = y[0:3]
+        d = y[6:6 + 3 * N].reshape(N, 3)
+        R = d + R0
+        # Battin: q = d.(2 R0 + d) / r0^2 = d.(R0 + R) / r0^2, |R|^2 = r0^2 (1 + q)
+        r02 = float(R0 @ R0)
+        q = (d * (R + R0)).sum(axis=1) / r02
+        s = 1.0 + q
+        s32 = s * np.sqrt(s)
+        f = q * (3.0 + q * (3.0 + q)) / (1.0 + s32)
+        acc = d - f[:, None] * R0
+        acc *= (-self.mu / (r02 * math.sqrt(r02)) / s32)[:, None]
+        if self.j2 != 0.0:
+            # J2 at R_i minus J2 at R0 (a plain difference, as differential_gravity)
+            r2 = r02 * s
+            k = self._kj2 / (r2 * r2 * np.sqrt(r2))
+            c = k * (1.0 - 5.0 * R[:, 2] ** 2 / r2)
+            acc += R * c[:, None]
+            acc[:, 2] += 2.0 * k * R[:, 2]
+            acc -= J0
+        if self.links.shape[0]:
+            i, j = self.links[:, 0], self.links[:, 1]
+            r = d[i] - d[j]
+            u = r * (alpha / np.sqrt((r * r).sum(axis=1)))[:, None]
+            push = np.bincount(self._scatter, np.concatenate([u.ravel(), -u.ravel()]),
+                               minlength=3 * N)
+            acc += push.reshape(N, 3) * self._inv_m
+        acc += thrust_hill @ C
+        out = np.empty(self.nstates)
+        out[0:3] = y[3:6]
+        out[3:6] = A0
+        out[6:6 + 3 * N] = y[6 + 3 * N:6 + 6 * N]
+        out[6 + 3 * N:6 + 6 * N] = acc.ravel()
+        out[6 + 6 * N:] = np.sqrt((thrust_hill * thrust_hill).sum(axis=1))
+        return out

@@ -35,20 +35,22 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau
+from scipy.optimize import brentq
 
 from .._validate import real_array, real_scalar
 from ..constants import J2_EARTH, MU_EARTH, R_EARTH
 from ..exceptions import DimensionError, InputError, SolveFailed
 from ..formation import Equilibrium
 from . import dynamics
-from .controllers import SimContext, as_controller
+from .controllers import CombinedController, SimContext, as_controller
 from .frames import REFERENCE_STARTS, hill_to_eci, reference_initial_state
 
 #: Default inclination of the reference orbit, rad (45 deg; see module docstring).
 DEFAULT_INCLINATION = math.radians(45.0)
 #: Standard gravity for the rocket equation, m/s^2.
 G0 = 9.80665
+_EPS = np.finfo(float).eps
 
 
 class SimStatus(enum.Enum):
@@ -160,9 +162,34 @@ class SimulationResult:
 
 
 # ------------------------------------------------------------------------ input
+#: Integrators :func:`simulate` accepts by name (those of ``scipy.integrate.solve_ivp``).
+METHODS = {"RK23": RK23, "RK45": RK45, "DOP853": DOP853, "Radau": Radau, "BDF": BDF,
+           "LSODA": LSODA}
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """Validated run settings (SI): what :func:`_validate` returns."""
+
+    T: float
+    perturbation: np.ndarray
+    t_eval: np.ndarray
+    control_period: Optional[float]
+    max_thrust: Optional[float]
+    max_alpha: Optional[np.ndarray]
+    isp: Optional[float]
+    rtol: float
+    atol: float
+    collision_distance: Optional[float]
+    beam_clearance: Optional[float]
+    max_step: Optional[float]
+    solver: type
+
+
 def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, reference_start,
-              control_period, max_thrust, max_alpha, isp, samples_per_orbit, rtol, atol,
-              collision_distance, beam_clearance):
+              control_period, max_thrust, max_alpha, isp, samples_per_orbit, t_eval, rtol,
+              atol, method, collision_distance, beam_clearance, max_step):
+    """Check every input of :func:`simulate`; raise :class:`InputError` naming the field."""
     if not isinstance(equilibrium, Equilibrium):
         raise InputError(f"equilibrium = {equilibrium!r}: must be an Equilibrium "
                          f"(see chain_equilibrium, solve_equilibrium)", field="equilibrium")
@@ -173,21 +200,8 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
     if orbit.mu != MU_EARTH:
         raise InputError(f"orbit mu = {orbit.mu}: the simulator's gravity model is Earth's "
                          f"(mu = {MU_EARTH})", field="orbit")
-    if (orbits is None) == (t_span is None):
-        raise InputError("give exactly one of orbits= (number of orbits) or t_span= "
-                         "(seconds)", field="orbits")
-    if orbits is not None:
-        T = real_scalar("orbits", orbits, positive=True) * orbit.period
-    else:
-        if np.ndim(t_span) == 0:
-            T = real_scalar("t_span", t_span, positive=True)
-        else:
-            ts = real_array("t_span", t_span, shape=(2,))
-            if ts[0] != 0.0 or not ts[1] > 0:
-                raise InputError(f"t_span = {ts.tolist()}: expected (0, T) with T > 0 s",
-                                 field="t_span")
-            T = float(ts[1])
-    N = equilibrium.nsats
+    T = _duration(orbit, orbits, t_span)
+    N, L = equilibrium.nsats, equilibrium.nlinks
     if perturbation is None:
         pert = np.zeros((N, 6))
     else:
@@ -206,18 +220,64 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
         max_thrust = real_scalar("max_thrust", max_thrust, positive=True)
     if max_alpha is not None:
         max_alpha = real_array("max_alpha", max_alpha, nonnegative=True)
+        if max_alpha.ndim == 1 and max_alpha.shape != (L,):
+            raise DimensionError(f"max_alpha has shape {max_alpha.shape}: expected a scalar "
+                                 f"or ({L},)", field="max_alpha")
     if isp is not None:
         isp = real_scalar("isp", isp, positive=True)
     samples_per_orbit = int(real_scalar("samples_per_orbit", samples_per_orbit, positive=True))
+    if t_eval is None:
+        nout = max(2, int(math.ceil(samples_per_orbit * T / orbit.period)) + 1)
+        t_eval = np.linspace(0.0, T, nout)
+    else:
+        t_eval = real_array("t_eval", t_eval, ndim=1)
+        if t_eval.size < 1 or (np.diff(t_eval) <= 0).any() or t_eval[0] < 0 \
+                or t_eval[-1] > T:
+            raise InputError(f"t_eval must be increasing within [0, {T}] s", field="t_eval")
     rtol = real_scalar("rtol", rtol, positive=True)
     atol = real_scalar("atol", atol, positive=True)
+    if method not in METHODS:
+        raise InputError(f"method = {method!r}: must be one of {tuple(METHODS)}",
+                         field="method")
     if collision_distance is not None:
         collision_distance = real_scalar("collision_distance", collision_distance,
                                          nonnegative=True)
     if beam_clearance is not None:
         beam_clearance = real_scalar("beam_clearance", beam_clearance, nonnegative=True)
-    return (T, pert, control_period, max_thrust, max_alpha, isp, samples_per_orbit, rtol,
-            atol, collision_distance, beam_clearance)
+    if max_step is not None:
+        max_step = real_scalar("max_step", max_step, positive=True)
+    return _Settings(T=T, perturbation=pert, t_eval=t_eval, control_period=control_period,
+                     max_thrust=max_thrust, max_alpha=max_alpha, isp=isp, rtol=rtol,
+                     atol=atol, collision_distance=collision_distance,
+                     beam_clearance=beam_clearance, max_step=max_step,
+                     solver=METHODS[method])
+
+
+def _duration(orbit, orbits, t_span):
+    """Length of the run, s, from exactly one of ``orbits`` and ``t_span``."""
+    if (orbits is None) == (t_span is None):
+        raise InputError("give exactly one of orbits= (number of orbits) or t_span= "
+                         "(seconds)", field="orbits")
+    if orbits is not None:
+        return real_scalar("orbits", orbits, positive=True) * orbit.period
+    if np.ndim(t_span) == 0:
+        return real_scalar("t_span", t_span, positive=True)
+    ts = real_array("t_span", t_span, shape=(2,))
+    if ts[0] != 0.0 or not ts[1] > 0:
+        raise InputError(f"t_span = {ts.tolist()}: expected (0, T) with T > 0 s",
+                         field="t_span")
+    return float(ts[1])
+
+
+# --------------------------------------------------------------- initial state
+def _initial_state(eq, kernel, hill0, inclination, raan, reference_start, j2):
+    """State vector ``y0`` (layout of :mod:`~momex_opt.sim.dynamics`) for Hill states ``hill0``."""
+    ref0 = reference_initial_state(eq.orbit.radius, inclination, raan, reference_start, j2=j2)
+    R0, V0 = ref0[:3], ref0[3:]
+    C0, om0 = dynamics.hill_basis(R0, V0, dynamics.gravity(R0, kernel.mu, kernel.j2,
+                                                           kernel.re))
+    d0, w0 = dynamics.hill_to_relative(hill0, C0, om0)
+    return np.concatenate([ref0, d0.ravel(), w0.ravel(), np.zeros(eq.nsats)])
 
 
 # ----------------------------------------------------------------------- events
@@ -249,6 +309,285 @@ def min_beam_distance(pos, links, kl):
     s = np.clip(np.sum((pos[k] - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
     r = pos[k] - (a + s[:, None] * ab)
     return float(np.sqrt(np.min(np.sum(r * r, axis=1))))
+
+
+def _events(eq, hill0, collision_distance, beam_clearance):
+    """Terminal event functions ``g(t, y)`` (zero at the threshold, > 0 while clear).
+
+    Returns
+    -------
+    dict
+        ``{"collision": g, "beam_crossing": g}``, only those that apply.
+
+    Raises
+    ------
+    InputError
+        The formation starts inside a threshold.
+    """
+    N, L = eq.nsats, eq.nlinks
+    links = np.array(eq.links)
+    pos = slice(6, 6 + 3 * N)
+    events = {}
+    if collision_distance is not None and N > 1:
+        pairs = _pair_index(N)
+        if min_pair_distance(hill0[:, :3], pairs) <= collision_distance:
+            raise InputError(f"two satellites start closer than collision_distance = "
+                             f"{collision_distance} m", field="perturbation")
+        events["collision"] = lambda t, y: (
+            min_pair_distance(y[pos].reshape(N, 3), pairs) - collision_distance)
+    kl = _beam_pairs(links, N) if (beam_clearance is not None and L > 0) else None
+    if kl is not None and kl[0].size:
+        if min_beam_distance(hill0[:, :3], links, kl) <= beam_clearance:
+            raise InputError(f"a satellite starts within beam_clearance = {beam_clearance} m "
+                             f"of another pair's beam", field="perturbation")
+        events["beam_crossing"] = lambda t, y: (
+            min_beam_distance(y[pos].reshape(N, 3), links, kl) - beam_clearance)
+    return events
+
+
+_EVENT_STATUS = {
+    "collision": (SimStatus.COLLISION, "two satellites closer than the collision distance"),
+    "beam_crossing": (SimStatus.BEAM_CROSSING, "a satellite crossed another pair's beam line"),
+}
+
+
+# --------------------------------------------------------------------- commands
+def _controller_name(ctrl):
+    """Class name of a controller; a combination lists its members."""
+    name = type(ctrl).__name__
+    if isinstance(ctrl, CombinedController) and ctrl.controllers:
+        name += "[" + ", ".join(_controller_name(c) for c in ctrl.controllers) + "]"
+    return name
+
+
+class _Actuators:
+    """Turns a controller's :class:`Command` into the applied ``(thrust, alpha)``.
+
+    Checks shape and finiteness (the error names the controller, the time and the
+    field), fills in the defaults (no thrust, the nominal forces), clips
+    ``alpha >= 0`` and to ``max_alpha``, and saturates each thrust vector at
+    ``max_thrust``.
+    """
+
+    def __init__(self, eq, ctrl, max_thrust, max_alpha):
+        self.N, self.L = eq.nsats, eq.nlinks
+        self.no_thrust = np.zeros((self.N, 3))
+        self.nominal_alpha = np.array(eq.alpha, dtype=float)
+        self.name = _controller_name(ctrl)
+        self.max_thrust, self.max_alpha = max_thrust, max_alpha
+
+    def __call__(self, cmd, t):
+        thrust = self.no_thrust if cmd.thrust is None else np.asarray(cmd.thrust, float)
+        alpha = self.nominal_alpha if cmd.alpha is None else np.asarray(cmd.alpha, float)
+        if thrust.shape != (self.N, 3):
+            raise DimensionError(f"controller thrust has shape {thrust.shape}: expected "
+                                 f"({self.N}, 3)", field="controller")
+        if alpha.shape != (self.L,):
+            raise DimensionError(f"controller alpha has shape {alpha.shape}: expected "
+                                 f"({self.L},)", field="controller")
+        for field_name, value in (("thrust", thrust), ("alpha", alpha)):
+            if not np.isfinite(value).all():
+                raise InputError(f"controller {self.name} returned a non-finite "
+                                 f"{field_name} at t = {float(t):.9g} s: commands must be finite",
+                                 field=field_name)
+        alpha = np.maximum(alpha, 0.0)
+        if self.max_alpha is not None:
+            alpha = np.minimum(alpha, self.max_alpha)
+        if self.max_thrust is not None:
+            mag = np.sqrt(np.sum(thrust * thrust, axis=1))
+            over = mag > self.max_thrust
+            if over.any():
+                thrust = thrust.copy()
+                thrust[over] *= (self.max_thrust / mag[over])[:, None]
+        return thrust, alpha
+
+
+# -------------------------------------------------------------------- integrate
+@dataclass
+class _Trajectory:
+    """What the integration step produced: output samples and how the run ended."""
+
+    t: list = field(default_factory=list)
+    y: list = field(default_factory=list)
+    thrust: list = field(default_factory=list)
+    alpha: list = field(default_factory=list)
+    nfev: int = 0
+    solve_time: float = 0.0
+    status: SimStatus = SimStatus.COMPLETED
+    message: str = "The solver successfully reached the end of the integration interval."
+    t_events: dict = field(default_factory=dict)
+
+
+def _segments(T, control_period):
+    """Edges of the held segments ``0, T_c, 2 T_c, ..., T`` (just ``0, T`` without hold)."""
+    if control_period is None:
+        return np.array([0.0, T])
+    ksamp = int(math.ceil(T / control_period - 1e-12))
+    return np.minimum(np.arange(ksamp + 1) * control_period, T)
+
+
+def _integrate(kernel, eq, y0, ctrl, act, settings, events):
+    """Fly the run: one solver loop over the held segments (one segment if continuous).
+
+    Continuous control calls the controller inside the right-hand side; under
+    sample-and-hold it is called once at the start of each segment and its command
+    held. Each segment gets a fresh solver (the command jumps there), started with
+    the last step size of the previous one. Output at ``settings.t_eval`` uses the
+    solver's dense output, and a terminal event is located on it with ``brentq``, as
+    :func:`scipy.integrate.solve_ivp` does.
+    """
+    ctrl.setup(SimContext(equilibrium=eq, n=eq.n, t0=0.0))
+    t_start = time.perf_counter()
+    held = settings.control_period is not None
+    max_step = settings.max_step
+    if max_step is None:
+        max_step = eq.orbit.period / 50 if events else np.inf
+    atol = _atol_vector(eq, settings)
+    edges = _segments(settings.T, settings.control_period)
+    out = _Trajectory(t_events={name: np.zeros(0) for name in events})
+    y, h = y0, None
+    for k in range(edges.size - 1):
+        ta, tb, last = edges[k], edges[k + 1], k == edges.size - 2
+        if held:
+            thrust, alpha = act(ctrl.command(ta, kernel.hill(y, kernel.frame(y))), ta)
+            fun = _held_rhs(kernel, thrust, alpha)
+        else:
+            fun = _continuous_rhs(kernel, ctrl, act)
+        solver = settings.solver(fun, ta, y, tb, rtol=settings.rtol, atol=atol,
+                                 max_step=max_step,
+                                 first_step=None if h is None else min(h, tb - ta))
+        h = _run_segment(solver, events, settings.t_eval, last, out)
+        if held:
+            out.thrust.extend([thrust] * (len(out.t) - len(out.thrust)))
+            out.alpha.extend([alpha] * (len(out.t) - len(out.alpha)))
+        if out.status is not SimStatus.COMPLETED:
+            break
+        y = solver.y
+    if not held:
+        for t, yk in zip(out.t, out.y):
+            thrust, alpha = act(ctrl.command(t, kernel.hill(yk, kernel.frame(yk))), t)
+            out.thrust.append(thrust)
+            out.alpha.append(alpha)
+    out.solve_time = time.perf_counter() - t_start
+    return out
+
+
+def _atol_vector(eq, settings):
+    """Absolute tolerances per state entry: ``rtol`` scaled by the orbit for the
+    reference, ``atol`` (m) and ``atol n`` (m/s, m/s of delta-v) for the satellites."""
+    N, n, r, rtol, atol = eq.nsats, eq.n, eq.orbit.radius, settings.rtol, settings.atol
+    return np.concatenate([np.full(3, rtol * r), np.full(3, rtol * r * n),
+                           np.full(3 * N, atol), np.full(3 * N, atol * n),
+                           np.full(N, atol * n)])
+
+
+def _continuous_rhs(kernel, ctrl, act):
+    """``f(t, y)`` with the controller evaluated at every call."""
+    frame, hill, rhs = kernel.frame, kernel.hill, kernel.rhs
+
+    def fun(t, y):
+        fr = frame(y)
+        thrust, alpha = act(ctrl.command(t, hill(y, fr)), t)
+        return rhs(t, y, alpha, thrust, fr)
+
+    return fun
+
+
+def _held_rhs(kernel, thrust, alpha):
+    """``f(t, y)`` with a held command."""
+    rhs = kernel.rhs
+    return lambda t, y: rhs(t, y, alpha, thrust)
+
+
+def _run_segment(solver, events, t_eval, last, out):
+    """Step ``solver`` to its end, appending output samples and any terminal event.
+
+    Output times are those of ``t_eval`` in ``[t0, t_bound)`` (``[t0, t_bound]`` for the
+    last segment); they, and event roots, are evaluated on the step's dense output.
+    Sets ``out.status`` / ``out.message`` when the run stops. Returns the last
+    accepted step size not cut short by the segment end (s), to start the next one.
+    """
+    t_end = solver.t_bound
+    g = [ev(solver.t, solver.y) for ev in events.values()]
+    i_eval = np.searchsorted(t_eval, solver.t, side="left")
+    h = None
+    while solver.status == "running":
+        message = solver.step()
+        if solver.status == "failed":
+            out.status, out.message = SimStatus.FAILED, f"integration failed: {message}"
+            break
+        t_old, t, y = solver.t_old, solver.t, solver.y
+        if t < t_end or h is None:
+            h = solver.step_size
+        sol = None
+        hit = None
+        if events:
+            g_new = [ev(t, y) for ev in events.values()]
+            crossed = [i for i, (a, b) in enumerate(zip(g, g_new))
+                       if (a <= 0 <= b) or (a >= 0 >= b)]
+            if crossed:
+                sol = solver.dense_output()
+                hit = _first_root(events, crossed, sol, t_old, t)
+                t = hit[1]
+            g = g_new
+        side = "right" if (last or t < t_end or hit) else "left"
+        i_new = np.searchsorted(t_eval, t, side=side)
+        if i_new > i_eval:
+            sol = sol or solver.dense_output()
+            te = t_eval[i_eval:i_new]
+            out.t.extend(te.tolist())
+            out.y.extend(np.atleast_2d(sol(te).T))
+            i_eval = i_new
+        if hit:
+            name, t_hit = hit
+            kind, what = _EVENT_STATUS[name]
+            out.t_events[name] = np.array([t_hit])
+            out.t.append(t_hit)
+            out.y.append(sol(t_hit))
+            out.status, out.message = kind, f"stopped at t = {t_hit:.6g} s: {what}"
+            break
+    out.nfev += solver.nfev
+    return h
+
+
+def _first_root(events, crossed, sol, t_old, t):
+    """``(name, time)`` of the earliest root among the events that changed sign."""
+    names = list(events)
+    roots = [(brentq(lambda s, g=events[names[i]]: g(s, sol(s)), t_old, t,
+                     xtol=4 * _EPS, rtol=4 * _EPS), names[i]) for i in crossed]
+    t_hit, name = min(roots, key=lambda r: r[0])
+    return name, t_hit
+
+
+# --------------------------------------------------------------------- assemble
+def _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2, inclination, raan,
+              reference_start):
+    """Build the :class:`SimulationResult` from the integration output."""
+    N, L = eq.nsats, eq.nlinks
+    if out.t:
+        t_out, Y = np.array(out.t, dtype=float), np.array(out.y)
+        thr, alp = out.thrust, out.alpha
+    else:
+        t_out, Y = np.array([0.0]), y0[None, :]
+        thr, alp = zip(*[act(ctrl.command(0.0, hill0), 0.0)])
+    ntimes = t_out.size
+    hill = np.empty((ntimes, N, 6))
+    for k in range(ntimes):
+        hill[k] = kernel.hill(Y[k], kernel.frame(Y[k]))
+    dv_hist = Y[:, 6 + 6 * N:]
+    dv = dv_hist[-1]
+    prop = None if settings.isp is None else kernel.masses * (
+        1.0 - np.exp(-dv / (G0 * settings.isp)))
+    return SimulationResult(
+        t=t_out, hill=hill, alpha=np.array(alp).reshape(ntimes, L),
+        thrust=np.array(thr).reshape(ntimes, N, 3), delta_v_history=dv_hist, delta_v=dv,
+        propellant=prop, reference=Y[:, :6], equilibrium=eq,
+        success=out.status is SimStatus.COMPLETED, status=out.status, message=out.message,
+        solver=method, nfev=int(out.nfev), solve_time=out.solve_time, t_events=out.t_events,
+        settings=dict(j2=bool(j2), inclination=float(inclination), raan=float(raan),
+                      reference_start=reference_start, control_period=settings.control_period,
+                      max_thrust=settings.max_thrust, isp=settings.isp, rtol=settings.rtol,
+                      atol=settings.atol, method=method, duration=settings.T))
 
 
 # -------------------------------------------------------------------- simulate
@@ -331,232 +670,23 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
     ----------
     Eq. (44)-(47), Sec. V.
     """
-    (T, pert, control_period, max_thrust, max_alpha, isp, samples_per_orbit, rtol, atol,
-     collision_distance, beam_clearance) = _validate(
-        equilibrium, orbits, t_span, perturbation, inclination, raan, reference_start,
-        control_period, max_thrust, max_alpha, isp, samples_per_orbit, rtol, atol,
-        collision_distance, beam_clearance)
+    settings = _validate(equilibrium, orbits, t_span, perturbation, inclination, raan,
+                         reference_start, control_period, max_thrust, max_alpha, isp,
+                         samples_per_orbit, t_eval, rtol, atol, method, collision_distance,
+                         beam_clearance, max_step)
     eq = equilibrium
-    N, L = eq.nsats, eq.nlinks
-    n = eq.n
-    masses = np.array(eq.masses)
-    links = np.array(eq.links)
-    if max_alpha is not None and max_alpha.ndim == 1 and max_alpha.shape != (L,):
-        raise DimensionError(f"max_alpha has shape {max_alpha.shape}: expected a scalar or "
-                             f"({L},)", field="max_alpha")
-    mu, re = MU_EARTH, R_EARTH
-    j2c = J2_EARTH if j2 else 0.0
-    ctrl = as_controller(controller)
-    ctrl.setup(SimContext(equilibrium=eq, n=n, t0=0.0))
-
-    if t_eval is None:
-        nout = max(2, int(math.ceil(samples_per_orbit * T / eq.orbit.period)) + 1)
-        t_eval = np.linspace(0.0, T, nout)
-    else:
-        t_eval = real_array("t_eval", t_eval, ndim=1)
-        if t_eval.size < 1 or (np.diff(t_eval) <= 0).any() or t_eval[0] < 0 \
-                or t_eval[-1] > T:
-            raise InputError(f"t_eval must be increasing within [0, {T}] s", field="t_eval")
-
-    # initial state
-    ref0 = reference_initial_state(eq.orbit.radius, inclination, raan, reference_start,
-                                   j2=j2)
-    hill0 = np.zeros((N, 6))
+    kernel = dynamics.EnckeKernel(eq.masses, eq.links, MU_EARTH, J2_EARTH if j2 else 0.0,
+                                  R_EARTH)
+    hill0 = np.zeros((eq.nsats, 6))
     hill0[:, :3] = eq.positions
-    hill0 += pert
-    R0, V0 = ref0[:3], ref0[3:]
-    C0, om0 = dynamics.hill_basis(R0, V0, dynamics.gravity(R0, mu, j2c, re))
-    d0, w0 = dynamics.hill_to_relative(hill0, C0, om0)
-    y0 = np.concatenate([ref0, d0.ravel(), w0.ravel(), np.zeros(N)])
-
-    pairs = _pair_index(N) if (collision_distance is not None and N > 1) else None
-    kl = _beam_pairs(links, N) if (beam_clearance is not None and L > 0) else None
-    if kl is not None and kl[0].size == 0:
-        kl = None
-    if pairs is not None and min_pair_distance(hill0[:, :3], pairs) <= collision_distance:
-        raise InputError(f"two satellites start closer than collision_distance = "
-                         f"{collision_distance} m", field="perturbation")
-    if kl is not None and min_beam_distance(hill0[:, :3], links, kl) <= beam_clearance:
-        raise InputError(f"a satellite starts within beam_clearance = {beam_clearance} m of "
-                         f"another pair's beam", field="perturbation")
-
-    ia, ib = 6, 6 + 3 * N
-
-    def hill_of(y):
-        R, V = y[0:3], y[3:6]
-        A = dynamics.gravity(R, mu, j2c, re)
-        C, om = dynamics.hill_basis(R, V, A)
-        d = y[ia:ib].reshape(N, 3)
-        w = y[ib:ib + 3 * N].reshape(N, 3)
-        return dynamics.relative_to_hill(d, w, C, om), A, C, d, w
-
-    def finalize(cmd):
-        thrust = np.zeros((N, 3)) if cmd.thrust is None else np.asarray(cmd.thrust, float)
-        alpha = np.array(eq.alpha) if cmd.alpha is None else np.asarray(cmd.alpha, float)
-        if thrust.shape != (N, 3):
-            raise DimensionError(f"controller thrust has shape {thrust.shape}: expected "
-                                 f"({N}, 3)", field="controller")
-        if alpha.shape != (L,):
-            raise DimensionError(f"controller alpha has shape {alpha.shape}: expected "
-                                 f"({L},)", field="controller")
-        alpha = np.maximum(alpha, 0.0)
-        if max_alpha is not None:
-            alpha = np.minimum(alpha, max_alpha)
-        if max_thrust is not None:
-            mag = np.sqrt(np.sum(thrust * thrust, axis=1))
-            over = mag > max_thrust
-            if over.any():
-                thrust = thrust.copy()
-                thrust[over] *= (max_thrust / mag[over])[:, None]
-        return thrust, alpha
-
-    def forces_rhs(y, A, C, d, w, thrust, alpha):
-        acc = dynamics.differential_gravity(y[0:3], d, mu, j2c, re)
-        acc += dynamics.link_forces(d, links, alpha) / masses[:, None]
-        acc += thrust @ C
-        out = np.empty_like(y)
-        out[0:3] = y[3:6]
-        out[3:6] = A
-        out[ia:ib] = w.ravel()
-        out[ib:ib + 3 * N] = acc.ravel()
-        out[ib + 3 * N:] = np.sqrt(np.sum(thrust * thrust, axis=1))
-        return out
-
-    def rhs_continuous(t, y):
-        hill, A, C, d, w = hill_of(y)
-        thrust, alpha = finalize(ctrl.command(t, hill))
-        return forces_rhs(y, A, C, d, w, thrust, alpha)
-
-    def rhs_held(t, y, thrust, alpha):
-        R, V = y[0:3], y[3:6]
-        A = dynamics.gravity(R, mu, j2c, re)
-        C, _ = dynamics.hill_basis(R, V, A)
-        d = y[ia:ib].reshape(N, 3)
-        w = y[ib:ib + 3 * N].reshape(N, 3)
-        return forces_rhs(y, A, C, d, w, thrust, alpha)
-
-    events = []
-    names = []
-    if pairs is not None:
-        def ev_collision(t, y, *args):
-            return min_pair_distance(y[ia:ib].reshape(N, 3), pairs) - collision_distance
-        ev_collision.terminal = True
-        events.append(ev_collision)
-        names.append("collision")
-    if kl is not None:
-        def ev_beam(t, y, *args):
-            return min_beam_distance(y[ia:ib].reshape(N, 3), links, kl) - beam_clearance
-        ev_beam.terminal = True
-        events.append(ev_beam)
-        names.append("beam_crossing")
-
-    if max_step is None:
-        max_step = eq.orbit.period / 50 if events else np.inf
-    else:
-        max_step = real_scalar("max_step", max_step, positive=True)
-    ref_scale_r = eq.orbit.radius
-    atol_vec = np.concatenate([np.full(3, rtol * ref_scale_r), np.full(3, rtol * ref_scale_r * n),
-                               np.full(3 * N, atol), np.full(3 * N, atol * n),
-                               np.full(N, atol * n)])
-    opts = dict(method=method, rtol=rtol, atol=atol_vec, max_step=max_step)
-
-    t_start = time.perf_counter()
-    ts, ys, thr_out, alp_out = [], [], [], []
-    nfev = 0
-    status, message = SimStatus.COMPLETED, "The solver successfully reached the end of the integration interval."
-    t_events = {k: np.zeros(0) for k in names}
-    if control_period is None:
-        sol = solve_ivp(rhs_continuous, (0.0, T), y0, t_eval=t_eval, events=events or None,
-                        **opts)
-        nfev = sol.nfev
-        ts.append(sol.t)
-        ys.append(sol.y.T)
-        for tk, yk in zip(sol.t, sol.y.T):
-            thrust, alpha = finalize(ctrl.command(tk, hill_of(yk)[0]))
-            thr_out.append(thrust)
-            alp_out.append(alpha)
-        status, message = _status(sol, names, t_events)
-        if status in (SimStatus.COLLISION, SimStatus.BEAM_CROSSING):
-            _append_event(sol, ts, ys)
-            thrust, alpha = finalize(ctrl.command(ts[-1][0], hill_of(ys[-1][0])[0]))
-            thr_out.append(thrust)
-            alp_out.append(alpha)
-    else:
-        ksamp = int(math.ceil(T / control_period - 1e-12))
-        edges = np.minimum(np.arange(ksamp + 1) * control_period, T)
-        y = y0
-        for k in range(ksamp):
-            ta, tb = edges[k], edges[k + 1]
-            thrust, alpha = finalize(ctrl.command(ta, hill_of(y)[0]))
-            last = k == ksamp - 1
-            te = t_eval[(t_eval >= ta) & ((t_eval < tb) | (last & (t_eval <= tb)))]
-            te_run = te if (te.size and te[-1] == tb) else np.append(te, tb)
-            sol = solve_ivp(rhs_held, (ta, tb), y, t_eval=te_run, events=events or None,
-                            args=(thrust, alpha), **opts)
-            nfev += sol.nfev
-            keep = np.isin(sol.t, te)
-            ts.append(sol.t[keep])
-            ys.append(sol.y.T[keep])
-            thr_out.extend([thrust] * int(keep.sum()))
-            alp_out.extend([alpha] * int(keep.sum()))
-            status, message = _status(sol, names, t_events)
-            if status is not SimStatus.COMPLETED:
-                if status is not SimStatus.FAILED:
-                    _append_event(sol, ts, ys)
-                    thr_out.append(thrust)
-                    alp_out.append(alpha)
-                break
-            y = sol.y[:, -1]
-    solve_time = time.perf_counter() - t_start
-
-    t_out = np.concatenate(ts) if ts else np.zeros(0)
-    Y = np.concatenate(ys) if ys else np.zeros((0, y0.size))
-    if t_out.size == 0:
-        t_out, Y = np.array([0.0]), y0[None, :]
-        thrust, alpha = finalize(ctrl.command(0.0, hill0))
-        thr_out, alp_out = [thrust], [alpha]
-    ntimes = t_out.size
-    hill = np.empty((ntimes, N, 6))
-    for k in range(ntimes):
-        hill[k] = hill_of(Y[k])[0]
-    dv_hist = Y[:, ib + 3 * N:]
-    dv = dv_hist[-1] if ntimes else np.zeros(N)
-    prop = None if isp is None else masses * (1.0 - np.exp(-dv / (G0 * isp)))
-    result = SimulationResult(
-        t=t_out, hill=hill,
-        alpha=np.array(alp_out).reshape(ntimes, L), thrust=np.array(thr_out).reshape(ntimes, N, 3),
-        delta_v_history=dv_hist, delta_v=dv, propellant=prop, reference=Y[:, :6],
-        equilibrium=eq, success=status is SimStatus.COMPLETED, status=status,
-        message=message, solver=method, nfev=int(nfev), solve_time=solve_time,
-        t_events=t_events,
-        settings=dict(j2=bool(j2), inclination=float(inclination), raan=float(raan),
-                      reference_start=reference_start, control_period=control_period,
-                      max_thrust=max_thrust, isp=isp, rtol=rtol, atol=atol, method=method,
-                      duration=T))
-    if check and status is SimStatus.FAILED:
-        raise SolveFailed(f"integration failed: {message}", result=result)
+    hill0 += settings.perturbation
+    y0 = _initial_state(eq, kernel, hill0, inclination, raan, reference_start, j2)
+    events = _events(eq, hill0, settings.collision_distance, settings.beam_clearance)
+    ctrl = as_controller(controller)
+    act = _Actuators(eq, ctrl, settings.max_thrust, settings.max_alpha)
+    out = _integrate(kernel, eq, y0, ctrl, act, settings, events)
+    result = _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2,
+                       inclination, raan, reference_start)
+    if check and result.status is SimStatus.FAILED:
+        raise SolveFailed(f"integration failed: {result.message}", result=result)
     return result
-
-
-def _append_event(sol, ts, ys):
-    """Add the state at the first terminal event to the outputs."""
-    for te, ye in zip(sol.t_events, sol.y_events):
-        if len(te):
-            ts.append(np.array([te[0]]))
-            ys.append(np.array(ye[:1]))
-            return
-
-
-def _status(sol, names, t_events):
-    if sol.status == -1:
-        return SimStatus.FAILED, f"integration failed: {sol.message}"
-    if sol.status == 1:
-        for name, te in zip(names, sol.t_events):
-            if len(te):
-                t_events[name] = np.concatenate([t_events[name], te])
-                kind = SimStatus.COLLISION if name == "collision" else SimStatus.BEAM_CROSSING
-                what = ("two satellites closer than the collision distance"
-                        if name == "collision" else
-                        "a satellite crossed another pair's beam line")
-                return kind, f"stopped at t = {te[0]:.6g} s: {what}"
-    return SimStatus.COMPLETED, sol.message
