@@ -249,15 +249,23 @@ def encke_rhs_loop(t, y, masses, links, alpha, thrust_hill, mu, j2, re):
     return out
 
 
+#: Formations up to this many satellites are evaluated in Python floats by
+#: :class:`EnckeKernel`: numpy's per-call overhead makes the array path cost ~30 us
+#: whatever N is small, the float path ~2 us per satellite for the right-hand side
+#: and ~1.3 us per satellite for the Hill states (measured with numpy 2.4,
+#: CPython 3.11; the sum of the two crosses over near 12 satellites).
+SCALAR_MAX_SATS = 8
+
+
 class EnckeKernel:
     """Fast right-hand side of Eq. (44) for one formation (the simulator's kernel).
 
-    Evaluates exactly the equations of :func:`encke_rhs` (same state layout, same
-    Battin form of the differential gravity, same J2 model, same Hill frame), with
-    the formation's constants bound once. Per call the reference orbit's 3-vectors
-    are handled in Python floats and the satellites in a single vectorized pass, so
-    that for a few satellites the cost is not dominated by numpy's per-call
-    overhead. Tests hold it equal to :func:`encke_rhs` at random states.
+    Evaluates the equations of :func:`encke_rhs` (same state layout, same Battin
+    form of the differential gravity, same J2 model, same Hill frame) with the
+    formation's constants bound once and little per-call overhead: the reference
+    orbit's 3-vectors in Python floats, then the satellites either one by one in
+    Python floats (few satellites) or in one vectorized numpy pass (many). Tests
+    hold both paths equal to :func:`encke_rhs` at random states.
 
     Parameters
     ----------
@@ -267,28 +275,35 @@ class EnckeKernel:
         Linked satellite pairs.
     mu, j2, re : float
         Gravity model (m^3/s^2, dimensionless, m), as in :func:`gravity`.
+    scalar : bool, optional
+        Evaluate in Python floats; default ``N <= SCALAR_MAX_SATS``.
 
     Notes
     -----
-    A *frame* (from :meth:`frame`) is the tuple ``(A0, J0, C, omega)`` of the
+    A *frame* (from :meth:`frame`) is the tuple ``(A0, J0, C, omega)``: the
     reference's total acceleration and its J2 part (m/s^2, 3 floats each), the
-    Hill rotation (ndarray (3, 3), rows x, y, z in ECI) and the frame's angular
-    velocity (rad/s, 3 floats), as in :func:`hill_basis`. Pass it to :meth:`hill` and :meth:`rhs` to
-    compute it once per state.
+    Hill rotation (3 row tuples x, y, z in ECI, so ``v_hill = C v_eci``) and the
+    frame's angular velocity (rad/s, 3 floats), as :func:`gravity`,
+    :func:`j2_accel` and :func:`hill_basis` give them. Pass it to :meth:`hill` and
+    :meth:`rhs` to compute it once per state.
     """
 
-    def __init__(self, masses, links, mu, j2, re):
+    def __init__(self, masses, links, mu, j2, re, scalar=None):
         self.masses = np.asarray(masses, dtype=float)
         self.links = np.asarray(links, dtype=int).reshape(-1, 2)
         self.mu, self.j2, self.re = float(mu), float(j2), float(re)
         N = self.nsats = self.masses.shape[0]
         self.nstates = 6 + 7 * N
-        self._inv_m = 1.0 / self.masses[:, None]
+        self.scalar = N <= SCALAR_MAX_SATS if scalar is None else bool(scalar)
         self._kj2 = -1.5 * self.j2 * self.mu * self.re**2
-        # link scatter: +u_l to the 3 components of satellite i, -u_l to those of j
+        self._inv_m = 1.0 / self.masses[:, None]
+        # array path: +u_l onto the 3 components of satellite i, -u_l onto those of j
         i, j = self.links[:, 0], self.links[:, 1]
         xyz = np.arange(3)
         self._scatter = np.concatenate([3 * i[:, None] + xyz, 3 * j[:, None] + xyz]).ravel()
+        # float path: (i, j, 1/m_i, 1/m_j) per link
+        self._link_list = [(int(a), int(b), 1.0 / self.masses[a], 1.0 / self.masses[b])
+                           for a, b in self.links]
 
     def frame(self, y):
         """Reference acceleration, Hill rotation and frame rate at state ``y``.
@@ -311,36 +326,47 @@ class EnckeKernel:
             k = self._kj2 / (r2 * r2 * r)
             c = k * (1.0 - 5.0 * z * z / r2)
             J0 = (c * x, c * yy, (c + 2.0 * k) * z)
-        ax, ay, az = g * x + J0[0], g * yy + J0[1], g * z + J0[2]
+        A0 = (g * x + J0[0], g * yy + J0[1], g * z + J0[2])
         hx, hy, hz = yy * w - z * v, z * u - x * w, x * v - yy * u
         h = math.sqrt(hx * hx + hy * hy + hz * hz)
         ex = (x / r, yy / r, z / r)
         ez = (hx / h, hy / h, hz / h)
-        ey = (ez[1] * ex[2] - ez[2] * ex[1], ez[2] * ex[0] - ez[0] * ex[2],
-              ez[0] * ex[1] - ez[1] * ex[0])
+        ey = _cross(ez, ex)
         wz = h / r2
-        wx = (r / h) * (ax * ez[0] + ay * ez[1] + az * ez[2])
-        omega = tuple(wz * ez[k] + wx * ex[k] for k in range(3))
-        return (ax, ay, az), J0, np.array([ex, ey, ez]), omega
+        wx = (r / h) * (A0[0] * ez[0] + A0[1] * ez[1] + A0[2] * ez[2])
+        omega = (wz * ez[0] + wx * ex[0], wz * ez[1] + wx * ex[1], wz * ez[2] + wx * ex[2])
+        return A0, J0, (ex, ey, ez), omega
 
     def hill(self, y, frame):
         """Hill-frame states of the satellites, m and m/s, shape (N, 6).
 
-        Same as :func:`relative_to_hill` with the frame of :func:`hill_basis`:
+        Same as :func:`relative_to_hill` in the frame of :func:`hill_basis`:
         ``[C d_i, C (w_i - omega x d_i)]``.
         """
         N = self.nsats
         _, _, C, om = frame
-        rows = C.tolist()
         # row a of C (omega x d) is (C_a x omega) . d
-        cw = [(c[1] * om[2] - c[2] * om[1], c[2] * om[0] - c[0] * om[2],
-               c[0] * om[1] - c[1] * om[0]) for c in rows]
-        # hill = [d, w] @ [[C^T, -(C W)^T], [0, C^T]], W = [omega]x
-        PQ = np.array([[rows[0][b], rows[1][b], rows[2][b], -cw[0][b], -cw[1][b], -cw[2][b]]
-                       for b in range(3)]
-                      + [[0.0, 0.0, 0.0, rows[0][b], rows[1][b], rows[2][b]] for b in range(3)])
+        cw = [_cross(c, om) for c in C]
+        if self.scalar:
+            (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = C
+            (p0, p1, p2), (q0, q1, q2), (r0, r1, r2) = cw
+            v = y[6:6 + 6 * N].tolist()
+            rows = []
+            for (dx, dy, dz), (wx, wy, wz) in zip(zip(*[iter(v[:3 * N])] * 3),
+                                                  zip(*[iter(v[3 * N:])] * 3)):
+                rows.append([a0 * dx + a1 * dy + a2 * dz,
+                             b0 * dx + b1 * dy + b2 * dz,
+                             c0 * dx + c1 * dy + c2 * dz,
+                             a0 * wx + a1 * wy + a2 * wz - (p0 * dx + p1 * dy + p2 * dz),
+                             b0 * wx + b1 * wy + b2 * wz - (q0 * dx + q1 * dy + q2 * dz),
+                             c0 * wx + c1 * wy + c2 * wz - (r0 * dx + r1 * dy + r2 * dz)])
+            return np.array(rows)
+        # [d, w] @ [[C^T, -(C W)^T], [0, C^T]], W = [omega]x
+        M = np.zeros((6, 6))
+        M[:3, :3] = M[3:, 3:] = np.array(C).T
+        M[:3, 3:] = -np.array(cw).T
         dw = y[6:6 + 6 * N].reshape(2, N, 3).transpose(1, 0, 2).reshape(N, 6)
-        return dw @ PQ
+        return dw @ M
 
     def rhs(self, t, y, alpha, thrust_hill, frame=None):
         """Right-hand side, as :func:`encke_rhs` with this formation's constants.
@@ -361,8 +387,68 @@ class EnckeKernel:
         -------
         ndarray, shape (6 + 7N,)
         """
+        if frame is None:
+            frame = self.frame(y)
+        if self.scalar:
+            return self._rhs_floats(y, alpha, thrust_hill, frame)
+        return self._rhs_arrays(y, alpha, thrust_hill, frame)
+
+    def _rhs_floats(self, y, alpha, thrust_hill, frame):
+        """:meth:`rhs` one satellite at a time in Python floats."""
+        A0, (jx, jy, jz), C, _ = frame
         N = self.nsats
-        A0, J0, C, _ = self.frame(y) if frame is None else frame
+        v = y.tolist()
+        x0, y0, z0 = v[0], v[1], v[2]
+        r02 = x0 * x0 + y0 * y0 + z0 * z0
+        r0 = math.sqrt(r02)
+        k_pm = -self.mu / (r02 * r0)
+        k_j2 = self._kj2 / (r02 * r02 * r0)
+        (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = C
+        acc, dv = [], []
+        sats = zip(zip(*[iter(v[6:6 + 3 * N])] * 3), thrust_hill.tolist())
+        for (dx, dy, dz), (tx, ty, tz) in sats:
+            # Battin's f(q), as differential_gravity
+            q = (dx * (2.0 * x0 + dx) + dy * (2.0 * y0 + dy) + dz * (2.0 * z0 + dz)) / r02
+            s = 1.0 + q
+            sq = math.sqrt(s)
+            f = q * (3.0 + q * (3.0 + q)) / (1.0 + s * sq)
+            g = k_pm / (s * sq)
+            # thrust: row vector times C, as thrust_hill @ C
+            ax = g * (dx - f * x0) + tx * c00 + ty * c10 + tz * c20
+            ay = g * (dy - f * y0) + tx * c01 + ty * c11 + tz * c21
+            az = g * (dz - f * z0) + tx * c02 + ty * c12 + tz * c22
+            if k_j2 != 0.0:
+                # J2 at R0 + d (|R|^2 = r0^2 s) minus J2 at R0
+                X, Y, Z = x0 + dx, y0 + dy, z0 + dz
+                k = k_j2 / (s * s * sq)
+                c = k * (1.0 - 5.0 * Z * Z / (r02 * s))
+                ax, ay, az = ax + c * X - jx, ay + c * Y - jy, az + (c + 2.0 * k) * Z - jz
+            acc.append([ax, ay, az])
+            dv.append(math.sqrt(tx * tx + ty * ty + tz * tz))
+        for (i, j, mi, mj), a in zip(self._link_list, alpha.tolist()):
+            rx = v[6 + 3 * i] - v[6 + 3 * j]
+            ry = v[7 + 3 * i] - v[7 + 3 * j]
+            rz = v[8 + 3 * i] - v[8 + 3 * j]
+            e = a / math.sqrt(rx * rx + ry * ry + rz * rz)
+            ai, aj = acc[i], acc[j]
+            ai[0] += e * mi * rx
+            ai[1] += e * mi * ry
+            ai[2] += e * mi * rz
+            aj[0] -= e * mj * rx
+            aj[1] -= e * mj * ry
+            aj[2] -= e * mj * rz
+        out = v[3:6]
+        out.extend(A0)
+        out.extend(v[6 + 3 * N:6 + 6 * N])
+        for a in acc:
+            out.extend(a)
+        out.extend(dv)
+        return np.array(out)
+
+    def _rhs_arrays(self, y, alpha, thrust_hill, frame):
+        """:meth:`rhs` with all satellites in one vectorized pass."""
+        A0, J0, C, _ = frame
+        N = self.nsats
         R0 = y[0:3]
         d = y[6:6 + 3 * N].reshape(N, 3)
         R = d + R0
@@ -389,7 +475,7 @@ class EnckeKernel:
             push = np.bincount(self._scatter, np.concatenate([u.ravel(), -u.ravel()]),
                                minlength=3 * N)
             acc += push.reshape(N, 3) * self._inv_m
-        acc += thrust_hill @ C
+        acc += thrust_hill @ np.array(C)
         out = np.empty(self.nstates)
         out[0:3] = y[3:6]
         out[3:6] = A0
@@ -397,3 +483,9 @@ class EnckeKernel:
         out[6 + 3 * N:6 + 6 * N] = acc.ravel()
         out[6 + 6 * N:] = np.sqrt((thrust_hill * thrust_hill).sum(axis=1))
         return out
+
+
+def _cross(a, b):
+    """Cross product of two 3-sequences of floats, a tuple."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
