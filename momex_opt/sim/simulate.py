@@ -423,7 +423,8 @@ def _segments(T, control_period):
     if control_period is None:
         return np.array([0.0, T])
     ksamp = int(math.ceil(T / control_period - 1e-12))
-    return np.minimum(np.arange(ksamp + 1) * control_period, T)
+    # the last edge is T itself (k T_c can round below T)
+    return np.append(np.arange(ksamp) * control_period, T)
 
 
 def _integrate(kernel, eq, y0, ctrl, act, settings, events):
