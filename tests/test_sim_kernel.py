@@ -11,6 +11,7 @@ term is caught: the smallest physical term checked (the frame roll under J2, the
 link force of a 0.001 N beam on 1000 kg) is ~1e-6 and more of the sums.
 """
 
+import importlib
 import math
 
 import mpmath
@@ -20,7 +21,8 @@ from scipy.integrate import solve_ivp
 
 from momex_opt import Equilibrium, Orbit
 from momex_opt.constants import J2_EARTH, MU_EARTH, R_EARTH
-from momex_opt.sim import PDController, SimStatus, dynamics, simulate
+from momex_opt.sim import PDController, SimContext, SimStatus, dynamics, simulate
+from momex_opt.sim.controllers import as_controller
 from momex_opt.sim.section5 import eq45_case
 
 TOL_TERMS = 1e-13
@@ -316,3 +318,57 @@ def test_explicit_t_eval_is_the_output_grid(control_period):
                  control_period=control_period, t_eval=t_eval)
     np.testing.assert_array_equal(r.t, t_eval)
     assert r.success and r.hill.shape == (t_eval.size, 2, 6)
+
+
+SIM = importlib.import_module("momex_opt.sim.simulate")
+
+
+@pytest.mark.parametrize("case", ["pd_j2_events", "collision"])
+def test_solver_loop_reproduces_solve_ivp(case):
+    # simulate() steps scipy's DOP853 itself (one loop for continuous and held
+    # control). With the same right-hand side, initial state, tolerances, output
+    # grid and terminal events, scipy.integrate.solve_ivp is the reference: the
+    # same floating-point operations in the same order, so outputs, event time,
+    # nfev and status must agree exactly.
+    if case == "collision":
+        pos = np.array([[0.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+        eq = Equilibrium([100.0, 100.0], pos, np.zeros((0, 2), int), np.zeros(0), ORBIT)
+        pert = np.zeros((2, 6))
+        pert[0, 4] = 0.05
+        kw = dict(orbits=0.5, j2=False, perturbation=pert, collision_distance=0.5,
+                  max_step=5.0, controller=None)
+    else:
+        eq, pert = eq45_case(ORBIT)
+        kw = dict(orbits=2, j2=True, perturbation=pert, controller=PDController(4.01 * eq.n**2))
+    r = simulate(eq, **kw)
+    st = SIM._validate(eq, kw["orbits"], None, pert, SIM.DEFAULT_INCLINATION, 0.0, "j2_mean",
+                       None, None, None, None, 100, None, 1e-10, 1e-8, "DOP853",
+                       kw.get("collision_distance", 0.1), 0.1, kw.get("max_step"))
+    kernel = dynamics.EnckeKernel(eq.masses, eq.links, MU_EARTH,
+                                  J2_EARTH if kw["j2"] else 0.0, R_EARTH)
+    ctrl = as_controller(kw["controller"])
+    ctrl.setup(SimContext(equilibrium=eq, n=eq.n, t0=0.0))
+    fun = SIM._continuous_rhs(kernel, ctrl, SIM._Actuators(eq, ctrl, None, None))
+    hill0 = np.zeros((eq.nsats, 6))
+    hill0[:, :3] = eq.positions
+    hill0 += pert
+    y0 = SIM._initial_state(eq, kernel, hill0, SIM.DEFAULT_INCLINATION, 0.0, "j2_mean",
+                            kw["j2"])
+    events = list(SIM._events(eq, hill0, st.collision_distance, st.beam_clearance).values())
+    for ev in events:
+        ev.terminal = True
+    sol = solve_ivp(fun, (0.0, st.T), y0, method="DOP853", t_eval=st.t_eval,
+                    events=events, rtol=st.rtol, atol=SIM._atol_vector(eq, st),
+                    max_step=st.max_step or ORBIT.period / 50)
+    assert r.nfev == sol.nfev
+    n_out = sol.t.size
+    np.testing.assert_array_equal(r.t[:n_out], sol.t)
+    np.testing.assert_array_equal(r.reference[:n_out], sol.y[:6].T)
+    if case == "collision":
+        assert sol.status == 1 and r.status is SimStatus.COLLISION
+        np.testing.assert_array_equal(r.t_events["collision"], sol.t_events[0])
+        assert r.t.size == n_out + 1 and r.t[-1] == sol.t_events[0][0]
+        np.testing.assert_array_equal(r.reference[-1], sol.y_events[0][0][:6])
+    else:
+        assert sol.status == 0 and r.success and r.t.size == n_out
+        assert r.message == sol.message

@@ -181,24 +181,36 @@ def hill_to_relative(hill, C, omega):
 def encke_rhs(t, y, masses, links, alpha, thrust_hill, mu, j2, re):
     """Right-hand side of the Encke-form Eq. (44) with given forces, ``f(t, y, ...)``.
 
+    The reference definition of the simulator's equations of motion: readable,
+    vectorized numpy built from :func:`gravity`, :func:`hill_basis`,
+    :func:`differential_gravity` and :func:`link_forces`. Faster evaluations
+    (:class:`EnckeKernel`, which :func:`~momex_opt.sim.simulate` integrates) and
+    other models of Eq. (44) (e.g. CasADi expressions of an optimizer) are tested
+    equal to it at random states.
+
     Parameters
     ----------
     t : float
         Time, s (unused: the forces are supplied).
     y : ndarray, shape (6 + 7N,)
-        State in the layout of the module docstring.
+        State in the layout of the module docstring (m, m/s, delta-v in m/s).
     masses : ndarray, shape (N,)
+        Satellite masses, kg.
     links : ndarray of int, shape (L, 2)
+        Linked satellite pairs (indices into the satellites).
     alpha : ndarray, shape (L,)
         Exchange forces, N (>= 0).
     thrust_hill : ndarray, shape (N, 3)
         Thruster accelerations in the Hill frame of the reference, m/s^2.
     mu, j2, re : float
-        Gravity model.
+        Gravitational parameter (m^3/s^2), J2 (dimensionless, 0 switches it off) and
+        equatorial radius (m).
 
     Returns
     -------
     ndarray, shape (6 + 7N,)
+        ``[V0, A0, w, dw/dt, |thrust_i|]``: m/s, m/s^2, m/s, m/s^2 (per satellite,
+        ECI) and the delta-v rates, m/s^2.
     """
     N = masses.shape[0]
     R0, V0 = y[0:3], y[3:6]

@@ -9,7 +9,21 @@ accelerations. The reference orbit feels the same gravity, so J2 acts only
 differentially on the relative motion; it is started at the ascending node of a
 circular orbit of radius ``equilibrium.orbit.radius`` with the given inclination and
 RAAN (see :func:`~momex_opt.sim.frames.reference_initial_state` for the speed options).
-Relative states are integrated Encke-style (:mod:`momex_opt.sim.dynamics`).
+Relative states are integrated Encke-style: the right-hand side is
+:class:`~momex_opt.sim.dynamics.EnckeKernel`, held equal in the tests to the reference
+definition :func:`~momex_opt.sim.dynamics.encke_rhs`.
+
+Steps
+-----
+:func:`simulate` validates (:func:`_validate`), builds the initial state
+(:func:`_initial_state`) and the terminal events (:func:`_events`), integrates
+(:func:`_integrate`: one loop stepping a scipy ``OdeSolver`` over the held segments,
+or over one segment under continuous control) and assembles the result
+(:func:`_assemble`). The loop does what :func:`scipy.integrate.solve_ivp` does with
+``t_eval`` and terminal events (dense output for the samples, ``brentq`` on it for an
+event; the tests check it reproduces ``solve_ivp`` exactly), without solve_ivp's
+set-up per held segment: each segment gets a new solver (the command jumps there)
+started with the last step size.
 
 Default inclination
 -------------------
@@ -21,8 +35,9 @@ J2 results depend on it.
 
 Failure policy
 --------------
-Bad input raises :class:`~momex_opt.exceptions.InputError` before integration. An
-integration failure returns the result with ``success=False``, ``status=FAILED`` and
+Bad input raises :class:`~momex_opt.exceptions.InputError` before integration; so does
+a controller command with a NaN or infinite thrust or alpha, before it is integrated
+(the message names the controller, the time and the field). An integration failure returns the result with ``success=False``, ``status=FAILED`` and
 the solver's message (or raises :class:`~momex_opt.exceptions.SolveFailed` with
 ``check=True``); a run stopped by a collision or beam-crossing event returns
 ``success=False`` with status ``COLLISION`` / ``BEAM_CROSSING`` and the event time.
@@ -621,7 +636,7 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
         Inclination of the reference orbit, rad (default 45 deg, module docstring).
     raan : float
         Right ascension of the ascending node, rad.
-    reference_start : {"circular", "j2_local", "j2_mean"}
+    reference_start : {"circular", "j2_circular", "j2_mean"}
         Speed of the reference at the start, see
         :func:`~momex_opt.sim.frames.reference_initial_state`. Default ``"j2_mean"``.
     control_period : float, optional
@@ -642,7 +657,8 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
         Integrator tolerances: relative, and absolute on relative positions (m; the
         rates use ``atol * n``).
     method : str
-        :func:`scipy.integrate.solve_ivp` method (default ``"DOP853"``).
+        Integrator, one of :data:`METHODS` (the methods of
+        :func:`scipy.integrate.solve_ivp`; default ``"DOP853"``).
     collision_distance : float or None
         Stop if two satellites come closer than this, m (None: no check).
     beam_clearance : float or None
@@ -663,7 +679,8 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
     Raises
     ------
     InputError
-        Bad input (see module docstring), raised before integration.
+        Bad input (see module docstring), raised before integration; a non-finite
+        controller command, raised before it is integrated.
     SolveFailed
         With ``check=True``, when the integrator fails.
 
