@@ -49,6 +49,16 @@ def _float_array(name, value, what):
         raise InputError(f"{name} = {_short(value)}: must be {what}", field=name) from None
 
 
+def boolean(name, value):
+    """Return ``value`` as a bool if it is one (``numpy.bool_`` too), else raise.
+
+    ``simulate(j2="no")`` must not run with J2 because a non-empty string is truthy.
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} = {_short(value)}: must be True or False", field=name)
+    return bool(value)
+
+
 def real_scalar(name, value, *, positive=False, nonnegative=False):
     """Return ``value`` as a finite float, or raise :class:`InputError`."""
     if isinstance(value, (bool, np.bool_)):

@@ -93,7 +93,7 @@ class Equilibrium:
         pos = real_array("positions", self.positions, shape=(nsats, 3))
         links = _check_links(self.links, nsats)
         alpha = real_array("alpha", self.alpha, shape=(links.shape[0],), nonnegative=True)
-        _check_hill_extent(pos, self.orbit)
+        check_hill_extent(pos, self.orbit)
         _check_link_lengths(pos, links)
         for name, val in (("masses", m), ("positions", pos), ("links", links), ("alpha", alpha)):
             object.__setattr__(self, name, _readonly(val))
@@ -249,14 +249,15 @@ def _check_orbit(orbit):
                          field="orbit")
 
 
-def _check_hill_extent(pos, orbit):
-    """Refuse positions outside the validity of the Hill model (:data:`HILL_EXTENT_LIMIT`)."""
+def check_hill_extent(pos, orbit, field="positions"):
+    """Refuse positions (N, 3), m, outside the validity of the Hill model
+    (:data:`HILL_EXTENT_LIMIT` x the orbit radius); ``field`` is named in the error."""
     r = np.linalg.norm(pos, axis=1)
     k = int(np.argmax(r)) if r.size else 0
     if r.size and r[k] > HILL_EXTENT_LIMIT * orbit.radius:
-        raise InputError(f"positions[{k}] is {r[k]:.6g} m from the reference: beyond "
+        raise InputError(f"{field}[{k}] is {r[k]:.6g} m from the reference: beyond "
                          f"{HILL_EXTENT_LIMIT:g} x the orbit radius ({orbit.radius:.6g} m), where "
-                         f"the linearized Hill model of Eq. (1) does not hold", field="positions")
+                         f"the linearized Hill model of Eq. (1) does not hold", field=field)
 
 
 def _check_link_lengths(pos, links):
