@@ -273,7 +273,13 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
+_received = []
+
+
 def _raise_interrupted(signum, frame):
+    # C code running when the signal lands (numpy, a solver) may turn the exception into
+    # one of its own, so the signal is also recorded and main() reports it as such
+    _received.append(signum)
     raise Interrupted(signum)
 
 
@@ -284,6 +290,28 @@ def main(argv=None):
     handled = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     previous = ({s: signal.signal(s, _raise_interrupted) for s in handled}
                 if threading.current_thread() is threading.main_thread() else {})
+    _received.clear()
+    try:
+        code = _run(args)
+        return _interrupted(_received[0]) if _received else code
+    except Exception:
+        if not _received:
+            raise
+        return _interrupted(_received[0])
+    except Interrupted as e:
+        return _interrupted(e.signum)
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _interrupted(signum):
+    print(f"momex: interrupted by {signal.Signals(signum).name}; nothing partial was left "
+          f"behind", file=sys.stderr)
+    return 128 + signum
+
+
+def _run(args):
     try:
         return args.func(args)
     except InputError as e:
@@ -292,12 +320,6 @@ def main(argv=None):
     except MomexError as e:
         print(f"momex: failed: {e}", file=sys.stderr)
         return 1
-    except Interrupted as e:
-        print(f"momex: interrupted by {e}; nothing partial was left behind", file=sys.stderr)
-        return 128 + e.signum
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 if __name__ == "__main__":  # pragma: no cover
