@@ -131,8 +131,6 @@ def test_imports_point_down(name):
     assert violations(name, GRAPH[name]) == []
 
 
-@pytest.mark.xfail(strict=True, reason="certify.certificate <-> certify.modal: untied on the "
-                   "certify-house branch, which removes this mark")
 def test_no_import_cycles():
     # a package's __init__ re-exports its modules, and its modules import siblings
     # through it; only module-to-module edges are checked for cycles
