@@ -53,19 +53,22 @@ from ..formation import Equilibrium
 from ..linear import inplane_matrices
 from ..orbit import Orbit
 from ..results import write_atomic
+from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, STATUSES,
+                     is_number, loads, parse_claim)
 from .models import (BLOCK_B, E4, closed_loop_blocks, modal_block, modal_description,
                      pd_block_gain, pd_gain_matrix, satellite_major_permutation,
                      symmetric_coupling)
 
-FORMAT = "momex_opt.certificate/1"
 EPS = np.finfo(float).eps
 LYAPUNOV_RTOL = 1e-7
-KINDS = ("exponential", "lyapunov")
-FORMS = ("dense", "modal")
-#: cvxpy's status vocabulary (cvxpy.settings), plus the statuses of momex_opt's own checks.
-STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate",
-            "unbounded", "unbounded_inaccurate", "solver_error", "user_limit",
-            "not_certifiable", "verify_failed")
+#: stored model vs the one rebuilt from the stored formation: relative, per entry
+MODEL_RTOL = 1e-12
+#: recorded spectral abscissa (and -decay_rate) vs recomputed: times the spectral radius
+SPECTRUM_RTOL = 1e-9
+#: a Lyapunov certificate's growth bound g must be <= GROWTH_RTOL x spectral radius
+GROWTH_RTOL = 1e-3
+#: largest certificate file read by default, bytes
+MAX_FILE_BYTES = 256 * 2**20
 
 
 def _arr(x):
@@ -264,7 +267,7 @@ class Certificate:
     models: list = field(default_factory=list)
     modal: dict = field(default_factory=dict)
     scaling: dict = field(default_factory=dict)
-    gains: dict = field(default_factory=dict)
+    gains: dict = field(default_factory=lambda: {"type": "matrix"})
     model_hash: str = ""
     problem: dict = None
     solver: str = None
@@ -321,8 +324,19 @@ class Certificate:
         return out
 
     # -------------------------------------------------------------- verify
-    def verify(self):
+    def verify(self, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
         """Re-check the certificate with numpy; return True or raise.
+
+        Every field is checked against :mod:`.schema` first (see
+        ``docs/certificate_format.md``); then the hash, the stored formation, the gains,
+        the Lyapunov inequality and the recorded spectral abscissa. On success the
+        margins of the checks are stored in :attr:`margins` (the only field verify writes).
+
+        Parameters
+        ----------
+        max_dense_states, max_modal_sats : int
+            Size limits (dense states, modal satellites) above which the file is
+            refused before anything large is built.
 
         Returns
         -------
@@ -335,134 +349,31 @@ class Certificate:
             model, PD gains disagree with K, P is not positive definite, or the LMI
             residual fails its (problem-scaled) tolerance; see the module docstring.
         """
-        if self.kind not in KINDS:
-            raise CertificateError(f"kind = {self.kind!r}: must be one of {KINDS}")
-        if self.form not in FORMS:
-            raise CertificateError(f"form = {self.form!r}: must be one of {FORMS}")
-        if not self.success or self.status != "optimal":
-            raise CertificateError(f"status = {self.status!r} (success={self.success}): only an "
-                                   f"'optimal' solve can be a certificate; {self.message}")
-        sigma = float(self.decay_rate)
-        if not math.isfinite(sigma) or sigma < 0:
-            raise CertificateError(f"decay_rate = {sigma}: must be finite and >= 0")
-        if self.kind == "exponential" and not sigma > 0:
-            raise CertificateError("kind 'exponential' needs decay_rate > 0; "
-                                   "a zero rate is a 'lyapunov' certificate")
-        if self.kind == "lyapunov" and sigma != 0:
-            raise CertificateError("kind 'lyapunov' certifies no decay rate: decay_rate must be 0")
-        h = model_hash(self.models if self.form == "dense" else None,
-                       self.modal if self.form == "modal" else None, self.problem)
-        if h != self.model_hash:
+        data = _jsonable(asdict(self), strict=False)
+        data["format"] = FORMAT
+        c = parse_claim(data, max_dense_states, max_modal_sats)
+        _check_header(c)
+        h = model_hash(data["models"] if c.form == "dense" else None,
+                       data["modal"] if c.form == "modal" else None, data["problem"])
+        if h != c.model_hash:
             raise CertificateError("model hash mismatch: the stored model or problem is not the "
                                    "one this certificate was issued for")
-        self._check_problem()
-        t0 = float(self.scaling.get("t0", 0.0))
-        if not (math.isfinite(t0) and t0 > 0):
-            raise CertificateError(f"scaling.t0 = {t0}: must be finite and > 0")
-        if self.form == "dense":
-            margins = self._verify_dense(sigma, t0)
-        else:
-            margins = _verify_modal(self, sigma, t0)
-        margins["growth_bound"] = margins.pop("growth_bound_nd") / t0
+        models, modal = _model_of_record(c)
+        _check_gains(c)
+        try:
+            if c.form == "dense":
+                margins, alpha, rho = _verify_dense(c, models)
+            else:
+                margins, alpha, rho = _verify_modal(c, modal)
+        except CertificateError:
+            raise
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as e:
+            raise CertificateError(f"the numbers of the certificate defeat the check "
+                                   f"({type(e).__name__}: {e})") from None
+        margins["growth_bound"] = margins.pop("growth_bound_nd") / c.t0
+        _check_spectrum(c, margins, alpha, rho)
         self.margins = margins
         return True
-
-    def _check_problem(self):
-        """The stored formation (``problem``) must be the model that is checked.
-
-        A certificate from :func:`~momex_opt.certify` holds both the formation (masses,
-        positions, links, alpha, orbit) and the matrices or modal data the LMI is
-        checked on; the hash only detects accidental edits, so the model is rebuilt
-        from the formation and compared. Certificates for users' own matrices
-        (``certify_model``) have no formation and are about the stored matrices alone.
-        """
-        pr = self.problem or {}
-        items = pr.get("vertices") if "vertices" in pr else ([pr] if "masses_kg" in pr else [])
-        if not items:
-            return
-        eqs = []
-        try:
-            for q in items:
-                r, n = float(q["orbit_radius_m"]), float(q["mean_motion_rad_s"])
-                eqs.append(Equilibrium(
-                    masses=np.asarray(q["masses_kg"], float),
-                    positions=np.asarray(q["positions_m"], float).reshape(-1, 3),
-                    links=np.asarray(q["links"], float).reshape(-1, 2),
-                    alpha=np.asarray(q["alpha_N"], float), orbit=Orbit(radius=r, mu=n * n * r**3)))
-        except (KeyError, TypeError, ValueError, MomexError) as e:
-            raise CertificateError(f"the stored formation (problem) is malformed: {e}") from None
-
-        def close(a, b, rtol=1e-12):
-            a, b = np.asarray(a, float), np.asarray(b, float)
-            return a.shape == b.shape and bool(
-                np.all(np.abs(a - b) <= rtol * max(float(np.abs(b).max(initial=0.0)), 1e-300)))
-        if self.form == "modal":
-            if len(eqs) != 1:
-                raise CertificateError("a modal certificate is for one formation")
-            want, got = modal_description(eqs[0]), self.modal or {}
-            if not (close(got.get("masses", []), want["masses"], 0)
-                    and close(got.get("links", []), want["links"], 0)
-                    and close(got.get("stiffness", []), want["stiffness"])
-                    and close(got.get("n", 0.0), want["n"])):
-                raise CertificateError("the modal data (masses, links, stiffness alpha/d, n) "
-                                       "are not those of the stored formation (problem)")
-            return
-        if len(eqs) != len(self.models or []):
-            raise CertificateError(f"{len(eqs)} formations stored for {len(self.models or [])} "
-                                   f"models")
-        for k, (e, v) in enumerate(zip(eqs, self.models)):
-            A, B = inplane_matrices(e, 0.0, 0.0)
-            if not (close(v["A"], A) and close(v["B"], B)):
-                raise CertificateError(f"vertex {k}: the stored A, B are not the in-plane model "
-                                       f"of the stored formation (problem)")
-
-    def _check_gains(self, K):
-        g = self.gains or {}
-        if g.get("type") != "pd":
-            return
-        models0 = self.models[0] if self.models else None
-        if self.form == "dense":
-            try:
-                Kpd = pd_gain_matrix(g["kp"], g["kd"], g.get("chains"), g.get("masses"),
-                                     g.get("along_track", "absolute"))
-            except (InputError, KeyError, TypeError, ValueError) as e:
-                raise CertificateError(f"gains: the PD gains cannot be rebuilt: {e}") from None
-        else:
-            kp, kd = np.asarray(g["kp"], float), np.asarray(g["kd"], float)
-            if np.ptp(kp) != 0 or np.ptp(kd) != 0:
-                raise CertificateError("modal certificate with non-uniform PD gains")
-            Kpd = pd_block_gain(kp.flat[0], kd.flat[0])
-        del models0
-        if Kpd.shape != K.shape or not np.array_equal(Kpd, K):
-            raise CertificateError("the PD gains (kp, kd) do not match the gain matrix K")
-
-    def _verify_dense(self, sigma, t0):
-        if not self.models:
-            raise CertificateError("dense certificate without models")
-        P = _sym_check("P", self.P)
-        K = _arr(self.K)
-        m = P.shape[0]
-        d = _arr(self.scaling.get("d"))
-        if d is None or d.shape != (m,) or not np.all(np.isfinite(d)) or not np.all(d > 0):
-            raise CertificateError(f"scaling.d must be {m} positive finite numbers")
-        for k, v in enumerate(self.models):
-            A, B = _arr(v["A"]), _arr(v["B"])
-            if A.shape != (m, m) or B.ndim != 2 or B.shape[0] != m or K.shape != (B.shape[1], m):
-                raise CertificateError(f"vertex {k}: shapes A {A.shape}, B {B.shape}, K {K.shape}, "
-                                       f"P {P.shape} do not fit")
-        self._check_gains(K)
-        for k, v in enumerate(self.models):
-            if not (np.all(np.isfinite(_arr(v["A"]))) and np.all(np.isfinite(_arr(v["B"])))
-                    and np.all(np.isfinite(K))):
-                raise CertificateError(f"vertex {k}: A, B or K has non-finite entries")
-        Pn = P * d[:, None] * d[None, :]
-        D = d[None, :] / d[:, None]
-        Ans = [(Acl * D) * t0 for Acl in self.closed_loops()]
-        kin = K.shape[0]
-        Abounds = [_gamma(kin + 1) * float(np.linalg.norm(
-            (np.abs(_arr(v["A"])) + np.abs(_arr(v["B"])) @ np.abs(K)) * D * t0))
-            for v in self.models]
-        return check_lmi(Pn, Ans, sigma * t0, self.kind, Abounds)
 
     # -------------------------------------------------------------- io
     def to_dict(self):
@@ -472,24 +383,25 @@ class Certificate:
         return _jsonable(out)
 
     @classmethod
-    def from_dict(cls, data):
-        """Rebuild from :meth:`to_dict` output (no checking: call :meth:`verify`)."""
-        data = dict(data)
-        fmt = data.pop("format", None)
-        if fmt != FORMAT:
-            raise CertificateError(f"format = {fmt!r}: expected {FORMAT!r}")
-        names = {f for f in cls.__dataclass_fields__}
-        unknown = set(data) - names
-        if unknown:
-            raise CertificateError(f"unknown certificate fields: {sorted(unknown)}")
-        try:
-            data["P"] = np.asarray(data["P"], float)
-            data["K"] = np.asarray(data["K"], float)
-            data["models"] = [{"A": np.asarray(v["A"], float), "B": np.asarray(v["B"], float)}
-                              for v in data.get("models") or []]
-            return cls(**data)
-        except (KeyError, TypeError, ValueError) as e:
-            raise CertificateError(f"malformed certificate: {e}") from None
+    def from_dict(cls, data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
+        """Rebuild from :meth:`to_dict` output; the schema is checked, the claim is not
+        (call :meth:`verify`). ``margins`` are not read: verify() recomputes them.
+
+        Raises
+        ------
+        CertificateError
+            A field that breaks the schema (:mod:`.schema`), named.
+        """
+        if not isinstance(data, dict):
+            raise CertificateError("not a certificate (a JSON object expected)")
+        parse_claim(data, max_dense_states, max_modal_sats)
+        data = {k: v for k, v in data.items() if k != "format"}
+        data["P"] = np.asarray(data["P"], float)
+        data["K"] = np.asarray(data["K"], float)
+        data["models"] = [{"A": np.asarray(v["A"], float), "B": np.asarray(v["B"], float)}
+                          for v in data["models"] or []]
+        data["margins"] = {}
+        return cls(**data)
 
     def save(self, path):
         """Write the certificate as JSON to a new file ``path`` (never overwrites).
@@ -502,43 +414,190 @@ class Certificate:
         return write_atomic(Path(path), json.dumps(self.to_dict(), indent=1) + "\n")
 
     @classmethod
-    def load(cls, path):
-        """Read a certificate written by :meth:`save` (call :meth:`verify` to check it)."""
-        try:
-            data = json.loads(Path(path).read_text(encoding="utf-8"))
-        except json.JSONDecodeError as e:
-            raise CertificateError(f"{path}: not valid JSON: {e}") from None
-        if not isinstance(data, dict):
-            raise CertificateError(f"{path}: not a certificate (a JSON object expected)")
-        return cls.from_dict(data)
+    def load(cls, path, max_bytes=MAX_FILE_BYTES, **limits):
+        """Read a certificate written by :meth:`save` (call :meth:`verify` to check it).
+
+        Raises
+        ------
+        OSError
+            The path cannot be read.
+        CertificateError
+            The file is larger than ``max_bytes``, not UTF-8 JSON, or breaks the schema.
+        """
+        path = Path(path)
+        size = path.stat().st_size
+        if size > max_bytes:
+            raise CertificateError(f"{path}: {size} bytes, above the limit of {max_bytes} "
+                                   f"(raise max_bytes to read it)")
+        return cls.from_dict(loads(path.read_bytes(), str(path)), **limits)
 
     def summary(self):
-        """Short text: kind, rate, abscissa, solver, status, margins."""
-        n = (self.problem or {}).get("mean_motion_rad_s")
-        rate = f"decay rate {self.decay_rate:.6g} 1/s" + (f" = {self.decay_rate / n:.6g} n"
-                                                          if n else "")
+        """Short text: kind, rate, abscissa, status, margins; solver and time are
+        informational (not part of the checked claim)."""
+        n = (self.problem or {}).get("mean_motion_rad_s") if isinstance(self.problem, dict) \
+            else None
+        rate = f"decay rate {self.decay_rate:.6g} 1/s" + (
+            f" = {self.decay_rate / n:.6g} n" if is_number(n) and n > 0 else "")
+        mg = self.margins or {}
         if self.kind == "lyapunov":
-            g = (self.margins or {}).get("growth_bound")
+            g = mg.get("growth_bound")
             rate = ("no decay rate; V(t) <= V(0) exp(g t), g below" if g is None or g > 0
                     else "Lyapunov (marginal) stability: V' <= 0, no decay rate")
+        sa = self.spectral_abscissa
         out = [f"{self.kind} certificate ({self.form}, {self.nstates} states): {rate}",
-               f"spectral abscissa {self.spectral_abscissa:.6g} 1/s" if self.spectral_abscissa
-               is not None else "spectral abscissa: not recorded",
-               f"solver {self.solver}, status {self.status}"
-               + (f", {self.solve_time:.3g} s" if self.solve_time is not None else "")]
-        if self.margins:
-            mg = self.margins
+               f"spectral abscissa {sa:.6g} 1/s" if is_number(sa)
+               else "spectral abscissa: not recorded",
+               f"status {self.status}; solver {self.solver}"
+               + (f", {self.solve_time:.3g} s" if is_number(self.solve_time) else "")
+               + " (informational)"]
+        if {"min_eig_P", "max_eig_residual", "tol_residual", "cond_P"} <= set(mg):
             out.append(f"min eig P {mg['min_eig_P']:.3e}, max eig residual "
                        f"{mg['max_eig_residual']:.3e} (tol {mg['tol_residual']:.1e}), "
                        f"cond P {mg['cond_P']:.3g}")
-            if self.kind == "lyapunov":
-                out.append(f"growth bound g = {mg['growth_bound']:.3e} 1/s (V(t) <= V(0) e^(g t), "
-                           f"residual plus its rounding bound): bounded motion only over "
-                           f"times t << 1/g")
+            if self.kind == "lyapunov" and "growth_bound" in mg:
+                out.append(f"growth bound g = {mg['growth_bound']:.3e} 1/s (V(t) <= V(0) "
+                           f"e^(g t), residual plus its rounding bound): bounded motion only "
+                           f"over times t << 1/g")
         return "\n".join(out)
 
 
-def _verify_modal(cert, sigma, t0):
+def _check_header(c):
+    """Status, kind and rate: what kind of claim this is."""
+    if not c.success or c.status != "optimal":
+        raise CertificateError(f"status = {c.status!r} (success={c.success}): only an "
+                               f"'optimal' solve can be a certificate")
+    sigma = c.decay_rate
+    if c.kind == "exponential" and not sigma > 0:
+        raise CertificateError("kind 'exponential' needs decay_rate > 0; "
+                               "a zero rate is a 'lyapunov' certificate")
+    if c.kind == "lyapunov" and sigma != 0:
+        raise CertificateError("kind 'lyapunov' certifies no decay rate: decay_rate must be 0")
+
+
+def _close_per_entry(a, b, rtol):
+    """|a - b| <= rtol |b| entrywise (zeros of b exactly); the index of the worst entry."""
+    bad = np.abs(a - b) > rtol * np.abs(b)
+    return (True, None) if not bad.any() else (False, np.unravel_index(np.argmax(
+        np.where(bad, np.abs(a - b) / np.maximum(np.abs(b), np.finfo(float).tiny), 0)),
+        a.shape))
+
+
+def _model_of_record(c):
+    """The model the checks run on: rebuilt from the stored formation when there is one.
+
+    The stored matrices (dense) or modal data must agree with the formation's entry by
+    entry (relative to each entry, :data:`MODEL_RTOL`; zeros exactly, masses and links
+    exactly); the checks then run on the rebuilt model, so the claim is about the
+    formation itself. Certificates for users' own matrices (``problem`` null) are about
+    the stored matrices alone.
+    """
+    if not c.formations:
+        return c.models, c.modal
+    if c.form == "modal":
+        eq = c.formations[0]
+        want = {k: np.asarray(v, float) for k, v in modal_description(eq).items()}
+        got = c.modal
+        same = (got["masses"].shape == want["masses"].shape
+                and np.array_equal(got["masses"], want["masses"])
+                and got["links"].shape == want["links"].shape
+                and np.array_equal(got["links"], want["links"])
+                and _close_per_entry(got["stiffness"], want["stiffness"], MODEL_RTOL)[0]
+                and abs(got["n"] - float(want["n"])) <= MODEL_RTOL * float(want["n"]))
+        if not same:
+            raise CertificateError("the modal data (masses, links, stiffness alpha/d per link, "
+                                   "n) are not those of the stored formation (problem)")
+        return c.models, {"masses": want["masses"], "links": want["links"].astype(int),
+                          "stiffness": want["stiffness"], "n": float(want["n"])}
+    out = []
+    for k, ((A, B), eq) in enumerate(zip(c.models, c.formations)):
+        Ar, Br = inplane_matrices(eq, 0.0, 0.0)
+        for name, X, Xr in (("A", A, Ar), ("B", B, Br)):
+            ok, where = _close_per_entry(X, Xr, MODEL_RTOL)
+            if not ok:
+                raise CertificateError(
+                    f"vertex {k}: the stored {name} is not the in-plane model of the stored "
+                    f"formation (problem): entry {tuple(int(i) for i in where)} is "
+                    f"{X[where]!r}, the formation gives {Xr[where]!r} (rule: relative "
+                    f"difference <= {MODEL_RTOL:g} per entry)")
+        out.append((Ar, Br))
+    return tuple(out), c.modal
+
+
+def _check_gains(c):
+    """PD gains must rebuild K exactly; a decentralized K is zero off the satellite blocks."""
+    g, K = c.gains, c.K
+    if g["type"] == "matrix":
+        if g.get("structure") == "decentralized":
+            N = K.shape[0] // 2
+            perm = satellite_major_permutation(N)
+            off = K[:, perm] * (1 - np.kron(np.eye(N), np.ones((2, 4))))
+            if np.any(off != 0):
+                raise CertificateError("gains.structure = 'decentralized': K couples "
+                                       "satellites (non-zero entries off the 2 x 4 blocks)")
+        return
+    if c.form == "dense":
+        try:
+            Kpd = pd_gain_matrix(g["kp"], g["kd"], g["chains"], g["masses"], g["along_track"])
+        except InputError as e:
+            raise CertificateError(f"gains: the PD gains cannot be rebuilt: {e}") from None
+    else:
+        kp, kd = g["kp"], g["kd"]
+        if kp.size != c.P.shape[0]:
+            raise CertificateError(f"gains.kp has {kp.size} values: one per satellite "
+                                   f"({c.P.shape[0]})")
+        if np.ptp(kp) != 0 or np.ptp(kd) != 0:
+            raise CertificateError("modal certificate with non-uniform PD gains")
+        Kpd = pd_block_gain(kp[0], kd[0])
+    if Kpd.shape != K.shape or not np.array_equal(Kpd, K):
+        raise CertificateError("the PD gains (kp, kd) do not match the gain matrix K")
+
+
+def _verify_dense(c, models):
+    """Dense LMI check on the nondimensional closed loops; (margins, alpha, rho) in 1/s."""
+    P = _sym_check("P", c.P)
+    K, d, t0 = c.K, c.d, c.t0
+    Pn = P * d[:, None] * d[None, :]
+    D = d[None, :] / d[:, None]
+    Ans = []
+    for k, (A, B) in enumerate(models):
+        An = ((A + B @ K) * D) * t0
+        if not np.all(np.isfinite(An)):
+            raise CertificateError(f"vertex {k}: the scaled closed loop t0 D^-1 (A + B K) D "
+                                   f"overflows")
+        Ans.append(An)
+    Abounds = [_gamma(K.shape[0] + 1) * float(np.linalg.norm(
+        (np.abs(A) + np.abs(B) @ np.abs(K)) * D * t0)) for A, B in models]
+    margins = check_lmi(Pn, Ans, c.decay_rate * t0, c.kind, Abounds)
+    eig = np.concatenate([np.linalg.eigvals(An) for An in Ans])
+    return margins, float(eig.real.max()) / t0, float(np.abs(eig).max()) / t0
+
+
+def _check_spectrum(c, margins, alpha, rho):
+    """The recorded spectral abscissa, the rate and the growth bound against eigenvalues.
+
+    ``alpha`` and ``rho`` are the recomputed spectral abscissa and spectral radius of
+    the checked closed loop(s), 1/s.
+    """
+    tol = SPECTRUM_RTOL * rho
+    if c.spectral_abscissa is not None and abs(c.spectral_abscissa - alpha) > tol:
+        raise CertificateError(f"spectral_abscissa = {c.spectral_abscissa!r} 1/s: the closed "
+                               f"loop's is {alpha!r} 1/s (rule: within {SPECTRUM_RTOL:g} x "
+                               f"spectral radius {rho:.3e} 1/s)")
+    if c.kind == "exponential" and alpha > -c.decay_rate + tol:
+        raise CertificateError(f"decay_rate = {c.decay_rate!r} 1/s exceeds -spectral abscissa "
+                               f"{-alpha!r} 1/s: no certificate can hold")
+    if c.kind == "lyapunov" and alpha > tol:
+        raise CertificateError(f"Lyapunov certificate, but the closed loop has an eigenvalue "
+                               f"with real part {alpha!r} 1/s > {SPECTRUM_RTOL:g} x spectral "
+                               f"radius {rho:.3e} 1/s: it is not marginally stable")
+    g = margins["growth_bound"]
+    if c.kind == "lyapunov" and g > GROWTH_RTOL * rho:
+        raise CertificateError(f"Lyapunov certificate with growth bound g = {g:.3e} 1/s: "
+                               f"above {GROWTH_RTOL:g} x spectral radius {rho:.3e} 1/s, so "
+                               f"it does not show marginal stability (refused)")
+
+
+def _verify_modal(c, modal):
     """Check a modal certificate, including the error of the eigen-decomposition.
 
     The full closed loop in mass-weighted coordinates is ``I (x) Acl0 + S (x) E4``
@@ -560,54 +619,23 @@ def _verify_modal(cert, sigma, t0):
     bound of forming ``R_k`` and its eigenvalues. ``P = T^-T blkdiag(P_k) T^-1 > 0``
     whenever every ``P_k > 0`` and U is invertible.
     """
-    m, n, links, w = _modal_data(cert.modal, t0)
-    P, K1 = _modal_P_K(cert, m.size)
-    cert._check_gains(K1)
+    m, n, links, w = modal["masses"], modal["n"], modal["links"], modal["stiffness"]
+    P = _modal_P(c.P)
     S = symmetric_coupling(m, links, w) / n**2
+    if not np.all(np.isfinite(S)):
+        raise CertificateError("modal: the coupling S / n^2 overflows (masses, stiffness, n)")
     lam, U = np.linalg.eigh(S)
-    Ak, K1n = closed_loop_blocks(K1, n, lam)
-    blocks = _block_residuals(P, Ak, sigma * t0, K1n, lam)
+    Ak, K1n = closed_loop_blocks(c.K, n, lam)
+    blocks = _block_residuals(P, Ak, c.decay_rate * c.t0, K1n, lam)
     w_bound = _eig_error_bound(S, U, lam)
     slack = 2 * w_bound * float(np.linalg.norm(P[:, :, 2:4], axis=(1, 2)).max(initial=0.0))
-    return {**_modal_margins(cert.kind, blocks, slack), "eig_error_bound": w_bound}
+    margins = {**_modal_margins(c.kind, blocks, slack), "eig_error_bound": w_bound}
+    eig = np.linalg.eigvals(Ak)
+    return margins, float(eig.real.max()) * n, float(np.abs(eig).max()) * n
 
 
-def _modal_data(md, t0):
-    """Masses, n, links (int pairs), stiffness of a modal certificate, checked."""
-    try:
-        m = np.asarray(md["masses"], float)
-        n = float(md["n"])
-        links, w = md["links"], md["stiffness"]
-    except KeyError as e:
-        raise CertificateError(f"modal certificate lacks {e}") from None
-    N = m.size
-    if m.ndim != 1 or not (math.isfinite(n) and n > 0) or np.any(~np.isfinite(m)) \
-            or np.any(m <= 0):
-        raise CertificateError("modal: masses and n must be positive and finite")
-    lk = np.asarray(links, float).reshape(-1, 2) if np.size(links) else np.zeros((0, 2))
-    w = np.asarray(w, float).reshape(-1)
-    if not np.all(np.isfinite(lk)) or np.any(lk != np.round(lk)) or np.any(lk < 0) \
-            or np.any(lk >= N) or np.any(lk[:, 0] == lk[:, 1]):
-        raise CertificateError(f"modal: links must be pairs of distinct satellite indices "
-                               f"0..{N - 1}")
-    if w.shape != (lk.shape[0],) or not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise CertificateError("modal: one finite stiffness alpha/d >= 0 per link is needed")
-    if abs(t0 * n - 1.0) > 1e-12:
-        raise CertificateError("modal certificates use t0 = 1/n")
-    return m, n, lk.astype(int), w
-
-
-def _modal_P_K(cert, N):
-    """The N blocks P_k (power-of-two normalized, symmetric) and the 2 x 4 gain."""
-    P = np.asarray(cert.P, float)
-    K1 = np.asarray(cert.K, float)
-    if P.shape != (N, 4, 4) or K1.shape != (2, 4):
-        raise CertificateError(f"modal: P has shape {P.shape}, K {K1.shape}: expected "
-                               f"({N}, 4, 4) and (2, 4)")
-    if not np.all(np.isfinite(P)):
-        raise CertificateError("modal: P has non-finite entries")
-    if not np.all(np.isfinite(K1)):
-        raise CertificateError("modal: K has non-finite entries")
+def _modal_P(P):
+    """The N blocks P_k, power-of-two normalized and symmetric."""
     P = _pow2_normalize(P)     # one exact power of two for every block: same claim
     _no_tiny("modal P", P)
     asym = np.abs(P - np.transpose(P, (0, 2, 1))).max(axis=(1, 2))
@@ -615,7 +643,7 @@ def _modal_P_K(cert, N):
                                                np.finfo(float).tiny))[0]
     if bad.size:
         raise CertificateError(f"modal block {bad[0]}: P_k is not symmetric")
-    return P, K1
+    return P
 
 
 def _block_residuals(P, Ak, sn, K1n, lam):
@@ -684,28 +712,43 @@ def _modal_margins(kind, b, slack):
             "growth_bound_nd": 0.0 if expo else max(top + slack, 0.0) / minP}
 
 
-def _jsonable(o):
+def _jsonable(o, strict=True):
+    """Arrays and numpy scalars as JSON values; ``strict`` refuses non-finite floats (on
+    save) where verify() lets the schema name the field instead."""
     if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
+        return _jsonable(o.tolist(), strict)
     if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
+        return {str(k): _jsonable(v, strict) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
+        return [_jsonable(v, strict) for v in o]
     if isinstance(o, np.floating):
-        return float(o)
+        o = float(o)
     if isinstance(o, np.integer):
         return int(o)
     if isinstance(o, np.bool_):
         return bool(o)
-    if isinstance(o, float) and not math.isfinite(o):
+    if strict and isinstance(o, float) and not math.isfinite(o):
         raise CertificateError(f"non-finite number {o} in a certificate")
     return o
 
 
-def verify_file(path):
-    """Load a certificate file and verify it; returns the :class:`Certificate`."""
-    cert = Certificate.load(path)
-    cert.verify()
+def verify_file(path, max_bytes=MAX_FILE_BYTES, max_dense_states=MAX_DENSE_STATES,
+                max_modal_sats=MAX_MODAL_SATS):
+    """Load a certificate file and verify it; returns the :class:`Certificate`.
+
+    The library entry point of ``momex verify``.
+
+    Raises
+    ------
+    OSError
+        The path cannot be read (missing, a directory, no permission).
+    CertificateError
+        Anything else: a file that is not a certificate, breaks the schema, or fails a
+        check. No other exception escapes.
+    """
+    limits = {"max_dense_states": max_dense_states, "max_modal_sats": max_modal_sats}
+    cert = Certificate.load(path, max_bytes, **limits)
+    cert.verify(**limits)
     return cert
 
 
