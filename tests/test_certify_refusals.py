@@ -191,3 +191,11 @@ def test_genuine_files_verify_and_summarize(genuine, tmp_path, route):
     A, _ = mx.inplane_matrices(eq, kp, 0.0 if route == "lyapunov" else 2 * eq.n)
     alpha = np.linalg.eigvals(A).real.max()
     assert abs(cert.spectral_abscissa - alpha) <= 1e-9 * np.abs(np.linalg.eigvals(A)).max()
+
+
+def test_format_1_files_are_refused_clearly(genuine, tmp_path):
+    d = json.loads(json.dumps(genuine["modal"]))
+    assert d["format"] == "momex_opt.certificate/2"
+    d["format"] = "momex_opt.certificate/1"
+    _refused(tmp_path, d, r"format = 'momex_opt.certificate/1': files of this version .* "
+                          r"issue a new certificate")

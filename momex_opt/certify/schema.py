@@ -32,7 +32,9 @@ from ..formation import Equilibrium
 from ..linear import ALONG_TRACK_VARIANTS
 from ..orbit import Orbit
 
-FORMAT = "momex_opt.certificate/1"
+FORMAT = "momex_opt.certificate/2"
+#: earlier formats: refused (their files were checked by rules that accepted forgeries)
+OLD_FORMATS = ("momex_opt.certificate/1",)
 KINDS = ("exponential", "lyapunov")
 FORMS = ("dense", "modal")
 #: cvxpy's status vocabulary (cvxpy.settings), plus the statuses of momex_opt's own checks.
@@ -236,6 +238,10 @@ def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODA
         that is not an equilibrium on an Earth orbit (the field is named).
     """
     fmt = data.get("format")
+    if fmt in OLD_FORMATS:
+        raise CertificateError(f"format = {fmt!r}: files of this version were accepted by "
+                               f"checks that let forgeries through and cannot be re-checked "
+                               f"under {FORMAT!r}; issue a new certificate (momex certify)")
     if fmt != FORMAT:
         raise CertificateError(f"format = {_show(fmt)}: expected {FORMAT!r}")
     keys(data, "certificate", TOP_KEYS)
