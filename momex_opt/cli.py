@@ -181,12 +181,11 @@ def cmd_certify(args):
 
 
 def cmd_verify(args):
-    from .certify import Certificate     # numpy only: no cvxpy on this path
+    from .certify import verify_file     # numpy only: no cvxpy on this path
     if not Path(args.cert).is_file():
         raise InputError(f"cert = {args.cert!r}: no such file", field="cert")
     try:
-        cert = Certificate.load(args.cert)
-        cert.verify()
+        cert = verify_file(args.cert)
     except (CertificateError, OSError) as e:
         if args.json:
             print(json.dumps({"certificate": args.cert, "valid": False, "reason": str(e)}))

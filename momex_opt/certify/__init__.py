@@ -7,10 +7,11 @@ and loads it as JSON, and :meth:`Certificate.verify` re-checks it with numpy alo
 so verifying needs no cvxpy.
 
 Modules, from the bottom up (each imports only those before it): :mod:`.models`
-(PD gain matrices, modal blocks, coupling: pure model pieces), :mod:`.scaling`
+(PD gain matrices, modal blocks, coupling: pure model pieces), :mod:`.schema` (the
+strict file schema), :mod:`.scaling`
 (nondimensionalization), :mod:`.certificate` (object, checks), :mod:`.modal` (modal
 blocks), :mod:`.lmi` (LMIs and the registry of analysis backends), :mod:`.api` (entry
-points), :mod:`.cli` (``momex certify`` / ``momex verify``).
+points). The commands ``momex certify`` / ``momex verify`` live in :mod:`momex_opt.cli`.
 """
 
 from ..exceptions import CertificateError, NotCertifiable, NotStabilizable, SolverNotAvailable
