@@ -33,7 +33,7 @@ import scipy.sparse
 
 import control
 
-from ._validate import gain, real_scalar
+from ._validate import boolean, gain, real_scalar
 from .exceptions import InputError
 from .formation import Equilibrium
 
@@ -66,6 +66,7 @@ def coupling_matrix(equilibrium, sparse=False):
         Return a ``scipy.sparse.csr_array``.
     """
     _check_eq(equilibrium)
+    sparse = boolean("sparse", sparse)
     eq = equilibrium
     w = link_stiffness(eq)
     i, j = eq.links.T

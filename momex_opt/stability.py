@@ -204,7 +204,16 @@ def block_polynomial(lam, n, kp, kd=0.0):
     Returns
     -------
     ndarray, shape (5,)
+
+    Raises
+    ------
+    InputError
+        A value that is not a finite real number, or ``n <= 0``.
     """
+    lam = real_scalar("lam", lam)
+    n = real_scalar("n", n, positive=True)
+    kp = real_scalar("kp", kp)
+    kd = real_scalar("kd", kd)
     k = kp - lam
     n2 = n * n
     return np.array([1.0, 2 * kd, kd * kd + 2 * k + n2, kd * (2 * k - 3 * n2), k * (k - 3 * n2)])
