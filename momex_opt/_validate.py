@@ -36,7 +36,12 @@ def _refuse_non_numbers(name, value):
 
 
 def _short(value, limit=60):
-    text = repr(value)
+    if isinstance(value, int) and value.bit_length() > 200:
+        return f"<an integer of {value.bit_length()} bits>"   # repr fails beyond 4300 digits
+    try:
+        text = repr(value)
+    except ValueError:
+        return f"<a {type(value).__name__}>"
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
@@ -69,7 +74,11 @@ def real_scalar(name, value, *, positive=False, nonnegative=False):
             raise DimensionError(
                 f"{name} has shape {arr.shape}: must be a scalar", field=name)
         value = float(arr)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:
+        raise InputError(f"{name} = {_short(value)}: too large for a float (must be finite)",
+                         field=name) from None
     if not math.isfinite(value):
         raise InputError(f"{name} = {value}: must be finite", field=name)
     if positive and not value > 0:

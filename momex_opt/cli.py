@@ -182,11 +182,18 @@ def cmd_certify(args):
 
 def cmd_verify(args):
     from .certify import verify_file     # numpy only: no cvxpy on this path
-    if not Path(args.cert).is_file():
+    path = Path(args.cert)
+    if not path.exists():
         raise InputError(f"cert = {args.cert!r}: no such file", field="cert")
+    if not path.is_file():
+        raise InputError(f"cert = {args.cert!r}: not a regular file (a folder, device or pipe)",
+                         field="cert")
     try:
         cert = verify_file(args.cert)
-    except (CertificateError, OSError) as e:
+    except OSError as e:
+        raise InputError(f"cert = {args.cert!r}: cannot be read ({e.strerror or e})",
+                         field="cert") from None
+    except CertificateError as e:
         if args.json:
             print(json.dumps({"certificate": args.cert, "valid": False, "reason": str(e)}))
         else:

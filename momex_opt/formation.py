@@ -41,6 +41,11 @@ RTOL = 1e-9
 #: out the Hill model (and every equilibrium, stability and certificate built on it)
 #: says nothing about the real motion.
 HILL_EXTENT_LIMIT = 0.05
+#: Smallest gravity-gradient force scale m_i n^2 |r|_max of a satellite accepted, N.
+#: Below it the link forces of Eq. (3) and the coupling alpha / (m d) underflow towards
+#: subnormal numbers (a 1e-320 kg pair gets alpha = 0 and loses its n^2 tilt mode), so
+#: every result built on them would be silently wrong.
+FORCE_SCALE_MIN = 1e-250
 
 
 def _readonly(a):
@@ -95,6 +100,7 @@ class Equilibrium:
         alpha = real_array("alpha", self.alpha, shape=(links.shape[0],), nonnegative=True)
         check_hill_extent(pos, self.orbit)
         _check_link_lengths(pos, links)
+        _check_force_scale(m, pos, self.orbit)
         for name, val in (("masses", m), ("positions", pos), ("links", links), ("alpha", alpha)):
             object.__setattr__(self, name, _readonly(val))
         res = np.abs(self.residual()).max(initial=0.0)
@@ -258,6 +264,17 @@ def check_hill_extent(pos, orbit, field="positions"):
         raise InputError(f"{field}[{k}] is {r[k]:.6g} m from the reference: beyond "
                          f"{HILL_EXTENT_LIMIT:g} x the orbit radius ({orbit.radius:.6g} m), where "
                          f"the linearized Hill model of Eq. (1) does not hold", field=field)
+
+
+def _check_force_scale(m, pos, orbit):
+    """Refuse masses whose forces would underflow (:data:`FORCE_SCALE_MIN`)."""
+    size = float(np.abs(pos).max(initial=0.0)) or 1.0
+    f = m * (orbit.n**2 * size)
+    k = int(np.argmin(f))
+    if not f[k] >= FORCE_SCALE_MIN:
+        raise InputError(f"masses[{k}] = {m[k]:.3g} kg: its force scale m n^2 |r| = {f[k]:.3g} N "
+                         f"is below {FORCE_SCALE_MIN:g} N, where the exchange forces underflow",
+                         field="masses")
 
 
 def _check_link_lengths(pos, links):

@@ -7,6 +7,12 @@ from ._validate import real_scalar
 from .constants import MU_EARTH, R_EARTH
 from .exceptions import InputError
 
+#: Range of mean motion accepted, rad/s: from a near-surface orbit of a dense body
+#: (about 1e-3 rad/s for Earth, never above 1) down to well beyond the outer planets'
+#: heliocentric motion (Neptune: 4e-9 rad/s). Outside it the products n^2 and n^4 in
+#: the models overflow or underflow in floating point.
+MEAN_MOTION_RANGE = (1e-12, 1.0)
+
 
 @dataclass(frozen=True)
 class Orbit:
@@ -18,6 +24,12 @@ class Orbit:
         Orbit radius, m. Must exceed Earth's equatorial radius (6378137 m).
     mu : float, optional
         Gravitational parameter, m^3/s^2 (default Earth's, 3.986004418e14).
+
+    Raises
+    ------
+    InputError
+        A radius or mu that is not a positive finite number, an Earth orbit below the
+        surface, or a mean motion outside :data:`MEAN_MOTION_RANGE`.
 
     Notes
     -----
@@ -40,6 +52,12 @@ class Orbit:
             raise InputError(
                 f"radius = {r} m: a circular orbit must lie above Earth's surface "
                 f"(radius > {R_EARTH} m)", field="radius")
+        lo, hi = MEAN_MOTION_RANGE
+        n = math.sqrt(mu / r) / r           # sqrt(mu / r^3), r^3 not formed (no overflow)
+        if not lo <= n <= hi:
+            raise InputError(f"radius = {r:.6g} m, mu = {mu:.6g} m^3/s^2: mean motion "
+                             f"sqrt(mu / r^3) = {n:.3g} rad/s is outside [{lo:g}, {hi:g}] rad/s "
+                             f"(orbit.MEAN_MOTION_RANGE)", field="radius")
         object.__setattr__(self, "radius", r)
         object.__setattr__(self, "mu", mu)
 
@@ -55,7 +73,7 @@ class Orbit:
     @property
     def n(self):
         """Mean motion, rad/s."""
-        return math.sqrt(self.mu / self.radius**3)
+        return math.sqrt(self.mu / self.radius**3)   # in range: checked on construction
 
     @property
     def period(self):

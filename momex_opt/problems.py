@@ -227,6 +227,11 @@ def _formation(path, orbit, spec):
     raise AssertionError(kind)  # pragma: no cover
 
 
+#: Largest number of satellite pairs a generated formation (pairs_circle, pairs_random)
+#: may have; larger files are refused rather than left running.
+MAX_PAIRS = 100_000
+
+
 def circle_pairs(radii, counts):
     """Pairs on concentric circles in the y-z plane (Fig. 2a, 2c).
 
@@ -248,6 +253,9 @@ def circle_pairs(radii, counts):
             raise InputError(f"radii[{k}] = {r}: must be > 0", field=f"radii[{k}]")
         if c < 1:
             raise InputError(f"counts[{k}] = {c}: must be >= 1", field=f"counts[{k}]")
+        if sum(counts) > MAX_PAIRS:
+            raise InputError(f"counts add up to {sum(counts)} pairs: more than MAX_PAIRS = "
+                             f"{MAX_PAIRS}", field="counts")
         th = np.pi * (np.arange(c) + 0.5) / c
         ys.append(r * np.cos(th))
         zs.append(r * np.sin(th))
@@ -272,6 +280,10 @@ def random_pairs(count, seed, y_range, z_upper_range, z_lower_range):
             raise InputError(f"{name} = {r}: must be [low, high] with low < high", field=name)
     if count < 1:
         raise InputError(f"count = {count}: must be >= 1", field="count")
+    if count > MAX_PAIRS:
+        raise InputError(f"count = {count}: more than MAX_PAIRS = {MAX_PAIRS}", field="count")
+    if seed < 0:
+        raise InputError(f"seed = {seed}: must be >= 0 (numpy.random.default_rng)", field="seed")
     rng = np.random.default_rng(seed)
     y = np.linspace(y_range[0], y_range[1], count)
     zu = rng.uniform(*z_upper_range, size=count)

@@ -5,6 +5,7 @@ Each case asserts the exception type, the field it names, and the rule in the me
 """
 
 from pathlib import Path
+import os
 import signal
 import subprocess
 import sys
@@ -76,3 +77,22 @@ def test_cli_signal_leaves_no_partial_folder(tmp_path, sig):
     assert code == 128 + sig, err
     assert "Traceback" not in err and "interrupted by" in err
     assert list(out.iterdir()) == []
+
+
+def test_cli_verify_a_pipe_is_unreadable_not_refused(tmp_path, capsys):
+    # reading a FIFO blocks for ever; a device never ends: exit 2 before any read
+    fifo = tmp_path / "cert.json"
+    os.mkfifo(fifo)
+    assert main(["verify", str(fifo)]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+
+
+def test_cli_problem_negative_seed(tmp_path, capsys):
+    f = tmp_path / "random.toml"
+    f.write_text('title = "t"\nsource = "test"\n[orbit]\nradius = 6800e3\n[formation]\n'
+                 'kind = "pairs_random"\ncount = 3\nseed = -5\ny_range = [0.0, 10.0]\n'
+                 'z_upper_range = [5.0, 10.0]\nz_lower_range = [-10.0, -5.0]\n'
+                 'masses_upper = 100.0\n', encoding="utf-8")
+    assert main(["equilibrium", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "seed = -5: must be >= 0" in err and "Traceback" not in err

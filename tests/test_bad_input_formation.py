@@ -89,3 +89,37 @@ def test_random_bad_arguments_raise_input_error(which, bad):
         assert e.field is not None and e.field.split("[")[0] in (which, "positions")
         return
     assert np.all(np.isfinite(sysd.A))
+
+
+# ---------- overflow and underflow
+@pytest.mark.parametrize("value", [2**1100, 10**5000], ids=["2**1100", "10**5000"])
+def test_huge_integers_are_an_input_error(value):
+    # float(2**1100) raises OverflowError; repr(10**5000) raises ValueError (int digit limit)
+    with pytest.raises(mx.InputError, match=r"radius = <an integer of \d+ bits>: too large") as e:
+        mx.Orbit(radius=value)
+    assert e.value.field == "radius"
+
+
+def test_mean_motion_range_both_sides():
+    from momex_opt.orbit import MEAN_MOTION_RANGE
+    lo = MEAN_MOTION_RANGE[0]
+    mu = 1.32712440018e20             # the Sun's GM, m^3/s^2: heliocentric orbits are fine
+    r_lo = (mu / lo**2) ** (1 / 3)    # n = lo exactly here (Kepler's third law)
+    assert mx.Orbit(radius=0.999 * r_lo, mu=mu).n > lo
+    with pytest.raises(mx.InputError, match=r"mean motion .* is outside \[1e-12, 1\] rad/s") as e:
+        mx.Orbit(radius=1.001 * r_lo, mu=mu)
+    assert e.value.field == "radius"
+    with pytest.raises(mx.InputError, match="is outside"):
+        mx.Orbit(radius=6800e3, mu=5e-324)
+    with pytest.raises(mx.InputError, match="is outside"):
+        mx.Orbit(radius=1e300)
+
+
+def test_subnormal_masses_refused():
+    # a 1e-320 kg pair: alpha = m n^2 z underflows to 0 and the pair loses its n^2 tilt
+    # mode, so critical_gain would say 3 n^2 instead of 4 n^2 (Eq. 32) -- refused instead
+    with pytest.raises(mx.InputError, match=r"masses\[0\] = 1e-320 kg: its force scale") as e:
+        mx.chain_equilibrium([1e-320, 1e-320], [10.0], ORBIT)
+    assert e.value.field == "masses"
+    light = mx.chain_equilibrium([1e-3, 1e-3], [10.0], ORBIT)    # a gram-scale pair is fine
+    assert mx.critical_gain(light) == pytest.approx(4 * ORBIT.n**2, rel=1e-12)

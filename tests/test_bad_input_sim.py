@@ -51,3 +51,20 @@ def test_simulate_stops_when_the_formation_leaves_hill_validity():
     dist = np.linalg.norm(r.hill[-1, 0, :3])
     assert dist == pytest.approx(HILL_EXTENT_LIMIT * ORBIT.radius, rel=1e-6)
     assert "outside the Hill model's validity" in r.message
+
+
+@pytest.mark.parametrize("kw, field, rule", [
+    (dict(orbits=1e308), "orbits", "longer than MAX_ORBITS"),
+    (dict(orbits=0.05, samples_per_orbit=1e308), "samples_per_orbit", "more than MAX_SAMPLES"),
+    (dict(orbits=0.05, control_period=1e-308), "control_period", "more than MAX_STEPS"),
+    (dict(orbits=0.05, max_step=1e-308), "max_step", "more than MAX_STEPS"),
+    (dict(orbits=0.05, max_alpha=[[1.0]]), "max_alpha", r"expected a scalar or \(1,\)"),
+    (dict(orbits=0.05, rtol=1e308), "rtol", r"must be in \[1e-14, 0\.01\]"),
+    (dict(orbits=0.05, atol=5e-324), "atol", "stalls the step size"),
+])
+def test_simulate_limits_keep_runs_finite(kw, field, rule):
+    # each of these ran for ever, overflowed or silently meant nothing before
+    eq = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT)
+    with pytest.raises(mx.InputError, match=rule) as e:
+        mx.simulate(eq, **kw)
+    assert e.value.field == field

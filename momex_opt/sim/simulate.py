@@ -205,6 +205,14 @@ class _Settings:
     solver: type
 
 
+#: Bounds that keep a run finite in time and memory (bad input beyond them).
+MAX_ORBITS = 1e6              # 180 years in low Earth orbit
+MAX_STEPS = 1e7               # duration / max_step, and held segments per run
+MAX_SAMPLES = 1e7             # output times
+RTOL_RANGE = (1e-14, 1e-2)    # DOP853 needs rtol >= ~100 eps; above 1e-2 nothing is resolved
+ATOL_MIN = 1e-14              # m; the rates get atol * n
+
+
 def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, reference_start,
               control_period, max_thrust, max_alpha, isp, samples_per_orbit, t_eval, rtol,
               atol, method, collision_distance, beam_clearance, max_step):
@@ -220,6 +228,9 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
         raise InputError(f"orbit mu = {orbit.mu}: the simulator's gravity model is Earth's "
                          f"(mu = {MU_EARTH})", field="orbit")
     T = _duration(orbit, orbits, t_span)
+    if not T <= MAX_ORBITS * orbit.period:
+        raise InputError(f"duration {T:.6g} s = {T / orbit.period:.3g} orbits: longer than "
+                         f"MAX_ORBITS = {MAX_ORBITS:g} orbits", field="orbits")
     N, L = equilibrium.nsats, equilibrium.nlinks
     if perturbation is None:
         pert = np.zeros((N, 6))
@@ -235,26 +246,46 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
         if control_period > T:
             raise InputError(f"control_period = {control_period} s is longer than the run "
                              f"({T} s)", field="control_period")
+        if T / control_period > MAX_STEPS:
+            raise InputError(f"control_period = {control_period:.3g} s: {T / control_period:.3g} "
+                             f"held segments, more than MAX_STEPS = {MAX_STEPS:g}",
+                             field="control_period")
     if max_thrust is not None:
         max_thrust = real_scalar("max_thrust", max_thrust, positive=True)
     if max_alpha is not None:
         max_alpha = real_array("max_alpha", max_alpha, nonnegative=True)
+        if max_alpha.ndim > 1:
+            raise DimensionError(f"max_alpha has shape {max_alpha.shape}: expected a scalar "
+                                 f"or ({L},)", field="max_alpha")
         if max_alpha.ndim == 1 and max_alpha.shape != (L,):
             raise DimensionError(f"max_alpha has shape {max_alpha.shape}: expected a scalar "
                                  f"or ({L},)", field="max_alpha")
     if isp is not None:
         isp = real_scalar("isp", isp, positive=True)
-    samples_per_orbit = int(real_scalar("samples_per_orbit", samples_per_orbit, positive=True))
+    samples_per_orbit = real_scalar("samples_per_orbit", samples_per_orbit, positive=True)
     if t_eval is None:
-        nout = max(2, int(math.ceil(samples_per_orbit * T / orbit.period)) + 1)
+        if samples_per_orbit * T / orbit.period > MAX_SAMPLES:
+            raise InputError(f"samples_per_orbit = {samples_per_orbit:.3g}: "
+                             f"{samples_per_orbit * T / orbit.period:.3g} output samples, more "
+                             f"than MAX_SAMPLES = {MAX_SAMPLES:g}", field="samples_per_orbit")
+        nout = max(2, int(math.ceil(int(samples_per_orbit) * T / orbit.period)) + 1)
         t_eval = np.linspace(0.0, T, nout)
     else:
         t_eval = real_array("t_eval", t_eval, ndim=1)
+        if t_eval.size > MAX_SAMPLES:
+            raise InputError(f"t_eval has {t_eval.size} times, more than MAX_SAMPLES = "
+                             f"{MAX_SAMPLES:g}", field="t_eval")
         if t_eval.size < 1 or (np.diff(t_eval) <= 0).any() or t_eval[0] < 0 \
                 or t_eval[-1] > T:
             raise InputError(f"t_eval must be increasing within [0, {T}] s", field="t_eval")
     rtol = real_scalar("rtol", rtol, positive=True)
+    if not RTOL_RANGE[0] <= rtol <= RTOL_RANGE[1]:
+        raise InputError(f"rtol = {rtol:g}: must be in [{RTOL_RANGE[0]:g}, {RTOL_RANGE[1]:g}]",
+                         field="rtol")
     atol = real_scalar("atol", atol, positive=True)
+    if not atol >= ATOL_MIN:
+        raise InputError(f"atol = {atol:g} m: must be >= {ATOL_MIN:g} m (a smaller one stalls "
+                         f"the step size)", field="atol")
     if method not in METHODS:
         raise InputError(f"method = {method!r}: must be one of {tuple(METHODS)}",
                          field="method")
@@ -265,6 +296,9 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
         beam_clearance = real_scalar("beam_clearance", beam_clearance, nonnegative=True)
     if max_step is not None:
         max_step = real_scalar("max_step", max_step, positive=True)
+        if T / max_step > MAX_STEPS:
+            raise InputError(f"max_step = {max_step:.3g} s: at least {T / max_step:.3g} steps, "
+                             f"more than MAX_STEPS = {MAX_STEPS:g}", field="max_step")
     return _Settings(T=T, perturbation=pert, t_eval=t_eval, control_period=control_period,
                      max_thrust=max_thrust, max_alpha=max_alpha, isp=isp, rtol=rtol,
                      atol=atol, collision_distance=collision_distance,
