@@ -13,7 +13,7 @@ from momex_opt.certify.models import pd_gain_matrix
 from momex_opt.certify.scaling import Scaling
 
 PKG = Path(mx.__file__).parent / "certify"
-ORDER = ("models", "schema", "scaling", "certificate", "modal", "lmi", "api")
+ORDER = ("models", "spectrum", "schema", "scaling", "certificate", "modal", "lmi", "api")
 
 
 def _relative_imports(module):

@@ -7,7 +7,8 @@ and loads it as JSON, and :meth:`Certificate.verify` re-checks it with numpy alo
 so verifying needs no cvxpy.
 
 Modules, from the bottom up (each imports only those before it): :mod:`.models`
-(PD gain matrices, modal blocks, coupling: pure model pieces), :mod:`.schema` (the
+(PD gain matrices, modal blocks, coupling: pure model pieces), :mod:`.spectrum`
+(rigorous enclosures of the coupling eigenvalues, O(N) memory), :mod:`.schema` (the
 strict file schema), :mod:`.scaling`
 (nondimensionalization), :mod:`.certificate` (object, checks), :mod:`.modal` (modal
 blocks), :mod:`.lmi` (LMIs and the registry of analysis backends), :mod:`.api` (entry

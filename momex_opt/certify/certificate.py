@@ -25,7 +25,8 @@ Two storage forms
     every satellite applies to its own ``[dx, dy, dx', dy']``, and ``P`` the N
     4 x 4 modal blocks (nondimensional: time in 1/n, mass-weighted modal
     coordinates), one per eigenvalue of the coupling in ascending order. verify()
-    recomputes the eigen-decomposition and bounds its error (see :func:`_verify_modal`).
+    recomputes the eigenvalues with a rigorous enclosure (Sturm counts per chain,
+    O(N) memory; see :func:`_verify_modal` and :mod:`.spectrum`).
 
 Tolerances (both forms, in the nondimensional coordinates ``xn = x / d``,
 ``tau = t / t0``, where a congruence leaves definiteness unchanged)
@@ -39,14 +40,13 @@ that ``V(t) <= V(0) exp(growth_bound t)``, which is what a non-strict numerical
 certificate can honestly say.
 """
 
-from dataclasses import dataclass, field, asdict
+from dataclasses import dataclass, field, fields, asdict
 import hashlib
 import json
 import math
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse
 
 from ..exceptions import CertificateError, InputError, MomexError
 from ..formation import Equilibrium
@@ -58,6 +58,7 @@ from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, STA
 from .models import (BLOCK_B, E4, closed_loop_blocks, modal_block, modal_description,
                      pd_block_gain, pd_gain_matrix, satellite_major_permutation,
                      symmetric_coupling)
+from .spectrum import enclosed_eigenvalues
 
 EPS = np.finfo(float).eps
 LYAPUNOV_RTOL = 1e-7
@@ -79,9 +80,11 @@ def _hash_obj(obj):
     """SHA-256 of a canonical JSON text of obj (arrays as nested lists, floats by repr)."""
     def conv(o):
         if isinstance(o, np.ndarray):
-            return conv(o.tolist())
+            return o.tolist() if o.dtype.kind in "fiub" else conv(o.tolist())
         if isinstance(o, dict):
             return {str(k): conv(v) for k, v in sorted(o.items())}
+        if type(o) is list and all(type(v) is float or type(v) is int for v in o):
+            return o            # fast path (same text): a flat list of plain numbers
         if isinstance(o, (list, tuple)):
             return [conv(v) for v in o]
         if isinstance(o, (np.floating,)):
@@ -349,7 +352,8 @@ class Certificate:
             model, PD gains disagree with K, P is not positive definite, or the LMI
             residual fails its (problem-scaled) tolerance; see the module docstring.
         """
-        data = _jsonable(asdict(self), strict=False)
+        # a shallow view of the fields (asdict would deep-copy every array and list)
+        data = _jsonable({f.name: getattr(self, f.name) for f in fields(self)}, strict=False)
         data["format"] = FORMAT
         c = parse_claim(data, max_dense_states, max_modal_sats)
         _check_header(c)
@@ -364,7 +368,7 @@ class Certificate:
             if c.form == "dense":
                 margins, alpha, rho = _verify_dense(c, models)
             else:
-                margins, alpha, rho = _verify_modal(c, modal)
+                margins, alpha, rho = _verify_modal(c, modal, max_dense_states)
         except CertificateError:
             raise
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as e:
@@ -507,7 +511,8 @@ def _model_of_record(c):
             raise CertificateError("the modal data (masses, links, stiffness alpha/d per link, "
                                    "n) are not those of the stored formation (problem)")
         return c.models, {"masses": want["masses"], "links": want["links"].astype(int),
-                          "stiffness": want["stiffness"], "n": float(want["n"])}
+                          "stiffness": want["stiffness"], "n": float(want["n"]),
+                          "eigenvalues": got["eigenvalues"]}
     out = []
     for k, ((A, B), eq) in enumerate(zip(c.models, c.formations)):
         Ar, Br = inplane_matrices(eq, 0.0, 0.0)
@@ -597,128 +602,173 @@ def _check_spectrum(c, margins, alpha, rho):
                                f"it does not show marginal stability (refused)")
 
 
-def _verify_modal(c, modal):
-    """Check a modal certificate, including the error of the eigen-decomposition.
+def _verify_modal(c, modal, max_dense_component=MAX_DENSE_STATES):
+    """Check a modal certificate, including the error of the coupling eigenvalues.
 
-    The full closed loop in mass-weighted coordinates is ``I (x) Acl0 + S (x) E4``
-    (``S`` the nondimensional symmetric coupling, ``E4`` the 4 x 4 matrix putting
-    position into acceleration). With ``S U ~ U diag(lam)`` from ``eigh`` and
-    ``T = U (x) I4`` (any invertible U), exactly
+    The full closed loop in mass-weighted, nondimensional coordinates is
+    ``I (x) Acl0 + S (x) E4`` (``S`` the nondimensional symmetric coupling, ``E4`` the
+    4 x 4 matrix putting position into acceleration). S is real symmetric, so an
+    exactly orthogonal ``Q`` with ``S Q = Q diag(mu)``, ``mu`` ascending, exists, and
+    ``T = Q (x) I4`` makes the closed loop exactly ``blkdiag(Acl0 + mu_k E4)``. The
+    certificate's Lyapunov function is ``V = sum_k xi_k^T P_k xi_k``,
+    ``xi = T^T p`` (for a repeated eigenvalue, any orthonormal basis of its
+    eigenspace will do: the blocks of equal mu are then the same matrix), so V is
+    positive definite iff every ``P_k`` is, and ``V' <= -2 sigma V`` iff every block
+    residual ``R_k(mu_k) = A^T P_k + P_k A + 2 s P_k``, ``A = Acl0 + mu_k E4``, is
+    negative semidefinite (negative definite is checked).
 
-    ``T^-1 A T = blkdiag(A_k) + (W (x) E4)``, ``A_k = Acl0 + lam_k E4``,
-    ``W = U^-1 (S U - U diag(lam))``.
+    The exact ``mu_k`` are not computed; :func:`.spectrum.enclosed_eigenvalues` gives
+    ``lam_k`` and a rigorous ``delta`` with ``|mu_k - lam_k| <= delta`` (Sturm counts
+    per chain, O(N) memory; dense only for a connected component that is not a chain,
+    at most ``max_dense_component`` satellites). ``lam_k`` are the file's
+    ``modal.eigenvalues`` when it has them (the eigenvalues its blocks were built for:
+    then only Sturm counts are needed, no LAPACK eigenvalues), else LAPACK's; a file
+    whose eigenvalues the counts do not bear out is refused. ``R_k`` is affine in the eigenvalue:
+    ``R_k(mu) = R_k(lam_k) + (mu - lam_k) (E4^T P_k + P_k E4)``, so by Weyl's inequality
+    ``lambda_max R_k(mu_k) <= lambda_max R_k(lam_k) + 2 delta ||P_k E4||_2``.
 
-    The computed residual ``S U - U diag(lam)`` is enlarged by its rounding bound
-    ``gamma_{r+2} (|S| |U| + |U| |diag(lam)|)`` (r the largest row count of S), and
-    ``||U^-1||_2 <= 1 / sqrt(1 - ||U^T U - I||)`` (that norm also enlarged by its
-    rounding bound ``gamma_N ||U||_F^2``), which bounds ``||W||_2 <= w``. In modal
-    coordinates the LMI residual is ``blkdiag(R_k) + (W (x) E4)^T P + P (W (x) E4)`` and
-    ``||P (W (x) E4)||_2 <= w max_k ||P_k E4||_2``, so by Weyl's inequality the full
-    residual is negative definite when, for every block,
-    ``lambda_max(R_k) + tol_k < -2 w max_k ||P_k E4||`` with ``tol_k`` the rounding
-    bound of forming ``R_k`` and its eigenvalues. ``P = T^-T blkdiag(P_k) T^-1 > 0``
-    whenever every ``P_k > 0`` and U is invertible.
+    Each block is checked after an exact congruence by ``D_k = diag(a_k, a_k, 1, 1)``
+    (``a_k`` a power of two balancing the position and rate parts of ``P_k``, so that
+    a stiff block, ``kp ~ 1e8 n^2`` at N = 10,000, keeps its margin above rounding) and
+    its own power-of-two normalization (each block's inequality is homogeneous in
+    ``P_k``): ``P~ = D P D``, ``A~ = D^-1 A D``, ``R~ = D R D``, ``D^-1 E4 D = a E4``.
+    Exponential: ``lambda_min(P~_k) > 64 eps ||P~_k||_F`` and
+    ``lambda_max(R~_k) + tol_k + 2 delta a_k ||P~_k E4||_F < 0`` with ``tol_k`` the
+    rounding bound of forming ``R~_k``, its eigenvalues and ``A_k`` itself (see
+    :func:`_block_check`). Lyapunov: ``lambda_max(R~_k) + 2 delta a_k ||P~_k E4||_F <=
+    LYAPUNOV_RTOL max_k ||A~_k|| max_k ||P~_k||``, and the growth bound is
+    ``max_k max(lambda_max(R~_k) + tol_k + slack_k, 0) / lambda_min(P~_k)``.
+    Memory O(N); time O(N) plus O(L^2) per chain of L satellites (the Sturm counts
+    and LAPACK's eigenvalues).
     """
     m, n, links, w = modal["masses"], modal["n"], modal["links"], modal["stiffness"]
-    P = _modal_P(c.P)
-    S = symmetric_coupling(m, links, w) / n**2
-    if not np.all(np.isfinite(S)):
+    if not np.isfinite(float(np.max(w, initial=0.0)) / float(m.min()) / n**2):
         raise CertificateError("modal: the coupling S / n^2 overflows (masses, stiffness, n)")
-    lam, U = np.linalg.eigh(S)
+    lam, delta = enclosed_eigenvalues(m, links, w, n, max_dense_component,
+                                      candidates=modal.get("eigenvalues"))
+    if not (np.all(np.isfinite(lam)) and math.isfinite(delta)):
+        raise CertificateError("modal: the coupling S / n^2 overflows (masses, stiffness, n)")
     Ak, K1n = closed_loop_blocks(c.K, n, lam)
-    blocks = _block_residuals(P, Ak, c.decay_rate * c.t0, K1n, lam)
-    w_bound = _eig_error_bound(S, U, lam)
-    slack = 2 * w_bound * float(np.linalg.norm(P[:, :, 2:4], axis=(1, 2)).max(initial=0.0))
-    margins = {**_modal_margins(c.kind, blocks, slack), "eig_error_bound": w_bound}
+    blocks = _block_check(_modal_P(c.P), Ak, c.decay_rate * c.t0, K1n, lam, delta)
+    margins = {**_modal_margins(c.kind, blocks), "eig_error_bound": float(delta)}
     eig = np.linalg.eigvals(Ak)
     return margins, float(eig.real.max()) * n, float(np.abs(eig).max()) * n
 
 
 def _modal_P(P):
-    """The N blocks P_k, power-of-two normalized and symmetric."""
-    P = _pow2_normalize(P)     # one exact power of two for every block: same claim
-    _no_tiny("modal P", P)
+    """The N blocks P_k, each symmetric (refused otherwise)."""
     asym = np.abs(P - np.transpose(P, (0, 2, 1))).max(axis=(1, 2))
     bad = np.nonzero(asym > 1e-12 * np.maximum(np.abs(P).max(axis=(1, 2)),
                                                np.finfo(float).tiny))[0]
     if bad.size:
         raise CertificateError(f"modal block {bad[0]}: P_k is not symmetric")
-    return P
+    return 0.5 * (P + np.transpose(P, (0, 2, 1)))
 
 
-def _block_residuals(P, Ak, sn, K1n, lam):
-    """P_k > 0 and the largest eigenvalue of each residual R_k with its rounding bound."""
-    evp = np.linalg.eigvalsh(P)                                      # (N, 4)
-    nP = np.linalg.norm(P, axis=(1, 2))
+def block_balance(P):
+    """Powers of two ``a_k`` with ``D_k = diag(a_k, a_k, 1, 1)`` balancing ``D P_k D``.
+
+    ``a_k^2 (P_xx + P_yy) ~ P_x'x' + P_y'y'`` (1 where a diagonal is not positive:
+    such a block is refused by the definiteness check anyway).
+    """
+    px = P[:, 0, 0] + P[:, 1, 1]
+    pv = P[:, 2, 2] + P[:, 3, 3]
+    ok = (px > 0) & (pv > 0) & np.isfinite(px) & np.isfinite(pv)
+    ratio = np.where(ok, pv, 1.0) / np.where(ok, px, 1.0)
+    return 2.0 ** np.clip(np.round(0.5 * np.log2(ratio)), -400, 400)
+
+
+def balanced_blocks(P, Ak, a):
+    """``(D P D, D^-1 A D)`` for ``D_k = diag(a_k, a_k, 1, 1)`` (exact for powers of 2)."""
+    Pt, At = P.copy(), Ak.copy()
+    a2 = a[:, None, None]
+    Pt[:, :2, :2] *= a2 * a2
+    Pt[:, :2, 2:] *= a2
+    Pt[:, 2:, :2] *= a2
+    At[:, :2, 2:] /= a2
+    At[:, 2:, :2] *= a2
+    return Pt, At
+
+
+def _block_check(P, Ak, sn, K1n, lam, delta):
+    """P_k > 0 and each block residual's largest eigenvalue with its bounds.
+
+    Returns per block (arrays of length N): ``evp`` (eigenvalues of the balanced,
+    normalized P~_k), ``evr`` (largest eigenvalue of R~_k), ``tol_k`` (rounding),
+    ``slack`` (coupling-eigenvalue error, ``2 delta a_k ||P~_k E4||_F``), ``nA``, ``nP``.
+    """
+    a = block_balance(P)
+    Pt, At = balanced_blocks(P, Ak, a)
+    nP0 = np.linalg.norm(Pt, axis=(1, 2))
+    if not np.all(np.isfinite(nP0) & (nP0 > 0)) or not np.all(np.isfinite(At)):
+        raise CertificateError("modal: a block P_k is zero, or P_k or A_k overflows after "
+                               "balancing")
+    Pt = Pt * (2.0 ** -np.round(np.log2(nP0)))[:, None, None]   # exact, per block
+    _no_tiny("modal P (balanced, per block)", Pt)
+    _no_tiny("modal closed-loop blocks (balanced)", At)
+    evp = np.linalg.eigvalsh(Pt)                                     # (N, 4)
+    nP = np.linalg.norm(Pt, axis=(1, 2))
     badp = np.nonzero(~(evp[:, 0] > 16 * 4 * EPS * nP))[0]
     if badp.size:
         k = int(badp[0])
         raise CertificateError(f"modal block {k}: P_k not positive definite "
-                               f"(min eig {evp[k, 0]:.3e})")
-    R = np.transpose(Ak, (0, 2, 1)) @ P + P @ Ak + 2 * sn * P
+                               f"(min eig {evp[k, 0]:.3e}, balanced and normalized)")
+    R = np.transpose(At, (0, 2, 1)) @ Pt + Pt @ At + 2 * sn * Pt
     evr = np.linalg.eigvalsh(0.5 * (R + np.transpose(R, (0, 2, 1))))[:, -1]
-    nA = np.linalg.norm(Ak, axis=(1, 2))
+    nA = np.linalg.norm(At, axis=(1, 2))
     tol_k = 16 * 4 * EPS * (2 * nA + 2 * abs(sn)) * nP
-    # rounding of forming A_k itself (cancellation in 3 + lam_k - kp can hide a sign)
+    # rounding of forming A_k itself (cancellation in 3 + lam_k - kp can hide a sign),
+    # entrywise |dA| <= gamma_8 (|Acl0| + |lam_k| E4), balanced like A_k
     Aabs = np.abs(modal_block(0.0, 1.0)) + np.abs(BLOCK_B) @ np.abs(K1n)
-    nAabs = np.linalg.norm(Aabs[None] + np.abs(lam)[:, None, None] * E4[None], axis=(1, 2))
+    Aabs = Aabs[None] + np.abs(lam)[:, None, None] * E4[None]
+    nAabs = np.linalg.norm(balanced_blocks(np.zeros_like(Aabs), Aabs, a)[1], axis=(1, 2))
     tol_k = tol_k + 2 * evp[:, -1] * _gamma(8) * nAabs
-    return {"evp": evp, "evr": evr, "tol_k": tol_k, "nP": nP, "nA": nA}
+    slack = 2 * delta * a * np.linalg.norm(Pt[:, :, 2:4], axis=(1, 2)) * (1 + 1e-12)
+    return {"evp": evp, "evr": evr, "tol_k": tol_k, "slack": slack, "nP": nP, "nA": nA}
 
 
-def _eig_error_bound(S, U, lam):
-    """Bound w >= ||W||_2, W = U^-1 (S_exact U - U diag(lam)) (see :func:`_verify_modal`)."""
-    N = lam.size
-    Ssp = scipy.sparse.csr_matrix(S)
-    absU = np.abs(U)
-    r = int(np.diff(Ssp.indptr).max(initial=0))
-    Rr = Ssp @ U - U * lam[None, :]
-    rr_bound = _gamma(r + 2) * (abs(Ssp) @ absU + absU * np.abs(lam)[None, :])
-    rn = (float(np.linalg.norm(Rr)) + float(np.linalg.norm(rr_bound))) * (1 + 1e-12)
-    # S itself is rounded (square roots of masses, products, division by n^2): the exact
-    # coupling differs by at most gamma_{r+7} |S| entrywise; it enters as (S_true - S) U
-    rn += _gamma(r + 7) * float(np.linalg.norm(S)) * math.sqrt(1.5)   # ||U||_2^2 <= 1 + f
-    f = float(np.linalg.norm(U.T @ U - np.eye(N))) + _gamma(N) * float(np.linalg.norm(U)) ** 2 \
-        + 2 * EPS
-    if not f < 0.5:
-        raise CertificateError(f"modal: eigenvectors far from orthogonal (||U^T U - I|| = {f:.2e})")
-    return rn / math.sqrt(1 - f)
-
-
-def _modal_margins(kind, b, slack):
+def _modal_margins(kind, b):
     """Apply the exponential or Lyapunov test to the block residuals; return the margins.
 
-    ``slack = 2 w max_k ||P_k E4||`` is the eigen-decomposition term of Weyl's bound.
+    ``slack`` per block is the coupling-eigenvalue term of Weyl's bound.
     """
-    evp, evr, tol_k = b["evp"], b["evr"], b["tol_k"]
+    evp, evr, tol_k, slack = b["evp"], b["evr"], b["tol_k"], b["slack"]
     worst = float(evr.max(initial=-math.inf))
     minP, maxP = float(evp[:, 0].min()), float(evp[:, -1].max())
-    top = float((evr + tol_k).max(initial=-math.inf))
-    tol = top - worst + slack   # effective margin used
+    top_k = evr + tol_k + slack
+    k = int(np.argmax(top_k))
     tol_l = LYAPUNOV_RTOL * float(b["nA"].max(initial=0.0)) * maxP
-    if kind == "exponential" and not top + slack < 0:
-        k = int(np.argmax(evr + tol_k))
+    if kind == "exponential" and not top_k[k] < 0:
         raise CertificateError(f"modal: LMI residual not negative definite: block {k} max eig "
-                               f"{evr[k]:.3e} + rounding {tol_k[k]:.1e} + eigen-decomposition "
-                               f"bound {slack:.1e} >= 0")
-    if kind == "lyapunov" and not worst + slack <= tol_l:
-        raise CertificateError(f"modal: Lyapunov residual max eig {worst:.3e} (+ {slack:.1e} "
-                               f"eigen-decomposition bound) > {tol_l:.3e}")
+                               f"{evr[k]:.3e} + rounding {tol_k[k]:.1e} + coupling-eigenvalue "
+                               f"bound {slack[k]:.1e} >= 0 (balanced, normalized)")
+    j = int(np.argmax(evr + slack))
+    if kind == "lyapunov" and not evr[j] + slack[j] <= tol_l:
+        raise CertificateError(f"modal: Lyapunov residual of block {j}: max eig {evr[j]:.3e} "
+                               f"(+ {slack[j]:.1e} coupling-eigenvalue bound) > {tol_l:.3e}")
     expo = kind == "exponential"
-    return {"min_eig_P": minP, "max_eig_P": maxP, "cond_P": maxP / minP,
+    return {"min_eig_P": minP, "max_eig_P": maxP,
+            "cond_P": float((evp[:, -1] / evp[:, 0]).max()),
             "max_eig_residual": worst, "tol_P": float(16 * 4 * EPS * b["nP"].max(initial=0.0)),
-            "tol_residual": tol if expo else tol_l,
-            "residual_margin": (-worst - tol) if expo else (tol_l - worst - slack),
-            "growth_bound_nd": 0.0 if expo else max(top + slack, 0.0) / minP}
+            "tol_residual": float(tol_k[k] + slack[k]) if expo else tol_l,
+            "residual_margin": float(-top_k[k]) if expo else float(tol_l - evr[j] - slack[j]),
+            "growth_bound_nd": 0.0 if expo else float(
+                (np.maximum(top_k, 0.0) / evp[:, 0]).max())}
 
 
 def _jsonable(o, strict=True):
     """Arrays and numpy scalars as JSON values; ``strict`` refuses non-finite floats (on
     save) where verify() lets the schema name the field instead."""
     if isinstance(o, np.ndarray):
+        if o.dtype.kind in "iub" or (o.dtype.kind == "f" and not (
+                strict and not np.all(np.isfinite(o)))):
+            return o.tolist()        # fast path: plain Python numbers, nothing to check
         return _jsonable(o.tolist(), strict)
     if isinstance(o, dict):
         return {str(k): _jsonable(v, strict) for k, v in o.items()}
+    if type(o) is list and all(type(v) is int or (type(v) is float and (
+            not strict or math.isfinite(v))) for v in o):
+        return list(o)               # fast path: a flat list of plain numbers
     if isinstance(o, (list, tuple)):
         return [_jsonable(v, strict) for v in o]
     if isinstance(o, np.floating):

@@ -26,7 +26,7 @@ import scipy.linalg
 
 from ..exceptions import CertificateError, NotCertifiable
 from ..linear import coupling_tridiagonal
-from .certificate import Certificate, model_hash
+from .certificate import Certificate, balanced_blocks, model_hash
 from .models import closed_loop_blocks, modal_description, pd_block_gain
 
 #: fractions of the largest possible rate tried, in order, when decay_rate is None
@@ -49,7 +49,27 @@ def block_matrices(equilibrium, K1):
     return lam, closed_loop_blocks(K1, n, lam)[0]
 
 
+def stiffness_balance(Ak):
+    """Powers of two ``a_k ~ 1 / sqrt(stiffness)``: ``D_k^-1 A_k D_k`` balanced for
+    ``D_k = diag(a_k, a_k, 1, 1)`` (position-to-acceleration entries ~ 1 / a_k^2)."""
+    k = np.maximum(np.maximum(np.abs(Ak[:, 2, 0]), np.abs(Ak[:, 3, 1])), 1.0)
+    return 2.0 ** -np.round(0.5 * np.log2(k))
+
+
 def lyapunov_blocks(Ak, s):
+    """Solve (A_k + s I)^T P_k + P_k (A_k + s I) = -D_k^-2 for a stack of 4 x 4 blocks.
+
+    Solved on the balanced blocks ``D_k^-1 A_k D_k`` (:func:`stiffness_balance`) with
+    right-hand side ``-I`` and mapped back, ``P_k = D_k^-1 P~_k D_k^-1``: a stiff block
+    (kp ~ 1e8 n^2 at N = 10,000) then has a residual margin of order one in the
+    balanced coordinates that :meth:`Certificate.verify` checks in.
+    """
+    a = stiffness_balance(Ak)
+    Pt = _lyapunov_identity(balanced_blocks(np.zeros_like(Ak), Ak, a)[1], s)
+    return balanced_blocks(Pt, np.zeros_like(Ak), 1.0 / a)[0]
+
+
+def _lyapunov_identity(Ak, s):
     """Solve (A_k + s I)^T P_k + P_k (A_k + s I) = -I for a stack of 4 x 4 blocks."""
     N = Ak.shape[0]
     I4 = np.eye(4)
@@ -106,7 +126,8 @@ def modal_certificate(equilibrium, K1, decay_rate=None, gains=None, problem=None
     lam, Ak = block_matrices(equilibrium, K1)
     eig = np.linalg.eigvals(Ak)
     alpha_nd = float(eig.real.max())
-    modal = modal_description(equilibrium)
+    # the eigenvalues the blocks are built for: verify() brackets them by Sturm counts
+    modal = {**modal_description(equilibrium), "eigenvalues": lam.tolist()}
     base = dict(form="modal", K=np.asarray(K1, float), modal=modal, scaling={"t0": 1.0 / n},
                 gains=gains or {"type": "matrix"}, problem=problem,
                 model_hash=model_hash(None, modal, problem), solver="numpy (modal blocks)",

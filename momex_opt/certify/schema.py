@@ -14,8 +14,9 @@ says, and that the file says nothing the checks do not cover:
   alone), one formation, or ``{"vertices": [formation, ...]}`` with at least one
   formation; a formation is rebuilt as an :class:`~momex_opt.formation.Equilibrium`
   on an Earth orbit (its radius, mean motion and exchange rate must agree);
-* the sizes are checked before anything of size N^2 is built (:data:`MAX_DENSE_STATES`,
-  :data:`MAX_MODAL_SATS`; the caller may raise them).
+* the sizes are checked before anything large is built (:data:`MAX_DENSE_STATES`,
+  :data:`MAX_MODAL_SATS`; the caller may raise them). The modal check is O(N) in
+  memory (:mod:`.spectrum`), so its limit bounds time: O(L^2) per chain of L.
 
 See ``docs/certificate_format.md`` for every field.
 """
@@ -43,7 +44,7 @@ STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurat
             "not_certifiable", "verify_failed")
 #: default size limits (dense: states of the checked matrices; modal: satellites)
 MAX_DENSE_STATES = 2000
-MAX_MODAL_SATS = 2000
+MAX_MODAL_SATS = 100_000
 MAX_INT_DIGITS = 15
 #: largest orbit radius of a formation, m: about Earth's Hill-sphere radius (1.5e9 m)
 MAX_ORBIT_RADIUS = 1.5e9
@@ -321,7 +322,7 @@ def _modal_parts(data, max_sats):
     if data["models"] not in ([], None):
         raise CertificateError("models: a modal certificate carries no dense models "
                                "(must be [])")
-    md = keys(data["modal"], "modal", ("masses", "links", "stiffness", "n"))
+    md = keys(data["modal"], "modal", ("masses", "links", "stiffness", "n"), ("eigenvalues",))
     masses = array(md["masses"], "modal.masses", 1)
     N = masses.size
     if N > max_sats:
@@ -335,13 +336,19 @@ def _modal_parts(data, max_sats):
     if np.any(w < 0):
         raise CertificateError("modal.stiffness: one finite stiffness alpha/d >= 0 per link "
                                "is needed")
+    lam = None
+    if "eigenvalues" in md:
+        lam = array(md["eigenvalues"], "modal.eigenvalues", 1, (N,))
+        if np.any(np.diff(lam) < 0):
+            raise CertificateError("modal.eigenvalues: must be ascending (one per block)")
     P = array(data["P"], "P", 3, (N, 4, 4))
     K = array(data["K"], "K", 2, (2, 4))
     sc = keys(data["scaling"], "scaling", ("t0",))
     t0 = number(sc["t0"], "scaling.t0", 0.0, lo_open=True)
     if abs(t0 * n - 1.0) > 1e-12:
         raise CertificateError(f"scaling.t0 = {t0}: modal certificates use t0 = 1/n")
-    return P, K, (), {"masses": masses, "links": links, "stiffness": w, "n": n}, t0, None
+    return P, K, (), {"masses": masses, "links": links, "stiffness": w, "n": n,
+                      "eigenvalues": lam}, t0, None
 
 
 def _links(x, name, N):
