@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from .._validate import gain, real_scalar
+from .._validate import boolean, gain, real_array, real_scalar
 from ..exceptions import CertificateError, DimensionError, InputError, NotCertifiable
 from ..formation import Equilibrium
 from ..linear import check_along_track, coupling_eigenvalues, inplane_matrices
@@ -162,9 +162,12 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     decay_rate : float, optional
         sigma, 1/s; default the largest certifiable found.
     lyapunov : bool
-        Certify marginal stability with the non-strict LMI ``A^T P + P A <= 0``.
+        Certify marginal stability with the non-strict LMI ``A^T P + P A <= 0`` (then
+        ``decay_rate`` must not be given).
     solver : str, optional
-        cvxpy conic solver (default CLARABEL), or BARTELS_STEWART for one model.
+        cvxpy conic solver, or BARTELS_STEWART (one model, exponential). Default:
+        BARTELS_STEWART for one model and an exponential certificate (the exact
+        minimizer of the same LMI, see :mod:`~momex_opt.certify.lmi`), else CLARABEL.
     solver_options : dict, optional
         Passed to ``cvxpy.Problem.solve`` for the conic solver (e.g.
         ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``).
@@ -181,16 +184,29 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     ------
     DimensionError
         Non-square A, mismatched A/B/K.
+    InputError
+        Complex, non-finite or non-numeric A, B or K; ``lyapunov`` not a bool;
+        ``decay_rate`` with ``lyapunov=True``.
     NotCertifiable
     """
     As = list(A) if isinstance(A, (list, tuple)) else [A]
     Bs = list(B) if isinstance(B, (list, tuple)) else [B] * len(As)
     if len(Bs) != len(As):
         raise InputError(f"{len(As)} A vertices but {len(Bs)} B vertices", field="B")
-    As, Bs, K = lmi._check_models(As, Bs, np.asarray(K, float) if K is not None else None)
     if K is None:
         raise InputError("K is required (use zeros for an open-loop certificate)", field="K")
+    # real, finite numbers only: a complex model is not certified by its real part
+    As = [_real_matrix("A", a) for a in As]
+    Bs = [_real_matrix("B", b) for b in Bs]
+    As, Bs, K = lmi._check_models(As, Bs, _real_matrix("K", K))
+    lyapunov = boolean("lyapunov", lyapunov)
     decay_rate = _rate(decay_rate)
+    if lyapunov and decay_rate is not None:
+        raise InputError(f"decay_rate = {decay_rate!r} with lyapunov=True: a Lyapunov "
+                         f"(marginal) certificate states no decay rate; drop decay_rate or "
+                         f"set lyapunov=False", field="decay_rate")
+    if solver is None and len(As) == 1 and not lyapunov:
+        solver = lmi.BARTELS_STEWART   # the exact minimizer of the one-model LMI, as certify()
     if isinstance(scaling, Scaling):
         sc = scaling
     elif scaling == "auto":
@@ -202,6 +218,16 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
                          field="scaling")
     return lmi.certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver, check=check,
                          solver_options=solver_options)
+
+
+def _real_matrix(name, x):
+    """``x`` as a real float array (complex, boolean and string entries refused)."""
+    try:
+        return real_array(name, x)
+    except InputError as e:
+        if "must be finite" not in str(e):
+            raise
+        raise InputError(f"{name} has non-finite entries ({e})", field=name) from None
 
 
 def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True,

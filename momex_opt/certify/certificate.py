@@ -154,7 +154,7 @@ def _no_tiny(name, X):
                                f"normalization): rounding there is not relative, refused")
 
 
-def check_lmi(Pn, Ans, sn, kind, Abounds=None):
+def check_lmi(Pn, Ans, sn, kind, Abounds=None, Aerr=None):
     """Definiteness checks on the nondimensional P and residuals; returns the margins.
 
     Parameters
@@ -171,6 +171,14 @@ def check_lmi(Pn, Ans, sn, kind, Abounds=None):
         ``A + B K`` (Frobenius norm, nondimensional): ``gamma_{k+1} ||D^-1 (|A| + |B| |K|)
         D t0||_F``. It enters the residual tolerance as ``2 ||P||_2`` times the bound
         (cancellation in ``A + B K`` can hide a sign).
+    Aerr : list of ndarray (m, m), optional
+        Per vertex, an entrywise bound on the rounding error of the nondimensional
+        closed loop, ``gamma_{k+4} D^-1 (|A| + |B| |K|) D t0``: when given, an
+        exponential certificate that fails the normwise test above gets the
+        componentwise, diagonally scaled test of :func:`_check_lmi_scaled` (for models
+        whose time scales are far apart, e.g. eigenvalues -1e15 and -1 1/s, where
+        ``||A|| ||P||`` exceeds the margin by orders of magnitude). Either test passing
+        proves the claim.
 
     Returns
     -------
@@ -184,6 +192,20 @@ def check_lmi(Pn, Ans, sn, kind, Abounds=None):
     CertificateError
         If a check fails.
     """
+    try:
+        return _check_lmi_normwise(Pn, Ans, sn, kind, Abounds)
+    except CertificateError as e:
+        if kind != "exponential" or Aerr is None:
+            raise
+        first = e
+    try:
+        return _check_lmi_scaled(Pn, Ans, sn, Aerr)
+    except CertificateError as e:
+        raise CertificateError(f"{first}; componentwise scaled test: {e}") from None
+
+
+def _check_lmi_normwise(Pn, Ans, sn, kind, Abounds):
+    """The normwise test of :func:`check_lmi` (both kinds)."""
     m = Pn.shape[0]
     Pn = _pow2_normalize(Pn)       # the LMI is homogeneous in P
     _no_tiny("P", Pn)
@@ -220,6 +242,61 @@ def check_lmi(Pn, Ans, sn, kind, Abounds=None):
             # V(t) <= V(0) exp(g t): the residual plus its rounding bound over min eig P
             "growth_bound_nd": (max(worst + tol_r, 0.0) / (float(evp[0]) - tol_p)
                                 if kind == "lyapunov" else 0.0)}
+
+
+def _check_lmi_scaled(Pn, Ans, sn, Aerr):
+    """Exponential test with componentwise rounding bounds and diagonal scalings.
+
+    ``P > 0``: with ``g = 2^round(-log2 sqrt(diag P))`` (exact), ``Ps = G P G`` has a
+    unit-order diagonal and ``lambda_min(Ps) > 16 m eps ||Ps||_F`` proves ``P > 0``.
+    Residual: the computed ``R`` differs from the exact one of the stored numbers by at
+    most ``E = gamma_{m+3} (|A|^T |P| + |P| |A| + 2 |s| |P|) + (1 + gamma_{m+3})
+    (Aerr^T |P| + |P| Aerr)`` entrywise (products and sums of the residual; the error
+    ``Aerr`` of forming ``t0 D^-1 (A + B K) D``); with ``h = 2^round(-log2 sqrt(-diag
+    R))``, ``lambda_max(H R H) + ||H E H||_F + 16 m eps ||H R H||_F < 0`` proves
+    ``R < 0`` (a congruence keeps definiteness; Weyl's inequality for E and for the
+    rounding of the eigenvalues). Returns the margins in the scaled coordinates.
+    """
+    m = Pn.shape[0]
+    Pn = _pow2_normalize(Pn)
+    dp = np.diag(Pn).copy()
+    if not np.all(dp > 0):
+        raise CertificateError("P has a diagonal entry <= 0: not positive definite")
+    g = 2.0 ** -np.round(0.5 * np.log2(dp))
+    Ps = Pn * g[:, None] * g[None, :]
+    _no_tiny("P (diagonally scaled)", Ps)
+    evp = np.linalg.eigvalsh(Ps)
+    nP = float(np.linalg.norm(Ps))
+    tol_p = 16 * m * EPS * nP
+    if not evp[0] > tol_p:
+        raise CertificateError(f"P (diagonally scaled) is not positive definite: min eig "
+                               f"{evp[0]:.3e} <= {tol_p:.3e}")
+    absP = np.abs(Pn)
+    worst, tol_w, margin = -math.inf, 0.0, math.inf
+    for k, (An, Ae) in enumerate(zip(Ans, Aerr)):
+        R = An.T @ Pn + Pn @ An + 2 * sn * Pn
+        R = 0.5 * (R + R.T)
+        absA = np.abs(An)
+        E = _gamma(m + 3) * (absA.T @ absP + absP @ absA + 2 * abs(sn) * absP)
+        E = E + (1 + _gamma(m + 3)) * (Ae.T @ absP + absP @ Ae)
+        dr = -np.diag(R)
+        if not np.all(dr - np.diag(E) > 0):
+            raise CertificateError(f"vertex {k}: the residual has a diagonal entry >= 0 "
+                                   f"(within its rounding bound)")
+        h = 2.0 ** -np.round(0.5 * np.log2(dr))
+        hh = h[:, None] * h[None, :]
+        Rs, Es = R * hh, E * hh
+        lam = float(np.linalg.eigvalsh(Rs)[-1])
+        tr = float(np.linalg.norm(Es)) + 16 * m * EPS * float(np.linalg.norm(Rs))
+        if not lam < -tr:
+            raise CertificateError(f"vertex {k}: diagonally scaled residual max eig "
+                                   f"{lam:.3e} >= -{tr:.3e} (componentwise rounding bound)")
+        if -lam - tr < margin:
+            worst, tol_w, margin = lam, tr, -lam - tr
+    return {"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
+            "cond_P": float(evp[-1] / evp[0]), "max_eig_residual": worst,
+            "tol_P": tol_p, "tol_residual": tol_w, "residual_margin": margin,
+            "growth_bound_nd": 0.0, "test": "componentwise, diagonally scaled"}
 
 
 # ------------------------------------------------------------------ the object
@@ -570,9 +647,11 @@ def _verify_dense(c, models):
             raise CertificateError(f"vertex {k}: the scaled closed loop t0 D^-1 (A + B K) D "
                                    f"overflows")
         Ans.append(An)
-    Abounds = [_gamma(K.shape[0] + 1) * float(np.linalg.norm(
-        (np.abs(A) + np.abs(B) @ np.abs(K)) * D * t0)) for A, B in models]
-    margins = check_lmi(Pn, Ans, c.decay_rate * t0, c.kind, Abounds)
+    Aabs = [(np.abs(A) + np.abs(B) @ np.abs(K)) * D * t0 for A, B in models]
+    Abounds = [_gamma(K.shape[0] + 1) * float(np.linalg.norm(Ab)) for Ab in Aabs]
+    # entrywise: A + B K (k + 1 terms), then the products by d_j / d_i and by t0
+    Aerr = [_gamma(K.shape[0] + 4) * Ab for Ab in Aabs]
+    margins = check_lmi(Pn, Ans, c.decay_rate * t0, c.kind, Abounds, Aerr)
     eig = np.concatenate([np.linalg.eigvals(An) for An in Ans])
     return margins, float(eig.real.max()) / t0, float(np.abs(eig).max()) / t0
 

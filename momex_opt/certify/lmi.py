@@ -203,7 +203,15 @@ class ClosedFormLyapunov(AnalysisBackend):
     def solve_at(self, sn):
         t0 = time.perf_counter()
         m = self.Ans[0].shape[0]
-        Pv = scipy.linalg.solve_continuous_lyapunov((self.Ans[0] + sn * np.eye(m)).T, -np.eye(m))
+        As = self.Ans[0] + sn * np.eye(m)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            try:
+                Pv = scipy.linalg.solve_continuous_lyapunov(As.T, -np.eye(m))
+            except RuntimeWarning:
+                # LAPACK's trsyl perturbs an eigenvalue pair whose sum is below eps ||A||
+                # (time scales 1e15 apart): solve column by column without perturbing
+                Pv = lyapunov_schur(As)
         ok = bool(np.all(np.isfinite(Pv)))
         status = "optimal" if ok else "solver_error"
         elapsed = time.perf_counter() - t0
@@ -211,6 +219,28 @@ class ClosedFormLyapunov(AnalysisBackend):
             "solver": self.name, "status": status,
             "message": "closed-form minimizer of trace P (Lyapunov equation)",
             "wall_time": elapsed, "solve_time": elapsed, "iterations": 0}
+
+
+def lyapunov_schur(As):
+    """Solve ``As^T P + P As = -I`` by Bartels-Stewart on the complex Schur form.
+
+    ``As = Z T Z^H``; with ``X = Z^H P Z``, ``T^H X + X T = -I`` is solved column by
+    column, ``(T^H + t_jj I) x_j = -e_j - X[:, :j] T[:j, j]`` (lower-triangular solves,
+    no perturbation of small ``conj(t_ii) + t_jj``, unlike LAPACK's ``trsyl``), so a
+    stable but stiff model (eigenvalues -1e15 and -1) keeps its slow part. O(m^3).
+    """
+    m = As.shape[0]
+    T, Z = scipy.linalg.schur(np.asarray(As, complex), output="complex")
+    TH = T.conj().T
+    X = np.zeros((m, m), complex)
+    for j in range(m):
+        rhs = -X[:, :j] @ T[:j, j]
+        rhs[j] -= 1.0
+        M = TH.copy()
+        M[np.diag_indices(m)] += T[j, j]
+        X[:, j] = scipy.linalg.solve_triangular(M, rhs, lower=True)
+    P = (Z @ X @ Z.conj().T).real
+    return 0.5 * (P + P.T)
 
 
 @register_backend("CLARABEL", "SCS", "MOSEK", "CVXOPT", "COPT", "SDPA")

@@ -184,6 +184,7 @@ def bracket(d, e, lam):
     L = d.size
     norm = float((np.abs(d) + np.concatenate([[0.0], np.abs(e)])
                   + np.concatenate([np.abs(e), [0.0]])).max(initial=0.0))
+    norm = max(norm, 2.0 ** -900)     # a zero matrix (isolated satellites): lam = 0 exactly
     k = np.arange(L)
     for rtol in BRACKET_RTOL:
         delta0 = rtol * norm
