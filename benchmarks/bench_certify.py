@@ -15,6 +15,15 @@ under uniform PD, ``kp = 1.2 critical_gain(eq)``, ``kd = n``. Four tables:
 * ``conditioning``: ``certify_model(A, B, K, scaling="none" | "auto", check=False)`` on
   the five-craft model with CLARABEL and SCS.
 
+* ``scale``: ``Certificate.verify()`` of a modal certificate and ``certify(...,
+  method="modal")`` of a stable chain at N = 2000 and 10,000 (``kp = 1.1
+  critical_gain``, 10 m spacing: the 10,000-craft chain is 100 km long, 50 km from
+  its centre, inside the Hill validity bound 0.05 x 6800 km = 340 km), wall time and
+  peak memory (``tracemalloc`` peak of a separate call: numpy arrays and Python
+  objects), and at N = 2000 the old dense route of verify (dense N x N coupling,
+  ``eigh``, ``U^T U`` and the residual ``S U - U diag(lam)``) in the same run for the
+  ratio; plus ``certify_model(diag(-1e15, -1), 0, 0)``.
+
 Statuses are read from the returned certificate (``status``, ``success``) and from a
 fresh ``verify()`` call; every timing is measured in this run. See
 ``benchmarks/README.md`` for the columns. Run alone with
@@ -27,6 +36,9 @@ Environment:
   limit says so (``SCS time cap``). Without it the SCS synthesis LMIs run to SCS's
   default 100000 iterations (about 20-100 s each from N = 5 on) and still end
   ``optimal_inaccurate``.
+* ``MOMEX_BENCH_CERTIFY_TABLES`` -- comma-separated tables to run (default all:
+  ``analysis,modal,synthesis,conditioning,scale``); e.g. ``scale`` alone takes about
+  30 s.
 * ``MOMEX_BENCH_CERTIFY_SKIP_S`` -- skip a Clarabel decentralized/full synthesis row
   when the power-law extrapolation from the largest size measured for the same
   structure (exponent fitted to the two largest sizes, at least N^6 for "full", see
@@ -57,6 +69,12 @@ SYNTH_RATE_N = 0.3         # synthesis decay rate, units of n
 GAIN_FACTOR = 1.2          # kp = GAIN_FACTOR * critical_gain
 SCS_LIMIT_S = float(os.environ.get("MOMEX_BENCH_SCS_LIMIT_S", "15"))
 SKIP_S = float(os.environ.get("MOMEX_BENCH_CERTIFY_SKIP_S", "180"))
+TABLES = tuple(t.strip() for t in os.environ.get(
+    "MOMEX_BENCH_CERTIFY_TABLES", "analysis,modal,synthesis,conditioning,scale").split(",")
+    if t.strip())
+SCALE_SIZES = (2000, 10_000)
+SCALE_GAIN_FACTOR = 1.1
+DENSE_REFERENCE_N = 2000   # the old dense verify route, measured for the ratio
 ABSCISSA_RTOL = 1e-8       # modal-block abscissa vs dense eigvals (N <= 25)
 # Least growth exponent for the skip estimate: an interior-point step on the
 # m(m+1)/2 variables of a dense m x m Q (m = 4N) factors a dense KKT block, O(N^6);
@@ -70,6 +88,10 @@ GOAL_ANALYSIS_S = 5.0
 GOAL_SYNTHESIS_S = 20.0
 GOAL_MODAL_N = 1000
 GOAL_MODAL_S = 2.0
+GOAL_SCALE_N = 10_000
+GOAL_VERIFY_S = 2.0
+GOAL_VERIFY_MB = 200.0
+GOAL_CERTIFY_S = 10.0
 
 COLUMNS = {
     "analysis": ("N", "route", "solver", "rate [n]", "wall s", "solver s", "iters",
@@ -80,6 +102,8 @@ COLUMNS = {
                   "success", "verify", "rate [n]", "abscissa [n]", "note"),
     "conditioning": ("model", "scaling", "solver", "wall s", "iters", "status", "success",
                      "verify", "rate [n]", "note"),
+    "scale": ("N", "call", "route", "wall s", "calls", "peak MB", "status", "verify",
+              "rate [n]", "note"),
 }
 
 
@@ -299,6 +323,97 @@ def conditioning_table(failures):
     return rows, raw
 
 
+def peak_mb(fn):
+    """tracemalloc peak of one call of fn(), MB (numpy arrays and Python objects)."""
+    import tracemalloc
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
+def dense_modal_verify(cert):
+    """The old verify route's linear algebra on the modal data (for the ratio only):
+    dense N x N coupling, ``eigh``, ``U^T U - I`` and the residual ``S U - U lam``."""
+    from momex_opt.certify.models import symmetric_coupling
+    md = cert.modal
+    S = symmetric_coupling(md["masses"], md["links"], md["stiffness"]) / md["n"] ** 2
+    lam, U = np.linalg.eigh(S)
+    R = S @ U - U * lam[None, :]
+    f = np.linalg.norm(U.T @ U - np.eye(lam.size))
+    return float(np.linalg.norm(R)), float(f)
+
+
+def scale_table(failures):
+    rows, raw = [], {}
+    for N in SCALE_SIZES:
+        eq = chain(N)
+        kp, kd = SCALE_GAIN_FACTOR * mx.critical_gain(eq), eq.n
+        wall, calls, cert = timed(lambda: mx.certify(eq, kp, kd, method="modal", check=False),
+                                  min_total=0.0, max_calls=1)
+        verdict, vms, why = check(cert)
+        _consistency(failures, f"scale N={N} certify", cert, verdict, why, None,
+                     block_abscissa(eq, kp, kd) if N <= 2000 else None)
+        mem = peak_mb(lambda: mx.certify(eq, kp, kd, method="modal", check=False))
+        rows.append({"N": N, "call": "certify", "route": "modal", "wall s": _s(wall),
+                     "calls": calls, "peak MB": f"{mem:.3g}", "status": cert.status,
+                     "verify": verdict, "rate [n]": f"{cert.decay_rate / eq.n:.4f}",
+                     "note": f"kp = {SCALE_GAIN_FACTOR:g} critical" if verdict == "pass"
+                     else _short(why)})
+        raw[(N, "certify")] = {"wall": wall, "mem": mem, "status": cert.status,
+                               "success": cert.success, "verify": verdict}
+        if not cert.success:
+            continue
+        wall, calls, _ = timed(cert.verify, min_total=1.0, max_calls=3)
+        mem = peak_mb(cert.verify)
+        rows.append({"N": N, "call": "verify", "route": "O(N) (Sturm)", "wall s": _s(wall),
+                     "calls": calls, "peak MB": f"{mem:.3g}", "status": cert.status,
+                     "verify": "pass", "rate [n]": f"{cert.decay_rate / eq.n:.4f}",
+                     "note": f"eig bound {cert.margins['eig_error_bound']:.2e}"})
+        raw[(N, "verify")] = {"wall": wall, "mem": mem}
+        old = dataclass_copy_without_eigenvalues(cert)
+        wall, calls, _ = timed(old.verify, min_total=1.0, max_calls=3)
+        mem = peak_mb(old.verify)
+        rows.append({"N": N, "call": "verify", "route": "O(N) (LAPACK eigs)",
+                     "wall s": _s(wall), "calls": calls, "peak MB": f"{mem:.3g}",
+                     "status": cert.status, "verify": "pass",
+                     "rate [n]": f"{cert.decay_rate / eq.n:.4f}",
+                     "note": "file without modal.eigenvalues"})
+        raw[(N, "verify_lapack")] = {"wall": wall, "mem": mem}
+        if N == DENSE_REFERENCE_N:
+            wall, calls, _ = timed(lambda: dense_modal_verify(cert), min_total=0.0,
+                                   max_calls=1)
+            mem = peak_mb(lambda: dense_modal_verify(cert))
+            rows.append({"N": N, "call": "verify", "route": "old dense (eigh)",
+                         "wall s": _s(wall), "calls": calls, "peak MB": f"{mem:.3g}",
+                         "status": "-", "verify": "-", "rate [n]": "-",
+                         "note": "linear algebra of the old route only"})
+            raw[(N, "dense")] = {"wall": wall, "mem": mem}
+    A = np.diag([-1e15, -1.0])
+    wall, calls, cert = timed(lambda: mx.certify_model(A, np.zeros((2, 1)), np.zeros((1, 2)),
+                                                       check=False), min_total=0.3)
+    verdict, vms, why = check(cert)
+    _consistency(failures, "scale diag(-1e15, -1)", cert, verdict, why, None, -1.0)
+    rows.append({"N": "-", "call": "certify_model diag(-1e15, -1)", "route": cert.solver,
+                 "wall s": _s(wall), "calls": calls, "peak MB": "-", "status": cert.status,
+                 "verify": verdict, "rate [n]": "-",
+                 "note": f"rate {cert.decay_rate:.4g} 1/s (exact sup 1)" if cert.success
+                 else _short(cert.message)})
+    raw["diag"] = {"status": cert.status, "verify": verdict}
+    return rows, raw
+
+
+def dataclass_copy_without_eigenvalues(cert):
+    """The same certificate as an older file would hold it (no modal.eigenvalues)."""
+    import dataclasses
+    from momex_opt.certify.certificate import model_hash
+    modal = {k: v for k, v in cert.modal.items() if k != "eigenvalues"}
+    return dataclasses.replace(cert, modal=modal,
+                               model_hash=model_hash(None, modal, cert.problem))
+
+
 def _consistency(failures, label, cert, verdict, why, sigma, alpha):
     """Correctness: success <=> verify passes; a certified rate below -abscissa."""
     if bool(cert.success) != (verdict == "pass"):
@@ -325,9 +440,13 @@ def warm_up():
 def _run(verbose=False):
     failures = []
     tables, raws = {}, {}
-    warm_up()
+    if set(TABLES) & {"analysis", "synthesis", "conditioning"}:
+        warm_up()
     for name, fn in (("analysis", analysis_table), ("modal", modal_table),
-                     ("synthesis", synthesis_table), ("conditioning", conditioning_table)):
+                     ("synthesis", synthesis_table), ("conditioning", conditioning_table),
+                     ("scale", scale_table)):
+        if name not in TABLES:
+            continue
         t0 = time.perf_counter()
         rows, raw = fn(failures)
         tables[name] = [{c: r.get(c, "") for c in COLUMNS[name]} for r in rows]
@@ -348,9 +467,18 @@ def _good(r):
 
 
 def ratio_lines(raws):
+    out = []
+    sc = raws.get("scale", {})
+    new, dense = sc.get((DENSE_REFERENCE_N, "verify")), sc.get((DENSE_REFERENCE_N, "dense"))
+    if new and dense:
+        out.append(f"N={DENSE_REFERENCE_N} modal verify: O(N) route {new['wall']:.3g} s, "
+                   f"{new['mem']:.3g} MB / old dense linear algebra {dense['wall']:.3g} s, "
+                   f"{dense['mem']:.3g} MB (time x{dense['wall'] / new['wall']:.3g} faster, "
+                   f"memory x{dense['mem'] / new['mem']:.3g} less)")
+    if "analysis" not in raws:
+        return out
     a = raws["analysis"]
     modal = a.get((GOAL_N, "modal", None))
-    out = []
     for solver in LMI_SOLVERS:
         full = a.get((GOAL_N, "lmi", solver))
         if modal and full:
@@ -362,7 +490,19 @@ def ratio_lines(raws):
 
 def goal_lines(raws):
     out = []
-    a, s, m = raws["analysis"], raws["synthesis"], raws["modal"]
+    sc = raws.get("scale", {})
+    v, c = sc.get((GOAL_SCALE_N, "verify")), sc.get((GOAL_SCALE_N, "certify"))
+    if v:
+        met = v["wall"] < GOAL_VERIFY_S and v["mem"] < GOAL_VERIFY_MB
+        out.append(f"N={GOAL_SCALE_N} modal verify(): {v['wall']:.3g} s, peak "
+                   f"{v['mem']:.3g} MB (< {GOAL_VERIFY_S:g} s, < {GOAL_VERIFY_MB:g} MB): "
+                   f"{'MET' if met else 'NOT MET'}")
+    if c:
+        met = _good(c) and c["wall"] < GOAL_CERTIFY_S
+        out.append(f"N={GOAL_SCALE_N} modal certify(): {c['wall']:.3g} s, {c['status']}, "
+                   f"verify {c['verify']} (< {GOAL_CERTIFY_S:g} s): "
+                   f"{'MET' if met else 'NOT MET'}")
+    a, s, m = (raws.get(k, {}) for k in ("analysis", "synthesis", "modal"))
     for route, solver in [("lmi", x) for x in LMI_SOLVERS] + [("modal", None)]:
         r = a.get((GOAL_N, route, solver))
         if r is None:
@@ -400,6 +540,7 @@ def main():
     import cvxpy
     import scs
     from .run import format_table
+    print(f"Tables: {', '.join(TABLES)} (MOMEX_BENCH_CERTIFY_TABLES)")
     t0 = time.perf_counter()
     print(f"Certificates for equal chains (1000 kg, 10 m) on Orbit(radius={ORBIT.radius:g} m), "
           f"n = {ORBIT.n:.6g} rad/s; kp = {GAIN_FACTOR:g} critical_gain, kd = n; analysis at "
@@ -413,11 +554,14 @@ def main():
     titles = {"analysis": "Analysis LMI (one solve at a fixed rate) and the modal route",
               "modal": "Modal route, large N",
               "synthesis": f"Synthesis, synthesize_gains(eq, decay_rate={SYNTH_RATE_N:g} n)",
-              "conditioning": "Conditioning: certify_model(A, B, K) raw vs scaled"}
+              "conditioning": "Conditioning: certify_model(A, B, K) raw vs scaled",
+              "scale": f"Scale: modal certify/verify, kp = {SCALE_GAIN_FACTOR:g} critical "
+                       f"gain, kd = n; a stiff dense model"}
     for name, rs in tables.items():
         print(f"\n{titles[name]}:")
         print(format_table(rs))
-    print("\nModal route vs full (dense) LMI route, same fixed rate:")
+    print("\nRatios (same run): modal vs full (dense) LMI route at the same fixed rate; O(N) vs "
+          "old dense modal verify:")
     for line in ratio_lines(raws):
         print("  " + line)
     print("\nGoals:")

@@ -416,7 +416,10 @@ class Certificate:
         ----------
         max_dense_states, max_modal_sats : int
             Size limits (dense states, modal satellites) above which the file is
-            refused before anything large is built.
+            refused before anything large is built. The modal check is O(N) in memory
+            (time O(L^2) per chain of L satellites); a connected component of its link
+            graph that is not a chain is checked densely, up to ``max_dense_states``
+            satellites.
 
         Returns
         -------

@@ -22,9 +22,10 @@ Path components (chains): tridiagonal after ordering along the path
     ``e^2``, of the division, of ``d - x`` at steps i and i-1 and of the subtraction
     at step i-1 all divide out of the sign; Kahan 1966, Demmel, Dhillon and Ren 1995,
     "On the correctness of some bisection-like parallel eigenvalue algorithms in
-    floating point arithmetic"), and a pivot below ``pivmin`` replaced by
-    ``-pivmin`` changes ``d_i`` by at most ``2 pivmin``. So
-    ``||T' - T||_2 <= 2 gamma_5 max|e| + 2 pivmin = eta`` and, by Weyl's inequality,
+    floating point arithmetic"); a zero pivot is handled by IEEE signed zeros and
+    infinities as in LAPACK's ``dlaneg`` (the sign bit is counted). So
+    ``||T' - T||_2 <= 2 gamma_5 max|e|`` (plus absolute terms for underflow and for a
+    quotient that overflows, ``eta`` of :func:`sturm_counts`) and, by Weyl's inequality,
     a count ``#{mu_j(T') < x} <= k`` at ``x = lam_k - delta0`` and ``>= k + 1`` at
     ``x = lam_k + delta0`` put the k-th eigenvalue of T in
     ``[lam_k - delta0 - eta, lam_k + delta0 + eta]``. The counts of one component
@@ -153,6 +154,9 @@ def sturm_counts(d, e, shifts):
     L steps of O(M) work.
     """
     e2 = e * e
+    if not (np.all(np.isfinite(e2)) and np.all(np.isfinite(d))):
+        raise CertificateError("modal: the coupling S / n^2 overflows when squared "
+                               "(masses, stiffness, n): refused")
     x = np.asarray(shifts, float)
     counts = np.zeros(x.size, np.int32)
     q = d[0] - x
@@ -166,10 +170,13 @@ def sturm_counts(d, e, shifts):
             np.subtract(d[j], x, out=q)
             np.subtract(q, t, out=q)
         counts += np.signbit(q)
-    if np.isnan(q).any():
-        raise CertificateError("modal: the Sturm count of the coupling met 0/0 (an "
-                               "off-diagonal entry underflows when squared): refused")
-    eta = 2.01 * _gamma(5) * float(np.abs(e).max(initial=0.0)) + 2.0 ** -1000
+    if np.isnan(q).any():       # cannot happen with finite e^2 (no 0/0, inf/inf)
+        raise CertificateError("modal: the Sturm count of the coupling met a NaN: refused")
+    # relative backward error of the off-diagonals, plus absolute terms for underflow
+    # (|error| <= 2^-1074 per operation) and for a quotient e^2 / q that overflows to inf
+    # (the next pivot then misses at most e^2 / DBL_MAX)
+    eta = 2.01 * _gamma(5) * float(np.abs(e).max(initial=0.0)) \
+        + 4 * 2.0 ** -1000 * (1.0 + float(e2.max(initial=0.0)))
     return counts, eta
 
 
