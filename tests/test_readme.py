@@ -1,0 +1,24 @@
+"""The README's Python examples run as pasted (in one namespace, in order), and the one
+that shows a bad-input error raises exactly that error."""
+
+from pathlib import Path
+import re
+
+import pytest
+
+import momex_opt as mx
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_examples_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)          # the example saves a certificate file
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.S)
+    assert len(blocks) == 3
+    ns = {}
+    for code in blocks[:-1]:
+        exec(compile(code, str(README), "exec"), ns)
+    assert ns["cert"].decay_rate < -mx.spectral_abscissa(
+        mx.inplane_matrices(ns["five"], 13.5 * ns["n2"], ns["orbit"].n)[0])
+    with pytest.raises(mx.InfeasibleEquilibriumError, match=r"positions\[1\] has x = -100 m"):
+        exec(compile(blocks[-1], str(README), "exec"), ns)
