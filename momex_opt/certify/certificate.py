@@ -70,6 +70,10 @@ SPECTRUM_RTOL = 1e-9
 GROWTH_RTOL = 1e-3
 #: largest certificate file read by default, bytes
 MAX_FILE_BYTES = 256 * 2**20
+#: largest ``m max|A| max|P|`` (after P's power-of-two normalization, nondimensional)
+#: accepted: above it a product in the residual, a norm or a tolerance can overflow
+#: to inf, and every comparison against an infinite tolerance would pass
+OVERFLOW_LIMIT = 1e300
 
 
 def _arr(x):
@@ -141,10 +145,46 @@ def _gamma(k):
 
 def _pow2_normalize(X):
     """X scaled by an exact power of two to norm ~1 (definiteness is unchanged)."""
-    nx = float(np.linalg.norm(X))
+    nx = _norm(X)
     if not (math.isfinite(nx) and nx > 0):
         raise CertificateError("P is zero, subnormal or not finite")
     return X * 2.0 ** -round(math.log2(nx))
+
+
+def _norm(X, ord=None):
+    """``np.linalg.norm`` without intermediate overflow (exact power-of-two prescaling)."""
+    X = np.asarray(X, float)
+    s = float(np.abs(X).max(initial=0.0))
+    if not (s > 0 and math.isfinite(s)):
+        return s
+    p = 2.0 ** -round(math.log2(s))
+    return float(np.linalg.norm(X * p, ord)) / p
+
+
+def _norms(X):
+    """Frobenius norms of a stack of matrices (N, a, b), without intermediate overflow."""
+    s = np.abs(X).max(axis=(1, 2))
+    p = 2.0 ** -np.round(np.log2(np.where((s > 0) & np.isfinite(s), s, 1.0)))
+    return np.linalg.norm(X * p[:, None, None], axis=(1, 2)) / p
+
+
+def _overflow_guard(name, An, Pn, sn=0.0):
+    """Refuse when ``m max|A| max|P|`` (or ``m |s| max|P|``) exceeds :data:`OVERFLOW_LIMIT`."""
+    m = An.shape[-1]
+    top = m * (float(np.abs(An).max(initial=0.0)) + abs(sn)) * float(np.abs(Pn).max(initial=0.0))
+    if not top <= OVERFLOW_LIMIT:
+        raise CertificateError(f"{name}: entries too large: m (max|A| + |sigma t0|) max|P| = "
+                               f"{top:.3e} > {OVERFLOW_LIMIT:g} (nondimensional, P normalized):"
+                               f" the residual and its tolerances would overflow, refused")
+
+
+def _finite_margins(margins):
+    """Every margin, tolerance and norm must be finite (an inf tolerance passes anything)."""
+    bad = sorted(k for k, v in margins.items() if is_number(v) and not math.isfinite(v))
+    if bad:
+        raise CertificateError(f"non-finite margins {bad}: the numbers of the certificate "
+                               f"overflow the check, refused")
+    return margins
 
 
 def _no_tiny(name, X):
@@ -209,8 +249,10 @@ def _check_lmi_normwise(Pn, Ans, sn, kind, Abounds):
     m = Pn.shape[0]
     Pn = _pow2_normalize(Pn)       # the LMI is homogeneous in P
     _no_tiny("P", Pn)
+    for k, An in enumerate(Ans):
+        _overflow_guard(f"closed loop {k}", An, Pn, sn)
     evp = np.linalg.eigvalsh(Pn)
-    nP = float(np.linalg.norm(Pn))
+    nP = _norm(Pn)
     tol_p = 16 * m * EPS * nP
     if not evp[0] > tol_p:
         raise CertificateError(f"P is not positive definite: min eig {evp[0]:.3e} <= "
@@ -221,10 +263,13 @@ def _check_lmi_normwise(Pn, Ans, sn, kind, Abounds):
         R = An.T @ Pn + Pn @ An + 2 * sn * Pn
         R = 0.5 * (R + R.T)
         lam = float(np.linalg.eigvalsh(R)[-1])
-        tr = 16 * m * EPS * (2 * float(np.linalg.norm(An)) + 2 * abs(sn)) * nP
+        tr = 16 * m * EPS * (2 * _norm(An) + 2 * abs(sn)) * nP
         if Abounds is not None:
             tr += 2 * float(evp[-1]) * float(Abounds[k])
-        tl = LYAPUNOV_RTOL * float(np.linalg.norm(An, 2)) * float(evp[-1])
+        tl = LYAPUNOV_RTOL * _norm(An, 2) * float(evp[-1])
+        if not (math.isfinite(lam) and math.isfinite(tr) and math.isfinite(tl)):
+            raise CertificateError(f"vertex {k}: the residual or its tolerance is not finite "
+                                   f"(overflow), refused")
         if kind == "exponential" and not lam < -tr:
             raise CertificateError(
                 f"vertex {k}: LMI residual A^T P + P A + 2 sigma P is not negative definite: "
@@ -235,13 +280,13 @@ def _check_lmi_normwise(Pn, Ans, sn, kind, Abounds):
                 f"{tl:.3e} (= {LYAPUNOV_RTOL:g} ||A||_2 ||P||_2, nondimensional)")
         if lam + tr > worst + tol_r or k == 0:
             worst, tol_r, tol_l = lam, tr, tl
-    return {"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
+    return _finite_margins({"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
             "cond_P": float(evp[-1] / evp[0]), "max_eig_residual": worst,
             "tol_P": tol_p, "tol_residual": tol_r if kind == "exponential" else tol_l,
             "residual_margin": (-worst - tol_r) if kind == "exponential" else (tol_l - worst),
             # V(t) <= V(0) exp(g t): the residual plus its rounding bound over min eig P
             "growth_bound_nd": (max(worst + tol_r, 0.0) / (float(evp[0]) - tol_p)
-                                if kind == "lyapunov" else 0.0)}
+                                if kind == "lyapunov" else 0.0)})
 
 
 def _check_lmi_scaled(Pn, Ans, sn, Aerr):
@@ -265,8 +310,10 @@ def _check_lmi_scaled(Pn, Ans, sn, Aerr):
     g = 2.0 ** -np.round(0.5 * np.log2(dp))
     Ps = Pn * g[:, None] * g[None, :]
     _no_tiny("P (diagonally scaled)", Ps)
+    for k, An in enumerate(Ans):
+        _overflow_guard(f"closed loop {k}", An, Pn, sn)
     evp = np.linalg.eigvalsh(Ps)
-    nP = float(np.linalg.norm(Ps))
+    nP = _norm(Ps)
     tol_p = 16 * m * EPS * nP
     if not evp[0] > tol_p:
         raise CertificateError(f"P (diagonally scaled) is not positive definite: min eig "
@@ -287,16 +334,19 @@ def _check_lmi_scaled(Pn, Ans, sn, Aerr):
         hh = h[:, None] * h[None, :]
         Rs, Es = R * hh, E * hh
         lam = float(np.linalg.eigvalsh(Rs)[-1])
-        tr = float(np.linalg.norm(Es)) + 16 * m * EPS * float(np.linalg.norm(Rs))
+        tr = _norm(Es) + 16 * m * EPS * _norm(Rs)
+        if not (math.isfinite(lam) and math.isfinite(tr)):
+            raise CertificateError(f"vertex {k}: the scaled residual or its bound is not "
+                                   f"finite (overflow), refused")
         if not lam < -tr:
             raise CertificateError(f"vertex {k}: diagonally scaled residual max eig "
                                    f"{lam:.3e} >= -{tr:.3e} (componentwise rounding bound)")
         if -lam - tr < margin:
             worst, tol_w, margin = lam, tr, -lam - tr
-    return {"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
+    return _finite_margins({"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
             "cond_P": float(evp[-1] / evp[0]), "max_eig_residual": worst,
             "tol_P": tol_p, "tol_residual": tol_w, "residual_margin": margin,
-            "growth_bound_nd": 0.0, "test": "componentwise, diagonally scaled"}
+            "growth_bound_nd": 0.0, "test": "componentwise, diagonally scaled"})
 
 
 # ------------------------------------------------------------------ the object
@@ -445,10 +495,13 @@ class Certificate:
         models, modal = _model_of_record(c)
         _check_gains(c)
         try:
-            if c.form == "dense":
-                margins, alpha, rho = _verify_dense(c, models)
-            else:
-                margins, alpha, rho = _verify_modal(c, modal, max_dense_states)
+            # overflow gives inf/nan, which the checks refuse by name (_finite_margins,
+            # _overflow_guard); no warning is needed on the way
+            with np.errstate(over="ignore", invalid="ignore"):
+                if c.form == "dense":
+                    margins, alpha, rho = _verify_dense(c, models)
+                else:
+                    margins, alpha, rho = _verify_modal(c, modal, max_dense_states)
         except CertificateError:
             raise
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as e:
@@ -651,7 +704,10 @@ def _verify_dense(c, models):
                                    f"overflows")
         Ans.append(An)
     Aabs = [(np.abs(A) + np.abs(B) @ np.abs(K)) * D * t0 for A, B in models]
-    Abounds = [_gamma(K.shape[0] + 1) * float(np.linalg.norm(Ab)) for Ab in Aabs]
+    if not all(np.all(np.isfinite(Ab)) for Ab in Aabs):
+        raise CertificateError("the scaled closed loop's rounding bound t0 D^-1 (|A| + |B| "
+                               "|K|) D overflows, refused")
+    Abounds = [_gamma(K.shape[0] + 1) * _norm(Ab) for Ab in Aabs]
     # entrywise: A + B K (k + 1 terms), then the products by d_j / d_i and by t0
     Aerr = [_gamma(K.shape[0] + 4) * Ab for Ab in Aabs]
     margins = check_lmi(Pn, Ans, c.decay_rate * t0, c.kind, Abounds, Aerr)
@@ -663,8 +719,12 @@ def _check_spectrum(c, margins, alpha, rho):
     """The recorded spectral abscissa, the rate and the growth bound against eigenvalues.
 
     ``alpha`` and ``rho`` are the recomputed spectral abscissa and spectral radius of
-    the checked closed loop(s), 1/s.
+    the checked closed loop(s), 1/s; both, and every margin, must be finite.
     """
+    if not (math.isfinite(alpha) and math.isfinite(rho)):
+        raise CertificateError(f"the closed loop's eigenvalues overflow (spectral abscissa "
+                               f"{alpha!r}, spectral radius {rho!r} 1/s), refused")
+    _finite_margins(margins)
     tol = SPECTRUM_RTOL * rho
     if c.spectral_abscissa is not None and abs(c.spectral_abscissa - alpha) > tol:
         raise CertificateError(f"spectral_abscissa = {c.spectral_abscissa!r} 1/s: the closed "
@@ -781,15 +841,23 @@ def _block_check(P, Ak, sn, K1n, lam, delta):
     """
     a = block_balance(P)
     Pt, At = balanced_blocks(P, Ak, a)
-    nP0 = np.linalg.norm(Pt, axis=(1, 2))
+    nP0 = _norms(Pt)
     if not np.all(np.isfinite(nP0) & (nP0 > 0)) or not np.all(np.isfinite(At)):
         raise CertificateError("modal: a block P_k is zero, or P_k or A_k overflows after "
                                "balancing")
     Pt = Pt * (2.0 ** -np.round(np.log2(nP0)))[:, None, None]   # exact, per block
     _no_tiny("modal P (balanced, per block)", Pt)
     _no_tiny("modal closed-loop blocks (balanced)", At)
+    top = 4 * (np.abs(At).max(axis=(1, 2)) + abs(sn)) * np.abs(Pt).max(axis=(1, 2))
+    big = np.nonzero(~(top <= OVERFLOW_LIMIT))[0]
+    if big.size:
+        k = int(big[0])
+        raise CertificateError(f"modal block {k}: entries too large: m (max|A| + |sigma t0|) "
+                               f"max|P| = {top[k]:.3e} > {OVERFLOW_LIMIT:g} (balanced, "
+                               f"normalized): the residual and its tolerances would "
+                               f"overflow, refused")
     evp = np.linalg.eigvalsh(Pt)                                     # (N, 4)
-    nP = np.linalg.norm(Pt, axis=(1, 2))
+    nP = _norms(Pt)
     badp = np.nonzero(~(evp[:, 0] > 16 * 4 * EPS * nP))[0]
     if badp.size:
         k = int(badp[0])
@@ -797,15 +865,19 @@ def _block_check(P, Ak, sn, K1n, lam, delta):
                                f"(min eig {evp[k, 0]:.3e}, balanced and normalized)")
     R = np.transpose(At, (0, 2, 1)) @ Pt + Pt @ At + 2 * sn * Pt
     evr = np.linalg.eigvalsh(0.5 * (R + np.transpose(R, (0, 2, 1))))[:, -1]
-    nA = np.linalg.norm(At, axis=(1, 2))
+    nA = _norms(At)
     tol_k = 16 * 4 * EPS * (2 * nA + 2 * abs(sn)) * nP
     # rounding of forming A_k itself (cancellation in 3 + lam_k - kp can hide a sign),
     # entrywise |dA| <= gamma_8 (|Acl0| + |lam_k| E4), balanced like A_k
     Aabs = np.abs(modal_block(0.0, 1.0)) + np.abs(BLOCK_B) @ np.abs(K1n)
     Aabs = Aabs[None] + np.abs(lam)[:, None, None] * E4[None]
-    nAabs = np.linalg.norm(balanced_blocks(np.zeros_like(Aabs), Aabs, a)[1], axis=(1, 2))
+    nAabs = _norms(balanced_blocks(np.zeros_like(Aabs), Aabs, a)[1])
     tol_k = tol_k + 2 * evp[:, -1] * _gamma(8) * nAabs
-    slack = 2 * delta * a * np.linalg.norm(Pt[:, :, 2:4], axis=(1, 2)) * (1 + 1e-12)
+    slack = 2 * delta * a * _norms(Pt[:, :, 2:4]) * (1 + 1e-12)
+    if not (np.all(np.isfinite(evr)) and np.all(np.isfinite(tol_k))
+            and np.all(np.isfinite(slack))):
+        raise CertificateError("modal: a block residual, its rounding bound or the coupling-"
+                               "eigenvalue bound is not finite (overflow), refused")
     return {"evp": evp, "evr": evr, "tol_k": tol_k, "slack": slack, "nP": nP, "nA": nA}
 
 
@@ -829,13 +901,13 @@ def _modal_margins(kind, b):
         raise CertificateError(f"modal: Lyapunov residual of block {j}: max eig {evr[j]:.3e} "
                                f"(+ {slack[j]:.1e} coupling-eigenvalue bound) > {tol_l:.3e}")
     expo = kind == "exponential"
-    return {"min_eig_P": minP, "max_eig_P": maxP,
+    return _finite_margins({"min_eig_P": minP, "max_eig_P": maxP,
             "cond_P": float((evp[:, -1] / evp[:, 0]).max()),
             "max_eig_residual": worst, "tol_P": float(16 * 4 * EPS * b["nP"].max(initial=0.0)),
             "tol_residual": float(tol_k[k] + slack[k]) if expo else tol_l,
             "residual_margin": float(-top_k[k]) if expo else float(tol_l - evr[j] - slack[j]),
             "growth_bound_nd": 0.0 if expo else float(
-                (np.maximum(top_k, 0.0) / evp[:, 0]).max())}
+                (np.maximum(top_k, 0.0) / evp[:, 0]).max())})
 
 
 def _jsonable(o, strict=True):

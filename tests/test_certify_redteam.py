@@ -1,0 +1,109 @@
+"""Issue 8, hostile review (red team): each finding rebuilt in code from a genuine
+certificate and refused by its own message.
+
+A1 overflow of norms and tolerances to inf; A2 subnormal masses; A3 defective
+(Jordan) eigenvalues on the imaginary axis under ``kind="lyapunov"``; B crashes
+(deep nesting, non-regular files, bad arguments); D the number of dense vertices.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt.certify import Certificate, CertificateError, certify, certify_model, verify_file
+from momex_opt.certify.certificate import model_hash
+
+ORBIT = mx.Orbit(radius=6800e3)
+
+
+def _rehash(d):
+    d["model_hash"] = model_hash(d["models"] if d["form"] == "dense" else None,
+                                 d["modal"] if d["form"] == "modal" else None, d["problem"])
+    return d
+
+
+def _check(d, match):
+    with pytest.raises(CertificateError, match=match):
+        Certificate.from_dict(json.loads(json.dumps(d))).verify()
+
+
+def _model_cert():
+    """A genuine certificate for a user's own matrices (problem null)."""
+    A = np.array([[0.0, 1.0], [-1.0, -1.0]])
+    return certify_model(A, np.zeros((2, 1)), np.zeros((1, 2))).to_dict()
+
+
+def _as_lyapunov(d, A, P, K=None, B=None):
+    m = A.shape[0]
+    B = np.zeros((m, 1)) if B is None else B
+    K = np.zeros((B.shape[1], m)) if K is None else K
+    d.update(kind="lyapunov", decay_rate=0.0, P=P.tolist(), K=K.tolist(),
+             models=[{"A": A.tolist(), "B": B.tolist()}], problem=None, gains={"type": "matrix"},
+             scaling={"t0": 1.0, "d": [1.0] * m}, spectral_abscissa=None, margins={}, stats={})
+    return _rehash(d)
+
+
+def _skew4():
+    return np.array([[0, 1, 1, 1], [-1, 0, 1, -1], [-1, -1, 0, 1], [-1, 1, -1, 0]], float)
+
+
+# ------------------------------------------------------------------ A1: overflow
+@pytest.mark.parametrize("c, shift", [(1.2e308, 5e307), (1e306, 1e306), (1.2e308, 1.0)])
+def test_a1_model_norms_overflow_refused(c, shift):
+    # A = c J + shift I, P = I: eigenvalues shift +- i c sqrt(3), unstable; ||A||, rho
+    # and the tolerances overflowed to inf and every comparison against inf passed
+    A = c * _skew4() + shift * np.eye(4)
+    d = _as_lyapunov(_model_cert(), A, np.eye(4))
+    _check(d, r"closed loop 0: entries too large: .* the residual and its tolerances "
+              r"would overflow")
+
+
+def test_a1_exponential_overflow_refused():
+    A = 1e306 * _skew4() - np.eye(4)
+    d = _as_lyapunov(_model_cert(), A, np.eye(4))
+    d.update(kind="exponential", decay_rate=0.1)
+    _check(d, r"entries too large")
+
+
+def _pair():
+    return mx.chain_equilibrium([1000.0, 1000.0], [10.0], ORBIT)
+
+
+@pytest.mark.parametrize("delta", [1e300, 5e307])
+def test_a1_formation_velocity_block_overflow_refused(delta):
+    eq = _pair()
+    d = certify(eq, 1.5 * mx.critical_gain(eq), 2 * eq.n, method="lmi").to_dict()
+    K = np.array(d["K"])
+    m = K.shape[1]
+    vel = [i for i in range(m) if np.any(np.array(d["models"][0]["B"])[i] != 0)]
+    assert len(vel) == K.shape[0]
+    J = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    Kv = 1.2e308 * np.kron(np.eye(K.shape[0] // 2), J) + delta * np.eye(K.shape[0])
+    K[:, vel] = Kv
+    d.update(kind="lyapunov", decay_rate=0.0, K=K.tolist(), P=np.eye(m).tolist(),
+             gains={"type": "matrix"}, spectral_abscissa=None)
+    _check(_rehash(d), r"(closed loop 0: entries too large|closed loop .* overflows)")
+
+
+def test_a1_modal_overflow_refused():
+    eq = mx.chain_equilibrium([1000.0] * 5, [10.0] * 4, ORBIT)
+    d = certify(eq, 1.5 * mx.critical_gain(eq), 2 * eq.n, method="modal").to_dict()
+    n = eq.n
+    K = np.array(d["K"])
+    K[:, 2:] = 1.3e308 * n * np.array([[1.0, -1.0], [1.0, 1.0]])
+    P = np.array(d["P"])
+    P[:] = np.diag([1.0, 1.0, 1e-10, 1e-10])
+    d.update(kind="lyapunov", decay_rate=0.0, K=K.tolist(), P=P.tolist(),
+             gains={"type": "matrix"}, spectral_abscissa=None)
+    _check(_rehash(d), r"modal block 0: entries too large")
+
+
+def test_a1_margins_finite_and_json(tmp_path):
+    # a genuine certificate's margins are finite: `momex verify --json` is valid JSON
+    c = Certificate.from_dict(_model_cert())
+    c.verify()
+    json.dumps(c.margins, allow_nan=False)
+    assert all(np.isfinite(v) for v in c.margins.values() if isinstance(v, float))
