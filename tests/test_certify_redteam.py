@@ -107,3 +107,68 @@ def test_a1_margins_finite_and_json(tmp_path):
     c.verify()
     json.dumps(c.margins, allow_nan=False)
     assert all(np.isfinite(v) for v in c.margins.values() if isinstance(v, float))
+
+
+# ------------------------------------------------------------------ A3: Jordan blocks
+@pytest.mark.parametrize("beta", [1e-4, 1e-3])
+def test_a3_double_integrator_jordan_refused(beta):
+    # x1' = x2, x2' = 0 (secular drift) next to an oscillator; P = [[2b^2, -b], [-b, 1]]
+    # passes the non-strict LMI within its tolerance with a small growth bound
+    A = np.zeros((4, 4))
+    A[0, 1] = 1.0
+    A[2, 3], A[3, 2] = 1.0, -1.0
+    P = np.eye(4)
+    P[:2, :2] = [[2 * beta**2, -beta], [-beta, 1.0]]
+    d = _as_lyapunov(_model_cert(), A, P)
+    _check(d, r"vertex 0: Lyapunov certificate, but the closed loop has a defective "
+              r"\(Jordan\) eigenvalue .* on the imaginary axis")
+
+
+def _relative_drift_cert(beta=1e-4):
+    """One satellite, along_track='relative', kd = 0: P built in the Jordan basis of the
+    closed loop (the drift chain v1 <- v2 and the oscillator), a Lyapunov file that
+    passed the non-strict LMI with a growth bound of ~1e-6 1/s."""
+    from momex_opt.certify.api import _problem
+    from momex_opt.certify.models import pd_gain_matrix
+    eq = mx.Equilibrium([1000.0], [[0, 0, 0]], np.zeros((0, 2), int), [], ORBIT)
+    n = eq.n
+    A, B = mx.inplane_matrices(eq, 0.0, 0.0)
+    kp, kd = np.full(1, 13.5 * n**2), np.zeros(1)
+    K = pd_gain_matrix(kp, kd, eq.chains(), eq.masses, "relative")
+    dd, t0 = np.array([1, 1, n, n]), 1 / n
+    An = t0 * (A + B @ K) * (dd[None, :] / dd[:, None])
+    v1 = np.linalg.svd(An)[2][-1]
+    v2 = np.linalg.lstsq(An, v1, rcond=None)[0]
+    w, V = np.linalg.eig(An)
+    k = np.argmax(w.imag)
+    T = np.column_stack([v1, v2, V[:, k].real, V[:, k].imag])
+    Pj = np.eye(4)
+    Pj[:2, :2] = [[2 * beta**2, -beta], [-beta, 1.0]]
+    Ti = np.linalg.inv(T)
+    Pn = Ti.T @ Pj @ Ti
+    P = 0.5 * (Pn + Pn.T) / dd[:, None] / dd[None, :]
+    d = _model_cert()
+    d.update(kind="lyapunov", decay_rate=0.0, P=P.tolist(), K=K.tolist(),
+             models=[{"A": A.tolist(), "B": B.tolist()}], problem=_problem(eq),
+             scaling={"t0": t0, "d": dd.tolist()}, spectral_abscissa=None, stats={},
+             margins={}, gains={"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(),
+                                "along_track": "relative", "chains": [[0]], "masses": [1000.0]})
+    return _rehash(d)
+
+
+def test_a3_relative_law_drift_refused():
+    # certify() refuses the relative law (NotCertifiable); verify agrees, by name
+    d = _relative_drift_cert()
+    _check(d, r"gains.along_track = 'relative': each chain's along-track drift is "
+              r"a defective \(Jordan\) zero eigenvalue")
+    # the same gain as a plain matrix: the eigenvector test refuses it
+    d["gains"] = {"type": "matrix"}
+    _check(_rehash(d), r"defective \(Jordan\) eigenvalue")
+
+
+def test_a3_genuine_lyapunov_kd0_chains_verify():
+    for eq in (mx.chain_equilibrium([1000.0] * 3, [10.0] * 2, ORBIT),
+               mx.chain_equilibrium([100.0, 5000, 100], [10.0] * 2, ORBIT)):
+        for method in ("lmi", "modal"):
+            c = certify(eq, 3 * mx.critical_gain(eq), 0.0, method=method)
+            assert c.kind == "lyapunov" and c.verify()

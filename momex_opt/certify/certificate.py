@@ -7,6 +7,9 @@ or, with ``kind="lyapunov"``, only ``V' <= 0`` within a stated tolerance: a nume
 non-strict certificate cannot exclude an eigenvalue a rounding error to the right of
 the imaginary axis, so what it states is ``V(t) <= V(0) exp(g t)`` with the reported
 ``growth_bound`` g (1/s, typically 1e-14 1/s: bounded over any mission, no decay rate).
+A Lyapunov certificate also claims that no eigenvalue on the imaginary axis is
+defective (no secular drift): verify refuses a closed loop whose repeated on-axis
+eigenvalue has numerically parallel eigenvectors (:func:`_semisimple_on_axis`).
 
 :meth:`Certificate.verify` recomputes everything from the stored numbers with plain
 numpy linear algebra and raises :class:`CertificateError` when a check fails; the
@@ -68,6 +71,13 @@ MODEL_RTOL = 1e-12
 SPECTRUM_RTOL = 1e-9
 #: a Lyapunov certificate's growth bound g must be <= GROWTH_RTOL x spectral radius
 GROWTH_RTOL = 1e-3
+#: Lyapunov: eigenvalues with Re >= -AXIS_RTOL x spectral radius are "on the axis", and
+#: two of them closer than AXIS_RTOL x spectral radius are one repeated eigenvalue ...
+AXIS_RTOL = 1e-6
+#: ... which must be semisimple: its computed unit eigenvectors v_i, v_j must have
+#: 1 - |v_i^H v_j| >= DEFECT_TOL (sigma_min [v_i v_j] >= ~1e-6); a Jordan block gives
+#: (numerically) parallel eigenvectors and secular, polynomial drift
+DEFECT_TOL = 1e-12
 #: largest certificate file read by default, bytes
 MAX_FILE_BYTES = 256 * 2**20
 #: largest ``m max|A| max|P|`` (after P's power-of-two normalization, nondimensional)
@@ -711,8 +721,54 @@ def _verify_dense(c, models):
     # entrywise: A + B K (k + 1 terms), then the products by d_j / d_i and by t0
     Aerr = [_gamma(K.shape[0] + 4) * Ab for Ab in Aabs]
     margins = check_lmi(Pn, Ans, c.decay_rate * t0, c.kind, Abounds, Aerr)
-    eig = np.concatenate([np.linalg.eigvals(An) for An in Ans])
+    if c.kind == "lyapunov":
+        eig = []
+        for k, An in enumerate(Ans):
+            w, V = np.linalg.eig(An)
+            _semisimple_on_axis(w[None], V[None], f"vertex {k}")
+            eig.append(w)
+        eig = np.concatenate(eig)
+    else:
+        eig = np.concatenate([np.linalg.eigvals(An) for An in Ans])
     return margins, float(eig.real.max()) / t0, float(np.abs(eig).max()) / t0
+
+
+def _semisimple_on_axis(w, V, name):
+    """Lyapunov: refuse a repeated eigenvalue on the imaginary axis that is defective.
+
+    ``w`` (N, m) eigenvalues and ``V`` (N, m, m) unit eigenvectors (columns) of N
+    matrices. Eigenvalues with ``Re >= -AXIS_RTOL rho`` that lie within ``AXIS_RTOL
+    rho`` of each other (rho: the spectral radius of that matrix) must have eigenvectors
+    that are not parallel (``1 - |v_i^H v_j| >= DEFECT_TOL``): a Jordan block there
+    (e.g. a double integrator, or the relative along-track law's drift) makes
+    trajectories grow like t^k, which no Lyapunov (marginal stability) claim allows.
+    """
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(V))):
+        raise CertificateError(f"{name}: the closed loop's eigenvectors are not finite, "
+                               f"refused")
+    rho = np.abs(w).max(axis=1)
+    tol = AXIS_RTOL * np.where(rho > 0, rho, 1.0)
+    for b in range(w.shape[0]):
+        on = np.nonzero(w[b].real >= -tol[b])[0]
+        if on.size < 2:
+            continue
+        ws = w[b, on]
+        close = np.abs(ws[:, None] - ws[None, :]) <= tol[b]
+        np.fill_diagonal(close, False)
+        if not close.any():
+            continue
+        Vn = V[b][:, on]
+        Vn = Vn / np.linalg.norm(Vn, axis=0)
+        G = np.abs(Vn.conj().T @ Vn)
+        bad = close & (1 - G < DEFECT_TOL)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            where = f"{name} {b}" if w.shape[0] > 1 else name
+            raise CertificateError(
+                f"{where}: Lyapunov certificate, but the closed loop has a defective "
+                f"(Jordan) eigenvalue {complex(ws[i]):.3e} on the imaginary axis (repeated, "
+                f"parallel eigenvectors): trajectories drift secularly, not bounded "
+                f"(refused)")
 
 
 def _check_spectrum(c, margins, alpha, rho):
@@ -793,7 +849,11 @@ def _verify_modal(c, modal, max_dense_component=MAX_DENSE_STATES):
     Ak, K1n = closed_loop_blocks(c.K, n, lam)
     blocks = _block_check(_modal_P(c.P), Ak, c.decay_rate * c.t0, K1n, lam, delta)
     margins = {**_modal_margins(c.kind, blocks), "eig_error_bound": float(delta)}
-    eig = np.linalg.eigvals(Ak)
+    if c.kind == "lyapunov":
+        eig, V = np.linalg.eig(Ak)
+        _semisimple_on_axis(eig, V, "modal block")
+    else:
+        eig = np.linalg.eigvals(Ak)
     return margins, float(eig.real.max()) * n, float(np.abs(eig).max()) * n
 
 

@@ -461,7 +461,8 @@ def _gains(g, form, K, formations, kind, N):
 
 
 def _relative(g, form, formations, kind, N):
-    """The relative along-track law: only on the formation's own chains and masses."""
+    """The relative along-track law: its fields are checked (the formation's own chains
+    and masses), then it is refused under either kind, each with its reason."""
     if form == "modal":
         raise CertificateError("gains.along_track = 'relative': modal certificates are for "
                                "the absolute law (one block per satellite) only")
@@ -484,4 +485,9 @@ def _relative(g, form, formations, kind, N):
     masses = array(g.get("masses"), "gains.masses", 1, (N,))
     if not np.array_equal(masses, eq.masses):
         raise CertificateError("gains.masses: must be the formation's masses_kg")
-    return {"chains": [list(c) for c in chains], "masses": masses}
+    # certify() refuses the law; verify agrees (after the field checks above, so that a
+    # malformed file is refused by its field): the drift is a defective (Jordan) zero
+    # eigenvalue, positions grow linearly in time, so no Lyapunov claim holds either
+    raise CertificateError("gains.along_track = 'relative': each chain's along-track drift "
+                           "is a defective (Jordan) zero eigenvalue, trajectories are not "
+                           "bounded: no Lyapunov certificate holds (certify refuses this law)")
