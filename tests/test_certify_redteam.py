@@ -172,3 +172,85 @@ def test_a3_genuine_lyapunov_kd0_chains_verify():
         for method in ("lmi", "modal"):
             c = certify(eq, 3 * mx.critical_gain(eq), 0.0, method=method)
             assert c.kind == "lyapunov" and c.verify()
+
+
+# ------------------------------------------------------------------ B: crashes
+def _nest(depth):
+    x = {}
+    for _ in range(depth):
+        x = {"a": x}
+    return x
+
+
+@pytest.mark.parametrize("depth", [100, 500, 950])
+@pytest.mark.parametrize("field", ["stats", "margins"])
+def test_b_deep_nesting_refused(depth, field, tmp_path):
+    d = _model_cert()
+    d[field] = _nest(depth)
+    p = tmp_path / "deep.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(CertificateError, match=rf"{field}: nested more than 32 levels deep"):
+        verify_file(p)
+    # in memory too: verify() and to_dict() must not hit the recursion limit
+    c = Certificate.from_dict(_model_cert())
+    c.stats = _nest(depth)
+    with pytest.raises(CertificateError, match=r"stats: nested more than 32 levels deep"):
+        c.verify()
+    with pytest.raises(CertificateError, match=r"stats: nested more than 32 levels deep"):
+        c.to_dict()
+
+
+def test_b_nesting_within_limit_verifies():
+    d = _model_cert()
+    d["stats"] = _nest(30)
+    Certificate.from_dict(d).verify()
+
+
+def test_b_non_regular_files_refused(tmp_path):
+    with pytest.raises(CertificateError, match=r"not a regular file \(a device, pipe or socket\)"):
+        verify_file("/dev/zero")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(CertificateError, match=r"not a regular file"):   # does not block
+        verify_file(fifo)
+    with pytest.raises(IsADirectoryError):
+        verify_file(tmp_path)
+    if os.path.exists("/proc/self/mem"):
+        with pytest.raises(OSError):        # a read error: unreadable path
+            verify_file("/proc/self/mem")
+
+
+@pytest.mark.parametrize("name", [__import__("fractions").Fraction(1, 2),
+                                  __import__("decimal").Decimal("1"), object(),
+                                  np.bool_(True), 1j, 5, True, 1.5, [], 0])
+def test_b_certify_name_must_be_str(name):
+    eq = _pair()
+    with pytest.raises(mx.InputError, match=r"name = .*: must be a str or None") as e:
+        certify(eq, 1.5 * mx.critical_gain(eq), eq.n, name=name)
+    assert e.value.field == "name"
+
+
+@pytest.mark.parametrize("kw, field", [({"kp": 1e308}, "kp"), ({"kd": 1e308}, "kd"),
+                                       ({"kp": 1e308, "method": "lmi"}, "kp")])
+def test_b_certify_huge_gains_refused(kw, field):
+    eq = _pair()
+    args = {"kp": 1.5 * mx.critical_gain(eq), "kd": eq.n, **kw}
+    with pytest.raises(mx.InputError, match=rf"{field} = 1e\+308: above 1e\+100") as e:
+        certify(eq, **args)
+    assert e.value.field == field
+
+
+def test_b_certify_model_empty_tiny_bool():
+    with pytest.raises(mx.InputError, match=r"A has shape \(0, 0\): an empty model"):
+        certify_model(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)))
+    A = np.array([[0.0, 1.0], [-1.0, -1.0]])
+    B, K = np.array([[0.0], [1.0]]), np.zeros((1, 2))
+    with pytest.raises(mx.NotCertifiable, match=r"the numbers of the model defeat the "
+                                                r"numerical linear algebra"):
+        certify_model(A * 5e-324, B, K)
+    back = certify_model(A * 5e-324, B, K, check=False)
+    assert not back.success and back.status == "not_certifiable"
+    for args, name in (((A > 0, B, K), "A"), ((A, B > 0, K), "B"), ((A, B, K > 0), "K")):
+        with pytest.raises(mx.InputError, match=rf"(?s){name} = .*must be real numbers, not "
+                                                r"booleans"):
+            certify_model(*args)

@@ -31,6 +31,41 @@ def _check_eq(eq, name="equilibrium"):
         raise InputError(f"{name} = {eq!r}: must be an Equilibrium", field=name)
 
 
+#: largest nondimensional PD gain accepted, ``kp / n^2`` and ``kd / n``: far above any
+#: physical gain (stiff chains use ~1e8), low enough that the closed loop, its
+#: balancing and the LMI products stay finite in double precision
+MAX_GAIN_ND = 1e100
+
+
+def _check_name(name):
+    if name is not None and not isinstance(name, str):
+        raise InputError(f"name = {name!r}: must be a str or None (the problem name stored "
+                         f"in the certificate)", field="name")
+
+
+def _check_gain_size(eq, kp, kd):
+    n = eq.n
+    for field, g, scale, unit in (("kp", kp, n**2, "n^2"), ("kd", kd, n, "n")):
+        top = float(np.max(np.abs(g)))
+        if not top / scale <= MAX_GAIN_ND:
+            raise InputError(f"{field} = {top!r}: above {MAX_GAIN_ND:g} {unit} (n = {n:.6g} "
+                             f"rad/s): the closed loop would overflow the certificate's "
+                             f"numerics", field=field)
+
+
+def _numerics_failed(err, m, k, lyap, problem, check):
+    """NotCertifiable for a model whose numbers defeat numpy's linear algebra."""
+    msg = (f"the numbers of the model defeat the numerical linear algebra "
+           f"({type(err).__name__}: {err}): entries near the overflow or subnormal range; "
+           f"rescale the model (e.g. SI units with entries of moderate size)")
+    c = Certificate(kind="lyapunov" if lyap else "exponential", form="dense", decay_rate=0.0,
+                    P=np.zeros((m, m)), K=np.zeros((k, m)), status="not_certifiable",
+                    success=False, message=msg, problem=problem)
+    if check:
+        raise NotCertifiable(msg, result=c)
+    return c
+
+
 def _problem(eq, name=None):
     d = eq.to_dict()
     d.pop("max_residual_N", None)
@@ -88,7 +123,8 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
     Raises
     ------
     InputError, DimensionError
-        Bad equilibrium, gain shapes, negative kd, unknown method or solver.
+        Bad equilibrium, gain shapes, negative kd, ``kp / n^2`` or ``kd / n`` above
+        :data:`MAX_GAIN_ND`, ``name`` not a str or None, unknown method or solver.
     NotCertifiable
         No certificate exists (e.g. kp below :func:`~momex_opt.critical_gain`) or none
         verified.
@@ -98,10 +134,12 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
     Eq. (28)-(38) for the PD law and the paper's gain bounds.
     """
     _check_eq(equilibrium)
+    _check_name(name)
     eq = equilibrium
     N = eq.nsats
     kp = gain("kp", kp, N)
     kd = gain("kd", kd, N, nonnegative=True)
+    _check_gain_size(eq, kp, kd)
     check_along_track(along_track)
     if method not in METHODS:
         raise InputError(f"method = {method!r}: must be one of {METHODS}", field="method")
@@ -185,9 +223,11 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     DimensionError
         Non-square A, mismatched A/B/K.
     InputError
-        Complex, non-finite or non-numeric A, B or K; ``lyapunov`` not a bool;
-        ``decay_rate`` with ``lyapunov=True``.
+        Complex, boolean, non-finite or non-numeric A, B or K; an empty model (0
+        states); ``lyapunov`` not a bool; ``decay_rate`` with ``lyapunov=True``.
     NotCertifiable
+        No certificate found, or the model's numbers defeat numpy's linear algebra
+        (entries near the overflow or subnormal range).
     """
     As = list(A) if isinstance(A, (list, tuple)) else [A]
     Bs = list(B) if isinstance(B, (list, tuple)) else [B] * len(As)
@@ -199,6 +239,9 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     As = [_real_matrix("A", a) for a in As]
     Bs = [_real_matrix("B", b) for b in Bs]
     As, Bs, K = lmi._check_models(As, Bs, _real_matrix("K", K))
+    if As[0].size == 0:
+        raise InputError(f"A has shape {As[0].shape}: an empty model (a model needs at least "
+                         f"one state)", field="A")
     lyapunov = boolean("lyapunov", lyapunov)
     decay_rate = _rate(decay_rate)
     if lyapunov and decay_rate is not None:
@@ -210,14 +253,31 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     if isinstance(scaling, Scaling):
         sc = scaling
     elif scaling == "auto":
-        sc = Scaling.for_matrices(sum(A + B @ K for A, B in zip(As, Bs)) / len(As))
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            Am = sum(A + B @ K for A, B in zip(As, Bs)) / len(As)
+        if not np.all(np.isfinite(Am)):
+            return _numerics_failed(FloatingPointError("A + B K overflows"), K.shape[1],
+                                    K.shape[0], lyapunov, None, check)
+        try:
+            with np.errstate(over="ignore", invalid="ignore", under="ignore",
+                             divide="ignore"):
+                sc = Scaling.for_matrices(Am)
+            if not (np.isfinite(sc.t0) and sc.t0 > 0 and np.all(np.isfinite(sc.d))
+                    and np.all(sc.d > 0)):
+                raise FloatingPointError(f"the balancing scaling is not finite "
+                                         f"(t0 = {sc.t0!r})")
+        except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ValueError) as e:
+            return _numerics_failed(e, K.shape[1], K.shape[0], lyapunov, None, check)
     elif scaling == "none":
         sc = Scaling.identity(As[0].shape[0])
     else:
         raise InputError(f"scaling = {scaling!r}: must be 'auto', 'none' or a Scaling",
                          field="scaling")
-    return lmi.certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver, check=check,
-                         solver_options=solver_options)
+    try:
+        return lmi.certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver,
+                                 check=check, solver_options=solver_options)
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as e:
+        return _numerics_failed(e, K.shape[1], K.shape[0], lyapunov, None, check)
 
 
 def _real_matrix(name, x):
@@ -274,6 +334,8 @@ def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True,
     kd = gain("kd", kd, N, nonnegative=True)
     if np.any(kd == 0):
         raise InputError("robust certificates are exponential: kd must be > 0", field="kd")
+    for e in eqs:
+        _check_gain_size(e, kp, kd)
     mats = [inplane_matrices(e, 0.0, 0.0) for e in eqs]
     sc = Scaling.for_equilibrium(eqs[0], max(e.length_scale for e in eqs))
     gains = {"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(), "along_track": "absolute"}

@@ -44,10 +44,13 @@ certificate can honestly say.
 """
 
 from dataclasses import dataclass, field, fields, asdict
+import errno
 import hashlib
 import json
 import math
+import os
 from pathlib import Path
+import stat
 
 import numpy as np
 
@@ -57,7 +60,7 @@ from ..linear import inplane_matrices
 from ..orbit import Orbit
 from ..results import write_atomic
 from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, STATUSES,
-                     is_number, loads, parse_claim)
+                     check_depth, is_number, loads, parse_claim)
 from .models import (BLOCK_B, E4, closed_loop_blocks, modal_block, modal_description,
                      pd_block_gain, pd_gain_matrix, satellite_major_permutation,
                      symmetric_coupling)
@@ -492,6 +495,11 @@ class Certificate:
             model, PD gains disagree with K, P is not positive definite, or the LMI
             residual fails its (problem-scaled) tolerance; see the module docstring.
         """
+        # nesting first: copying a field nested ~1000 deep would exhaust the recursion
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, np.ndarray):
+                check_depth(v, f.name)
         # a shallow view of the fields (asdict would deep-copy every array and list)
         data = _jsonable({f.name: getattr(self, f.name) for f in fields(self)}, strict=False)
         data["format"] = FORMAT
@@ -524,7 +532,17 @@ class Certificate:
 
     # -------------------------------------------------------------- io
     def to_dict(self):
-        """JSON-ready dict (arrays as nested lists)."""
+        """JSON-ready dict (arrays as nested lists).
+
+        Raises
+        ------
+        CertificateError
+            A field nested deeper than :data:`.schema.MAX_NESTING`.
+        """
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, np.ndarray):
+                check_depth(v, f.name)
         out = asdict(self)
         out["format"] = FORMAT
         return _jsonable(out)
@@ -567,16 +585,35 @@ class Certificate:
         Raises
         ------
         OSError
-            The path cannot be read.
+            The path cannot be read (missing, no permission, a directory:
+            ``IsADirectoryError``, or a read error such as ``/proc/self/mem``'s EIO).
         CertificateError
-            The file is larger than ``max_bytes``, not UTF-8 JSON, or breaks the schema.
+            The path is not a regular file (a device such as ``/dev/zero``, a FIFO, a
+            socket: refused before any byte is read, and a FIFO's open does not block),
+            the file is larger than ``max_bytes``, not UTF-8 JSON, or breaks the schema.
         """
         path = Path(path)
-        size = path.stat().st_size
-        if size > max_bytes:
-            raise CertificateError(f"{path}: {size} bytes, above the limit of {max_bytes} "
+        # O_NONBLOCK: opening a FIFO without a writer would otherwise block for ever
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        try:
+            st = os.fstat(fd)
+            if stat.S_ISDIR(st.st_mode):
+                raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+            if not stat.S_ISREG(st.st_mode):
+                raise CertificateError(f"{path}: not a regular file (a device, pipe or "
+                                       f"socket): refused before reading")
+            if st.st_size > max_bytes:
+                raise CertificateError(f"{path}: {st.st_size} bytes, above the limit of "
+                                       f"{max_bytes} (raise max_bytes to read it)")
+        except BaseException:
+            os.close(fd)
+            raise
+        with open(fd, "rb", closefd=True) as fh:
+            raw = fh.read(max_bytes + 1)   # files that misreport their size (/proc)
+        if len(raw) > max_bytes:
+            raise CertificateError(f"{path}: more than {max_bytes} bytes, above the limit "
                                    f"(raise max_bytes to read it)")
-        return cls.from_dict(loads(path.read_bytes(), str(path)), **limits)
+        return cls.from_dict(loads(raw, str(path)), **limits)
 
     def summary(self):
         """Short text: kind, rate, abscissa, status, margins; solver and time are

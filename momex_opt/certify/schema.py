@@ -46,6 +46,10 @@ STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurat
 MAX_DENSE_STATES = 2000
 MAX_MODAL_SATS = 100_000
 MAX_INT_DIGITS = 15
+#: deepest nesting of objects and lists accepted in a field (stats, margins, problem,
+#: ...); the deepest genuine field (stats) is 3 levels. Deeper input would exhaust
+#: Python's recursion limit in copying or hashing it.
+MAX_NESTING = 32
 #: largest orbit radius of a formation, m: about Earth's Hill-sphere radius (1.5e9 m)
 MAX_ORBIT_RADIUS = 1.5e9
 #: relative agreement of the stored mean motion and exchange rate with the radius
@@ -114,6 +118,26 @@ def loads(raw, source="certificate"):
     if not isinstance(data, dict):
         raise CertificateError(f"{source}: not a certificate (a JSON object expected)")
     return data
+
+
+def check_depth(x, name, limit=MAX_NESTING):
+    """Refuse dicts and lists nested more than ``limit`` levels (iterative: no recursion).
+
+    numpy arrays are leaves (their shape is checked where they are read).
+    """
+    stack = [(x, 1)]
+    while stack:
+        o, depth = stack.pop()
+        if isinstance(o, dict):
+            items = o.values()
+        elif isinstance(o, (list, tuple)):
+            items = o
+        else:
+            continue
+        if depth > limit:
+            raise CertificateError(f"{name}: nested more than {limit} levels deep (objects "
+                                   f"and lists): refused")
+        stack.extend((v, depth + 1) for v in items if isinstance(v, (dict, list, tuple)))
 
 
 # ------------------------------------------------------------------ typed leaves
@@ -246,6 +270,9 @@ def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODA
     if fmt != FORMAT:
         raise CertificateError(f"format = {_show(fmt)}: expected {FORMAT!r}")
     keys(data, "certificate", TOP_KEYS)
+    for name in TOP_KEYS:
+        if name not in ("P", "K", "models"):     # arrays: their ndim is checked
+            check_depth(data[name], name)
     kind = string(data["kind"], "kind", KINDS)
     form = string(data["form"], "form", FORMS)
     _informational(data)
