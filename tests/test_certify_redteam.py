@@ -254,3 +254,32 @@ def test_b_certify_model_empty_tiny_bool():
         with pytest.raises(mx.InputError, match=rf"(?s){name} = .*must be real numbers, not "
                                                 r"booleans"):
             certify_model(*args)
+
+
+# ------------------------------------------------------------------ D: vertex count
+def _many_vertices(nv):
+    d = _model_cert()
+    d["models"] = d["models"] * nv
+    return _rehash(d)
+
+
+def test_d_vertex_count_limit(tmp_path):
+    d = _many_vertices(100_000)
+    p = tmp_path / "nv.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(CertificateError, match=r"models has 100000 vertices: above the limit "
+                                               r"of 1000 \(raise max_vertices"):
+        verify_file(p)
+    small = _many_vertices(50)
+    Certificate.from_dict(small).verify()
+    with pytest.raises(CertificateError, match=r"models has 50 vertices: above the limit of 10"):
+        Certificate.from_dict(small, max_vertices=10)
+    with pytest.raises(CertificateError, match=r"models has 50 vertices"):
+        Certificate.from_dict(small).verify(max_vertices=10)
+    with pytest.raises(CertificateError, match=r"models: 50 vertices of 2 states and 1 inputs "
+                                               r"are 300 entries of A and B, above the limit "
+                                               r"of 299 \(raise max_vertex_entries"):
+        Certificate.from_dict(small).verify(max_vertex_entries=299)
+    p2 = tmp_path / "small.json"
+    p2.write_text(json.dumps(small))
+    verify_file(p2, max_vertices=50, max_vertex_entries=300)

@@ -59,8 +59,8 @@ from ..formation import Equilibrium
 from ..linear import inplane_matrices
 from ..orbit import Orbit
 from ..results import write_atomic
-from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, STATUSES,
-                     check_depth, is_number, loads, parse_claim)
+from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, MAX_VERTICES,
+                     MAX_VERTEX_ENTRIES, STATUSES, check_depth, is_number, loads, parse_claim)
 from .models import (BLOCK_B, E4, closed_loop_blocks, modal_block, modal_description,
                      pd_block_gain, pd_gain_matrix, satellite_major_permutation,
                      symmetric_coupling)
@@ -467,7 +467,8 @@ class Certificate:
         return out
 
     # -------------------------------------------------------------- verify
-    def verify(self, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
+    def verify(self, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS,
+               max_vertices=MAX_VERTICES, max_vertex_entries=MAX_VERTEX_ENTRIES):
         """Re-check the certificate with numpy; return True or raise.
 
         Every field is checked against :mod:`.schema` first (see
@@ -477,9 +478,10 @@ class Certificate:
 
         Parameters
         ----------
-        max_dense_states, max_modal_sats : int
-            Size limits (dense states, modal satellites) above which the file is
-            refused before anything large is built. The modal check is O(N) in memory
+        max_dense_states, max_modal_sats, max_vertices, max_vertex_entries : int
+            Size limits (dense states, modal satellites, dense vertices, entries of
+            all dense vertices' A and B) above which the file is refused before
+            anything large is built. The modal check is O(N) in memory
             (time O(L^2) per chain of L satellites); a connected component of its link
             graph that is not a chain is checked densely, up to ``max_dense_states``
             satellites.
@@ -503,7 +505,8 @@ class Certificate:
         # a shallow view of the fields (asdict would deep-copy every array and list)
         data = _jsonable({f.name: getattr(self, f.name) for f in fields(self)}, strict=False)
         data["format"] = FORMAT
-        c = parse_claim(data, max_dense_states, max_modal_sats)
+        c = parse_claim(data, max_dense_states, max_modal_sats, max_vertices,
+                        max_vertex_entries)
         _check_header(c)
         h = model_hash(data["models"] if c.form == "dense" else None,
                        data["modal"] if c.form == "modal" else None, data["problem"])
@@ -548,7 +551,8 @@ class Certificate:
         return _jsonable(out)
 
     @classmethod
-    def from_dict(cls, data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
+    def from_dict(cls, data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS,
+                  max_vertices=MAX_VERTICES, max_vertex_entries=MAX_VERTEX_ENTRIES):
         """Rebuild from :meth:`to_dict` output; the schema is checked, the claim is not
         (call :meth:`verify`). ``margins`` are not read: verify() recomputes them.
 
@@ -559,7 +563,7 @@ class Certificate:
         """
         if not isinstance(data, dict):
             raise CertificateError("not a certificate (a JSON object expected)")
-        parse_claim(data, max_dense_states, max_modal_sats)
+        parse_claim(data, max_dense_states, max_modal_sats, max_vertices, max_vertex_entries)
         data = {k: v for k, v in data.items() if k != "format"}
         data["P"] = np.asarray(data["P"], float)
         data["K"] = np.asarray(data["K"], float)
@@ -1034,7 +1038,8 @@ def _jsonable(o, strict=True):
 
 
 def verify_file(path, max_bytes=MAX_FILE_BYTES, max_dense_states=MAX_DENSE_STATES,
-                max_modal_sats=MAX_MODAL_SATS):
+                max_modal_sats=MAX_MODAL_SATS, max_vertices=MAX_VERTICES,
+                max_vertex_entries=MAX_VERTEX_ENTRIES):
     """Load a certificate file and verify it; returns the :class:`Certificate`.
 
     The library entry point of ``momex verify``.
@@ -1047,7 +1052,8 @@ def verify_file(path, max_bytes=MAX_FILE_BYTES, max_dense_states=MAX_DENSE_STATE
         Anything else: a file that is not a certificate, breaks the schema, or fails a
         check. No other exception escapes.
     """
-    limits = {"max_dense_states": max_dense_states, "max_modal_sats": max_modal_sats}
+    limits = {"max_dense_states": max_dense_states, "max_modal_sats": max_modal_sats,
+              "max_vertices": max_vertices, "max_vertex_entries": max_vertex_entries}
     cert = Certificate.load(path, max_bytes, **limits)
     cert.verify(**limits)
     return cert

@@ -45,6 +45,10 @@ STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurat
 #: default size limits (dense: states of the checked matrices; modal: satellites)
 MAX_DENSE_STATES = 2000
 MAX_MODAL_SATS = 100_000
+#: dense vertices: at most this many, and at most this many entries of A and B in all
+#: (vertices x (m^2 + m k)), checked from P's and K's shapes before a vertex is built
+MAX_VERTICES = 1000
+MAX_VERTEX_ENTRIES = 20_000_000
 MAX_INT_DIGITS = 15
 #: deepest nesting of objects and lists accepted in a field (stats, margins, problem,
 #: ...); the deepest genuine field (stats) is 3 levels. Deeper input would exhaust
@@ -253,7 +257,8 @@ class Claim:
     spectral_abscissa: float
 
 
-def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
+def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS,
+                max_vertices=MAX_VERTICES, max_vertex_entries=MAX_VERTEX_ENTRIES):
     """Check the schema of a certificate's JSON form and return its :class:`Claim`.
 
     Raises
@@ -277,7 +282,8 @@ def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODA
     form = string(data["form"], "form", FORMS)
     _informational(data)
     if form == "dense":
-        P, K, models, modal, t0, d = _dense_parts(data, max_dense_states)
+        P, K, models, modal, t0, d = _dense_parts(data, max_dense_states, max_vertices,
+                                                  max_vertex_entries)
         N = None
     else:
         P, K, models, modal, t0, d = _modal_parts(data, max_modal_sats)
@@ -315,7 +321,8 @@ def _informational(data):
             raise CertificateError(f"{name} = {_show(data[name])}: must be a JSON object")
 
 
-def _dense_parts(data, max_states):
+def _dense_parts(data, max_states, max_vertices=MAX_VERTICES,
+                 max_entries=MAX_VERTEX_ENTRIES):
     if data["modal"] not in ({}, None):
         raise CertificateError("modal: a dense certificate carries no modal data (must be {})")
     models = data["models"]
@@ -330,6 +337,15 @@ def _dense_parts(data, max_states):
     if P.shape != (m, m) or m == 0:
         raise CertificateError(f"P has shape {P.shape}: must be square and non-empty")
     K = array(data["K"], "K", 2, (None, m))
+    nv = len(models)
+    if nv > max_vertices:
+        raise CertificateError(f"models has {nv} vertices: above the limit of {max_vertices} "
+                               f"(raise max_vertices to check it)")
+    entries = nv * m * (m + K.shape[0])
+    if entries > max_entries:
+        raise CertificateError(f"models: {nv} vertices of {m} states and {K.shape[0]} inputs "
+                               f"are {entries} entries of A and B, above the limit of "
+                               f"{max_entries} (raise max_vertex_entries to check them)")
     out = []
     for k, v in enumerate(models):
         keys(v, f"models[{k}]", ("A", "B"))
