@@ -283,3 +283,28 @@ def test_d_vertex_count_limit(tmp_path):
     p2 = tmp_path / "small.json"
     p2.write_text(json.dumps(small))
     verify_file(p2, max_vertices=50, max_vertex_entries=300)
+
+
+# ------------------------------------------------------------------ A2: subnormal masses
+@pytest.mark.parametrize("method", ["lmi", "modal"])
+def test_a2_subnormal_masses_refused(method, tmp_path):
+    # 'momex certify' on 2 satellites of 1e-320 kg wrote a VALID file whose coupling had
+    # underflowed (claimed decay above the true one); the rebuild now refuses the masses
+    eq = _pair()
+    d = certify(eq, 13.5 * eq.n**2, 1e-3, method=method).to_dict()
+    d["problem"]["masses_kg"] = [1e-320, 1e-320]
+    d["problem"]["alpha_N"] = [0.0]
+    if method == "modal":
+        d["modal"]["masses"] = [1e-320, 1e-320]
+    p = tmp_path / "tiny.json"
+    p.write_text(json.dumps(_rehash(d)))
+    with pytest.raises(CertificateError, match=r"problem: not an equilibrium: masses\[0\] = "
+                                               r"1e-320 kg: its force scale .* underflow"):
+        verify_file(p)
+
+
+def test_a2_subnormal_masses_robust_vertex_refused():
+    eqs = [_pair(), mx.chain_equilibrium([1100.0, 1000.0], [10.0], ORBIT)]
+    d = mx.certify_robust(eqs, 1.5 * max(map(mx.critical_gain, eqs)), 2 * eqs[0].n).to_dict()
+    d["problem"]["vertices"][1]["masses_kg"] = [1e-320, 1000.0]
+    _check(_rehash(d), r"problem.vertices\[1\]: not an equilibrium: masses\[0\] = 1e-320 kg")
