@@ -308,3 +308,17 @@ def test_a2_subnormal_masses_robust_vertex_refused():
     d = mx.certify_robust(eqs, 1.5 * max(map(mx.critical_gain, eqs)), 2 * eqs[0].n).to_dict()
     d["problem"]["vertices"][1]["masses_kg"] = [1e-320, 1000.0]
     _check(_rehash(d), r"problem.vertices\[1\]: not an equilibrium: masses\[0\] = 1e-320 kg")
+
+
+def test_a3_semisimple_repeated_eigenvalues_verify():
+    # two identical pairs side by side: every eigenvalue is double (and on the axis with
+    # kd = 0) but semisimple; the eigenvector test must let it through
+    parts = [mx.chain_equilibrium([1000.0, 1000.0], [10.0], ORBIT, y=30.0 * k)
+             for k in range(2)]
+    eq = mx.combine_equilibria(parts)
+    for method in ("lmi", "modal"):
+        c = certify(eq, 3 * mx.critical_gain(eq), 0.0, method=method)
+        assert c.kind == "lyapunov" and c.verify()
+    # and an open-loop model with a semisimple double zero: A = 0 (x' = 0, bounded)
+    d = _as_lyapunov(_model_cert(), np.zeros((2, 2)), np.eye(2))
+    Certificate.from_dict(d).verify()

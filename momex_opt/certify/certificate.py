@@ -789,7 +789,14 @@ def _semisimple_on_axis(w, V, name):
                                f"refused")
     rho = np.abs(w).max(axis=1)
     tol = AXIS_RTOL * np.where(rho > 0, rho, 1.0)
-    for b in range(w.shape[0]):
+    if w.shape[1] <= 16:    # many small blocks (modal): only those with a close pair
+        on = w.real >= -tol[:, None]
+        close = np.abs(w[:, :, None] - w[:, None, :]) <= tol[:, None, None]
+        close &= on[:, :, None] & on[:, None, :] & ~np.eye(w.shape[1], dtype=bool)[None]
+        todo = np.nonzero(close.any(axis=(1, 2)))[0]
+    else:
+        todo = range(w.shape[0])
+    for b in todo:
         on = np.nonzero(w[b].real >= -tol[b])[0]
         if on.size < 2:
             continue
