@@ -322,3 +322,12 @@ def test_a3_semisimple_repeated_eigenvalues_verify():
     # and an open-loop model with a semisimple double zero: A = 0 (x' = 0, bounded)
     d = _as_lyapunov(_model_cert(), np.zeros((2, 2)), np.eye(2))
     Certificate.from_dict(d).verify()
+
+
+def test_lone_satellite_modal_certificate_verifies():
+    # found on the way: one satellite (no links) made the modal rebuild compare links of
+    # shape (0,) with the file's (0, 2) and refuse a genuine certificate
+    eq = mx.chain_equilibrium([1000.0], [], ORBIT)
+    for kd in (0.0, 2 * eq.n):
+        c = certify(eq, 10 * eq.n**2, kd, method="modal")
+        assert c.verify() and c.kind == ("lyapunov" if kd == 0 else "exponential")

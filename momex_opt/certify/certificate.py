@@ -684,6 +684,7 @@ def _model_of_record(c):
     if c.form == "modal":
         eq = c.formations[0]
         want = {k: np.asarray(v, float) for k, v in modal_description(eq).items()}
+        want["links"] = want["links"].reshape(-1, 2)     # (0, 2) for a lone satellite
         got = c.modal
         same = (got["masses"].shape == want["masses"].shape
                 and np.array_equal(got["masses"], want["masses"])
