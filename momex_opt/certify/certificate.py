@@ -7,6 +7,9 @@ or, with ``kind="lyapunov"``, only ``V' <= 0`` within a stated tolerance: a nume
 non-strict certificate cannot exclude an eigenvalue a rounding error to the right of
 the imaginary axis, so what it states is ``V(t) <= V(0) exp(g t)`` with the reported
 ``growth_bound`` g (1/s, typically 1e-14 1/s: bounded over any mission, no decay rate).
+A Lyapunov certificate also claims that no eigenvalue on the imaginary axis is
+defective (no secular drift): verify refuses a closed loop whose repeated on-axis
+eigenvalue has numerically parallel eigenvectors (:func:`_semisimple_on_axis`).
 
 :meth:`Certificate.verify` recomputes everything from the stored numbers with plain
 numpy linear algebra and raises :class:`CertificateError` when a check fails; the
@@ -41,10 +44,13 @@ certificate can honestly say.
 """
 
 from dataclasses import dataclass, field, fields, asdict
+import errno
 import hashlib
 import json
 import math
+import os
 from pathlib import Path
+import stat
 
 import numpy as np
 
@@ -53,8 +59,8 @@ from ..formation import Equilibrium
 from ..linear import inplane_matrices
 from ..orbit import Orbit
 from ..results import write_atomic
-from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, STATUSES,
-                     is_number, loads, parse_claim)
+from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, MAX_VERTICES,
+                     MAX_VERTEX_ENTRIES, STATUSES, check_depth, is_number, loads, parse_claim)
 from .models import (BLOCK_B, E4, closed_loop_blocks, modal_block, modal_description,
                      pd_block_gain, pd_gain_matrix, satellite_major_permutation,
                      symmetric_coupling)
@@ -68,8 +74,19 @@ MODEL_RTOL = 1e-12
 SPECTRUM_RTOL = 1e-9
 #: a Lyapunov certificate's growth bound g must be <= GROWTH_RTOL x spectral radius
 GROWTH_RTOL = 1e-3
+#: Lyapunov: eigenvalues with Re >= -AXIS_RTOL x spectral radius are "on the axis", and
+#: two of them closer than AXIS_RTOL x spectral radius are one repeated eigenvalue ...
+AXIS_RTOL = 1e-6
+#: ... which must be semisimple: its computed unit eigenvectors v_i, v_j must have
+#: 1 - |v_i^H v_j| >= DEFECT_TOL (sigma_min [v_i v_j] >= ~1e-6); a Jordan block gives
+#: (numerically) parallel eigenvectors and secular, polynomial drift
+DEFECT_TOL = 1e-12
 #: largest certificate file read by default, bytes
 MAX_FILE_BYTES = 256 * 2**20
+#: largest ``m max|A| max|P|`` (after P's power-of-two normalization, nondimensional)
+#: accepted: above it a product in the residual, a norm or a tolerance can overflow
+#: to inf, and every comparison against an infinite tolerance would pass
+OVERFLOW_LIMIT = 1e300
 
 
 def _arr(x):
@@ -141,10 +158,46 @@ def _gamma(k):
 
 def _pow2_normalize(X):
     """X scaled by an exact power of two to norm ~1 (definiteness is unchanged)."""
-    nx = float(np.linalg.norm(X))
+    nx = _norm(X)
     if not (math.isfinite(nx) and nx > 0):
         raise CertificateError("P is zero, subnormal or not finite")
     return X * 2.0 ** -round(math.log2(nx))
+
+
+def _norm(X, ord=None):
+    """``np.linalg.norm`` without intermediate overflow (exact power-of-two prescaling)."""
+    X = np.asarray(X, float)
+    s = float(np.abs(X).max(initial=0.0))
+    if not (s > 0 and math.isfinite(s)):
+        return s
+    p = 2.0 ** -round(math.log2(s))
+    return float(np.linalg.norm(X * p, ord)) / p
+
+
+def _norms(X):
+    """Frobenius norms of a stack of matrices (N, a, b), without intermediate overflow."""
+    s = np.abs(X).max(axis=(1, 2))
+    p = 2.0 ** -np.round(np.log2(np.where((s > 0) & np.isfinite(s), s, 1.0)))
+    return np.linalg.norm(X * p[:, None, None], axis=(1, 2)) / p
+
+
+def _overflow_guard(name, An, Pn, sn=0.0):
+    """Refuse when ``m max|A| max|P|`` (or ``m |s| max|P|``) exceeds :data:`OVERFLOW_LIMIT`."""
+    m = An.shape[-1]
+    top = m * (float(np.abs(An).max(initial=0.0)) + abs(sn)) * float(np.abs(Pn).max(initial=0.0))
+    if not top <= OVERFLOW_LIMIT:
+        raise CertificateError(f"{name}: entries too large: m (max|A| + |sigma t0|) max|P| = "
+                               f"{top:.3e} > {OVERFLOW_LIMIT:g} (nondimensional, P normalized):"
+                               f" the residual and its tolerances would overflow, refused")
+
+
+def _finite_margins(margins):
+    """Every margin, tolerance and norm must be finite (an inf tolerance passes anything)."""
+    bad = sorted(k for k, v in margins.items() if is_number(v) and not math.isfinite(v))
+    if bad:
+        raise CertificateError(f"non-finite margins {bad}: the numbers of the certificate "
+                               f"overflow the check, refused")
+    return margins
 
 
 def _no_tiny(name, X):
@@ -209,8 +262,10 @@ def _check_lmi_normwise(Pn, Ans, sn, kind, Abounds):
     m = Pn.shape[0]
     Pn = _pow2_normalize(Pn)       # the LMI is homogeneous in P
     _no_tiny("P", Pn)
+    for k, An in enumerate(Ans):
+        _overflow_guard(f"closed loop {k}", An, Pn, sn)
     evp = np.linalg.eigvalsh(Pn)
-    nP = float(np.linalg.norm(Pn))
+    nP = _norm(Pn)
     tol_p = 16 * m * EPS * nP
     if not evp[0] > tol_p:
         raise CertificateError(f"P is not positive definite: min eig {evp[0]:.3e} <= "
@@ -221,10 +276,13 @@ def _check_lmi_normwise(Pn, Ans, sn, kind, Abounds):
         R = An.T @ Pn + Pn @ An + 2 * sn * Pn
         R = 0.5 * (R + R.T)
         lam = float(np.linalg.eigvalsh(R)[-1])
-        tr = 16 * m * EPS * (2 * float(np.linalg.norm(An)) + 2 * abs(sn)) * nP
+        tr = 16 * m * EPS * (2 * _norm(An) + 2 * abs(sn)) * nP
         if Abounds is not None:
             tr += 2 * float(evp[-1]) * float(Abounds[k])
-        tl = LYAPUNOV_RTOL * float(np.linalg.norm(An, 2)) * float(evp[-1])
+        tl = LYAPUNOV_RTOL * _norm(An, 2) * float(evp[-1])
+        if not (math.isfinite(lam) and math.isfinite(tr) and math.isfinite(tl)):
+            raise CertificateError(f"vertex {k}: the residual or its tolerance is not finite "
+                                   f"(overflow), refused")
         if kind == "exponential" and not lam < -tr:
             raise CertificateError(
                 f"vertex {k}: LMI residual A^T P + P A + 2 sigma P is not negative definite: "
@@ -235,13 +293,13 @@ def _check_lmi_normwise(Pn, Ans, sn, kind, Abounds):
                 f"{tl:.3e} (= {LYAPUNOV_RTOL:g} ||A||_2 ||P||_2, nondimensional)")
         if lam + tr > worst + tol_r or k == 0:
             worst, tol_r, tol_l = lam, tr, tl
-    return {"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
+    return _finite_margins({"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
             "cond_P": float(evp[-1] / evp[0]), "max_eig_residual": worst,
             "tol_P": tol_p, "tol_residual": tol_r if kind == "exponential" else tol_l,
             "residual_margin": (-worst - tol_r) if kind == "exponential" else (tol_l - worst),
             # V(t) <= V(0) exp(g t): the residual plus its rounding bound over min eig P
             "growth_bound_nd": (max(worst + tol_r, 0.0) / (float(evp[0]) - tol_p)
-                                if kind == "lyapunov" else 0.0)}
+                                if kind == "lyapunov" else 0.0)})
 
 
 def _check_lmi_scaled(Pn, Ans, sn, Aerr):
@@ -265,8 +323,10 @@ def _check_lmi_scaled(Pn, Ans, sn, Aerr):
     g = 2.0 ** -np.round(0.5 * np.log2(dp))
     Ps = Pn * g[:, None] * g[None, :]
     _no_tiny("P (diagonally scaled)", Ps)
+    for k, An in enumerate(Ans):
+        _overflow_guard(f"closed loop {k}", An, Pn, sn)
     evp = np.linalg.eigvalsh(Ps)
-    nP = float(np.linalg.norm(Ps))
+    nP = _norm(Ps)
     tol_p = 16 * m * EPS * nP
     if not evp[0] > tol_p:
         raise CertificateError(f"P (diagonally scaled) is not positive definite: min eig "
@@ -287,16 +347,19 @@ def _check_lmi_scaled(Pn, Ans, sn, Aerr):
         hh = h[:, None] * h[None, :]
         Rs, Es = R * hh, E * hh
         lam = float(np.linalg.eigvalsh(Rs)[-1])
-        tr = float(np.linalg.norm(Es)) + 16 * m * EPS * float(np.linalg.norm(Rs))
+        tr = _norm(Es) + 16 * m * EPS * _norm(Rs)
+        if not (math.isfinite(lam) and math.isfinite(tr)):
+            raise CertificateError(f"vertex {k}: the scaled residual or its bound is not "
+                                   f"finite (overflow), refused")
         if not lam < -tr:
             raise CertificateError(f"vertex {k}: diagonally scaled residual max eig "
                                    f"{lam:.3e} >= -{tr:.3e} (componentwise rounding bound)")
         if -lam - tr < margin:
             worst, tol_w, margin = lam, tr, -lam - tr
-    return {"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
+    return _finite_margins({"min_eig_P": float(evp[0]), "max_eig_P": float(evp[-1]),
             "cond_P": float(evp[-1] / evp[0]), "max_eig_residual": worst,
             "tol_P": tol_p, "tol_residual": tol_w, "residual_margin": margin,
-            "growth_bound_nd": 0.0, "test": "componentwise, diagonally scaled"}
+            "growth_bound_nd": 0.0, "test": "componentwise, diagonally scaled"})
 
 
 # ------------------------------------------------------------------ the object
@@ -404,7 +467,8 @@ class Certificate:
         return out
 
     # -------------------------------------------------------------- verify
-    def verify(self, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
+    def verify(self, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS,
+               max_vertices=MAX_VERTICES, max_vertex_entries=MAX_VERTEX_ENTRIES):
         """Re-check the certificate with numpy; return True or raise.
 
         Every field is checked against :mod:`.schema` first (see
@@ -414,9 +478,10 @@ class Certificate:
 
         Parameters
         ----------
-        max_dense_states, max_modal_sats : int
-            Size limits (dense states, modal satellites) above which the file is
-            refused before anything large is built. The modal check is O(N) in memory
+        max_dense_states, max_modal_sats, max_vertices, max_vertex_entries : int
+            Size limits (dense states, modal satellites, dense vertices, entries of
+            all dense vertices' A and B) above which the file is refused before
+            anything large is built. The modal check is O(N) in memory
             (time O(L^2) per chain of L satellites); a connected component of its link
             graph that is not a chain is checked densely, up to ``max_dense_states``
             satellites.
@@ -432,10 +497,16 @@ class Certificate:
             model, PD gains disagree with K, P is not positive definite, or the LMI
             residual fails its (problem-scaled) tolerance; see the module docstring.
         """
+        # nesting first: copying a field nested ~1000 deep would exhaust the recursion
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, np.ndarray):
+                check_depth(v, f.name)
         # a shallow view of the fields (asdict would deep-copy every array and list)
         data = _jsonable({f.name: getattr(self, f.name) for f in fields(self)}, strict=False)
         data["format"] = FORMAT
-        c = parse_claim(data, max_dense_states, max_modal_sats)
+        c = parse_claim(data, max_dense_states, max_modal_sats, max_vertices,
+                        max_vertex_entries)
         _check_header(c)
         h = model_hash(data["models"] if c.form == "dense" else None,
                        data["modal"] if c.form == "modal" else None, data["problem"])
@@ -445,10 +516,13 @@ class Certificate:
         models, modal = _model_of_record(c)
         _check_gains(c)
         try:
-            if c.form == "dense":
-                margins, alpha, rho = _verify_dense(c, models)
-            else:
-                margins, alpha, rho = _verify_modal(c, modal, max_dense_states)
+            # overflow gives inf/nan, which the checks refuse by name (_finite_margins,
+            # _overflow_guard); no warning is needed on the way
+            with np.errstate(over="ignore", invalid="ignore"):
+                if c.form == "dense":
+                    margins, alpha, rho = _verify_dense(c, models)
+                else:
+                    margins, alpha, rho = _verify_modal(c, modal, max_dense_states)
         except CertificateError:
             raise
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as e:
@@ -461,13 +535,24 @@ class Certificate:
 
     # -------------------------------------------------------------- io
     def to_dict(self):
-        """JSON-ready dict (arrays as nested lists)."""
+        """JSON-ready dict (arrays as nested lists).
+
+        Raises
+        ------
+        CertificateError
+            A field nested deeper than :data:`.schema.MAX_NESTING`.
+        """
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, np.ndarray):
+                check_depth(v, f.name)
         out = asdict(self)
         out["format"] = FORMAT
         return _jsonable(out)
 
     @classmethod
-    def from_dict(cls, data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
+    def from_dict(cls, data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS,
+                  max_vertices=MAX_VERTICES, max_vertex_entries=MAX_VERTEX_ENTRIES):
         """Rebuild from :meth:`to_dict` output; the schema is checked, the claim is not
         (call :meth:`verify`). ``margins`` are not read: verify() recomputes them.
 
@@ -478,7 +563,7 @@ class Certificate:
         """
         if not isinstance(data, dict):
             raise CertificateError("not a certificate (a JSON object expected)")
-        parse_claim(data, max_dense_states, max_modal_sats)
+        parse_claim(data, max_dense_states, max_modal_sats, max_vertices, max_vertex_entries)
         data = {k: v for k, v in data.items() if k != "format"}
         data["P"] = np.asarray(data["P"], float)
         data["K"] = np.asarray(data["K"], float)
@@ -504,16 +589,35 @@ class Certificate:
         Raises
         ------
         OSError
-            The path cannot be read.
+            The path cannot be read (missing, no permission, a directory:
+            ``IsADirectoryError``, or a read error such as ``/proc/self/mem``'s EIO).
         CertificateError
-            The file is larger than ``max_bytes``, not UTF-8 JSON, or breaks the schema.
+            The path is not a regular file (a device such as ``/dev/zero``, a FIFO, a
+            socket: refused before any byte is read, and a FIFO's open does not block),
+            the file is larger than ``max_bytes``, not UTF-8 JSON, or breaks the schema.
         """
         path = Path(path)
-        size = path.stat().st_size
-        if size > max_bytes:
-            raise CertificateError(f"{path}: {size} bytes, above the limit of {max_bytes} "
+        # O_NONBLOCK: opening a FIFO without a writer would otherwise block for ever
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        try:
+            st = os.fstat(fd)
+            if stat.S_ISDIR(st.st_mode):
+                raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+            if not stat.S_ISREG(st.st_mode):
+                raise CertificateError(f"{path}: not a regular file (a device, pipe or "
+                                       f"socket): refused before reading")
+            if st.st_size > max_bytes:
+                raise CertificateError(f"{path}: {st.st_size} bytes, above the limit of "
+                                       f"{max_bytes} (raise max_bytes to read it)")
+        except BaseException:
+            os.close(fd)
+            raise
+        with open(fd, "rb", closefd=True) as fh:
+            raw = fh.read(max_bytes + 1)   # files that misreport their size (/proc)
+        if len(raw) > max_bytes:
+            raise CertificateError(f"{path}: more than {max_bytes} bytes, above the limit "
                                    f"(raise max_bytes to read it)")
-        return cls.from_dict(loads(path.read_bytes(), str(path)), **limits)
+        return cls.from_dict(loads(raw, str(path)), **limits)
 
     def summary(self):
         """Short text: kind, rate, abscissa, status, margins; solver and time are
@@ -580,6 +684,7 @@ def _model_of_record(c):
     if c.form == "modal":
         eq = c.formations[0]
         want = {k: np.asarray(v, float) for k, v in modal_description(eq).items()}
+        want["links"] = want["links"].reshape(-1, 2)     # (0, 2) for a lone satellite
         got = c.modal
         same = (got["masses"].shape == want["masses"].shape
                 and np.array_equal(got["masses"], want["masses"])
@@ -651,20 +756,80 @@ def _verify_dense(c, models):
                                    f"overflows")
         Ans.append(An)
     Aabs = [(np.abs(A) + np.abs(B) @ np.abs(K)) * D * t0 for A, B in models]
-    Abounds = [_gamma(K.shape[0] + 1) * float(np.linalg.norm(Ab)) for Ab in Aabs]
+    if not all(np.all(np.isfinite(Ab)) for Ab in Aabs):
+        raise CertificateError("the scaled closed loop's rounding bound t0 D^-1 (|A| + |B| "
+                               "|K|) D overflows, refused")
+    Abounds = [_gamma(K.shape[0] + 1) * _norm(Ab) for Ab in Aabs]
     # entrywise: A + B K (k + 1 terms), then the products by d_j / d_i and by t0
     Aerr = [_gamma(K.shape[0] + 4) * Ab for Ab in Aabs]
     margins = check_lmi(Pn, Ans, c.decay_rate * t0, c.kind, Abounds, Aerr)
-    eig = np.concatenate([np.linalg.eigvals(An) for An in Ans])
+    if c.kind == "lyapunov":
+        eig = []
+        for k, An in enumerate(Ans):
+            w, V = np.linalg.eig(An)
+            _semisimple_on_axis(w[None], V[None], f"vertex {k}")
+            eig.append(w)
+        eig = np.concatenate(eig)
+    else:
+        eig = np.concatenate([np.linalg.eigvals(An) for An in Ans])
     return margins, float(eig.real.max()) / t0, float(np.abs(eig).max()) / t0
+
+
+def _semisimple_on_axis(w, V, name):
+    """Lyapunov: refuse a repeated eigenvalue on the imaginary axis that is defective.
+
+    ``w`` (N, m) eigenvalues and ``V`` (N, m, m) unit eigenvectors (columns) of N
+    matrices. Eigenvalues with ``Re >= -AXIS_RTOL rho`` that lie within ``AXIS_RTOL
+    rho`` of each other (rho: the spectral radius of that matrix) must have eigenvectors
+    that are not parallel (``1 - |v_i^H v_j| >= DEFECT_TOL``): a Jordan block there
+    (e.g. a double integrator, or the relative along-track law's drift) makes
+    trajectories grow like t^k, which no Lyapunov (marginal stability) claim allows.
+    """
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(V))):
+        raise CertificateError(f"{name}: the closed loop's eigenvectors are not finite, "
+                               f"refused")
+    rho = np.abs(w).max(axis=1)
+    tol = AXIS_RTOL * np.where(rho > 0, rho, 1.0)
+    if w.shape[1] <= 16:    # many small blocks (modal): only those with a close pair
+        on = w.real >= -tol[:, None]
+        close = np.abs(w[:, :, None] - w[:, None, :]) <= tol[:, None, None]
+        close &= on[:, :, None] & on[:, None, :] & ~np.eye(w.shape[1], dtype=bool)[None]
+        todo = np.nonzero(close.any(axis=(1, 2)))[0]
+    else:
+        todo = range(w.shape[0])
+    for b in todo:
+        on = np.nonzero(w[b].real >= -tol[b])[0]
+        if on.size < 2:
+            continue
+        ws = w[b, on]
+        close = np.abs(ws[:, None] - ws[None, :]) <= tol[b]
+        np.fill_diagonal(close, False)
+        if not close.any():
+            continue
+        Vn = V[b][:, on]
+        Vn = Vn / np.linalg.norm(Vn, axis=0)
+        G = np.abs(Vn.conj().T @ Vn)
+        bad = close & (1 - G < DEFECT_TOL)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            where = f"{name} {b}" if w.shape[0] > 1 else name
+            raise CertificateError(
+                f"{where}: Lyapunov certificate, but the closed loop has a defective "
+                f"(Jordan) eigenvalue {complex(ws[i]):.3e} on the imaginary axis (repeated, "
+                f"parallel eigenvectors): trajectories drift secularly, not bounded "
+                f"(refused)")
 
 
 def _check_spectrum(c, margins, alpha, rho):
     """The recorded spectral abscissa, the rate and the growth bound against eigenvalues.
 
     ``alpha`` and ``rho`` are the recomputed spectral abscissa and spectral radius of
-    the checked closed loop(s), 1/s.
+    the checked closed loop(s), 1/s; both, and every margin, must be finite.
     """
+    if not (math.isfinite(alpha) and math.isfinite(rho)):
+        raise CertificateError(f"the closed loop's eigenvalues overflow (spectral abscissa "
+                               f"{alpha!r}, spectral radius {rho!r} 1/s), refused")
+    _finite_margins(margins)
     tol = SPECTRUM_RTOL * rho
     if c.spectral_abscissa is not None and abs(c.spectral_abscissa - alpha) > tol:
         raise CertificateError(f"spectral_abscissa = {c.spectral_abscissa!r} 1/s: the closed "
@@ -733,7 +898,11 @@ def _verify_modal(c, modal, max_dense_component=MAX_DENSE_STATES):
     Ak, K1n = closed_loop_blocks(c.K, n, lam)
     blocks = _block_check(_modal_P(c.P), Ak, c.decay_rate * c.t0, K1n, lam, delta)
     margins = {**_modal_margins(c.kind, blocks), "eig_error_bound": float(delta)}
-    eig = np.linalg.eigvals(Ak)
+    if c.kind == "lyapunov":
+        eig, V = np.linalg.eig(Ak)
+        _semisimple_on_axis(eig, V, "modal block")
+    else:
+        eig = np.linalg.eigvals(Ak)
     return margins, float(eig.real.max()) * n, float(np.abs(eig).max()) * n
 
 
@@ -781,15 +950,23 @@ def _block_check(P, Ak, sn, K1n, lam, delta):
     """
     a = block_balance(P)
     Pt, At = balanced_blocks(P, Ak, a)
-    nP0 = np.linalg.norm(Pt, axis=(1, 2))
+    nP0 = _norms(Pt)
     if not np.all(np.isfinite(nP0) & (nP0 > 0)) or not np.all(np.isfinite(At)):
         raise CertificateError("modal: a block P_k is zero, or P_k or A_k overflows after "
                                "balancing")
     Pt = Pt * (2.0 ** -np.round(np.log2(nP0)))[:, None, None]   # exact, per block
     _no_tiny("modal P (balanced, per block)", Pt)
     _no_tiny("modal closed-loop blocks (balanced)", At)
+    top = 4 * (np.abs(At).max(axis=(1, 2)) + abs(sn)) * np.abs(Pt).max(axis=(1, 2))
+    big = np.nonzero(~(top <= OVERFLOW_LIMIT))[0]
+    if big.size:
+        k = int(big[0])
+        raise CertificateError(f"modal block {k}: entries too large: m (max|A| + |sigma t0|) "
+                               f"max|P| = {top[k]:.3e} > {OVERFLOW_LIMIT:g} (balanced, "
+                               f"normalized): the residual and its tolerances would "
+                               f"overflow, refused")
     evp = np.linalg.eigvalsh(Pt)                                     # (N, 4)
-    nP = np.linalg.norm(Pt, axis=(1, 2))
+    nP = _norms(Pt)
     badp = np.nonzero(~(evp[:, 0] > 16 * 4 * EPS * nP))[0]
     if badp.size:
         k = int(badp[0])
@@ -797,15 +974,19 @@ def _block_check(P, Ak, sn, K1n, lam, delta):
                                f"(min eig {evp[k, 0]:.3e}, balanced and normalized)")
     R = np.transpose(At, (0, 2, 1)) @ Pt + Pt @ At + 2 * sn * Pt
     evr = np.linalg.eigvalsh(0.5 * (R + np.transpose(R, (0, 2, 1))))[:, -1]
-    nA = np.linalg.norm(At, axis=(1, 2))
+    nA = _norms(At)
     tol_k = 16 * 4 * EPS * (2 * nA + 2 * abs(sn)) * nP
     # rounding of forming A_k itself (cancellation in 3 + lam_k - kp can hide a sign),
     # entrywise |dA| <= gamma_8 (|Acl0| + |lam_k| E4), balanced like A_k
     Aabs = np.abs(modal_block(0.0, 1.0)) + np.abs(BLOCK_B) @ np.abs(K1n)
     Aabs = Aabs[None] + np.abs(lam)[:, None, None] * E4[None]
-    nAabs = np.linalg.norm(balanced_blocks(np.zeros_like(Aabs), Aabs, a)[1], axis=(1, 2))
+    nAabs = _norms(balanced_blocks(np.zeros_like(Aabs), Aabs, a)[1])
     tol_k = tol_k + 2 * evp[:, -1] * _gamma(8) * nAabs
-    slack = 2 * delta * a * np.linalg.norm(Pt[:, :, 2:4], axis=(1, 2)) * (1 + 1e-12)
+    slack = 2 * delta * a * _norms(Pt[:, :, 2:4]) * (1 + 1e-12)
+    if not (np.all(np.isfinite(evr)) and np.all(np.isfinite(tol_k))
+            and np.all(np.isfinite(slack))):
+        raise CertificateError("modal: a block residual, its rounding bound or the coupling-"
+                               "eigenvalue bound is not finite (overflow), refused")
     return {"evp": evp, "evr": evr, "tol_k": tol_k, "slack": slack, "nP": nP, "nA": nA}
 
 
@@ -829,13 +1010,13 @@ def _modal_margins(kind, b):
         raise CertificateError(f"modal: Lyapunov residual of block {j}: max eig {evr[j]:.3e} "
                                f"(+ {slack[j]:.1e} coupling-eigenvalue bound) > {tol_l:.3e}")
     expo = kind == "exponential"
-    return {"min_eig_P": minP, "max_eig_P": maxP,
+    return _finite_margins({"min_eig_P": minP, "max_eig_P": maxP,
             "cond_P": float((evp[:, -1] / evp[:, 0]).max()),
             "max_eig_residual": worst, "tol_P": float(16 * 4 * EPS * b["nP"].max(initial=0.0)),
             "tol_residual": float(tol_k[k] + slack[k]) if expo else tol_l,
             "residual_margin": float(-top_k[k]) if expo else float(tol_l - evr[j] - slack[j]),
             "growth_bound_nd": 0.0 if expo else float(
-                (np.maximum(top_k, 0.0) / evp[:, 0]).max())}
+                (np.maximum(top_k, 0.0) / evp[:, 0]).max())})
 
 
 def _jsonable(o, strict=True):
@@ -865,7 +1046,8 @@ def _jsonable(o, strict=True):
 
 
 def verify_file(path, max_bytes=MAX_FILE_BYTES, max_dense_states=MAX_DENSE_STATES,
-                max_modal_sats=MAX_MODAL_SATS):
+                max_modal_sats=MAX_MODAL_SATS, max_vertices=MAX_VERTICES,
+                max_vertex_entries=MAX_VERTEX_ENTRIES):
     """Load a certificate file and verify it; returns the :class:`Certificate`.
 
     The library entry point of ``momex verify``.
@@ -878,7 +1060,8 @@ def verify_file(path, max_bytes=MAX_FILE_BYTES, max_dense_states=MAX_DENSE_STATE
         Anything else: a file that is not a certificate, breaks the schema, or fails a
         check. No other exception escapes.
     """
-    limits = {"max_dense_states": max_dense_states, "max_modal_sats": max_modal_sats}
+    limits = {"max_dense_states": max_dense_states, "max_modal_sats": max_modal_sats,
+              "max_vertices": max_vertices, "max_vertex_entries": max_vertex_entries}
     cert = Certificate.load(path, max_bytes, **limits)
     cert.verify(**limits)
     return cert

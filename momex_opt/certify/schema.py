@@ -45,7 +45,15 @@ STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurat
 #: default size limits (dense: states of the checked matrices; modal: satellites)
 MAX_DENSE_STATES = 2000
 MAX_MODAL_SATS = 100_000
+#: dense vertices: at most this many, and at most this many entries of A and B in all
+#: (vertices x (m^2 + m k)), checked from P's and K's shapes before a vertex is built
+MAX_VERTICES = 1000
+MAX_VERTEX_ENTRIES = 20_000_000
 MAX_INT_DIGITS = 15
+#: deepest nesting of objects and lists accepted in a field (stats, margins, problem,
+#: ...); the deepest genuine field (stats) is 3 levels. Deeper input would exhaust
+#: Python's recursion limit in copying or hashing it.
+MAX_NESTING = 32
 #: largest orbit radius of a formation, m: about Earth's Hill-sphere radius (1.5e9 m)
 MAX_ORBIT_RADIUS = 1.5e9
 #: relative agreement of the stored mean motion and exchange rate with the radius
@@ -114,6 +122,26 @@ def loads(raw, source="certificate"):
     if not isinstance(data, dict):
         raise CertificateError(f"{source}: not a certificate (a JSON object expected)")
     return data
+
+
+def check_depth(x, name, limit=MAX_NESTING):
+    """Refuse dicts and lists nested more than ``limit`` levels (iterative: no recursion).
+
+    numpy arrays are leaves (their shape is checked where they are read).
+    """
+    stack = [(x, 1)]
+    while stack:
+        o, depth = stack.pop()
+        if isinstance(o, dict):
+            items = o.values()
+        elif isinstance(o, (list, tuple)):
+            items = o
+        else:
+            continue
+        if depth > limit:
+            raise CertificateError(f"{name}: nested more than {limit} levels deep (objects "
+                                   f"and lists): refused")
+        stack.extend((v, depth + 1) for v in items if isinstance(v, (dict, list, tuple)))
 
 
 # ------------------------------------------------------------------ typed leaves
@@ -229,7 +257,8 @@ class Claim:
     spectral_abscissa: float
 
 
-def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS):
+def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODAL_SATS,
+                max_vertices=MAX_VERTICES, max_vertex_entries=MAX_VERTEX_ENTRIES):
     """Check the schema of a certificate's JSON form and return its :class:`Claim`.
 
     Raises
@@ -246,11 +275,15 @@ def parse_claim(data, max_dense_states=MAX_DENSE_STATES, max_modal_sats=MAX_MODA
     if fmt != FORMAT:
         raise CertificateError(f"format = {_show(fmt)}: expected {FORMAT!r}")
     keys(data, "certificate", TOP_KEYS)
+    for name in TOP_KEYS:
+        if name not in ("P", "K", "models"):     # arrays: their ndim is checked
+            check_depth(data[name], name)
     kind = string(data["kind"], "kind", KINDS)
     form = string(data["form"], "form", FORMS)
     _informational(data)
     if form == "dense":
-        P, K, models, modal, t0, d = _dense_parts(data, max_dense_states)
+        P, K, models, modal, t0, d = _dense_parts(data, max_dense_states, max_vertices,
+                                                  max_vertex_entries)
         N = None
     else:
         P, K, models, modal, t0, d = _modal_parts(data, max_modal_sats)
@@ -288,7 +321,8 @@ def _informational(data):
             raise CertificateError(f"{name} = {_show(data[name])}: must be a JSON object")
 
 
-def _dense_parts(data, max_states):
+def _dense_parts(data, max_states, max_vertices=MAX_VERTICES,
+                 max_entries=MAX_VERTEX_ENTRIES):
     if data["modal"] not in ({}, None):
         raise CertificateError("modal: a dense certificate carries no modal data (must be {})")
     models = data["models"]
@@ -303,6 +337,15 @@ def _dense_parts(data, max_states):
     if P.shape != (m, m) or m == 0:
         raise CertificateError(f"P has shape {P.shape}: must be square and non-empty")
     K = array(data["K"], "K", 2, (None, m))
+    nv = len(models)
+    if nv > max_vertices:
+        raise CertificateError(f"models has {nv} vertices: above the limit of {max_vertices} "
+                               f"(raise max_vertices to check it)")
+    entries = nv * m * (m + K.shape[0])
+    if entries > max_entries:
+        raise CertificateError(f"models: {nv} vertices of {m} states and {K.shape[0]} inputs "
+                               f"are {entries} entries of A and B, above the limit of "
+                               f"{max_entries} (raise max_vertex_entries to check them)")
     out = []
     for k, v in enumerate(models):
         keys(v, f"models[{k}]", ("A", "B"))
@@ -461,7 +504,8 @@ def _gains(g, form, K, formations, kind, N):
 
 
 def _relative(g, form, formations, kind, N):
-    """The relative along-track law: only on the formation's own chains and masses."""
+    """The relative along-track law: its fields are checked (the formation's own chains
+    and masses), then it is refused under either kind, each with its reason."""
     if form == "modal":
         raise CertificateError("gains.along_track = 'relative': modal certificates are for "
                                "the absolute law (one block per satellite) only")
@@ -484,4 +528,9 @@ def _relative(g, form, formations, kind, N):
     masses = array(g.get("masses"), "gains.masses", 1, (N,))
     if not np.array_equal(masses, eq.masses):
         raise CertificateError("gains.masses: must be the formation's masses_kg")
-    return {"chains": [list(c) for c in chains], "masses": masses}
+    # certify() refuses the law; verify agrees (after the field checks above, so that a
+    # malformed file is refused by its field): the drift is a defective (Jordan) zero
+    # eigenvalue, positions grow linearly in time, so no Lyapunov claim holds either
+    raise CertificateError("gains.along_track = 'relative': each chain's along-track drift "
+                           "is a defective (Jordan) zero eigenvalue, trajectories are not "
+                           "bounded: no Lyapunov certificate holds (certify refuses this law)")
