@@ -36,7 +36,7 @@ from momex_opt.sim import PDController, dynamics, simulate
 from momex_opt.sim.controllers import SimContext, as_controller
 from momex_opt.sim.frames import reference_initial_state
 from momex_opt.section5 import eq45_case
-from momex_opt.sim.simulate import (DEFAULT_INCLINATION, SimStatus, SimulationResult,
+from momex_opt.sim.simulate import (DEFAULT_INCLINATION, G0, SimStatus, SimulationResult,
                                     _beam_pairs, _pair_index, min_beam_distance,
                                     min_pair_distance)
 

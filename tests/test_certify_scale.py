@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import momex_opt as mx
-from momex_opt.certify import Certificate, CertificateError, NotCertifiable, certify, \
+from momex_opt.certify import CertificateError, NotCertifiable, certify, \
     certify_model
 from momex_opt.certify.certificate import model_hash
 from momex_opt.certify.schema import MAX_MODAL_SATS

@@ -54,13 +54,11 @@ import stat
 
 import numpy as np
 
-from ..exceptions import CertificateError, InputError, MomexError
-from ..formation import Equilibrium
+from ..exceptions import CertificateError, InputError
 from ..linear import inplane_matrices
-from ..orbit import Orbit
 from ..results import write_atomic
-from .schema import (FORMAT, FORMS, KINDS, MAX_DENSE_STATES, MAX_MODAL_SATS, MAX_VERTICES,
-                     MAX_VERTEX_ENTRIES, STATUSES, check_depth, is_number, loads, parse_claim)
+from .schema import (FORMAT, MAX_DENSE_STATES, MAX_MODAL_SATS, MAX_VERTICES,
+                     MAX_VERTEX_ENTRIES, check_depth, is_number, loads, parse_claim)
 from .models import (BLOCK_B, E4, closed_loop_blocks, modal_block, modal_description,
                      pd_block_gain, pd_gain_matrix, satellite_major_permutation,
                      symmetric_coupling)
@@ -455,7 +453,6 @@ class Certificate:
         Pb = np.zeros((4 * N, 4 * N))
         for k in range(N):
             Pb[4 * k:4 * k + 4, 4 * k:4 * k + 4] = self.P[k]
-        T = np.kron(U, np.eye(4))      # xi (mode-major) -> p (satellite-major)
         Tinv = np.kron(U.T, np.eye(4))
         Psat = Tinv.T @ Pb @ Tinv      # in nondimensional, mass-weighted satellite-major
         # x_sat_nd,i = [x, y, x'/n, y'/n]_i ; p = sqrt(m_i) x_sat_nd,i
