@@ -6,6 +6,7 @@ A1 overflow of norms and tolerances to inf; A2 subnormal masses; A3 defective
 (deep nesting, non-regular files, bad arguments); D the number of dense vertices.
 """
 
+import dataclasses
 import json
 import os
 
@@ -331,3 +332,17 @@ def test_lone_satellite_modal_certificate_verifies():
     for kd in (0.0, 2 * eq.n):
         c = certify(eq, 10 * eq.n**2, kd, method="modal")
         assert c.verify() and c.kind == ("lyapunov" if kd == 0 else "exponential")
+
+
+def test_in_memory_non_json_field_refused_by_verify_and_save(tmp_path):
+    # second hostile review: a set placed in stats passed verify() and crashed save()
+    # with a TypeError; verify() now refuses what a JSON file could not hold
+    orbit = mx.Orbit(radius=6800e3)
+    eq = mx.chain_equilibrium([1000.0] * 3, [10.0, 10.0], orbit)
+    c = mx.certify(eq, kp=1.5 * mx.critical_gain(eq), kd=orbit.n)
+    bad = dataclasses.replace(c, stats={"a": {1, 2}})
+    with pytest.raises(CertificateError, match=r"a set in a certificate field"):
+        bad.verify()
+    with pytest.raises(CertificateError, match=r"a set in a certificate field"):
+        bad.save(tmp_path / "c.json")
+    assert not (tmp_path / "c.json").exists()

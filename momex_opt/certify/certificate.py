@@ -7,9 +7,12 @@ or, with ``kind="lyapunov"``, only ``V' <= 0`` within a stated tolerance: a nume
 non-strict certificate cannot exclude an eigenvalue a rounding error to the right of
 the imaginary axis, so what it states is ``V(t) <= V(0) exp(g t)`` with the reported
 ``growth_bound`` g (1/s, typically 1e-14 1/s: bounded over any mission, no decay rate).
-A Lyapunov certificate also claims that no eigenvalue on the imaginary axis is
-defective (no secular drift): verify refuses a closed loop whose repeated on-axis
-eigenvalue has numerically parallel eigenvectors (:func:`_semisimple_on_axis`).
+That bound is all a Lyapunov certificate claims; it holds whatever the
+eigenstructure, and covers any slow drift. verify also refuses a closed loop whose
+repeated on-axis eigenvalue has numerically parallel eigenvectors
+(:func:`_semisimple_on_axis`), i.e. the Jordan blocks floating point can detect
+(coupling above about 1e-5 of the spectral radius); smaller ones are left to ``g``
+(docs/certificate_format.md).
 
 :meth:`Certificate.verify` recomputes everything from the stored numbers with plain
 numpy linear algebra and raises :class:`CertificateError` when a check fails; the
@@ -1039,6 +1042,9 @@ def _jsonable(o, strict=True):
         return bool(o)
     if strict and isinstance(o, float) and not math.isfinite(o):
         raise CertificateError(f"non-finite number {o} in a certificate")
+    if o is not None and not isinstance(o, (str, int, float, bool)):
+        raise CertificateError(f"a {type(o).__name__} in a certificate field: JSON holds "
+                               f"numbers, strings, booleans, null, lists and objects only")
     return o
 
 
