@@ -263,6 +263,33 @@ def test_centre_of_mass_off_reference(leo):
         mx.dispersed_pairs([0.0], [1.0], [-1.0], 1.0, leo, masses_lower=3.0)
 
 
+@pytest.mark.parametrize("factor, accepted", [(0.5, True), (0.9, True), (1.1, False), (2.0, False)])
+def test_centre_of_mass_tolerance_both_sides(leo, factor, accepted):
+    # The documented rule: sum m_i z_i = 0 (Eq. 9, 15) up to a relative 1e-9 of the
+    # largest |z|. The paper pair z = (10, -100) m, m = (1000, 100) kg has its centre
+    # of mass exactly on the reference; moving z1 by delta moves it by
+    # 1000 delta / 1100. Here the largest |z| is 100 m, so the tolerance is 1e-7 m.
+    m = [1000.0, 100.0]
+    tol = 1e-9 * 100.0
+    delta = factor * tol * 1100.0 / 1000.0
+    z = [10.0 + delta, -100.0]
+    zc = (m[0] * z[0] + m[1] * z[1]) / (m[0] + m[1])
+    assert zc == pytest.approx(factor * tol, rel=1e-6)
+    if accepted:
+        eq = mx.chain_equilibrium_from_positions(m, z, leo)
+        # built from the separation, re-centred on the reference: z - zc, within the
+        # tolerance of the positions given
+        np.testing.assert_allclose(eq.positions[:, 2], np.array(z) - zc, rtol=0, atol=1e-12)
+        assert np.abs(eq.positions[:, 2] - z).max() < tol
+        # Eq. (18): alpha_12 = n^2 m1 z1 (the pair's tether tension)
+        n = mean_motion(6800e3)
+        assert float(eq.alpha[0]) == pytest.approx(n**2 * m[0] * (z[0] - zc), rel=1e-9)
+    else:
+        with pytest.raises(InfeasibleEquilibriumError, match=r"z: centre of mass at z = ") as err:
+            mx.chain_equilibrium_from_positions(m, z, leo)
+        assert err.value.reason == "center_of_mass"
+
+
 def test_along_track_offset_in_linked_pair(leo):
     # Eq. (11)-(12): a linked pair with z offsets must have y1 = y2.
     pos = [[0, 0.0, 1.0], [0, 5.0, -1.0]]

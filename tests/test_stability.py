@@ -299,6 +299,36 @@ def test_relative_along_track_two_craft(paper_pair):
     assert drift_free(0.96875, 0.3).real.max() > 1e-4
 
 
+def test_relative_along_track_without_links(leo):
+    # No link: every satellite is its own chain, so under the relative law each one is a
+    # chain centroid whose y drift is set aside and whose x is s^2 + kd s + kp + n^2
+    # (variant after Eq. 28): stable iff kp > -n^2, whatever the masses. The generic
+    # lambda_max + 3 n^2 (= 3 n^2 here) would contradict stable_gains.
+    eq = mx.solve_equilibrium([100.0, 300.0, 50.0], [[0, 0, 0], [0, 10.0, 0], [0, -25.0, 0]],
+                              [], leo)
+    n = eq.n
+    assert eq.links.shape[0] == 0 and len(eq.chains()) == eq.nsats == 3
+    assert mx.critical_gain(eq, along_track="relative") == pytest.approx(-n**2, rel=1e-15)
+    assert mx.critical_gain(eq) == pytest.approx(3 * n**2, rel=1e-15)      # absolute law
+    for kd in (0.0, 0.3 * n):
+        sets = np.array(mx.stable_gains(eq, kd=kd, along_track="relative")) / n**2
+        np.testing.assert_allclose(sets, [[-1.0, np.inf]], rtol=1e-15)
+    # the consistent reference: eigenvalues of the 12-state model, the 3 y drifts (a
+    # double zero each, s^2) set aside; x then has roots of s^2 + kd s + (K + 1) n^2
+    kd = 0.3
+    for K, stable in ((-0.99, True), (-0.5, True), (2.0, True), (-1.01, False), (-2.0, False)):
+        A = mx.inplane_matrices(eq, K * n**2, kd * n, along_track="relative")[0]
+        s = eigs_nd(A, n)
+        s = s[np.argsort(np.abs(s))]
+        assert np.abs(s[:6]).max() < 1e-6
+        x_roots = np.roots([1.0, kd, K + 1.0])
+        ref = np.repeat(x_roots, 3)
+        for part in (np.real, np.imag):    # triple roots: compare the parts as sorted sets
+            np.testing.assert_allclose(np.sort(part(s[6:])), np.sort(part(ref)), atol=1e-9)
+        assert (s[6:].real.max() < -1e-4) == stable, K
+        assert (s[6:].real.max() > 1e-4) == (not stable), K
+
+
 def test_negative_kd_never_stable(paper_pair):
     # s^3 coefficient 2 kd < 0: no block is Hurwitz (Routh's necessary condition).
     n = paper_pair.n
