@@ -8,6 +8,8 @@ import pytest
 import momex_opt as mx
 from momex_opt.problems import load_problem
 
+from conftest import mean_motion
+
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = sorted((ROOT / "problems").glob("*.toml"))
 
@@ -62,6 +64,22 @@ kind = "chain"
 masses = [1000.0, 100.0]
 z = [10.0, -100.0]
 """
+
+
+def test_si_gains_are_kept_and_agree_with_kp_n2(tmp_path):
+    # Units (module docstring): kp in 1/s^2 is taken as given; kp_n2 is in units of n^2.
+    # The reference n is Kepler's third law for r = 6800 km with WGS-84 mu, typed here.
+    n = mean_motion(6800e3)
+    kp_n2 = [4.01, 3.99, 8.0]
+    si = [k * n**2 for k in kp_n2]                      # ~1e-6 1/s^2
+    p_si = load_problem(_write(tmp_path, GOOD + f"[control]\nkp = {si!r}\nkd = 2.5e-4\n"))
+    assert p_si.kp == pytest.approx(si, rel=1e-15)      # not multiplied by n^2 again
+    assert p_si.kd == 2.5e-4
+    (tmp_path / "n2").mkdir()
+    p_n2 = load_problem(_write(tmp_path / "n2", GOOD + f"[control]\nkp_n2 = {kp_n2!r}\n"))
+    # the same gains either way, to the round-off of n (rel ~1e-15)
+    np.testing.assert_allclose(p_n2.kp, p_si.kp, rtol=1e-13)
+    np.testing.assert_allclose(np.array(p_si.kp) / p_si.orbit.n**2, kp_n2, rtol=1e-13)
 
 
 @pytest.mark.parametrize("text, field", [
