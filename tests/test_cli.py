@@ -7,6 +7,8 @@ import pytest
 
 from momex_opt.cli import main
 
+from conftest import mean_motion
+
 ROOT = Path(__file__).resolve().parents[1]
 EQ45 = str(ROOT / "problems" / "eq45_two_craft.toml")
 EQ47 = str(ROOT / "problems" / "eq47_five_craft.toml")
@@ -32,7 +34,23 @@ def test_equilibrium_json_reports_alpha(capsys):
 def test_equilibrium_table(capsys):
     assert main(["equilibrium", EQ45]) == 0
     out = capsys.readouterr().out
-    assert "alpha N" in out and "0.0126768" in out
+    assert "alpha N" in out
+    # The printed figures derived, not copied: Eq. (10) alpha_12 = m1 n^2 z1 with
+    # m1 = 1000 kg, z1 = 10 m (Eq. 45) and n from Kepler's third law at r = 6800 km.
+    lines = out.splitlines()
+    head = next(k for k, line in enumerate(lines) if line.split()[:1] == ["link"])
+    assert lines[head].split() == ["link", "i", "j", "d", "m", "alpha", "N", "alpha", "uN"]
+    row = lines[head + 2].split()
+    assert row[:3] == ["0", "0", "1"]
+    d, a_N, a_uN = (float(v) for v in row[3:])
+    alpha = 1000.0 * mean_motion(6800e3) ** 2 * 10.0
+    assert d == pytest.approx(110.0, rel=1e-12)                 # z1 - z2
+    assert a_N == pytest.approx(alpha, rel=5e-6)                # printed to 6 digits
+    assert a_uN == pytest.approx(alpha * 1e6, rel=1e-8)         # printed to 4 decimals
+    # satellite rows: mass and z of Eq. (45)
+    sats = next(k for k, line in enumerate(lines) if line.split()[:1] == ["sat"])
+    rows = [lines[sats + 2 + i].split() for i in range(2)]
+    assert [(float(r[1]), float(r[4])) for r in rows] == [(1000.0, 10.0), (100.0, -100.0)]
 
 
 def test_stability_json_five_craft(capsys):

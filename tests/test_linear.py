@@ -101,6 +101,30 @@ def test_inplane_statespace(five_craft):
     A, B = mx.inplane_matrices(five_craft, kp=13.5 * five_craft.n**2, kd=0.1 * five_craft.n)
     np.testing.assert_array_equal(sys.A, A)
     np.testing.assert_array_equal(sys.B, B)
+    # Independent reference, Eq. (34) written out satellite by satellite. Five 1000 kg
+    # craft at z = 20, 10, 0, -10, -20 m (Eq. 47), d = 10 m: Eq. (18) alpha_k =
+    # n^2 sum_{j<=k} m_j z_j = (2, 3, 3, 2) 1e4 n^2 N, so psi_k = alpha_k / (m d) =
+    # (2, 3, 3, 2) n^2 and G (row i: sum of adjacent psi on the diagonal, -psi off it).
+    n = five_craft.n
+    kp, kd = 13.5 * n**2, 0.1 * n
+    np.testing.assert_allclose(five_craft.alpha, np.array([2, 3, 3, 2]) * 1e4 * n**2, rtol=1e-12)
+    G = n**2 * np.array([[2, -2, 0, 0, 0], [-2, 5, -3, 0, 0], [0, -3, 6, -3, 0],
+                         [0, 0, -3, 5, -2], [0, 0, 0, -2, 2]], dtype=float)
+    ref = np.zeros((4 * N, 4 * N))
+    for i in range(N):
+        x, y, vx, vy = 2 * i, 2 * i + 1, 2 * N + 2 * i, 2 * N + 2 * i + 1
+        ref[x, vx] = ref[y, vy] = 1.0                          # q' = v
+        for j in range(N):                                     # exchange-force coupling
+            ref[vx, 2 * j] += G[i, j]
+            ref[vy, 2 * j + 1] += G[i, j]
+        ref[vx, x] += 3 * n**2 - kp                            # tidal term, PD law Eq. (28)
+        ref[vy, y] += -kp
+        ref[vx, vx], ref[vy, vy] = -kd, -kd
+        ref[vx, vy], ref[vy, vx] = 2 * n, -2 * n                # Coriolis, Eq. (1)
+    np.testing.assert_allclose(sys.A, ref, rtol=0, atol=1e-12 * n**2)
+    B_ref = np.zeros((4 * N, 2 * N))
+    B_ref[2 * N:, :] = np.eye(2 * N)                           # u_i: acceleration on (x_i, y_i)
+    np.testing.assert_array_equal(sys.B, B_ref)
 
 
 def test_outofplane_statespace(leo):

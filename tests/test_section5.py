@@ -12,7 +12,8 @@ import os
 import numpy as np
 import pytest
 
-from momex_opt.section5 import CASES, growth_ratio, is_unstable, reproduce_section5, run_case
+from momex_opt.section5 import (CASES, growth_ratio, is_unstable, reproduce_section5, run_case,
+                                section5_case)
 
 
 @pytest.fixture(scope="module")
@@ -31,6 +32,35 @@ def test_outputs_written(summary):
     assert set(CASES) <= set(data)
     for name in CASES:   # figure paths relative to the results folder, which gets renamed
         assert data[name]["figure"] == f"{name}.png"
+    # The PNGs are images of the size the figures were laid out at (figsize in inches
+    # times 110 dpi, plots.plot_section5_case), decoded by Pillow, not blank.
+    from PIL import Image
+    size = {"fig4": (10, 7), "fig10": (8, 7)}
+    for name in CASES:
+        path = os.path.join(summary["_dir"], f"{name}.png")
+        with open(path, "rb") as fh:
+            assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+        with Image.open(path) as im:
+            assert im.format == "PNG"
+            w, h = size.get(name, (11, 4.5))
+            assert im.size == (round(w * 110), round(h * 110)), name
+            px = np.asarray(im.convert("RGB"))
+        assert px.shape == (round(h * 110), round(w * 110), 3)
+        assert (px < 128).any() and (px > 250).any()            # ink on a white page
+        assert len(np.unique(px.reshape(-1, 3), axis=0)) > 50   # lines, text, colours
+    # The JSON holds what reproduce_section5 returned (the numbers the other tests check)
+    assert data["settings"]["radius_m"] == 6800e3 and data["settings"]["quick"] is False
+    for name in CASES:
+        assert data[name]["kp_over_n2"] == section5_case(name).kp_over_n2
+        for key, value in summary[name].items():
+            got = data[name][key]
+            if isinstance(value, (bool, str)) or value is None:
+                assert got == value, (name, key)
+            elif isinstance(value, float) and math.isinf(value):
+                assert got in ("inf", float("inf"), None), (name, key)
+            else:
+                np.testing.assert_allclose(np.asarray(got, float), np.asarray(value, float),
+                                           rtol=1e-15, atol=0, err_msg=f"{name}.{key}")
 
 
 def test_fig4_stable_and_z_amplitude(summary):

@@ -143,6 +143,11 @@ def test_rhs_matches_independent_reference(N, spread, j2):
         want, scale = reference_rhs(y, masses, links, alpha, thrust, MU_EARTH, j2, R_EARTH)
         got = dynamics.encke_rhs(0.0, y, masses, links, alpha, thrust, MU_EARTH, j2, R_EARTH)
         assert_terms_close(got, want, scale)
+        # the per-satellite loop form too (test_sim_dynamics compares it with encke_rhs,
+        # which shares gravity, differential_gravity and hill_basis with it)
+        got = dynamics.encke_rhs_loop(0.0, y, masses, links, alpha, thrust, MU_EARTH, j2,
+                                      R_EARTH)
+        assert_terms_close(got, want, scale)
         for scalar in (True, False):
             k = dynamics.EnckeKernel(masses, links, MU_EARTH, j2, R_EARTH, scalar=scalar)
             assert_terms_close(k.rhs(0.0, y, alpha, thrust), want, scale)

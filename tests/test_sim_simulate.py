@@ -151,6 +151,25 @@ def test_reconfiguration_law_clipped_nonnegative():
     r = simulate(eq, orbits=0.2, controller=ReconfigurationController(10.0, 0.5), j2=False,
                  perturbation=pert)
     assert r.alpha.min() == 0.0
+    # The reference, Eq. (39) written out: alpha = -2 m1 n K_D z1' + m1 n^2 z1f, clipped
+    # at 0, evaluated on the recorded z1' of the upper satellite (index 0, m1 = 1000 kg).
+    # An upward kick of 0.05 m/s toward z1f = 20 m: the law asks for alpha < 0 while
+    # z1' > n z1f / (2 K_D) = 0.023 m/s, then for alpha > 0; both branches are sampled.
+    m1, n, kd, zf = 1000.0, ORBIT.n, 0.5, 20.0
+
+    def law(hill):
+        return -2 * m1 * n * kd * hill[:, 0, 5] + m1 * n**2 * zf
+
+    assert law(r.hill).max() < 0                           # the first run: all clipped
+    np.testing.assert_array_equal(r.alpha[:, 0], 0.0)
+    pert[0, 5] = 0.05
+    r = simulate(eq, orbits=0.3, controller=ReconfigurationController(zf, kd), j2=False,
+                 perturbation=pert)
+    assert r.success
+    want = law(r.hill)
+    assert (want < 0).sum() >= 5 and (want > 0).sum() >= 5
+    np.testing.assert_allclose(r.alpha[:, 0], np.maximum(want, 0.0), rtol=1e-12,
+                               atol=1e-15 * m1 * n**2 * zf)
 
 
 # --------------------------------------------------------------- bad input
