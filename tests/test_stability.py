@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import momex_opt as mx
-from momex_opt.exceptions import InputError
+from momex_opt.exceptions import DimensionError, InputError
 
 from conftest import abscissa_nd, eigs_nd, nondim
 
@@ -396,3 +396,101 @@ def test_stability_report_is_a_frozen_result(five_craft):
     assert rep.summary()["critical_gain_n2"] == rep.critical_gain / five_craft.n**2
     with pytest.raises(dataclasses.FrozenInstanceError):
         rep.critical_gain = 0.0
+
+
+# ------------------------------------- gaps found by mutation testing (issue 13)
+def test_block_polynomial_default_kd_is_zero():
+    # kd defaults to 0: s^4 + (2k + n^2) s^2 + k (k - 3n^2), k = kp - lam (Eq. 30)
+    lam, n, kp = 1.0, 1.0, 4.5
+    k = kp - lam
+    np.testing.assert_array_equal(mx.block_polynomial(lam, n, kp),
+                                  [1.0, 0.0, 2 * k + n * n, 0.0, k * (k - 3 * n * n)])
+
+
+def test_input_errors_name_their_field(paper_pair):
+    # each public function names the argument it refuses (field and message)
+    cases = [
+        (lambda: mx.characteristic_polynomial(paper_pair, "x"), InputError, "kp", r"^kp "),
+        (lambda: mx.characteristic_polynomial(paper_pair, 1e-6, np.inf), InputError, "kd",
+         r"^kd = inf: must be finite"),
+        (lambda: mx.spectral_abscissa(np.ones(3)), DimensionError, "A", r"^A has shape \(3,\)"),
+        (lambda: mx.spectral_abscissa(np.ones((2, 3))), InputError, "A", r"^A has shape \(2, 3\)"),
+        (lambda: mx.three_craft_gain_bound(-1.0), InputError, "n", r"^n = -1\.0: must be > 0"),
+        (lambda: mx.three_craft_gain_bound(0.0), InputError, "n", r"^n = 0\.0: must be > 0"),
+        (lambda: mx.paper_gain_bound(4, -2.0), InputError, "n", r"^n = -2\.0: must be > 0"),
+        (lambda: mx.paper_gain_bound(4, 0.0), InputError, "n", r"^n = 0\.0: must be > 0"),
+        (lambda: mx.paper_gain_bound(2.5, 1e-3), InputError, "N", r"^N = 2\.5: must be an integer"),
+        (lambda: mx.paper_gain_bound(3.0, 1e-3), InputError, "N", r"^N = 3\.0: must be an integer"),
+        (lambda: mx.paper_gain_bound(True, 1e-3), InputError, "N", r"^N = True: must be an integer"),
+    ]
+    for call, exc, field, msg in cases:
+        with pytest.raises(exc, match=msg) as err:
+            call()
+        assert err.value.field == field, msg
+    # an integer of numpy's kind is an integer: Eq. (38) for N = 3 is 6 n^2
+    assert mx.paper_gain_bound(np.int64(3), 2.0) == 6 * 4.0
+
+
+def _no_links(leo):
+    return mx.solve_equilibrium([100.0, 300.0, 50.0], [[0, 0, 0], [0, 10.0, 0], [0, -25.0, 0]],
+                                [], leo)
+
+
+def test_stability_report_fields_and_summary_keys(leo, paper_pair):
+    eq = _no_links(leo)
+    n = eq.n
+    rep = mx.stability_report(eq, kd=0.25 * n, along_track="relative")
+    # the along-track law reaches both analyses: -n^2 and (-n^2, inf), not 3 n^2
+    assert rep.critical_gain == pytest.approx(-n**2, rel=1e-15)
+    assert rep.stable_gains == ((pytest.approx(-n**2, rel=1e-15), np.inf),)
+    assert rep.nsats == 3 and isinstance(rep.nsats, int)
+    assert rep.kd == 0.25 * n and isinstance(rep.kd, float)
+    assert rep.along_track == "relative" and rep.mean_motion == n
+    # three chains: Eq. (38) is for a single chain, so no paper keys
+    assert rep.paper_bound is None and rep.paper_bound_valid is None
+    s = rep.summary()
+    assert s == {"nsats": 3, "mean_motion_rad_s": n, "kd_per_s": 0.25 * n,
+                 "along_track": "relative", "coupling_eigenvalues_n2": [0.0, 0.0, 0.0],
+                 "critical_gain_per_s2": rep.critical_gain,
+                 "critical_gain_n2": pytest.approx(-1.0, rel=1e-15),
+                 "stable_gains_per_s2": [[rep.critical_gain, np.inf]],
+                 "stable_gains_n2": [[pytest.approx(-1.0, rel=1e-15), np.inf]]}
+    # two craft, unequal masses: Eq. (32) applies (N = 2), 4 n^2, exact
+    rep2 = mx.stability_report(paper_pair)
+    assert rep2.paper_bound == pytest.approx(4 * n**2, rel=1e-15)
+    assert rep2.paper_bound_valid is True and rep2.paper_bound_sufficient is True
+    s2 = rep2.summary()
+    assert set(s2) == set(s) | {"paper_bound_n2", "paper_bound_valid", "paper_bound_sufficient"}
+    assert s2["paper_bound_n2"] == pytest.approx(4.0, rel=1e-15)
+
+
+@pytest.mark.parametrize("masses, separations, valid", [
+    ([500.0, 500.0, 500.0], [10.0, 10.0], True),
+    ([500.0, 500.0 * (1 + 1e-6), 500.0], [10.0, 10.0], False),   # within allclose's default
+    ([500.0, 500.0, 500.0], [10.0, 10.0 * (1 + 1e-6)], False),   # rtol 1e-5, not 1e-12
+    ([300.0, 80.0, 150.0], [4.0, 9.0], False),
+    ([500.0, 500.0, 500.0], [5.0, 15.0], False),
+])
+def test_paper_bound_valid_only_for_equal_masses_and_spacing(leo, masses, separations, valid):
+    eq = mx.chain_equilibrium(masses, separations, leo)
+    n = eq.n
+    rep = mx.stability_report(eq)
+    assert rep.paper_bound == pytest.approx(6 * n**2, rel=1e-15)        # Eq. (37)
+    assert rep.paper_bound_valid is valid
+    # sufficiency against the reference critical gain: top eigenvalue of G (numpy) + 3 n^2
+    kc = float(np.linalg.eigvals(mx.coupling_matrix(eq)).real.max()) + 3 * n**2
+    assert rep.paper_bound_sufficient is bool(6 * n**2 >= kc * (1 - 1e-9))
+    if separations == [5.0, 15.0]:
+        assert rep.paper_bound_sufficient is False      # unequal spacing: not sufficient
+
+
+@pytest.mark.parametrize("N, listed", [(50, True), (51, False)])
+def test_summary_lists_eigenvalues_up_to_50_satellites(leo, N, listed):
+    eq = mx.chain_equilibrium([100.0] * N, [1.0] * (N - 1), leo)
+    s = mx.stability_report(eq).summary()
+    if listed:
+        lam = np.sort(np.linalg.eigvals(mx.coupling_matrix(eq)).real) / eq.n**2
+        np.testing.assert_allclose(s["coupling_eigenvalues_n2"], lam, rtol=0,
+                                   atol=1e-9 * lam.max())
+    else:
+        assert s["coupling_eigenvalues_n2"] is None
