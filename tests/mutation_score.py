@@ -11,9 +11,10 @@ then ``#`` and the reason it changes nothing observable) are counted as equivale
 when they survived; an equivalent entry that was killed is reported, so that the list
 cannot hide a mutant a test now catches.
 
-Score = (killed + timeout) / (checked - equivalent): a timeout is a mutant whose
-change the tests noticed as a hang (mutmut's convention). "no tests" (no test reaches
-the function) counts against the score, like a survivor.
+Score = killed / (checked - equivalent). A timeout counts *against* the score: mutmut
+calls it detected, but here nearly every timeout is a survivor whose long list of
+covering tests did not finish inside the CPU limit (the mutant changed nothing they
+check), not a hang. "no tests" (no test reaches the function) counts against it too.
 """
 
 from collections import Counter, defaultdict
@@ -71,7 +72,7 @@ def main(argv):
         c = table[m]
         checked = sum(c.values()) - c["not checked"]
         denom = checked - c["equivalent"]
-        score = f"{100 * (c['killed'] + c['timeout']) / denom:.1f} %" if denom else "-"
+        score = f"{100 * c['killed'] / denom:.1f} %" if denom else "-"
         print(f"| {m} | {sum(c.values())} | " + " | ".join(str(c[k]) for k in COLUMNS)
               + f" | {score} |")
     for name, status in stale:

@@ -268,3 +268,120 @@ def test_coupling_eigenvalues_select_validated(leo):
         with pytest.raises(InputError, match=r"select = 'top': must be 'all' or 'max'") as err:
             mx.coupling_eigenvalues(eq, select="top")
         assert err.value.field == "select"
+
+
+# ------------------------------------- gaps found by mutation testing (issue 13)
+def test_models_pass_their_arguments_and_names(paper_pair):
+    eq = paper_pair
+    n = eq.n
+    kp, kd = 4.5 * n**2, 0.2 * n
+    rel = mx.inplane_model(eq, kp, kd, along_track="relative")
+    ab = mx.inplane_model(eq, kp, kd)
+    # the relative law reaches the model: the y rows differ from the absolute law's
+    np.testing.assert_array_equal(rel.A, mx.inplane_matrices(eq, kp, kd, "relative")[0])
+    assert np.abs(rel.A - ab.A).max() > 0.1 * kp
+    assert rel.name == ab.name == "inplane"
+    out = mx.outofplane_model(eq, kp=2 * n**2, kd=0.3 * n)
+    assert out.name == "outofplane"
+    assert out.output_labels == out.state_labels == ["dz0", "dz1", "vz0", "vz1"]
+    # Eq. (21) with thruster PD on z: dz'' = -(n^2 + kp) dz - kd dz', typed per satellite
+    A_ref = np.zeros((4, 4))
+    A_ref[0, 2] = A_ref[1, 3] = 1.0
+    A_ref[2, 0] = A_ref[3, 1] = -(n**2 + 2 * n**2)
+    A_ref[2, 2] = A_ref[3, 3] = -0.3 * n
+    np.testing.assert_allclose(out.A, A_ref, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(mx.outofplane_matrices(eq, 2 * n**2, 0.3 * n)[0], A_ref,
+                               rtol=1e-15, atol=0)
+    # kp alone and kd alone go where they belong
+    np.testing.assert_allclose(mx.outofplane_model(eq, kp=2 * n**2).A[2:, :2],
+                               -3 * n**2 * np.eye(2), rtol=1e-15)
+    np.testing.assert_allclose(mx.outofplane_model(eq, kd=0.3 * n).A[2:, 2:],
+                               -0.3 * n * np.eye(2), rtol=1e-15)
+    with pytest.raises(DimensionError, match=r"^kd ") as err:
+        mx.outofplane_matrices(eq, kd=[1.0, 2.0, 3.0])
+    assert err.value.field == "kd"
+
+
+def test_coupling_eigenvalues_of_one_satellite_is_a_float(leo):
+    one = mx.chain_equilibrium([10.0], [], leo)
+    top = mx.coupling_eigenvalues(one, select="max")
+    assert type(top) is float and top == 0.0
+    np.testing.assert_array_equal(mx.coupling_eigenvalues(one), [0.0])
+
+
+def test_zero_force_link_is_not_a_coupling(leo):
+    # three free flyers on the along-track axis (no force needed, Eq. 11-12) and a link
+    # between the outer two that carries alpha = 0: it couples nothing (G = 0)
+    eq = mx.solve_equilibrium([1.0, 2.0, 3.0], [[0, 0, 0], [0, -10.0, 0], [0, 10.0, 0]],
+                              [[0, 2]], leo)
+    assert eq.alpha.tolist() == [0.0]
+    np.testing.assert_array_equal(mx.coupling_eigenvalues(eq), [0.0, 0.0, 0.0])
+    assert mx.critical_gain(eq) == pytest.approx(3 * leo.n**2, rel=1e-15)
+
+
+def test_discretize_refusals_name_sys_and_the_rate(paper_pair):
+    import warnings
+    sys = mx.inplane_model(paper_pair)
+    n = paper_pair.n
+    unspecified = control.ss(sys.A, sys.B, sys.C, sys.D, dt=None)   # no time base
+    discrete = control.ss(sys.A, sys.B, sys.C, sys.D, dt=0.5)
+    for bad, msg in ((unspecified, r"^sys is a StateSpace with dt = None: must be a "
+                                   r"continuous-time control\.StateSpace$"),
+                     (discrete, r"^sys is a StateSpace with dt = 0\.5: must be"),
+                     (np.eye(2), r"^sys is a ndarray: must be a continuous-time")):
+        with pytest.raises(InputError, match=msg) as err:
+            mx.discretize(bad, 1.0)
+        assert err.value.field == "sys"
+    # overflow: refused with the growth rate of Eq. (27), 1.12 n, and no floating-point
+    # warnings on the way (the overflow is expected and handled)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InputError, match=r"overflows \(largest growth rate ([0-9.e-]+) 1/s") as err:
+            mx.discretize(sys, 1e12)
+    import re
+    rate = float(re.search(r"growth rate ([0-9.e-]+) 1/s", str(err.value)).group(1))
+    assert rate == pytest.approx(1.1180 * n, rel=2e-3)       # printed to 3 digits
+
+
+def test_refusing_a_non_equilibrium_names_the_field():
+    from momex_opt.linear import coupling_tridiagonal, link_stiffness
+    for f in (mx.coupling_matrix, coupling_tridiagonal, mx.coupling_eigenvalues,
+              mx.inplane_matrices, mx.outofplane_matrices, link_stiffness):
+        with pytest.raises(InputError, match=r"^equilibrium = 3: must be an Equilibrium \(see ") as err:
+            f(3)
+        assert err.value.field == "equilibrium"
+
+
+@pytest.mark.parametrize("z, links, alpha_n2", [
+    ([1.5, -1.0, -2.0], [[0, 1], [0, 2]], [1.0, 2.0]),    # V: two links hang from 0
+    ([2.0, 1.0, -3.0], [[0, 2], [1, 2]], [2.0, 1.0]),     # inverted V: 0 and 1 pull on 2
+])
+def test_tridiagonal_form_refuses_branching_links(leo, z, links, alpha_n2):
+    # Balanced (Eq. 3: alpha = m n^2 |z| on each hanging satellite, unit masses except a
+    # heavier top in the V) but not a chain: the tridiagonal form does not exist.
+    from momex_opt.linear import coupling_tridiagonal
+    m = [2.0, 1.0, 1.0] if links == [[0, 1], [0, 2]] else [1.0, 1.0, 1.0]
+    eq = mx.Equilibrium(masses=np.array(m), positions=np.array([[0, 0, v] for v in z]),
+                        links=np.array(links), alpha=np.array(alpha_n2) * leo.n**2, orbit=leo)
+    with pytest.raises(InputError, match=r"^links: the force-carrying links do not form chains; "
+                                         r"use coupling_matrix for a general graph$") as err:
+        coupling_tridiagonal(eq)
+    assert err.value.field == "links"
+
+
+def test_tridiagonal_form_is_the_symmetrized_coupling(leo):
+    # S = M^1/2 G M^-1/2 (symmetric, similar to G): diagonal and off-diagonal, with the
+    # sign of -W (negative off-diagonals), from the dense G of test_eq34 / numpy
+    from momex_opt.linear import coupling_tridiagonal
+    eq = mx.chain_equilibrium([300.0, 80.0, 150.0, 40.0], [4.0, 9.0, 2.0], leo)
+    order, d, e = coupling_tridiagonal(eq)
+    np.testing.assert_array_equal(order, [0, 1, 2, 3])
+    sq = np.sqrt(eq.masses)
+    S = sq[:, None] * mx.coupling_matrix(eq) / sq[None, :]
+    scale = np.abs(S).max()
+    np.testing.assert_allclose(d, np.diag(S), rtol=0, atol=1e-14 * scale)
+    np.testing.assert_allclose(e, np.diag(S, 1), rtol=0, atol=1e-14 * scale)
+    assert (e < 0).all()
+    one = mx.chain_equilibrium([10.0], [], leo)
+    order, d, e = coupling_tridiagonal(one)
+    assert order.tolist() == [0] and d.tolist() == [0.0] and e.shape == (0,)

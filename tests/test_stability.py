@@ -427,6 +427,11 @@ def test_input_errors_name_their_field(paper_pair):
         with pytest.raises(exc, match=msg) as err:
             call()
         assert err.value.field == field, msg
+    for f in (mx.critical_gain, mx.stable_gains, mx.stability_report,
+              lambda e: mx.characteristic_polynomial(e, 1.0)):
+        with pytest.raises(InputError, match=r"^equilibrium = None: must be an Equilibrium") as err:
+            f(None)
+        assert err.value.field == "equilibrium"
     # an integer of numpy's kind is an integer: Eq. (38) for N = 3 is 6 n^2
     assert mx.paper_gain_bound(np.int64(3), 2.0) == 6 * 4.0
 
