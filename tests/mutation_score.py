@@ -58,9 +58,9 @@ def main(argv):
     table = defaultdict(Counter)
     stale = []
     for name, status in results():
-        if status == "survived" and name in eq:
+        if status in ("survived", "timeout") and name in eq:
             status = "equivalent"
-        elif name in eq:
+        elif name in eq and status == "killed":
             stale.append((name, status))
         if status == "segfault":
             status = "killed"

@@ -14,6 +14,7 @@ import pytest
 import momex_opt as mx
 from momex_opt.certify.certificate import pd_gain_matrix
 from momex_opt.linear import along_track_projector
+from momex_opt.exceptions import InputError
 from momex_opt.sim import PDController, SimContext
 
 RNG = np.random.default_rng(20261216)
@@ -117,3 +118,19 @@ def test_along_track_bad_input():
     assert e.value.field == "chains"
     with pytest.raises(mx.InputError, match=r"along_track = 'sideways'"):
         PDController(1e-6, along_track="sideways")
+
+
+def test_projector_default_is_the_absolute_law():
+    # along_track defaults to "absolute": the identity, whatever the chains
+    from momex_opt.linear import along_track_projector
+    P = along_track_projector([1.0, 2.0, 3.0], [np.array([0, 1]), np.array([2])])
+    np.testing.assert_array_equal(P, np.eye(3))
+
+
+def test_projector_refuses_a_chain_index_outside_the_formation():
+    from momex_opt.linear import along_track_projector
+    for chains, bad in (([np.array([0, 5])], 5), ([np.array([-1, 0])], -1)):
+        with pytest.raises(InputError, match=rf"^chains: index {bad} is not a satellite "
+                                             r"index 0\.\.2$") as err:
+            along_track_projector([1.0, 2.0, 3.0], chains, "relative")
+        assert err.value.field == "chains"
