@@ -187,9 +187,11 @@ def _nest(depth):
 @pytest.mark.parametrize("field", ["stats", "margins"])
 def test_b_deep_nesting_refused(depth, field, tmp_path):
     d = _model_cert()
-    d[field] = _nest(depth)
+    d[field] = "DEEP"
     p = tmp_path / "deep.json"
-    p.write_text(json.dumps(d))
+    # the nested text is written out directly: json.dumps of it would itself need a
+    # recursion depth near the interpreter's limit (and fails under a tracer)
+    p.write_text(json.dumps(d).replace('"DEEP"', '{"a": ' * depth + "{}" + "}" * depth))
     with pytest.raises(CertificateError, match=rf"{field}: nested more than 32 levels deep"):
         verify_file(p)
     # in memory too: verify() and to_dict() must not hit the recursion limit
