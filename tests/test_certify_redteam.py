@@ -192,7 +192,10 @@ def test_b_deep_nesting_refused(depth, field, tmp_path):
     # the nested text is written out directly: json.dumps of it would itself need a
     # recursion depth near the interpreter's limit (and fails under a tracer)
     p.write_text(json.dumps(d).replace('"DEEP"', '{"a": ' * depth + "{}" + "}" * depth))
-    with pytest.raises(CertificateError, match=rf"{field}: nested more than 32 levels deep"):
+    # refused by the schema's depth cap, or (deep enough, under a tracer's deeper stack)
+    # by the JSON reader itself: either way a CertificateError naming the nesting
+    with pytest.raises(CertificateError,
+                       match=rf"({field}: nested more than 32 levels deep|JSON nested too deeply)"):
         verify_file(p)
     # in memory too: verify() and to_dict() must not hit the recursion limit
     c = Certificate.from_dict(_model_cert())
