@@ -4,19 +4,14 @@ Each case asserts the exception type, the field it names, and the rule in the me
 (issue 8, "Bad input across the API and CLI").
 """
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import momex_opt as mx
 
-ROOT = Path(__file__).resolve().parents[1]
-EQ45 = str(ROOT / "problems" / "eq45_two_craft.toml")
 ORBIT = mx.Orbit(radius=6800e3)
 
 
-# ---------- linear
 def test_discretize_overflow_is_an_error():
     # the open-loop in-plane model grows as exp(1.12 n t) (Eq. 27 roots): at dt = 1e12 s
     # exp(rate dt) overflows; before, discretize returned NaN matrices

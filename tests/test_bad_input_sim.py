@@ -4,20 +4,15 @@ Each case asserts the exception type, the field it names, and the rule in the me
 (issue 8, "Bad input across the API and CLI").
 """
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import momex_opt as mx
 from momex_opt.formation import HILL_EXTENT_LIMIT
 
-ROOT = Path(__file__).resolve().parents[1]
-EQ45 = str(ROOT / "problems" / "eq45_two_craft.toml")
 ORBIT = mx.Orbit(radius=6800e3)
 
 
-# ---------- simulator
 def test_simulate_j2_must_be_boolean():
     eq = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT)
     with pytest.raises(mx.InputError, match=r"j2 = 'no': must be True or False") as e:
