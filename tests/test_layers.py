@@ -23,7 +23,9 @@ LAYERS = {
     "stability": 3, "certify": 3,
     "reconfiguration": 4,
     "sim": 5,
-    "problems": 6, "plots": 6, "section5": 6, "reproduce": 6, "cli": 6,
+    "ocp": 6, "mpc": 6,
+    "campaign": 7,
+    "problems": 8, "plots": 8, "section5": 8, "reproduce": 8, "cli": 8,
 }
 
 
