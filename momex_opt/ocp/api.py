@@ -1,0 +1,281 @@
+"""``solve_reconfiguration``: the public entry point, and its result.
+
+Method ``"scp"`` (``"auto"`` is the same): sequential convex programming on the exact
+model (:mod:`momex_opt.ocp.scp`), warm-started from the optimum of the frozen-stiffness
+linear program (one LP on the model whose beam directions and in-plane stiffness stay
+at their start values) unless a ``warm_start`` is given. A solution is returned as
+``success=True`` only if the SCP converged **and** every violation recomputed by
+:func:`momex_opt.ocp.evidence.evaluate` (scipy, interval by interval, independent
+right-hand side) is within :func:`~momex_opt.ocp.evidence.tolerances`. Anything else is
+returned with ``success=False`` and the reason, or raised with ``check=True``.
+"""
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from ..exceptions import InputError, SolveFailed
+from ..status import SolveStatus
+from . import evidence
+from .models import Scaling
+from .problem import ReconfigurationProblem
+from .scp import ScpOptions, _Transcription, run_scp
+
+#: Methods of :func:`solve_reconfiguration`.
+METHODS = ("auto", "scp")
+#: Warm starts by name.
+WARM_STARTS = ("frozen", "straight")
+
+
+@dataclass(frozen=True)
+class ReconfigurationSolution:
+    """Result of :func:`solve_reconfiguration` (SI units).
+
+    Attributes
+    ----------
+    success : bool
+        Converged and every recomputed violation within tolerance.
+    status : SolveStatus
+    message : str
+    t : ndarray, shape (K+1,)
+        Node times, s.
+    hill : ndarray, shape (K+1, N, 6)
+        Node states in the Hill frame, m and m/s (like ``SimulationResult.hill``).
+    alpha : ndarray, shape (K, L)
+        Exchange force of each link on each interval, N.
+    thrust : ndarray, shape (K, N, 3)
+        Thrust acceleration of each satellite on each interval, Hill axes, m/s^2.
+    delta_v : ndarray, shape (N,)
+        Integral of the thrust norm (``problem.thrust_norm``) per satellite, m/s.
+    propellant : float
+        sum_i m_i delta_v_i, kg m/s (kg with ``isp``: divided by g0 isp).
+    objective : float
+        The objective recomputed from ``thrust``, in ``problem.objective_unit()``.
+    violations : dict
+        Worst violation of each constraint, SI, recomputed by
+        :func:`~momex_opt.ocp.evidence.evaluate`.
+    tolerances : dict
+        The accepted violation of each constraint, SI.
+    iterations : int
+        Convex subproblems solved (warm start included).
+    solve_time : float
+        Wall time, s.
+    method : str
+    history : list of dict
+        One record per subproblem: merit, objective, largest defect, predicted and actual
+        decrease, trust radius, accepted, subproblem solve time.
+    kkt : dict
+        KKT residuals of the last accepted convex subproblem (stationarity,
+        complementarity, primal), nondimensional.
+    problem : ReconfigurationProblem
+    """
+
+    success: bool
+    status: SolveStatus
+    message: str
+    t: np.ndarray
+    hill: np.ndarray
+    alpha: np.ndarray
+    thrust: np.ndarray
+    delta_v: np.ndarray
+    propellant: float
+    objective: float
+    violations: dict
+    tolerances: dict
+    iterations: int
+    solve_time: float
+    method: str
+    history: list = field(default_factory=list, repr=False)
+    kkt: dict = field(default_factory=dict, repr=False)
+    problem: Optional[ReconfigurationProblem] = field(default=None, repr=False)
+    extra: dict = field(default_factory=dict, repr=False)
+
+    def summary(self):
+        """JSON-ready figures of the solution (SI units)."""
+        return {"success": bool(self.success), "status": self.status.value,
+                "message": self.message, "method": self.method,
+                "objective": self.objective,
+                "objective_unit": self.problem.objective_unit() if self.problem else None,
+                "propellant": self.propellant,
+                "delta_v_m_s": [float(v) for v in self.delta_v],
+                "iterations": int(self.iterations), "solve_time_s": float(self.solve_time),
+                "violations": {k: float(v) for k, v in self.violations.items()},
+                "tolerances": {k: float(v) for k, v in self.tolerances.items()},
+                "kkt": {k: float(v) for k, v in self.kkt.items()},
+                **{k: v for k, v in self.extra.items() if not isinstance(v, np.ndarray)}}
+
+    def __str__(self):
+        unit = self.problem.objective_unit() if self.problem else ""
+        worst = max(((v / self.tolerances[k], k) for k, v in self.violations.items()
+                     if self.tolerances.get(k)), default=(0.0, "-"))
+        return (f"ReconfigurationSolution({self.status.value}, objective {self.objective:.6g} "
+                f"{unit}, {self.iterations} subproblems in {self.solve_time:.2f} s, worst "
+                f"violation {worst[0]:.2g} x tolerance ({worst[1]}))")
+
+    def __repr__(self):
+        return (f"<ReconfigurationSolution success={self.success} status={self.status.value} "
+                f"objective={self.objective:.6g} K={self.alpha.shape[0]} "
+                f"N={self.hill.shape[1]}>")
+
+
+# ------------------------------------------------------------------ start
+def straight_guess(problem, sc):
+    """Smooth-step interpolation of the positions, alpha ramped, no thrust (nondimensional)."""
+    K, N, L = problem.intervals, problem.nsats, problem.nlinks
+    tau = np.linspace(0.0, 1.0, K + 1)
+    b = 3 * tau ** 2 - 2 * tau ** 3
+    db = (6 * tau - 6 * tau ** 2) / (problem.duration * sc.n)
+    x0 = sc.state(problem.initial_state())
+    xf = sc.state(problem.final_state())
+    X = np.zeros((K + 1, N, 6))
+    X[:, :, :3] = x0[None, :, :3] + b[:, None, None] * (xf - x0)[None, :, :3]
+    X[:, :, 3:] = db[:, None, None] * (xf - x0)[None, :, :3]
+    X[0], X[-1] = x0, xf
+    U = np.zeros((K, L + 3 * N))
+    a0 = np.asarray(problem.start.alpha, float) / sc.force
+    a1 = np.asarray(problem.target.alpha, float) / sc.force
+    U[:, :L] = a0[None, :] + np.linspace(0, 1, K)[:, None] * (a1 - a0)[None, :]
+    if problem.alpha_max is not None:
+        U[:, :L] = np.minimum(U[:, :L], np.asarray(problem.alpha_max) / sc.force)
+    return X.reshape(K + 1, -1), U
+
+
+def _from_solution(sol, problem, sc):
+    K = problem.intervals
+    if sol.alpha.shape[0] != K or sol.hill.shape[1] != problem.nsats:
+        raise InputError(f"warm_start has {sol.alpha.shape[0]} intervals and "
+                         f"{sol.hill.shape[1]} satellites: expected {K} and "
+                         f"{problem.nsats}", field="warm_start")
+    X = sc.state(sol.hill).reshape(K + 1, -1)
+    U = np.concatenate([sol.alpha / sc.force, sol.thrust.reshape(K, -1) / sc.accel], axis=1)
+    return X, U
+
+
+def _to_si(problem, sc, X, U):
+    K, N, L = problem.intervals, problem.nsats, problem.nlinks
+    hill = sc.state_si(X.reshape(K + 1, N, 6))
+    alpha = np.maximum(U[:, :L] * sc.force, 0.0)
+    thrust = U[:, L:].reshape(K, N, 3) * sc.accel
+    return hill, alpha, thrust
+
+
+# ------------------------------------------------------------------ solve
+def solve_reconfiguration(problem, method="auto", warm_start=None, solver_options=None,
+                          check=False, progress=None):
+    """Minimum-propellant reconfiguration by sequential convex programming.
+
+    Parameters
+    ----------
+    problem : ReconfigurationProblem
+    method : {"auto", "scp"}
+        ``"auto"`` = ``"scp"``.
+    warm_start : ReconfigurationSolution, {"frozen", "straight"}, or None
+        Initial iterate: a previous solution with the same intervals and satellites,
+        the frozen-stiffness LP optimum (``"frozen"``, default for the exact models) or
+        the smooth straight-line guess (``"straight"``, default for ``"frozen"``).
+    solver_options : dict, optional
+        Fields of :class:`~momex_opt.ocp.scp.ScpOptions` (``max_iter``, ``tol``,
+        ``feas_tol``, ``penalty``, ``trust_radius``, ``subsolver``, ``substeps``, ...).
+    check : bool
+        Raise :class:`~momex_opt.exceptions.SolveFailed` (carrying the solution) unless
+        ``success``.
+    progress : callable, optional
+        Called with each subproblem's history record.
+
+    Returns
+    -------
+    ReconfigurationSolution
+    """
+    if not isinstance(problem, ReconfigurationProblem):
+        raise InputError(f"problem is a {type(problem).__name__}: must be a "
+                         f"ReconfigurationProblem", field="problem")
+    if method not in METHODS:
+        raise InputError(f"method = {method!r}: must be one of {METHODS}", field="method")
+    if not (warm_start is None or isinstance(warm_start, ReconfigurationSolution)
+            or (isinstance(warm_start, str) and warm_start in WARM_STARTS)):
+        raise InputError(f"warm_start = {warm_start!r}: must be None, a "
+                         f"ReconfigurationSolution or one of {WARM_STARTS}",
+                         field="warm_start")
+    if not isinstance(check, bool):
+        raise InputError(f"check = {check!r}: must be True or False", field="check")
+    options = ScpOptions.from_dict(solver_options)
+    t0 = time.perf_counter()
+    sc = Scaling.of(problem)
+    history, iters = [], 0
+    if warm_start is None:
+        warm_start = "straight" if problem.dynamics == "frozen" else "frozen"
+    if isinstance(warm_start, ReconfigurationSolution):
+        X0, U0 = _from_solution(warm_start, problem, sc)
+    elif warm_start == "frozen" and problem.dynamics != "frozen":
+        frozen = dataclasses.replace(problem, dynamics="frozen")
+        trf = _Transcription(frozen, sc, options)
+        Xs, Us = straight_guess(frozen, sc)
+        res0, _ = run_scp(trf, Xs, Us, dataclasses.replace(options, trust_radius=10.0),
+                          progress)
+        for h in res0.history:
+            h["stage"] = "frozen"
+        history += res0.history
+        iters += res0.iterations
+        X0, U0 = (res0.X, res0.U) if res0.status.ok else (Xs, Us)
+    else:
+        X0, U0 = straight_guess(problem, sc)
+    tr = _Transcription(problem, sc, options)
+    res, tr = run_scp(tr, X0, U0, options, progress)
+    for h in res.history:
+        h.setdefault("stage", problem.dynamics)
+    history += res.history
+    iters += res.iterations
+    hill, alpha, thrust = _to_si(problem, sc, res.X, res.U)
+    ev = evidence.evaluate(problem, hill, alpha, thrust)
+    tol = evidence.tolerances(problem)
+    bad = evidence.within(problem, ev["violations"])
+    status, message = res.status, res.message
+    if status.ok and bad:
+        status = SolveStatus.SOLVED_INACCURATE
+        message = (f"{message}; but the recomputed evidence exceeds its tolerance for "
+                   + ", ".join(f"{k} = {ev['violations'][k]:.3g} > {tol[k]:.3g}" for k in bad))
+    if not status.ok:
+        message = _binding(problem, tr, res, message)
+    sol = ReconfigurationSolution(
+        success=status.ok, status=status, message=message,
+        t=np.linspace(0.0, problem.duration, problem.intervals + 1), hill=hill, alpha=alpha,
+        thrust=thrust, delta_v=ev["delta_v"], propellant=ev["propellant"],
+        objective=ev["objective"], violations=ev["violations"], tolerances=tol,
+        iterations=iters, solve_time=time.perf_counter() - t0, method="scp",
+        history=history, kkt=res.kkt, problem=problem,
+        extra={"open_loop_terminal_position_m": ev["open_loop_terminal_position_m"],
+               "min_pair_distance_m": ev["min_pair_distance_m"],
+               "min_beam_distance_m": ev["min_beam_distance_m"],
+               "penalty": res.penalty, "substeps": tr.M})
+    if check and not sol.success:
+        raise SolveFailed(f"reconfiguration not solved: {sol.status.value}: {sol.message}",
+                          result=sol)
+    return sol
+
+
+def _binding(problem, tr, res, message):
+    """Add the bounds that are active at the last iterate to a failure message."""
+    U = res.U
+    L = tr.L
+    names = []
+    if tr.amax is not None and L and (U[:, :L] >= tr.amax * (1 - 1e-6)).any():
+        names.append("alpha_max")
+    if tr.tmax is not None:
+        thr = U[:, L:].reshape(tr.K, tr.N, 3)
+        mag = np.abs(thr) if tr.axis else np.linalg.norm(thr, axis=2)
+        if (mag >= tr.tmax * (1 - 1e-6)).any():
+            names.append("thrust_max")
+    if tr.rate is not None and L and tr.K > 1:
+        if (np.abs(np.diff(U[:, :L], axis=0)) >= tr.rate * (1 - 1e-6)).any():
+            names.append("alpha_rate_max")
+    if problem.min_distance is not None or problem.beam_clearance is not None:
+        _, pts = tr.evaluate(res.X, U)
+        tot, _ = tr.path_violations(pts, res.X)
+        if tot > 0:
+            names.append("min_distance/beam_clearance")
+    if names:
+        return f"{message}; binding at the last iterate: {', '.join(names)}"
+    return message

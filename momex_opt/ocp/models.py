@@ -1,0 +1,289 @@
+"""Equations of motion of the optimizer, written once as CasADi functions.
+
+State and control layout
+------------------------
+* state ``x``, shape (6N,): ``hill.ravel()`` of a (N, 6) Hill state, satellite by
+  satellite ``[x, y, z, x', y', z']``;
+* control ``u``, shape (L + 3N,): the exchange forces ``alpha`` (L), then the thrust
+  accelerations ``thrust.ravel()`` of a (N, 3) array.
+
+Everything inside the optimizer is nondimensional (:class:`Scaling`): time in units of
+1/n, lengths in units of the formation's length scale ``ell``, accelerations in
+``ell n^2`` and forces in ``m_ref ell n^2`` (``m_ref`` the largest mass), so the
+subproblems are well scaled whatever the orbit and the formation size.
+
+Models (``dynamics`` of :class:`~momex_opt.ocp.ReconfigurationProblem`)
+-------------------------------------------------------------------------
+``"hill"``
+    Eq. (1)-(2): ``x'' = 3 n^2 x + 2 n y' + a_x``, ``y'' = -2 n x' + a_y``,
+    ``z'' = -n^2 z + a_z``, where ``a_i`` is the thrust plus the exchange forces along
+    the *instantaneous* line of each beam, ``sum_l +-alpha_l r_ij/|r_ij| / m_i``.
+``"nonlinear"``
+    Relative two-body motion about the circular reference (no J2), in the rotating
+    Hill frame: Coriolis and centrifugal terms plus the differential gravity in
+    Battin's cancellation-free form. Tested against the simulator's right-hand side
+    (:func:`momex_opt.sim.dynamics.encke_rhs`) at random states.
+``"frozen"``
+    The Hill model with each beam's direction ``e_l`` and in-plane stiffness frozen at
+    the start: ``alpha_l e_l + alpha0_l / |r0_l| (I - e_l e_l^T)(r_ij - r0_ij)``. It
+    is linear in the state and the controls, so the minimum-propellant problem on it
+    is a linear program (the cvxpy cross-check and the warm start of the exact one).
+
+Each interval is integrated by ``substeps`` classical Runge-Kutta steps
+(:func:`interval_function`); the positions after each substep are the points where
+the path constraints (distances) are imposed.
+"""
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Units of the nondimensional problem.
+
+    Attributes
+    ----------
+    n : float
+        Mean motion, rad/s (time unit 1/n).
+    ell : float
+        Length unit, m.
+    m_ref : float
+        Mass unit, kg.
+    """
+
+    n: float
+    ell: float
+    m_ref: float
+
+    @property
+    def time(self):
+        """Time unit, s."""
+        return 1.0 / self.n
+
+    @property
+    def speed(self):
+        """Speed unit, m/s."""
+        return self.ell * self.n
+
+    @property
+    def accel(self):
+        """Acceleration unit, m/s^2."""
+        return self.ell * self.n ** 2
+
+    @property
+    def force(self):
+        """Force unit, N."""
+        return self.m_ref * self.ell * self.n ** 2
+
+    @classmethod
+    def of(cls, problem):
+        """The scaling of a :class:`~momex_opt.ocp.ReconfigurationProblem`."""
+        ell = max(problem.start.length_scale, problem.target.length_scale,
+                  float(np.abs(problem.initial_deviation[:, :3]).max(initial=0.0)), 1e-3)
+        return cls(n=problem.n, ell=ell, m_ref=float(problem.start.masses.max()))
+
+    def state(self, hill):
+        """SI Hill states (..., N, 6) -> nondimensional (..., N, 6)."""
+        s = np.array(hill, dtype=float)
+        s[..., :3] /= self.ell
+        s[..., 3:] /= self.speed
+        return s
+
+    def state_si(self, xs):
+        """Nondimensional states (..., N, 6) -> SI."""
+        s = np.array(xs, dtype=float)
+        s[..., :3] *= self.ell
+        s[..., 3:] *= self.speed
+        return s
+
+
+def _link_signs(nsats, links):
+    """Incidence matrix S, shape (N, L): +1 on the first satellite of a link, -1 on the second."""
+    S = np.zeros((nsats, links.shape[0]))
+    for l, (i, j) in enumerate(links):
+        S[i, l] += 1.0
+        S[j, l] -= 1.0
+    return S
+
+
+def _hill_gravity(r, v):
+    """Gravity-gradient and Coriolis accelerations of Eq. (1), nondimensional."""
+    return ca.vertcat(3 * r[0] + 2 * v[1], -2 * v[0], -r[2])
+
+
+def _kepler_relative(r, v, R):
+    """Relative two-body acceleration in the rotating frame, nondimensional.
+
+    ``R`` is the reference radius in length units; mu = R^3 in these units (n = 1).
+    Differential gravity in Battin's form: ``-R^3/|R e + r|^3 (r - f(q) R e)`` with
+    ``q = r.(2 R e + r)/R^2`` and ``f(q) = q (3 + 3q + q^2) / (1 + (1+q)^(3/2))``.
+    """
+    q = (2 * R * r[0] + ca.dot(r, r)) / R ** 2
+    s = 1 + q
+    s32 = s * ca.sqrt(s)
+    f = q * (3 + q * (3 + q)) / (1 + s32)
+    g = -(1 / s32) * ca.vertcat(r[0] - f * R, r[1], r[2])
+    return ca.vertcat(g[0] + r[0] + 2 * v[1], g[1] + r[1] - 2 * v[0], g[2])
+
+
+def rhs_function(problem, scaling):
+    """CasADi function ``f(x, u) -> x'`` of the problem's dynamics, nondimensional.
+
+    Parameters
+    ----------
+    problem : ReconfigurationProblem
+    scaling : Scaling
+
+    Returns
+    -------
+    casadi.Function
+        ``f(x (6N,), u (L + 3N,)) -> (6N,)``.
+    """
+    eq = problem.start
+    N, L = eq.nsats, eq.nlinks
+    links = np.asarray(eq.links)
+    S = _link_signs(N, links)
+    inv_m = scaling.m_ref / np.asarray(eq.masses, dtype=float)
+    x = ca.SX.sym("x", 6 * N)
+    u = ca.SX.sym("u", L + 3 * N)
+    alpha = u[:L]
+    pos = [x[6 * i:6 * i + 3] for i in range(N)]
+    vel = [x[6 * i + 3:6 * i + 6] for i in range(N)]
+    # force direction of each link, per model
+    if problem.dynamics == "frozen":
+        p0 = scaling.state(problem.initial_state())[:, :3]
+        a0 = np.asarray(eq.alpha, dtype=float) / scaling.force
+        dirs = []
+        for l, (i, j) in enumerate(links):
+            r0 = p0[i] - p0[j]
+            d0 = float(np.linalg.norm(r0))
+            e = r0 / d0
+            P = np.eye(3) - np.outer(e, e)
+            rij = pos[i] - pos[j]
+            dirs.append(alpha[l] * ca.DM(e) + a0[l] / d0 * ca.mtimes(ca.DM(P), rij - ca.DM(r0)))
+    else:
+        dirs = []
+        for l, (i, j) in enumerate(links):
+            rij = pos[i] - pos[j]
+            dirs.append(alpha[l] * rij / ca.sqrt(ca.dot(rij, rij)))
+    R = eq.orbit.radius / scaling.ell
+    out = []
+    for i in range(N):
+        acc = u[L + 3 * i:L + 3 * i + 3]
+        for l in range(L):
+            if S[i, l] != 0.0:
+                acc = acc + (S[i, l] * inv_m[i]) * dirs[l]
+        if problem.dynamics == "nonlinear":
+            acc = acc + _kepler_relative(pos[i], vel[i], R)
+        else:
+            acc = acc + _hill_gravity(pos[i], vel[i])
+        out += [vel[i], acc]
+    return ca.Function("rhs", [x, u], [ca.vertcat(*out)], ["x", "u"], ["xdot"])
+
+
+def substeps_for(problem, scaling, target=5e-3):
+    """Runge-Kutta substeps per interval: the step (in units of 1/n) at most ``target``.
+
+    A classical RK4 step of length h has a local error ~ h^5/120 on dynamics of unit
+    frequency, so h = 5e-3 keeps the transcription error near 1e-13 of the state per
+    interval (the interval defects recomputed with scipy in the evidence show it).
+    """
+    h = problem.dt * scaling.n
+    return max(1, int(math.ceil(h / target)))
+
+
+def interval_function(f, dt, substeps):
+    """One zero-order-hold interval of ``f`` by ``substeps`` RK4 steps.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        ``f(x, u) -> x'``.
+    dt : float
+        Interval length, nondimensional.
+    substeps : int
+
+    Returns
+    -------
+    casadi.Function
+        ``F(x, u) -> (x_next (nx,), points (nx, substeps))``: the state after the
+        interval, and the states at the start of each substep (the first column is
+        ``x`` itself), where path constraints are imposed.
+    """
+    nx, nu = f.size1_in(0), f.size1_in(1)
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", nu)
+    h = dt / substeps
+    xk = x
+    pts = []
+    for _ in range(substeps):
+        pts.append(xk)
+        k1 = f(xk, u)
+        k2 = f(xk + 0.5 * h * k1, u)
+        k3 = f(xk + 0.5 * h * k2, u)
+        k4 = f(xk + h * k3, u)
+        xk = xk + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("interval", [x, u], [xk, ca.horzcat(*pts)], ["x", "u"],
+                       ["x_next", "points"])
+
+
+# ------------------------------------------------------------ numpy references
+def rhs_numpy(problem):
+    """SI right-hand side ``g(t, hill_flat, alpha, thrust)`` of the problem's model, numpy.
+
+    Written independently of the CasADi expressions above (used to recompute the
+    evidence of a solution with scipy). ``hill_flat`` has shape (6N,), ``alpha`` (L,)
+    in N, ``thrust`` (N, 3) in m/s^2; returns d(hill_flat)/dt.
+    """
+    eq = problem.start
+    n = eq.n
+    m = np.asarray(eq.masses, dtype=float)
+    links = np.asarray(eq.links)
+    R0 = eq.orbit.radius
+    mu = eq.orbit.mu
+    dyn = problem.dynamics
+    if dyn == "frozen":
+        p0 = problem.initial_state()[:, :3]
+        a0 = np.asarray(eq.alpha, dtype=float)
+        r0 = p0[links[:, 0]] - p0[links[:, 1]] if len(links) else np.zeros((0, 3))
+        d0 = np.linalg.norm(r0, axis=1)
+        e0 = r0 / d0[:, None] if len(links) else r0
+
+    def g(t, y, alpha, thrust):
+        h = y.reshape(-1, 6)
+        r, v = h[:, :3], h[:, 3:]
+        acc = np.array(thrust, dtype=float, copy=True)
+        if len(links):
+            rij = r[links[:, 0]] - r[links[:, 1]]
+            if dyn == "frozen":
+                dr = rij - r0
+                perp = dr - np.sum(dr * e0, axis=1)[:, None] * e0
+                force = alpha[:, None] * e0 + (a0 / d0)[:, None] * perp
+            else:
+                force = alpha[:, None] * rij / np.linalg.norm(rij, axis=1)[:, None]
+            np.add.at(acc, links[:, 0], force / m[links[:, 0], None])
+            np.add.at(acc, links[:, 1], -force / m[links[:, 1], None])
+        if dyn == "nonlinear":
+            Rv = r + np.array([R0, 0.0, 0.0])
+            rho = np.linalg.norm(Rv, axis=1)
+            # differential gravity: -mu (R/|R|^3 - R0 e/R0^3), Battin's form
+            q = (2 * R0 * r[:, 0] + np.sum(r * r, axis=1)) / R0 ** 2
+            fq = q * (3 + 3 * q + q * q) / (1 + (1 + q) ** 1.5)
+            dg = -(mu / rho ** 3)[:, None] * (r - fq[:, None] * np.array([R0, 0.0, 0.0]))
+            acc += dg
+            acc[:, 0] += n * n * r[:, 0] + 2 * n * v[:, 1]
+            acc[:, 1] += n * n * r[:, 1] - 2 * n * v[:, 0]
+        else:
+            acc[:, 0] += 3 * n * n * r[:, 0] + 2 * n * v[:, 1]
+            acc[:, 1] += -2 * n * v[:, 0]
+            acc[:, 2] += -n * n * r[:, 2]
+        out = np.empty_like(h)
+        out[:, :3] = v
+        out[:, 3:] = acc
+        return out.ravel()
+
+    return g

@@ -1,0 +1,693 @@
+"""Sequential convex programming for the reconfiguration problem.
+
+Why not one NLP
+---------------
+With the exchange force free, ``alpha * r_ij/|r_ij|`` makes the dynamics bilinear and
+the problem nonconvex; IPOPT on the exact multiple-shooting NLP stalls (issue 9). The
+method here solves a sequence of convex subproblems instead, each an LP (thrust norm
+``"axis"``) or an SOCP (``"l2"``):
+
+* the interval maps ``x_{k+1} = F(x_k, u_k)`` (RK4, :mod:`momex_opt.ocp.models`) are
+  linearized about the last accepted iterate, with CasADi Jacobians;
+* **virtual controls** ``v_k = v+ - v-`` on every defect make each subproblem feasible;
+  they carry an exact L1 penalty ``lambda``, so a converged point with ``v = 0`` is a
+  point of the true problem (lambda is raised tenfold if a converged point still has
+  ``v != 0``, up to a limit past which the problem is reported infeasible);
+* **distance constraints** are convex *restrictions*: ``e . (r_i - r_j) >= d`` with
+  ``e`` the unit vector between the pair at the iterate (which implies
+  ``|r_i - r_j| >= d``), and a satellite kept ``c`` behind the plane through the
+  closest point of a beam with normal ``e`` (both beam ends behind the plane, which
+  implies the distance to the whole segment is >= c). Each is exact at the iterate.
+  They are imposed at the start of every RK4 substep of every interval (the path is
+  subdivided, not only the nodes), with an exact L1 penalty slack;
+* an infinity-norm **trust region** on the (nondimensional) states and controls;
+* **accept/reject** on the true merit ``J + lambda (sum |defects| + sum violations)``
+  evaluated by integrating the exact model, with the ratio of actual to predicted
+  decrease setting the trust radius.
+
+Converged means (see :func:`run_scp`): every defect and distance violation below
+``feas_tol``, and no objective decrease above ``tol (1 + |J|)`` left in the linearized
+problem within a fixed certificate radius (all nondimensional). The KKT residuals of
+that last subproblem (stationarity, complementarity, primal; recomputed in numpy from
+its primal and dual solutions) are returned as the evidence of local optimality.
+
+Subproblem matrices
+-------------------
+The sparsity of the dynamics rows comes from the CasADi Jacobians and is fixed; the
+matrix is assembled once in CSC form and only its values are replaced each iteration.
+Distance rows (whose active set changes) are appended per iteration.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+from ..status import SolveStatus, from_solver
+from .models import Scaling, interval_function, rhs_function, substeps_for
+
+#: Subproblem solvers: HiGHS through scipy (LPs) and Clarabel (LPs and SOCPs).
+SUBSOLVERS = ("highs", "clarabel")
+_HIGHS_METHOD = "highs-ipm"
+#: Trust radius of the final optimality check (nondimensional: 0.1 % of the length scale).
+CERTIFICATE_RADIUS = 1e-3
+_HIGHS_OPTIONS = {"presolve": True}
+
+
+@dataclass
+class ScpOptions:
+    """Settings of the SCP iteration (nondimensional units, see :class:`Scaling`).
+
+    Attributes
+    ----------
+    max_iter : int
+        Largest number of subproblems solved.
+    tol : float
+        Convergence: predicted decrease of the merit below ``tol * (1 + |J|)``.
+    feas_tol : float
+        Largest defect and distance violation of a converged point.
+    penalty : float
+        Initial exact-penalty weight lambda on virtual controls and violations.
+    penalty_max : float
+        Largest lambda; a point still infeasible there is reported ``INFEASIBLE``.
+    trust_radius : float
+        Initial trust radius (infinity norm).
+    trust_min : float
+        Smallest trust radius before giving up (``NOT_CONVERGED``).
+    subsolver : {"highs", "clarabel"}
+        Solver of the LP subproblems ("l2" thrust always uses Clarabel: SOC cones).
+    substeps : int or None
+        RK4 substeps per interval (None: :func:`~momex_opt.ocp.models.substeps_for`).
+    """
+
+    max_iter: int = 100
+    tol: float = 1e-7
+    feas_tol: float = 1e-8
+    penalty: float = 1e2
+    penalty_max: float = 1e9
+    trust_radius: float = 1.0
+    trust_min: float = 1e-10
+    subsolver: str = "clarabel"
+    substeps: object = None
+
+    @classmethod
+    def from_dict(cls, opts):
+        from ..exceptions import InputError
+        opts = dict(opts or {})
+        known = set(cls.__dataclass_fields__)
+        bad = sorted(set(opts) - known)
+        if bad:
+            raise InputError(f"solver_options has unknown key(s) {bad}: known are "
+                             f"{sorted(known)}", field="solver_options")
+        out = cls(**opts)
+        if out.subsolver not in SUBSOLVERS:
+            raise InputError(f"solver_options['subsolver'] = {out.subsolver!r}: must be one of "
+                             f"{SUBSOLVERS}", field="solver_options")
+        return out
+
+
+@dataclass
+class ScpResult:
+    """Raw outcome of :func:`solve_scp` (nondimensional; the API converts it)."""
+
+    X: np.ndarray            # (K+1, nx)
+    U: np.ndarray            # (K, nu)
+    status: SolveStatus
+    message: str
+    iterations: int
+    history: list = field(default_factory=list)
+    kkt: dict = field(default_factory=dict)
+    penalty: float = 0.0
+    active: list = field(default_factory=list)
+
+
+class _Transcription:
+    """Fixed structure of the subproblems of one problem."""
+
+    def __init__(self, problem, scaling, options):
+        self.p = problem
+        self.sc = scaling
+        self.opt = options
+        eq = problem.start
+        self.N, self.L, self.K = eq.nsats, eq.nlinks, problem.intervals
+        self.nx, self.nu = 6 * self.N, self.L + 3 * self.N
+        self.axis = problem.thrust_norm == "axis"
+        self.ns = 3 * self.N if self.axis else self.N
+        self.dtau = problem.dt * scaling.n
+        self.M = options.substeps or substeps_for(problem, scaling)
+        f = rhs_function(problem, scaling)
+        F = interval_function(f, self.dtau, self.M)
+        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
+        xn, pts = F(x, u)
+        self.paths = problem.min_distance is not None or problem.beam_clearance is not None
+        pos_rows = [6 * i + c for i in range(self.N) for c in range(3)]
+        ppos = ca.vec(pts[pos_rows, :])            # (3N*M,), point by point
+        Ax, Bu = ca.jacobian(xn, x), ca.jacobian(xn, u)
+        outs = [xn, ppos, Ax, Bu]
+        if self.paths:
+            outs += [ca.densify(ca.jacobian(ppos, x)), ca.densify(ca.jacobian(ppos, u))]
+        self.Fj = ca.Function("Fj", [x, u], outs).map(self.K)
+        self.Fv = ca.Function("Fv", [x, u], [xn, ppos]).map(self.K)
+        self.spA = [np.array(v) for v in Ax.sparsity().get_triplet()]
+        self.spB = [np.array(v) for v in Bu.sparsity().get_triplet()]
+        # variable blocks
+        K, nx, nu, ns = self.K, self.nx, self.nu, self.ns
+        self.iX = 0
+        self.iU = (K + 1) * nx
+        self.iS = self.iU + K * nu
+        self.iVp = self.iS + K * ns
+        self.iVm = self.iVp + K * nx
+        self.iE = self.iVm + K * nx      # free defect slack, |e| <= eps (see merit)
+        self.nvar = self.iE + K * nx
+        self._build_fixed()
+        self.x0 = scaling.state(problem.initial_state()).ravel()
+        self.xf = scaling.state(problem.final_state()).ravel()
+        self.alpha_target = np.asarray(problem.target.alpha, float) / scaling.force
+        self.amax = (None if problem.alpha_max is None else
+                     np.asarray(problem.alpha_max, float) / scaling.force)
+        self.tmax = None if problem.thrust_max is None else problem.thrust_max / scaling.accel
+        self.rate = (None if problem.alpha_rate_max is None else
+                     np.asarray(problem.alpha_rate_max, float) * problem.dt / scaling.force)
+        self.dmin = (None if problem.min_distance is None else
+                     problem.min_distance / scaling.ell)
+        self.clear = (None if problem.beam_clearance is None else
+                      problem.beam_clearance / scaling.ell)
+        w = problem.propellant_weights()
+        self.w_ref = float(w.max())
+        self.w = w / self.w_ref
+        # objective: dtau * w_i * slacks
+        self.c = np.zeros(self.nvar)
+        if self.axis:
+            # thrust = p - q with p, q >= 0: p sits in the U block, q in the S block
+            cu = np.zeros((K, nu))
+            cu[:, self.L:] = np.repeat(self.w, 3) * self.dtau
+            self.c[self.iU:self.iS] = cu.ravel()
+            self.c[self.iS:self.iVp] = np.tile(np.repeat(self.w, 3) * self.dtau, K)
+        else:
+            self.c[self.iS:self.iVp] = np.tile(self.w * self.dtau, K)
+        self.links = np.asarray(problem.start.links)
+        if problem.min_distance is not None:
+            self.pi, self.pj = np.triu_indices(self.N, 1)
+        if problem.beam_clearance is not None and self.L:
+            self.bk, self.bl = self._beam_pairs()
+
+    def _beam_pairs(self):
+        N, L = self.N, self.L
+        kk, ll = np.meshgrid(np.arange(N), np.arange(L), indexing="ij")
+        kk, ll = kk.ravel(), ll.ravel()
+        keep = (self.links[ll, 0] != kk) & (self.links[ll, 1] != kk)
+        return kk[keep], ll[keep]
+
+    # ------------------------------------------------------------ structure
+    def _build_fixed(self):
+        """Dynamics equality rows and thrust-slack rows, structure fixed."""
+        K, nx, nu, ns, N, L = self.K, self.nx, self.nu, self.ns, self.N, self.L
+        rows, cols = [], []
+        # dynamics: X_{k+1} - A_k X_k - B_k U_k - Vp_k + Vm_k = c_k; with "axis" thrust
+        # the thrust columns of B_k act on p (U block) and, negated, on q (S block)
+        ar, ac = self.spA
+        br, bc = self.spB
+        self.nnzA, self.nnzB = ar.size, br.size
+        self.thr = np.flatnonzero(bc >= L) if self.axis else np.zeros(0, dtype=int)
+        for k in range(K):
+            base = k * nx
+            rows += [base + np.arange(nx), base + ar, base + br,
+                     base + np.arange(nx), base + np.arange(nx), base + br[self.thr],
+                     base + np.arange(nx)]
+            cols += [self.iX + (k + 1) * nx + np.arange(nx), self.iX + k * nx + ac,
+                     self.iU + k * nu + bc, self.iVp + k * nx + np.arange(nx),
+                     self.iVm + k * nx + np.arange(nx),
+                     self.iS + k * ns + bc[self.thr] - L,
+                     self.iE + k * nx + np.arange(nx)]
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+        tag = np.arange(r.size)
+        M = sp.csc_matrix((tag + 1.0, (r, c)), shape=(K * nx, self.nvar))
+        self.Aeq = M
+        self.perm = M.data.astype(np.int64) - 1      # csc slot -> COO entry
+        self._coo_len = r.size
+        self.Aslack = None
+        # alpha rate rows |alpha_{k+1} - alpha_k| <= rate dt
+        if self.p.alpha_rate_max is not None and K > 1 and L:
+            k = np.repeat(np.arange(K - 1), L)
+            l = np.tile(np.arange(L), K - 1)
+            m = (K - 1) * L
+            a1 = self.iU + (k + 1) * nu + l
+            a0 = self.iU + k * nu + l
+            rr = np.concatenate([np.arange(m)] * 2 + [m + np.arange(m)] * 2)
+            cc = np.concatenate([a1, a0, a1, a0])
+            vv = np.concatenate([np.ones(m), -np.ones(m), -np.ones(m), np.ones(m)])
+            self.Arate = sp.csc_matrix((vv, (rr, cc)), shape=(2 * m, self.nvar))
+        else:
+            self.Arate = None
+
+    # ------------------------------------------------------------ evaluation
+    def evaluate(self, X, U):
+        """Exact interval maps and path points at (X, U): (xn (K, nx), pts (K, M, N, 3))."""
+        xn, pp = self.Fv(X[:-1].T, U.T)
+        xn = np.array(xn).T
+        pts = np.array(pp).T.reshape(self.K, self.M, self.N, 3)
+        return xn, pts
+
+    def linearize(self, X, U):
+        out = self.Fj(X[:-1].T, U.T)
+        xn = np.array(out[0]).T
+        pts = np.array(out[1]).T.reshape(self.K, self.M, self.N, 3)
+        A = out[2].nonzeros()
+        B = out[3].nonzeros()
+        A = np.asarray(A).reshape(self.K, self.nnzA)
+        B = np.asarray(B).reshape(self.K, self.nnzB)
+        Jx = Ju = None
+        if self.paths:
+            # mapped outputs are (rows, K * cols): interval k owns columns k*cols..
+            Jx = np.array(out[4]).reshape(3 * self.N * self.M, self.K, self.nx)
+            Jx = Jx.transpose(1, 0, 2)
+            Ju = np.array(out[5]).reshape(3 * self.N * self.M, self.K, self.nu)
+            Ju = Ju.transpose(1, 0, 2)
+        return xn, pts, A, B, Jx, Ju
+
+    def objective(self, U):
+        """Nondimensional propellant of controls U (K, nu)."""
+        a = U[:, self.L:].reshape(self.K, self.N, 3)
+        norms = np.abs(a).sum(axis=2) if self.axis else np.linalg.norm(a, axis=2)
+        return float(self.dtau * (norms * self.w[None, :]).sum())
+
+    def path_violations(self, pts, X):
+        """Per-point violations of the distance constraints (nondimensional), summed and max."""
+        total, worst = 0.0, 0.0
+        # points of each interval plus the final node
+        P = np.concatenate([pts.reshape(-1, self.N, 3),
+                            X[-1].reshape(self.N, 6)[None, :, :3]], axis=0)
+        if self.dmin is not None and self.N > 1:
+            d = np.linalg.norm(P[:, self.pi] - P[:, self.pj], axis=2)
+            v = np.maximum(0.0, self.dmin - d)
+            total += v.sum()
+            worst = max(worst, float(v.max(initial=0.0)))
+        if self.clear is not None and self.L:
+            k, l = self.bk, self.bl
+            if k.size:
+                a, b = P[:, self.links[l, 0]], P[:, self.links[l, 1]]
+                ab = b - a
+                s = np.clip(np.sum((P[:, k] - a) * ab, axis=2) / np.sum(ab * ab, axis=2), 0, 1)
+                r = P[:, k] - (a + s[..., None] * ab)
+                v = np.maximum(0.0, self.clear - np.linalg.norm(r, axis=2))
+                total += v.sum()
+                worst = max(worst, float(v.max(initial=0.0)))
+        return total, worst
+
+    def merit(self, X, U, lam):
+        """Exact-penalty merit ``J + lam (sum |defect|_eps + sum violations)``.
+
+        Defects below ``feas_tol / 2`` are not penalized, and the subproblems get a
+        free slack ``|e_k| <= feas_tol / 10`` on every defect row: the subproblem
+        solutions have equality residuals ~1e-10, and without this that noise,
+        multiplied by lambda over thousands of rows, swamps the predicted decrease near
+        convergence. Converged points still have every defect <= ``feas_tol``.
+        """
+        xn, pts = self.evaluate(X, U)
+        defect = xn - X[1:]
+        eps = 0.5 * self.opt.feas_tol
+        ptot, pmax = self.path_violations(pts, X) if self.paths else (0.0, 0.0)
+        J = self.objective(U)
+        return (J + lam * (np.maximum(np.abs(defect) - eps, 0.0).sum() + ptot), J,
+                float(np.abs(defect).max(initial=0.0)), pmax)
+
+    # ------------------------------------------------------------ subproblem
+    def _path_rows(self, X, U, pts, Jx, Ju, radius):
+        """Linearized distance restrictions near activity: rows G z >= h (dense in (X_k, U_k))."""
+        rows, rhs = [], []
+        band = lambda lim: lim * 2.0 + 2.0 * radius
+        K, M, N = self.K, self.M, self.N
+        if self.dmin is not None and N > 1:
+            d = np.linalg.norm(pts[:, :, self.pi] - pts[:, :, self.pj], axis=3)  # (K, M, P)
+            act = np.argwhere(d < band(self.dmin))
+            for k, m, q in act:
+                i, j = self.pi[q], self.pj[q]
+                e = (pts[k, m, i] - pts[k, m, j]) / d[k, m, q]
+                rows.append((k, m, [(i, e), (j, -e)]))
+                rhs.append(self.dmin)
+        if self.clear is not None and self.L and self.bk.size:
+            kk, ll = self.bk, self.bl
+            a, b = pts[:, :, self.links[ll, 0]], pts[:, :, self.links[ll, 1]]
+            ab = b - a
+            s = np.clip(np.sum((pts[:, :, kk] - a) * ab, axis=3) / np.sum(ab * ab, axis=3), 0, 1)
+            r = pts[:, :, kk] - (a + s[..., None] * ab)
+            dist = np.linalg.norm(r, axis=3)
+            act = np.argwhere(dist < band(self.clear))
+            for k, m, q in act:
+                e = r[k, m, q] / dist[k, m, q]
+                sat, (ia, ib) = kk[q], self.links[ll[q]]
+                rows.append((k, m, [(sat, e), (ia, -e)]))
+                rhs.append(self.clear)
+                rows.append((k, m, [(sat, e), (ib, -e)]))
+                rhs.append(self.clear)
+        if not rows:
+            return None, None, 0
+        nrow = len(rows)
+        data, ri, ci = [], [], []
+        h = np.empty(nrow)
+        nx, nu = self.nx, self.nu
+        for r_, (k, m, terms) in enumerate(rows):
+            gx = np.zeros(nx)
+            gu = np.zeros(nu)
+            val = 0.0
+            for sat, e in terms:
+                sl = slice((m * N + sat) * 3, (m * N + sat) * 3 + 3)
+                gx += e @ Jx[k, sl, :]
+                gu += e @ Ju[k, sl, :]
+                val += e @ pts[k, m, sat]
+            # e.r(z) ~ val + gx (X_k - Xb_k) + gu (U_k - Ub_k) >= lim - w
+            h[r_] = rhs[r_] - val + gx @ X[k] + gu @ U[k]
+            cols = [self.iX + k * nx + np.arange(nx), self.iU + k * nu + np.arange(nu)]
+            vals = [-gx, -gu]
+            if self.axis:
+                cols.append(self.iS + k * self.ns + np.arange(3 * N))
+                vals.append(gu[self.L:])
+            cols.append([self.nvar + r_])
+            vals.append([-1.0])
+            cols = np.concatenate(cols)
+            ri += [r_] * cols.size
+            ci += list(cols)
+            data += list(np.concatenate(vals))
+        G = sp.csc_matrix((data, (ri, ci)), shape=(nrow, self.nvar + nrow))
+        return G, -h, nrow
+
+    def subproblem(self, X, U, lam, radius):
+        """Solve the convex subproblem about (X, U). Returns (status, z, model, info)."""
+        K, nx, nu, N, L = self.K, self.nx, self.nu, self.N, self.L
+        xn, pts, A, B, Jx, Ju = self.linearize(X, U)
+        # dynamics values in COO order, block by block
+        vals = np.empty(self._coo_len)
+        ones = np.ones(nx)
+        blk = np.concatenate([ones[None, :].repeat(K, 0), -A, -B,
+                              -ones[None, :].repeat(K, 0), ones[None, :].repeat(K, 0),
+                              B[:, self.thr], -ones[None, :].repeat(K, 0)], axis=1)
+        vals[:] = blk.ravel()
+        self.Aeq.data = vals[self.perm]
+        # c_k = F(Xb, Ub) - A Xb - B Ub (sparse products via the triplets)
+        ar, ac = self.spA
+        br, bc = self.spB
+        Ax = np.zeros((K, nx))
+        np.add.at(Ax, (slice(None), ar), A * X[:-1][:, ac])
+        Bu = np.zeros((K, nx))
+        np.add.at(Bu, (slice(None), br), B * U[:, bc])
+        beq = (xn - Ax - Bu).ravel()
+        # bounds
+        lb = np.full(self.nvar, -np.inf)
+        ub = np.full(self.nvar, np.inf)
+        Xb, Ub = X.ravel(), U.ravel()
+        lb[:self.iU] = Xb - radius
+        ub[:self.iU] = Xb + radius
+        lb[:nx], ub[:nx] = self.x0, self.x0
+        lb[K * nx:(K + 1) * nx] = self.xf
+        ub[K * nx:(K + 1) * nx] = self.xf
+        lu = np.maximum(Ub - radius, -np.inf).reshape(K, nu)
+        uu = (Ub + radius).reshape(K, nu)
+        lu[:, :L] = np.maximum(lu[:, :L], 0.0)
+        if self.amax is not None:
+            uu[:, :L] = np.minimum(uu[:, :L], self.amax)
+        if self.axis:
+            # thrust = p - q: each of p, q within the trust radius of its value at the
+            # iterate (max(+-u, 0)), and in [0, tmax]
+            thr = U[:, L:]
+            pb, qb = np.maximum(thr, 0.0), np.maximum(-thr, 0.0)
+            lu[:, L:] = np.maximum(pb - radius, 0.0)
+            uu[:, L:] = pb + radius
+            lq = np.maximum(qb - radius, 0.0)
+            uq = qb + radius
+            if self.tmax is not None:
+                uu[:, L:] = np.minimum(uu[:, L:], self.tmax)
+                uq = np.minimum(uq, self.tmax)
+        lu[-1, :L] = self.alpha_target
+        uu[-1, :L] = self.alpha_target
+        # keep the box nonempty if the iterate sits outside a bound (rounding)
+        uu = np.maximum(uu, lu)
+        lb[self.iU:self.iS] = lu.ravel()
+        ub[self.iU:self.iS] = uu.ravel()
+        lb[self.iS:] = 0.0
+        eps = 0.1 * self.opt.feas_tol
+        lb[self.iE:self.nvar] = -eps
+        ub[self.iE:self.nvar] = eps
+        if self.axis:
+            lb[self.iS:self.iVp] = lq.ravel()
+            ub[self.iS:self.iVp] = np.maximum(uq, lq).ravel()
+        c = self.c.copy()
+        c[self.iVp:self.iE] = lam
+        # inequalities
+        blocks, rhs = [], []
+        if self.Aslack is not None:
+            blocks.append(self.Aslack)
+            rhs.append(np.zeros(self.Aslack.shape[0]))
+        if self.Arate is not None:
+            blocks.append(self.Arate)
+            rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2))
+        npath = 0
+        if self.paths:
+            G, h, npath = self._path_rows(X, U, pts, Jx, Ju, radius)
+        nv = self.nvar + npath
+        if npath:
+            c = np.concatenate([c, np.full(npath, lam)])
+            lb = np.concatenate([lb, np.zeros(npath)])
+            ub = np.concatenate([ub, np.full(npath, np.inf)])
+            blocks = [sp.hstack([b, sp.csc_matrix((b.shape[0], npath))]) for b in blocks]
+            blocks.append(G)
+            rhs.append(h)
+        Aeq = self.Aeq if not npath else sp.hstack([self.Aeq, sp.csc_matrix((K * nx, npath))])
+        Aub = sp.vstack(blocks).tocsc() if blocks else None
+        bub = np.concatenate(rhs) if rhs else None
+        socs = None
+        if not self.axis:
+            socs = self._soc_blocks(nv)
+        res = _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, self.opt.subsolver
+                           if socs is None else "clarabel", self.tmax, self)
+        res["c"] = c
+        return res, npath
+
+    def _soc_blocks(self, nv):
+        """For "l2": ||a_ik|| <= s_ik per satellite and interval (and <= tmax)."""
+        K, N, L, nu = self.K, self.N, self.L, self.nu
+        out = []
+        for k in range(K):
+            for i in range(N):
+                out.append((self.iS + k * self.ns + i, self.iU + k * nu + L + 3 * i))
+        return out
+
+
+def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
+    """min c'z, Aeq z = beq, Aub z <= bub, lb <= z <= ub (+ SOC) -> dict."""
+    t0 = time.perf_counter()
+    if solver == "highs":
+        bounds = np.column_stack([lb, ub])
+        r = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds,
+                    method=_HIGHS_METHOD, options=_HIGHS_OPTIONS)
+        st = from_solver("linprog", r.status)
+        out = {"status": st, "raw": r.message, "z": r.x, "time": time.perf_counter() - t0,
+               "iterations": int(getattr(r, "nit", 0) or 0)}
+        if r.x is not None and st.ok:
+            # KKT of the LP in scipy's sign convention (marginals = d objective / d rhs)
+            g = c.copy()
+            g -= Aeq.T @ r.eqlin.marginals
+            if Aub is not None:
+                g -= Aub.T @ r.ineqlin.marginals
+            g -= r.lower.marginals + r.upper.marginals
+            comp = 0.0
+            if Aub is not None:
+                comp = max(comp, float(np.abs(r.ineqlin.marginals * (Aub @ r.x - bub)).max(initial=0)))
+            fin = np.isfinite(lb)
+            comp = max(comp, float(np.abs(r.lower.marginals[fin] * (r.x[fin] - lb[fin])).max(initial=0)))
+            fin = np.isfinite(ub)
+            comp = max(comp, float(np.abs(r.upper.marginals[fin] * (r.x[fin] - ub[fin])).max(initial=0)))
+            prim = float(np.abs(Aeq @ r.x - beq).max(initial=0))
+            if Aub is not None:
+                prim = max(prim, float(np.maximum(Aub @ r.x - bub, 0).max(initial=0)))
+            out["kkt"] = {"stationarity": float(np.abs(g).max(initial=0)),
+                          "complementarity": comp, "primal": prim,
+                          "scale": float(np.abs(c).max(initial=1.0)),
+                          "eq_dual_max": float(np.abs(r.eqlin.marginals).max(initial=0))}
+            out["duals"] = {"eq": r.eqlin.marginals, "lower": r.lower.marginals,
+                            "upper": r.upper.marginals}
+        return out
+    return _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0)
+
+
+def _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0):
+    import clarabel
+    nv = c.size
+    blocks, rhs, cones = [Aeq], [beq], [clarabel.ZeroConeT(Aeq.shape[0])]
+    nonneg = []
+    if Aub is not None:
+        nonneg.append((Aub, bub))
+    fin = np.isfinite(ub)
+    I = sp.identity(nv, format="csc")
+    if fin.any():
+        nonneg.append((I[fin], ub[fin]))
+    fin = np.isfinite(lb)
+    if fin.any():
+        nonneg.append((-I[fin], -lb[fin]))
+    if nonneg:
+        blocks += [a for a, _ in nonneg]
+        rhs += [b for _, b in nonneg]
+        cones.append(clarabel.NonnegativeConeT(sum(a.shape[0] for a, _ in nonneg)))
+    if socs:
+        for s_idx, a_idx in socs:
+            # (s, a) in SOC: -[s; a] + 0 in K
+            rows = sp.csc_matrix((-np.ones(4), ([0, 1, 2, 3], [s_idx, a_idx, a_idx + 1, a_idx + 2])),
+                                 shape=(4, nv))
+            blocks.append(rows)
+            rhs.append(np.zeros(4))
+            cones.append(clarabel.SecondOrderConeT(4))
+            if tmax is not None:
+                rows = sp.csc_matrix((-np.ones(3), ([1, 2, 3], [a_idx, a_idx + 1, a_idx + 2])),
+                                     shape=(4, nv))
+                blocks.append(rows)
+                rhs.append(np.array([tmax, 0, 0, 0.0]))
+                cones.append(clarabel.SecondOrderConeT(4))
+    A = sp.vstack(blocks).tocsc()
+    b = np.concatenate(rhs)
+    P = sp.csc_matrix((nv, nv))
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solver = clarabel.DefaultSolver(P, c, A, b, cones, settings)
+    sol = solver.solve()
+    st = from_solver("clarabel", str(sol.status))
+    z = np.array(sol.x)
+    out = {"status": st, "raw": str(sol.status), "z": z, "time": time.perf_counter() - t0,
+           "iterations": int(sol.iterations)}
+    if st.ok:
+        y = np.array(sol.z)
+        s = np.array(sol.s)
+        g = c + A.T @ y
+        out["kkt"] = {"stationarity": float(np.abs(g).max(initial=0)),
+                      "complementarity": float(abs(s @ y)),
+                      "primal": float(np.abs(A @ z + s - b).max(initial=0)),
+                      "scale": float(np.abs(c).max(initial=1.0)),
+                      "eq_dual_max": float(np.abs(y[:Aeq.shape[0]]).max(initial=0))}
+    return out
+
+
+# ---------------------------------------------------------------- the loop
+def solve_scp(problem, X0, U0, options, progress=None):
+    """Run the SCP from (X0, U0) (nondimensional). Returns :class:`ScpResult`."""
+    sc = Scaling.of(problem)
+    tr = _Transcription(problem, sc, options)
+    return run_scp(tr, X0, U0, options, progress)
+
+
+def run_scp(tr, X0, U0, options, progress=None):
+    """Iterate from (X0, U0) (nondimensional). Returns ``(ScpResult, transcription)``.
+
+    Termination
+    -----------
+    At a feasible iterate (defects and distance violations <= ``feas_tol``) whose
+    subproblem finds no objective decrease (<= ``tol (1 + |J|)``), the subproblem is
+    solved once more with the fixed radius ``CERTIFICATE_RADIUS`` (0.1 % of the length
+    scale, whatever the current trust radius): the first-order conditions of the
+    linearized problem at the iterate are those of the true problem, so if that linear
+    program cannot decrease the objective by more than the tolerance either, the iterate
+    is first-order stationary and the run is ``SOLVED`` (the KKT residuals of that
+    subproblem and its objective decrease, ``certificate_gain``, are reported).
+    Otherwise the trust region is widened and the iteration goes on. (Without any trust
+    region the linearization extrapolated far from the iterate offers decreases of
+    ~0.2 % that the true dynamics do not give: a first-order certificate is local.)
+    """
+    X, U = np.array(X0, float), np.array(U0, float)
+    X[0] = tr.x0
+    X[-1] = tr.xf
+    U[:, :tr.L] = np.maximum(U[:, :tr.L], 0.0)
+    if tr.amax is not None:
+        U[:, :tr.L] = np.minimum(U[:, :tr.L], tr.amax)
+    U[-1, :tr.L] = tr.alpha_target
+    lam = options.penalty
+    radius = options.trust_radius
+    phi, J, dmax, pmax = tr.merit(X, U, lam)
+    history = []
+    status, message, kkt = SolveStatus.MAX_ITER, "", {}
+    message = f"not converged in {options.max_iter} subproblems (max_iter)"
+    it = 0
+    cert_failed = False
+    while it < options.max_iter:
+        it += 1
+        res, npath = tr.subproblem(X, U, lam, radius)
+        if not res["status"].ok:
+            history.append({"iteration": it, "subproblem": res["status"].value,
+                            "trust_radius": radius, "accepted": False})
+            if radius > options.trust_min:
+                radius *= 0.1
+                continue
+            status = res["status"]
+            message = f"subproblem {it} returned {res['raw']}"
+            break
+        z = res["z"]
+        Xn = z[:tr.iU].reshape(tr.K + 1, tr.nx)
+        Un = z[tr.iU:tr.iS].reshape(tr.K, tr.nu).copy()
+        if tr.axis:
+            Un[:, tr.L:] -= z[tr.iS:tr.iVp].reshape(tr.K, tr.ns)
+        model = float(res["c"] @ z)   # objective + lam (sum |v| + sum path slacks)
+        J_lin = float(tr.c @ z[:tr.nvar])      # the objective alone (no penalty terms)
+        pred = phi - model
+        scale = 1 + abs(J)
+        feasible = dmax <= options.feas_tol and pmax <= options.feas_tol
+        rec = {"iteration": it, "objective": J, "defect_max": dmax, "path_max": pmax,
+               "predicted": pred, "trust_radius": radius, "penalty": lam,
+               "path_rows": npath, "subproblem_time": res["time"],
+               "subproblem_iterations": res["iterations"], "objective_model": J_lin}
+        if feasible and J - J_lin <= options.tol * scale and not cert_failed:
+            cert, _ = tr.subproblem(X, U, lam, CERTIFICATE_RADIUS)
+            it += 1
+            rec["certificate"] = cert["status"].value
+            if cert["status"].ok:
+                # objective decrease the linearization offers (the penalty terms only
+                # trade objective for defects at the solver's noise level, ~1e-10)
+                gain = J - float(tr.c @ cert["z"][:tr.nvar])
+                rec["certificate_gain"] = gain
+                if gain <= options.tol * scale:
+                    kkt = dict(cert["kkt"], certificate_gain=gain)
+                    rec.update(merit=phi, actual=0.0, ratio=1.0, step=0.0, accepted=True)
+                    history.append(rec)
+                    if progress is not None:
+                        progress(rec)
+                    status, message = SolveStatus.SOLVED, (
+                        f"converged in {it} subproblems: no objective decrease in the "
+                        f"linearized problem within radius {CERTIFICATE_RADIUS:g} ({gain:.2e}), largest "
+                        f"defect {dmax:.2e}, distance violation {pmax:.2e} (nondimensional)")
+                    break
+            radius = min(max(radius, 1e-3) * 4.0, 1e3)
+            cert_failed = True     # re-check only after the next accepted step
+        phin, Jn, dn, pn = tr.merit(Xn, Un, lam)
+        actual = phi - phin
+        rho = actual / pred if pred > 0 else (1.0 if actual >= 0 else -1.0)
+        step = float(max(np.abs(Xn - X).max(), np.abs(Un - U).max(initial=0)))
+        accepted = rho >= 1e-4 and actual > 0
+        rec.update(merit=phin, actual=actual, ratio=rho, step=step, accepted=accepted)
+        history.append(rec)
+        if progress is not None:
+            progress(rec)
+        if accepted:
+            X, U, phi, J, dmax, pmax = Xn, Un, phin, Jn, dn, pn
+            kkt = res["kkt"]
+            cert_failed = False
+        elif not feasible and pred <= options.tol * scale:
+            # the model cannot reduce the infeasibility: raise the penalty, or give up
+            if lam < options.penalty_max:
+                lam *= 10.0
+                phi, J, dmax, pmax = tr.merit(X, U, lam)
+                continue
+            status, message = SolveStatus.INFEASIBLE, (
+                f"no feasible trajectory found: at the largest penalty the defects "
+                f"({dmax:.2e}) or distance violations ({pmax:.2e}) stay")
+            break
+        if not accepted:
+            radius *= 0.25
+        elif rho < 0.25:
+            radius *= 0.5
+        elif rho > 0.75 and step >= 0.9 * radius:
+            radius = min(radius * 2.0, 1e3)
+        if radius < options.trust_min:
+            status, message = SolveStatus.NOT_CONVERGED, (
+                f"trust radius fell below {options.trust_min:g} after {it} subproblems")
+            break
+    return ScpResult(X=X, U=U, status=status, message=message, iterations=it,
+                     history=history, kkt=kkt, penalty=lam), tr
