@@ -272,8 +272,7 @@ def _binding(problem, tr, res, message):
         if (np.abs(np.diff(U[:, :L], axis=0)) >= tr.rate * (1 - 1e-6)).any():
             names.append("alpha_rate_max")
     if problem.min_distance is not None or problem.beam_clearance is not None:
-        _, pts = tr.evaluate(res.X, U)
-        tot, _ = tr.path_violations(pts, res.X)
+        tot, _ = tr.path_violations(res.X, U)
         if tot > 0:
             names.append("min_distance/beam_clearance")
     if names:

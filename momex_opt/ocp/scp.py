@@ -141,16 +141,12 @@ class _Transcription:
         f = rhs_function(problem, scaling)
         F = interval_function(f, self.dtau, self.M)
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
-        xn, pts = F(x, u)
+        xn, _ = F(x, u)
         self.paths = problem.min_distance is not None or problem.beam_clearance is not None
-        pos_rows = [6 * i + c for i in range(self.N) for c in range(3)]
-        ppos = ca.vec(pts[pos_rows, :])            # (3N*M,), point by point
         Ax, Bu = ca.jacobian(xn, x), ca.jacobian(xn, u)
-        outs = [xn, ppos, Ax, Bu]
-        if self.paths:
-            outs += [ca.densify(ca.jacobian(ppos, x)), ca.densify(ca.jacobian(ppos, u))]
-        self.Fj = ca.Function("Fj", [x, u], outs).map(self.K)
-        self.Fv = ca.Function("Fv", [x, u], [xn, ppos]).map(self.K)
+        self.Fj = ca.Function("Fj", [x, u], [xn, Ax, Bu]).map(self.K)
+        self.Fv = ca.Function("Fv", [x, u], [xn]).map(self.K)
+        self.fa = f.map(self.K)
         self.spA = [np.array(v) for v in Ax.sparsity().get_triplet()]
         self.spB = [np.array(v) for v in Bu.sparsity().get_triplet()]
         # variable blocks
@@ -246,28 +242,15 @@ class _Transcription:
 
     # ------------------------------------------------------------ evaluation
     def evaluate(self, X, U):
-        """Exact interval maps and path points at (X, U): (xn (K, nx), pts (K, M, N, 3))."""
-        xn, pp = self.Fv(X[:-1].T, U.T)
-        xn = np.array(xn).T
-        pts = np.array(pp).T.reshape(self.K, self.M, self.N, 3)
-        return xn, pts
+        """Exact interval maps at (X, U): x_next, shape (K, nx)."""
+        return np.array(self.Fv(X[:-1].T, U.T)).T
 
     def linearize(self, X, U):
         out = self.Fj(X[:-1].T, U.T)
         xn = np.array(out[0]).T
-        pts = np.array(out[1]).T.reshape(self.K, self.M, self.N, 3)
-        A = out[2].nonzeros()
-        B = out[3].nonzeros()
-        A = np.asarray(A).reshape(self.K, self.nnzA)
-        B = np.asarray(B).reshape(self.K, self.nnzB)
-        Jx = Ju = None
-        if self.paths:
-            # mapped outputs are (rows, K * cols): interval k owns columns k*cols..
-            Jx = np.array(out[4]).reshape(3 * self.N * self.M, self.K, self.nx)
-            Jx = Jx.transpose(1, 0, 2)
-            Ju = np.array(out[5]).reshape(3 * self.N * self.M, self.K, self.nu)
-            Ju = Ju.transpose(1, 0, 2)
-        return xn, pts, A, B, Jx, Ju
+        A = np.asarray(out[1].nonzeros()).reshape(self.K, self.nnzA)
+        B = np.asarray(out[2].nonzeros()).reshape(self.K, self.nnzB)
+        return xn, A, B
 
     def objective(self, U):
         """Nondimensional propellant of controls U (K, nu)."""
@@ -275,27 +258,65 @@ class _Transcription:
         norms = np.abs(a).sum(axis=2) if self.axis else np.linalg.norm(a, axis=2)
         return float(self.dtau * (norms * self.w[None, :]).sum())
 
-    def path_violations(self, pts, X):
-        """Per-point violations of the distance constraints (nondimensional), summed and max."""
-        total, worst = 0.0, 0.0
-        # points of each interval plus the final node
-        P = np.concatenate([pts.reshape(-1, self.N, 3),
-                            X[-1].reshape(self.N, 6)[None, :, :3]], axis=0)
+    # ------------------------------------------------------------ distances
+    # Between nodes the distance constraints are *bounded*, not sampled: on each
+    # interval a relative position p(t) stays within h^2/8 max|p''| of the chord
+    # between its node values (linear-interpolation error of a C^2 function), so
+    #   pairs: the chord [p_k, p_k+1] of r_i - r_j stays >= d + delta_k from 0;
+    #   beams: the satellite stays >= c + delta_k from the beam at both nodes,
+    # with delta_k = 2 h^2/8 max|relative acceleration| at the two nodes of the
+    # iterate (factor 2 for the change of the accelerations within a step). The
+    # evidence then checks the true trajectory at 16 points per interval.
+    def _margins(self, X, U):
+        """delta_k per interval for pairs (K, P) and beams (K, Pb), nondimensional."""
+        Xn = X.reshape(self.K + 1, self.N, 6)
+        acc = np.array(self.fa(X[:-1].T, U.T)).T.reshape(self.K, self.N, 6)[:, :, 3:]
+        acc = np.concatenate([acc, acc[-1:]], axis=0)          # node K: last interval's
+        fac = 2.0 * self.dtau ** 2 / 8.0
+        dp = db = None
         if self.dmin is not None and self.N > 1:
-            d = np.linalg.norm(P[:, self.pi] - P[:, self.pj], axis=2)
-            v = np.maximum(0.0, self.dmin - d)
+            a = np.linalg.norm(acc[:, self.pi] - acc[:, self.pj], axis=2)
+            dp = fac * np.maximum(a[:-1], a[1:])
+        if self.clear is not None and self.L and self.bk.size:
+            la, lb = self.links[self.bl, 0], self.links[self.bl, 1]
+            a = np.maximum(np.linalg.norm(acc[:, self.bk] - acc[:, la], axis=2),
+                           np.linalg.norm(acc[:, self.bk] - acc[:, lb], axis=2))
+            db = fac * np.maximum(a[:-1], a[1:])
+        return Xn[:, :, :3], dp, db
+
+    def _pair_geometry(self, P):
+        """Chords of r_i - r_j per interval: closest point to 0 and its distance (K, P)."""
+        p = P[:, self.pi] - P[:, self.pj]                       # (K+1, P, 3)
+        p0, p1 = p[:-1], p[1:]
+        dp = p1 - p0
+        den = np.maximum(np.sum(dp * dp, axis=2), 1e-300)
+        s = np.clip(-np.sum(p0 * dp, axis=2) / den, 0.0, 1.0)
+        q = p0 + s[..., None] * dp
+        return q, np.linalg.norm(q, axis=2)
+
+    def _beam_geometry(self, P):
+        """Per node: vector from the closest beam point to the satellite and distance."""
+        k, l = self.bk, self.bl
+        a, b = P[:, self.links[l, 0]], P[:, self.links[l, 1]]
+        ab = b - a
+        s = np.clip(np.sum((P[:, k] - a) * ab, axis=2) / np.sum(ab * ab, axis=2), 0, 1)
+        r = P[:, k] - (a + s[..., None] * ab)
+        return r, np.linalg.norm(r, axis=2)
+
+    def path_violations(self, X, U):
+        """Sum and max of the distance shortfalls, nondimensional (see above)."""
+        P, dp, db = self._margins(X, U)
+        total, worst = 0.0, 0.0
+        if dp is not None:
+            _, dist = self._pair_geometry(P)
+            v = np.maximum(0.0, self.dmin + dp - dist)
             total += v.sum()
             worst = max(worst, float(v.max(initial=0.0)))
-        if self.clear is not None and self.L:
-            k, l = self.bk, self.bl
-            if k.size:
-                a, b = P[:, self.links[l, 0]], P[:, self.links[l, 1]]
-                ab = b - a
-                s = np.clip(np.sum((P[:, k] - a) * ab, axis=2) / np.sum(ab * ab, axis=2), 0, 1)
-                r = P[:, k] - (a + s[..., None] * ab)
-                v = np.maximum(0.0, self.clear - np.linalg.norm(r, axis=2))
-                total += v.sum()
-                worst = max(worst, float(v.max(initial=0.0)))
+        if db is not None:
+            _, dist = self._beam_geometry(P)
+            v = np.maximum(0.0, self.clear + db - np.minimum(dist[:-1], dist[1:]))
+            total += v.sum()
+            worst = max(worst, float(v.max(initial=0.0)))
         return total, worst
 
     def merit(self, X, U, lam):
@@ -307,78 +328,70 @@ class _Transcription:
         multiplied by lambda over thousands of rows, swamps the predicted decrease near
         convergence. Converged points still have every defect <= ``feas_tol``.
         """
-        xn, pts = self.evaluate(X, U)
+        xn = self.evaluate(X, U)
         defect = xn - X[1:]
         eps = 0.5 * self.opt.feas_tol
-        ptot, pmax = self.path_violations(pts, X) if self.paths else (0.0, 0.0)
+        ptot, pmax = self.path_violations(X, U) if self.paths else (0.0, 0.0)
         J = self.objective(U)
         return (J + lam * (np.maximum(np.abs(defect) - eps, 0.0).sum() + ptot), J,
                 float(np.abs(defect).max(initial=0.0)), pmax)
 
-    # ------------------------------------------------------------ subproblem
-    def _path_rows(self, X, U, pts, Jx, Ju, radius):
-        """Linearized distance restrictions near activity: rows G z >= h (dense in (X_k, U_k))."""
-        rows, rhs = [], []
-        band = lambda lim: lim * 2.0 + 2.0 * radius
-        K, M, N = self.K, self.M, self.N
-        if self.dmin is not None and N > 1:
-            d = np.linalg.norm(pts[:, :, self.pi] - pts[:, :, self.pj], axis=3)  # (K, M, P)
-            act = np.argwhere(d < band(self.dmin))
-            for k, m, q in act:
-                i, j = self.pi[q], self.pj[q]
-                e = (pts[k, m, i] - pts[k, m, j]) / d[k, m, q]
-                rows.append((k, m, [(i, e), (j, -e)]))
-                rhs.append(self.dmin)
-        if self.clear is not None and self.L and self.bk.size:
-            kk, ll = self.bk, self.bl
-            a, b = pts[:, :, self.links[ll, 0]], pts[:, :, self.links[ll, 1]]
-            ab = b - a
-            s = np.clip(np.sum((pts[:, :, kk] - a) * ab, axis=3) / np.sum(ab * ab, axis=3), 0, 1)
-            r = pts[:, :, kk] - (a + s[..., None] * ab)
-            dist = np.linalg.norm(r, axis=3)
-            act = np.argwhere(dist < band(self.clear))
-            for k, m, q in act:
-                e = r[k, m, q] / dist[k, m, q]
-                sat, (ia, ib) = kk[q], self.links[ll[q]]
-                rows.append((k, m, [(sat, e), (ia, -e)]))
-                rhs.append(self.clear)
-                rows.append((k, m, [(sat, e), (ib, -e)]))
-                rhs.append(self.clear)
-        if not rows:
+    def _path_rows(self, X, U, radius):
+        """Linearized distance restrictions near activity, ``G z <= h`` (sparse rows).
+
+        Each (interval, pair) gets one penalty slack w >= 0 and the rows
+        ``e . p_n + w >= lim + delta`` at its two nodes n, with e the unit vector from 0
+        to the closest chord point (pairs) or from the closest beam point to the
+        satellite at node n (beams): separating planes, exact at the iterate, that
+        imply the distance bound.
+        """
+        P, dp, db = self._margins(X, U)
+        nx = self.nx
+        col = lambda k, sat: self.iX + k * nx + 6 * sat + np.arange(3)
+        ri, ci, vals, h = [], [], [], []
+        nslack = 0
+
+        def add(terms, rhs, slack):
+            r = len(h)
+            for k, sat, e in terms:
+                ri.extend([r] * 3)
+                ci.extend(col(k, sat))
+                vals.extend(-e)
+            ri.append(r)
+            ci.append(self.nvar + slack)
+            vals.append(-1.0)
+            h.append(-rhs)
+
+        if dp is not None:
+            q, dist = self._pair_geometry(P)
+            for k, m in np.argwhere(dist < 2 * self.dmin + 2 * radius + dp):
+                e = q[k, m] / max(dist[k, m], 1e-300)
+                i, j = self.pi[m], self.pj[m]
+                lim = self.dmin + dp[k, m]
+                for n in (k, k + 1):
+                    add([(n, i, e), (n, j, -e)], lim, nslack)
+                nslack += 1
+        if db is not None:
+            r, dist = self._beam_geometry(P)
+            near = np.minimum(dist[:-1], dist[1:])
+            for k, m in np.argwhere(near < 2 * self.clear + 2 * radius + db):
+                sat = self.bk[m]
+                ia, ib = self.links[self.bl[m]]
+                lim = self.clear + db[k, m]
+                for n in (k, k + 1):
+                    e = r[n, m] / max(dist[n, m], 1e-300)
+                    add([(n, sat, e), (n, ia, -e)], lim, nslack)
+                    add([(n, sat, e), (n, ib, -e)], lim, nslack)
+                nslack += 1
+        if not h:
             return None, None, 0
-        nrow = len(rows)
-        data, ri, ci = [], [], []
-        h = np.empty(nrow)
-        nx, nu = self.nx, self.nu
-        for r_, (k, m, terms) in enumerate(rows):
-            gx = np.zeros(nx)
-            gu = np.zeros(nu)
-            val = 0.0
-            for sat, e in terms:
-                sl = slice((m * N + sat) * 3, (m * N + sat) * 3 + 3)
-                gx += e @ Jx[k, sl, :]
-                gu += e @ Ju[k, sl, :]
-                val += e @ pts[k, m, sat]
-            # e.r(z) ~ val + gx (X_k - Xb_k) + gu (U_k - Ub_k) >= lim - w
-            h[r_] = rhs[r_] - val + gx @ X[k] + gu @ U[k]
-            cols = [self.iX + k * nx + np.arange(nx), self.iU + k * nu + np.arange(nu)]
-            vals = [-gx, -gu]
-            if self.axis:
-                cols.append(self.iS + k * self.ns + np.arange(3 * N))
-                vals.append(gu[self.L:])
-            cols.append([self.nvar + r_])
-            vals.append([-1.0])
-            cols = np.concatenate(cols)
-            ri += [r_] * cols.size
-            ci += list(cols)
-            data += list(np.concatenate(vals))
-        G = sp.csc_matrix((data, (ri, ci)), shape=(nrow, self.nvar + nrow))
-        return G, -h, nrow
+        G = sp.csc_matrix((vals, (ri, ci)), shape=(len(h), self.nvar + nslack))
+        return G, np.array(h), nslack
 
     def subproblem(self, X, U, lam, radius):
         """Solve the convex subproblem about (X, U). Returns (status, z, model, info)."""
         K, nx, nu, N, L = self.K, self.nx, self.nu, self.N, self.L
-        xn, pts, A, B, Jx, Ju = self.linearize(X, U)
+        xn, A, B = self.linearize(X, U)
         # dynamics values in COO order, block by block
         vals = np.empty(self._coo_len)
         ones = np.ones(nx)
@@ -446,7 +459,7 @@ class _Transcription:
             rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2))
         npath = 0
         if self.paths:
-            G, h, npath = self._path_rows(X, U, pts, Jx, Ju, radius)
+            G, h, npath = self._path_rows(X, U, radius)
         nv = self.nvar + npath
         if npath:
             c = np.concatenate([c, np.full(npath, lam)])
