@@ -121,6 +121,9 @@ class SimulationResult:
         ``{"collision": ndarray, "beam_crossing": ndarray}`` times of terminal events, s.
     settings : dict
         The model settings (j2, inclination, raan, reference_start, tolerances, ...).
+    controller_logs : dict
+        ``{name: log}`` of every controller of the run that keeps a per-step log
+        (see :func:`controller_logs`), e.g. an MPC's solve times and statuses.
     """
 
     t: np.ndarray
@@ -140,6 +143,7 @@ class SimulationResult:
     solve_time: float
     t_events: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+    controller_logs: dict = field(default_factory=dict)
 
     @property
     def deviation(self):
@@ -623,6 +627,35 @@ def _first_root(events, crossed, sol, t_old, t):
     return name, t_hit
 
 
+# ------------------------------------------------------------- controller logs
+def controller_logs(ctrl):
+    """The per-step logs of a run's controllers, ``{name: log}``.
+
+    The hook: a controller that keeps a record of its steps exposes it as an attribute
+    ``log`` (anything but None), replaced by a new object in each ``setup``; its key is
+    the controller's ``name`` attribute if it has one, else its class name (``#2``,
+    ``#3``, ... appended when two keys collide). The members of a
+    :class:`~momex_opt.sim.CombinedController` are visited in order. Called once after
+    the run, so the result holds the logs of that run.
+    """
+    members = ctrl.controllers if isinstance(ctrl, CombinedController) else [ctrl]
+    out = {}
+    for c in members:
+        if isinstance(c, CombinedController):
+            items = controller_logs(c).items()
+        elif getattr(c, "log", None) is not None:
+            name = getattr(c, "name", None)
+            items = [(name if isinstance(name, str) and name else type(c).__name__, c.log)]
+        else:
+            items = []
+        for key, log in items:
+            base, k = key, 2
+            while key in out:
+                key, k = f"{base}#{k}", k + 1
+            out[key] = log
+    return out
+
+
 # --------------------------------------------------------------------- assemble
 def _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2, inclination, raan,
               reference_start):
@@ -648,6 +681,7 @@ def _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2, incli
         propellant=prop, reference=Y[:, :6], equilibrium=eq,
         success=out.status is SimStatus.COMPLETED, status=out.status, message=out.message,
         solver=method, nfev=int(out.nfev), solve_time=out.solve_time, t_events=out.t_events,
+        controller_logs=controller_logs(ctrl),
         settings=dict(j2=bool(j2), inclination=float(inclination), raan=float(raan),
                       reference_start=reference_start, control_period=settings.control_period,
                       max_thrust=settings.max_thrust, isp=settings.isp, rtol=settings.rtol,

@@ -1,0 +1,164 @@
+"""QP back ends of the MPC: osqp's own API (``update``/``warm_start``) or CasADi's conic
+interface to the same OSQP. Both return a :class:`QPResult` whose ``status`` is one word
+of :data:`STATUSES`.
+
+Why osqp's API is the default
+-----------------------------
+Measured by ``python -m benchmarks.run mpc`` (docs/mpc.md): the per-step cost of a
+re-solve is dominated by what happens outside OSQP's iterations; osqp's ``update``
+changes only the vectors ``q``, ``l``, ``u`` and keeps the factorization, whereas the
+CasADi conic call passes the whole problem data on every call and re-runs OSQP's setup
+(scaling and factorization). ``solver="casadi"`` stays available as a cross-check.
+"""
+
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+#: Solver status vocabulary of the MPC log, in the manner of cvxpy's.
+STATUSES = ("solved", "solved_inaccurate", "max_iter_reached", "time_limit_reached",
+            "primal_infeasible", "primal_infeasible_inaccurate", "dual_infeasible",
+            "dual_infeasible_inaccurate", "non_convex", "interrupted", "unsolved", "error")
+
+_OSQP_STATUS = {
+    "solved": "solved", "solved inaccurate": "solved_inaccurate",
+    "maximum iterations reached": "max_iter_reached",
+    "run time limit reached": "time_limit_reached",
+    "primal infeasible": "primal_infeasible",
+    "primal infeasible inaccurate": "primal_infeasible_inaccurate",
+    "dual infeasible": "dual_infeasible",
+    "dual infeasible inaccurate": "dual_infeasible_inaccurate",
+    "problem non convex": "non_convex", "problem non-convex": "non_convex",
+    "interrupted": "interrupted", "unsolved": "unsolved",
+}
+
+#: OSQP settings of the MPC unless ``solver_options`` overrides them. The scaled
+#: variables of a station-keeping QP are small (deviations of cm against a length
+#: scale of 100 m), so the absolute tolerance is set far below OSQP's 1e-3 and the
+#: termination is effectively relative.
+DEFAULT_OSQP_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-6, "max_iter": 4000, "polish": False,
+                        "verbose": False, "warm_starting": True, "check_termination": 5}
+
+
+def osqp_status(text):
+    """OSQP's status string -> a word of :data:`STATUSES` (unknown text -> ``"error"``)."""
+    return _OSQP_STATUS.get(str(text).strip().lower(), "error")
+
+
+@dataclass
+class QPResult:
+    """One QP solve.
+
+    Attributes
+    ----------
+    status : str
+        One of :data:`STATUSES`.
+    w : ndarray, shape (nw,) or None
+        Primal solution (scaled units).
+    y : ndarray, shape (nc,) or None
+        Constraint multipliers.
+    iterations : int
+    objective : float
+        ``1/2 w' P w + q' w`` of the scaled QP (NaN if no solution).
+    solve_time : float
+        Wall time of the update and solve, s.
+    message : str
+    """
+
+    status: str
+    w: object
+    y: object
+    iterations: int
+    objective: float
+    solve_time: float
+    message: str = ""
+
+    @property
+    def success(self):
+        return self.status == "solved"
+
+
+class OSQPBackend:
+    """osqp's own API: set up once, then ``update(q, l, u)``, ``warm_start``, ``solve``."""
+
+    name = "osqp"
+
+    def __init__(self, qp, options):
+        import osqp
+
+        self.qp = qp
+        self.options = dict(DEFAULT_OSQP_OPTIONS, **(options or {}))
+        self.solver = osqp.OSQP()
+        self.solver.setup(qp.P_upper(), qp.q0, qp.C.tocsc(), qp.l0, qp.u0, **self.options)
+
+    def solve(self, q, l, u, w0=None, y0=None):
+        t0 = time.perf_counter()
+        try:
+            self.solver.update(q=q, l=l, u=u)
+            if w0 is not None:
+                if y0 is None:
+                    self.solver.warm_start(x=w0)
+                else:
+                    self.solver.warm_start(x=w0, y=y0)
+            res = self.solver.solve()
+        except Exception as exc:  # osqp raises on bad data (l > u); never silent
+            return QPResult("error", None, None, 0, float("nan"), time.perf_counter() - t0,
+                            f"{type(exc).__name__}: {exc}")
+        elapsed = time.perf_counter() - t0
+        status = osqp_status(res.info.status)
+        ok = status in ("solved", "solved_inaccurate", "max_iter_reached")
+        return QPResult(status, np.array(res.x) if ok else None,
+                        np.array(res.y) if ok else None, int(res.info.iter),
+                        float(res.info.obj_val) if status == "solved" else float("nan"),
+                        elapsed, str(res.info.status))
+
+
+class CasadiBackend:
+    """CasADi's conic interface (plugin ``osqp``): the same QP through ``casadi.conic``."""
+
+    name = "casadi"
+
+    def __init__(self, qp, options):
+        import casadi as ca
+
+        self.qp = qp
+        self.ca = ca
+        osqp_opts = dict(DEFAULT_OSQP_OPTIONS, **(options or {}))
+        osqp_opts.pop("verbose", None)
+        self.P = ca.DM(qp.P)
+        self.C = ca.DM(qp.C)
+        self.solver = ca.conic("mpc_qp", "osqp", {"h": self.P.sparsity(),
+                                                  "a": self.C.sparsity()},
+                               {"osqp": osqp_opts, "error_on_fail": False,
+                                "warm_start_primal": True, "warm_start_dual": True,
+                                "verbose": False, "print_time": False})
+
+    def solve(self, q, l, u, w0=None, y0=None):
+        ca = self.ca
+        t0 = time.perf_counter()
+        args = dict(h=self.P, g=q, a=self.C, lba=np.maximum(l, -1e20),
+                    uba=np.minimum(u, 1e20))
+        if w0 is not None:
+            args["x0"] = w0
+        if y0 is not None:
+            args["lam_a0"] = y0
+        try:
+            sol = self.solver(**args)
+        except RuntimeError as exc:
+            return QPResult("error", None, None, 0, float("nan"), time.perf_counter() - t0,
+                            str(exc))
+        elapsed = time.perf_counter() - t0
+        stats = self.solver.stats()
+        status = osqp_status(stats.get("return_status", ""))
+        if stats.get("success") and status == "error":
+            status = "solved"
+        ok = status in ("solved", "solved_inaccurate", "max_iter_reached")
+        return QPResult(status, np.array(sol["x"]).ravel() if ok else None,
+                        np.array(sol["lam_a"]).ravel() if ok else None,
+                        int(stats.get("iter_count", -1)),
+                        float(sol["cost"]) if status == "solved" else float("nan"), elapsed,
+                        str(stats.get("return_status", "")))
+
+
+BACKENDS = {"osqp": OSQPBackend, "casadi": CasadiBackend}
