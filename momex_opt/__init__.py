@@ -39,6 +39,7 @@ from .stability import (block_polynomial, characteristic_polynomial, critical_ga
 from .certify import (Certificate, certify, certify_model, certify_robust,
                       synthesize_gains)
 from .reconfiguration import reconfiguration_alpha, reconfiguration_response
+from .mpc import MPCController
 from .sim import (DEFAULT_INCLINATION, REFERENCE_STARTS, Command, CombinedController,
                   ConstantAlpha, Controller, PDController, ReconfigurationController,
                   StateFeedbackController,
@@ -70,4 +71,5 @@ __all__ = [
     "SimulationResult", "eci_to_hill", "hill_to_eci", "inclination_study", "j2_gain_study",
     "GainSearchResult", "nonlinear_critical_gain", "reference_initial_state",
     "reproduce_section5", "simulate",
+    "MPCController",
 ]

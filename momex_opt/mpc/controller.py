@@ -39,8 +39,8 @@ from ..formation import Equilibrium
 from ..sim.controllers import Command, Controller
 from .log import MPCLog
 from .model import build_model, state_vector
-from .qp import INF, POLYGON_SIDES, QPSpec, _polygon, compile_qp, parameter_layout
-from .solvers import BACKENDS
+from .qp import INF, QPSpec, compile_qp, parameter_layout
+from .solvers import ABS_TOL_FACTOR, ABS_TOL_FLOOR, BACKENDS
 
 COSTS = ("quadratic", "l1")
 THRUST_NORMS = ("axis", "euclidean")
@@ -442,11 +442,18 @@ class MPCController(Controller):
         p = self.parameters(np.asarray(x, dtype=float), k)
         l, u = self.qp.bounds(p)
         w0, y0 = self._warm if self._warm is not None else (None, None)
-        return self.backend.solve(self.qp.q(p), l, u, w0, y0)
+        eps_abs = None
+        if "eps_abs" not in self.solver_options and self.solver == "osqp":
+            lay = self.layout
+            size = max(np.abs(p[lay["x0"]]).max(), np.abs(p[lay["xref"]]).max(), ABS_TOL_FLOOR)
+            eps_abs = ABS_TOL_FACTOR * size
+        return self.backend.solve(self.qp.q(p), l, u, w0, y0, eps_abs)
 
     def first_input(self, result):
-        """The first input ``u_0`` (SI, shape (nu,)) of a solved QP."""
-        return self.qp.inputs(result.w)[0] * self.model.Su
+        """The first input ``u_0`` (SI, shape (nu,)) of a solved QP, projected onto the
+        input bounds (OSQP meets its constraints only to its tolerance, relative 1e-4;
+        the projection moves the input by no more than that)."""
+        return self._clip(self.qp.inputs(result.w)[0].copy()) * self.model.Su
 
     def lqr_input(self, x):
         """The fallback law ``-K x`` (SI), clipped to the input bounds."""
@@ -456,11 +463,10 @@ class MPCController(Controller):
     def _clip(self, us):
         us = np.clip(us, np.maximum(self._ulo, -INF), np.minimum(self._uhi, INF))
         if self.thrust_norm == "euclidean" and self._radius < INF:
-            _, inner = _polygon()
             N = self.model.nsats
             xy = us[:2 * N].reshape(N, 2)
             mag = np.linalg.norm(xy, axis=1)
-            lim = self._radius * inner
+            lim = self._radius
             over = mag > lim
             xy[over] *= (lim / mag[over])[:, None]
             us[:2 * N] = xy.ravel()
@@ -505,7 +511,8 @@ class MPCController(Controller):
         self.last_result = res
         if res.success:
             u = self.first_input(res)
-            self._plan = self.qp.inputs(res.w) * self.model.Su
+            self._plan = np.array([self._clip(us) for us in self.qp.inputs(res.w)]) \
+                * self.model.Su
             self._plan_age = 0
             self._warm = (self._shift(res.w), res.y)
             action = "mpc"

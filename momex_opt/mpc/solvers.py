@@ -33,12 +33,16 @@ _OSQP_STATUS = {
     "interrupted": "interrupted", "unsolved": "unsolved",
 }
 
-#: OSQP settings of the MPC unless ``solver_options`` overrides them. The scaled
-#: variables of a station-keeping QP are small (deviations of cm against a length
-#: scale of 100 m), so the absolute tolerance is set far below OSQP's 1e-3 and the
-#: termination is effectively relative.
-DEFAULT_OSQP_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-6, "max_iter": 4000, "polish": False,
+#: OSQP settings of the MPC unless ``solver_options`` overrides them.
+DEFAULT_OSQP_OPTIONS = {"eps_abs": 1e-7, "eps_rel": 1e-4, "max_iter": 4000,
                         "verbose": False, "warm_starting": True, "check_termination": 5}
+#: Unless ``solver_options`` sets ``eps_abs``, each solve uses ``eps_abs = ABS_TOL_FACTOR
+#: * max(|x0|, |x_ref|, ABS_TOL_FLOOR)`` (scaled, infinity norm): the scaled variables
+#: of a station-keeping QP are small (deviations of cm against a length scale of
+#: 100 m: 1e-4), so a fixed absolute tolerance would be either loose at the start or
+#: needlessly tight later; this keeps the termination relative to the problem's size.
+ABS_TOL_FACTOR = 1e-3
+ABS_TOL_FLOOR = 1e-6
 
 
 def osqp_status(text):
@@ -92,16 +96,18 @@ class OSQPBackend:
         self.solver = osqp.OSQP()
         self.solver.setup(qp.P_upper(), qp.q0, qp.C.tocsc(), qp.l0, qp.u0, **self.options)
 
-    def solve(self, q, l, u, w0=None, y0=None):
+    def solve(self, q, l, u, w0=None, y0=None, eps_abs=None):
         t0 = time.perf_counter()
         try:
+            if eps_abs is not None:
+                self.solver.update_settings(eps_abs=eps_abs)
             self.solver.update(q=q, l=l, u=u)
             if w0 is not None:
                 if y0 is None:
                     self.solver.warm_start(x=w0)
                 else:
                     self.solver.warm_start(x=w0, y=y0)
-            res = self.solver.solve()
+            res = self.solver.solve(raise_error=False)
         except Exception as exc:  # osqp raises on bad data (l > u); never silent
             return QPResult("error", None, None, 0, float("nan"), time.perf_counter() - t0,
                             f"{type(exc).__name__}: {exc}")
@@ -125,7 +131,8 @@ class CasadiBackend:
         self.qp = qp
         self.ca = ca
         osqp_opts = dict(DEFAULT_OSQP_OPTIONS, **(options or {}))
-        osqp_opts.pop("verbose", None)
+        for key in ("verbose", "warm_starting", "warm_start"):
+            osqp_opts.pop(key, None)
         self.P = ca.DM(qp.P)
         self.C = ca.DM(qp.C)
         self.solver = ca.conic("mpc_qp", "osqp", {"h": self.P.sparsity(),
@@ -134,7 +141,7 @@ class CasadiBackend:
                                 "warm_start_primal": True, "warm_start_dual": True,
                                 "verbose": False, "print_time": False})
 
-    def solve(self, q, l, u, w0=None, y0=None):
+    def solve(self, q, l, u, w0=None, y0=None, eps_abs=None):
         ca = self.ca
         t0 = time.perf_counter()
         args = dict(h=self.P, g=q, a=self.C, lba=np.maximum(l, -1e20),

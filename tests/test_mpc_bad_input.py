@@ -1,0 +1,124 @@
+"""Bad input to MPCController: a momex_opt error naming the field, value and rule, raised
+in __init__ before any solver is built, or in setup for a run that does not fit."""
+
+import math
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt.mpc import MPCController
+from momex_opt.sim import SimContext, simulate
+
+ORBIT = mx.Orbit(radius=6800e3)
+PAIR = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+DT = 60.0
+NX, NU = 12, 6
+NOT_PSD = np.diag([1.0] * 11 + [-1.0])
+
+
+@pytest.fixture(autouse=True)
+def no_solver_built(monkeypatch):
+    """Refusals happen before compile: make compiling fail loudly if it is reached."""
+    import momex_opt.mpc.controller as c
+
+    def boom(spec):
+        raise AssertionError("compile_qp reached with bad input")
+
+    monkeypatch.setattr(c, "compile_qp", boom)
+
+
+@pytest.mark.parametrize("kwargs, error, field, rule", [
+    (dict(horizon=0), mx.InputError, "horizon", r"horizon = 0: must be in 1\.\.10000"),
+    (dict(horizon=2.5), mx.InputError, "horizon", r"horizon = 2\.5: must be an integer"),
+    (dict(horizon=True), mx.InputError, "horizon", "must be an integer"),
+    (dict(dt=0.0), mx.InputError, "dt", r"dt = 0\.0: must be > 0"),
+    (dict(dt=-60.0), mx.InputError, "dt", "must be > 0"),
+    (dict(dt=math.nan), mx.InputError, "dt", "must be finite"),
+    (dict(Q=NOT_PSD), mx.InputError, "Q", "not positive semidefinite"),
+    (dict(Q=np.ones((NX, NX)) + np.triu(np.ones((NX, NX)))), mx.InputError, "Q",
+     "not symmetric"),
+    (dict(Q=np.eye(4)), mx.DimensionError, "Q", r"expected \(12, 12\)"),
+    (dict(R=np.diag([1.0] * 5 + [0.0])), mx.InputError, "R", "not positive definite"),
+    (dict(R=-np.eye(NU)), mx.InputError, "R", "not positive definite"),
+    (dict(R=np.ones(5)), mx.DimensionError, "R", r"expected \(6,\)"),
+    (dict(thrust_max=0.0), mx.InputError, "thrust_max", r"thrust_max = 0\.0: must be > 0"),
+    (dict(thrust_max=-1e-6), mx.InputError, "thrust_max", "must be > 0"),
+    (dict(deadband=0.0), mx.InputError, "deadband", r"deadband = 0\.0: must be > 0"),
+    (dict(deadband=-0.1), mx.InputError, "deadband", "must be > 0"),
+    (dict(alpha_control=True, alpha_max=0.5 * PAIR.alpha), mx.InputError, "alpha_max",
+     "below the equilibrium's force"),
+    (dict(alpha_control=True, alpha_max=[1.0, 1.0]), mx.DimensionError, "alpha_max",
+     r"expected a scalar or \(1,\)"),
+    (dict(alpha_max=1.0), mx.InputError, "alpha_max", "alpha_control is False"),
+    (dict(reference=np.zeros((10, 7))), mx.DimensionError, "reference",
+     r"shape \(10, 7\): expected \(K, 12\)"),
+    (dict(reference=(np.zeros((10, 12)), np.zeros((10, 4)))), mx.DimensionError,
+     "reference", r"inputs have shape \(10, 4\): expected \(K, 6\)"),
+    (dict(reference=np.zeros((10, 3, 6))), mx.DimensionError, "reference", "Hill states"),
+    (dict(cost="l2"), mx.InputError, "cost", "must be one of"),
+    (dict(thrust_norm="inf"), mx.InputError, "thrust_norm", "must be one of"),
+    (dict(fallback="hold"), mx.InputError, "fallback", "must be one of"),
+    (dict(solver="qpoases"), mx.InputError, "solver", "must be one of"),
+    (dict(terminal="set"), mx.InputError, "terminal", "must be one of"),
+    (dict(solver_options=[("max_iter", 1)]), mx.InputError, "solver_options", "dict"),
+])
+def test_refused_in_init(kwargs, error, field, rule):
+    args = dict(dt=DT)
+    args.update(kwargs)
+    with pytest.raises(error, match=rule) as e:
+        MPCController(PAIR, **args)
+    assert e.value.field == field
+
+
+def test_not_an_equilibrium():
+    with pytest.raises(mx.InputError, match="must be an Equilibrium") as e:
+        MPCController("pair", DT)
+    assert e.value.field == "equilibrium"
+
+
+@pytest.fixture
+def built(monkeypatch):
+    monkeypatch.undo()
+
+
+@pytest.mark.parametrize("period", [None, 30.0, 60.5])
+def test_control_period_must_be_dt(built, period):
+    ctrl = MPCController(PAIR, DT, horizon=3)
+    with pytest.raises(mx.InputError, match="control_period") as e:
+        ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=period))
+    assert e.value.field == "control_period"
+
+
+def test_simulate_without_hold_is_refused(built):
+    with pytest.raises(mx.InputError, match="discrete-time law with dt = 60 s") as e:
+        simulate(PAIR, t_span=600.0, controller=MPCController(PAIR, DT, horizon=3))
+    assert e.value.field == "control_period"
+
+
+def test_thrust_bound_the_run_would_cut(built):
+    ctrl = MPCController(PAIR, DT, horizon=3, thrust_max=1e-5, thrust_norm="axis")
+    ctx = SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT, max_thrust=1e-5)
+    with pytest.raises(mx.InputError, match="above the run's max_thrust") as e:
+        ctrl.setup(ctx)
+    assert e.value.field == "thrust_max"
+    # the Euclidean bound fits; no bound of its own: the run's is adopted
+    MPCController(PAIR, DT, horizon=3, thrust_max=1e-5, thrust_norm="euclidean").setup(ctx)
+    free = MPCController(PAIR, DT, horizon=3).setup(ctx)
+    assert np.isclose(free._uhi[0] * free.model.Su[0], 1e-5 / math.sqrt(3))
+
+
+def test_force_limit_above_the_run_is_refused(built):
+    ctrl = MPCController(PAIR, DT, horizon=3, alpha_control=True, alpha_max=2 * PAIR.alpha)
+    with pytest.raises(mx.InputError, match="exceeds the run's max_alpha") as e:
+        ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT,
+                              max_alpha=1.5 * PAIR.alpha))
+    assert e.value.field == "alpha_max"
+
+
+def test_other_formation_is_refused(built):
+    other = mx.chain_equilibrium([1000.0, 100.0], [220.0], ORBIT, y=10.0)
+    with pytest.raises(mx.InputError, match="not the one the MPC") as e:
+        MPCController(PAIR, DT, horizon=3).setup(
+            SimContext(equilibrium=other, n=other.n, control_period=DT))
+    assert e.value.field == "equilibrium"
