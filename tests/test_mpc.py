@@ -215,3 +215,23 @@ def test_reference_tracking_moves_the_hold_point():
     assert res.success
     dy = res.deviation[-1, :, 1]
     np.testing.assert_allclose(dy, 0.5, atol=0.02)
+
+
+def test_deadband_spends_less_propellant_than_quadratic():
+    """Eq. (45)-(46), J2, 3 orbits, same horizon, weights and thrust bound. Measured:
+    quadratic 0.01540 m/s, deadband 1 m 0.01462 m/s (-5 %), peak in-plane deviation
+    0.34 m and 0.45 m: most of the delta-v holds the formation against the J2
+    differential, which no deadband avoids, so the saving is small."""
+    from momex_opt.section5 import eq45_case
+    eq, p = eq45_case()
+    T = 3e-5
+    runs = {}
+    for name, kw in (("quadratic", {}), ("deadband", {"deadband": 1.0})):
+        ctrl = MPCController(eq, DT, horizon=20, thrust_max=T, thrust_norm="euclidean", **kw)
+        runs[name] = simulate(eq, orbits=3, controller=ctrl, perturbation=p, j2=True,
+                              control_period=DT, max_thrust=T)
+        assert runs[name].success
+        assert not any(runs[name].controller_logs["mpc"].fallback)
+    dv_q, dv_d = runs["quadratic"].delta_v.sum(), runs["deadband"].delta_v.sum()
+    assert dv_d < 0.97 * dv_q, (dv_q, dv_d)
+    assert np.abs(runs["deadband"].deviation[:, :, :2]).max() < 1.0   # inside the box

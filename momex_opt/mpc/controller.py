@@ -157,7 +157,8 @@ class MPCController(Controller):
     l1_regularization : float
         Factor of ``R`` kept on the thrust with ``cost="l1"`` (> 0, default 1e-2).
     deadband_weight : float
-        Exact-penalty weight of the deadband (> 0, scaled units, default 1e3).
+        Exact-penalty weight of the deadband (> 0, scaled units, default 1; measured on
+        the Eq. (45) case: 1e3 and 0.1 leave OSQP with inaccurate or unsolved steps).
     name : str
         Key of this controller's log in ``SimulationResult.controller_logs``.
 
@@ -179,7 +180,7 @@ class MPCController(Controller):
                  thrust_max=None, thrust_norm="axis", deadband=None, terminal="lqr",
                  alpha_control=False, alpha_max=None, reference=None, solver="osqp",
                  solver_options=None, fallback="shift", l1_weight=None,
-                 l1_regularization=1e-2, deadband_weight=1e3, name="mpc"):
+                 l1_regularization=1e-2, deadband_weight=1.0, name="mpc"):
         if not isinstance(equilibrium, Equilibrium):
             raise InputError(f"equilibrium = {equilibrium!r}: must be an Equilibrium",
                              field="equilibrium")

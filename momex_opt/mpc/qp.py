@@ -83,7 +83,7 @@ class QPSpec:
     deadband: object = None
     deadband_states: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     free_states: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
-    deadband_weight: float = 1e3
+    deadband_weight: float = 1.0
 
     @property
     def nx(self):
