@@ -131,8 +131,9 @@ class CasadiBackend:
         self.qp = qp
         self.ca = ca
         osqp_opts = dict(DEFAULT_OSQP_OPTIONS, **(options or {}))
-        for key in ("verbose", "warm_starting", "warm_start"):
+        for key in ("warm_starting", "warm_start"):
             osqp_opts.pop(key, None)
+        osqp_opts["verbose"] = False
         self.P = ca.DM(qp.P)
         self.C = ca.DM(qp.C)
         self.solver = ca.conic("mpc_qp", "osqp", {"h": self.P.sparsity(),
