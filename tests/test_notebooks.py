@@ -14,7 +14,16 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.p
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs(path, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    if path.stem == "mpc_closed_loop":
+        monkeypatch.setenv("MOMEX_MPC_NOTEBOOK_ORBITS", "1")   # 10 orbits take ~70 s
     ns = runpy.run_path(str(path), run_name="__main__")
+    if path.stem == "mpc_closed_loop":
+        # one orbit of each law, J2: MPC (quadratic) holds each formation with less
+        # delta-v than the paper's PD at the same thrust bound, and never fell back
+        t = ns["table"]
+        for case, pd in (("eq45", "PD 4.01 n^2"), ("eq47", "PD 13.01 n^2")):
+            assert t[case, "MPC quadratic"]["dv_per_orbit_m_s"] < t[case, pd]["dv_per_orbit_m_s"]
+            assert t[case, "MPC quadratic"]["fallbacks"] == 0
     if path.stem == "stability_walkthrough":
         # what the story shows: Eq. (38) 13 n^2 and the kd = 0 window (10 - 1/16, 10) n^2
         import momex_opt as mx
