@@ -16,7 +16,11 @@ and fails on one that points up):
 4. :mod:`~momex_opt.reconfiguration` -- the Eq. (39) law and its responses (Sec. IV);
 5. :mod:`~momex_opt.sim` -- nonlinear simulation, two-body + J2, Eq. (44): one
    right-hand-side kernel (``sim.dynamics``), frames, controller plug-ins, ``simulate``;
-6. :mod:`~momex_opt.problems`, :mod:`~momex_opt.plots`, :mod:`~momex_opt.section5`,
+6. :mod:`~momex_opt.ocp` -- minimum-propellant reconfiguration (sequential convex
+   programming on the exact model, evidence recomputed with scipy);
+   :mod:`~momex_opt.mpc` -- model-predictive control flown in the simulator;
+7. (reserved for Monte Carlo campaigns);
+8. :mod:`~momex_opt.problems`, :mod:`~momex_opt.plots`, :mod:`~momex_opt.section5`,
    :mod:`~momex_opt.reproduce`, :mod:`~momex_opt.cli` -- problem files, figures, the
    paper's Sec. V cases and the whole paper end to end, and ``momex``.
 

@@ -126,7 +126,7 @@ def test_injected_failure_follows_lqr_fallback():
     res = simulate(PAIR, t_span=600.0, controller=ctrl, perturbation=pert(), j2=True,
                    control_period=DT, t_eval=np.arange(0.0, 600.0, DT))
     log = res.controller_logs["mpc"]
-    assert log.status == ["max_iter_reached"] * 10
+    assert log.status == ["max_iter"] * 10
     assert log.fallback == [True] * 10 and log.action == ["lqr"] * 10
     assert np.isnan(log.objective).all() and log.iterations == [1] * 10
     # what was applied is the LQR law at each sampled state (independent: -K x)
@@ -149,11 +149,11 @@ def test_shift_fallback_uses_the_last_plan_then_raise():
         np.testing.assert_array_equal(cmd.thrust[:, :2].ravel(), plan[k, :4])
     assert ctrl.log.action == ["mpc", "shift", "shift"]
     assert ctrl.log.fallback == [False, True, True]
-    assert ctrl.log.status[1:] == ["max_iter_reached"] * 2
+    assert ctrl.log.status[1:] == ["max_iter"] * 2
     ctrl.fallback = "raise"
-    with pytest.raises(mx.SolveFailed, match="max_iter_reached") as e:
+    with pytest.raises(mx.SolveFailed, match="max_iter") as e:
         ctrl.command(3 * DT, hill)
-    assert e.value.result.status == "max_iter_reached"
+    assert e.value.result.status == "max_iter"
     assert ctrl.log.action[-1] == "raise"
 
 

@@ -8,7 +8,7 @@ formulated in CasADi once, :mod:`momex_opt.mpc.qp`), and applies the first input
 Failure policy
 --------------
 Only a QP whose status is ``"solved"`` is applied. Any other status
-(``"solved_inaccurate"``, ``"max_iter_reached"``, ``"primal_infeasible"``, ...,
+(``"solved_inaccurate"``, ``"max_iter"``, ``"infeasible"``, ...,
 :data:`~momex_opt.mpc.STATUSES`) is recorded in :attr:`MPCController.log` with
 ``fallback=True`` and the fallback acts instead:
 

@@ -16,22 +16,11 @@ import time
 
 import numpy as np
 
-#: Solver status vocabulary of the MPC log, in the manner of cvxpy's.
-STATUSES = ("solved", "solved_inaccurate", "max_iter_reached", "time_limit_reached",
-            "primal_infeasible", "primal_infeasible_inaccurate", "dual_infeasible",
-            "dual_infeasible_inaccurate", "non_convex", "interrupted", "unsolved", "error")
+from ..status import SolveStatus, from_solver
 
-_OSQP_STATUS = {
-    "solved": "solved", "solved inaccurate": "solved_inaccurate",
-    "maximum iterations reached": "max_iter_reached",
-    "run time limit reached": "time_limit_reached",
-    "primal infeasible": "primal_infeasible",
-    "primal infeasible inaccurate": "primal_infeasible_inaccurate",
-    "dual infeasible": "dual_infeasible",
-    "dual infeasible inaccurate": "dual_infeasible_inaccurate",
-    "problem non convex": "non_convex", "problem non-convex": "non_convex",
-    "interrupted": "interrupted", "unsolved": "unsolved",
-}
+#: Solver status vocabulary of the MPC log: the words of
+#: :class:`momex_opt.status.SolveStatus`, the one vocabulary of every momex_opt optimizer.
+STATUSES = tuple(st.value for st in SolveStatus)
 
 #: OSQP settings of the MPC unless ``solver_options`` overrides them.
 DEFAULT_OSQP_OPTIONS = {"eps_abs": 1e-7, "eps_rel": 1e-4, "max_iter": 4000,
@@ -46,8 +35,8 @@ ABS_TOL_FLOOR = 1e-6
 
 
 def osqp_status(text):
-    """OSQP's status string -> a word of :data:`STATUSES` (unknown text -> ``"error"``)."""
-    return _OSQP_STATUS.get(str(text).strip().lower(), "error")
+    """OSQP's status string -> a word of :data:`STATUSES` (unknown text -> ``"unknown"``)."""
+    return from_solver("osqp", text).value
 
 
 @dataclass
@@ -109,11 +98,11 @@ class OSQPBackend:
                     self.solver.warm_start(x=w0, y=y0)
             res = self.solver.solve(raise_error=False)
         except Exception as exc:  # osqp raises on bad data (l > u); never silent
-            return QPResult("error", None, None, 0, float("nan"), time.perf_counter() - t0,
+            return QPResult("numerical_error", None, None, 0, float("nan"), time.perf_counter() - t0,
                             f"{type(exc).__name__}: {exc}")
         elapsed = time.perf_counter() - t0
         status = osqp_status(res.info.status)
-        ok = status in ("solved", "solved_inaccurate", "max_iter_reached")
+        ok = status in ("solved", "solved_inaccurate", "max_iter")
         return QPResult(status, np.array(res.x) if ok else None,
                         np.array(res.y) if ok else None, int(res.info.iter),
                         float(res.info.obj_val) if status == "solved" else float("nan"),
@@ -154,14 +143,14 @@ class CasadiBackend:
         try:
             sol = self.solver(**args)
         except RuntimeError as exc:
-            return QPResult("error", None, None, 0, float("nan"), time.perf_counter() - t0,
+            return QPResult("numerical_error", None, None, 0, float("nan"), time.perf_counter() - t0,
                             str(exc))
         elapsed = time.perf_counter() - t0
         stats = self.solver.stats()
         status = osqp_status(stats.get("return_status", ""))
-        if stats.get("success") and status == "error":
+        if stats.get("success") and status == "unknown":
             status = "solved"
-        ok = status in ("solved", "solved_inaccurate", "max_iter_reached")
+        ok = status in ("solved", "solved_inaccurate", "max_iter")
         return QPResult(status, np.array(sol["x"]).ravel() if ok else None,
                         np.array(sol["lam_a"]).ravel() if ok else None,
                         int(stats.get("iter_count", -1)),
