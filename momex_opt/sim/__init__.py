@@ -9,13 +9,13 @@ live in :mod:`momex_opt.section5`.
 
 from .controllers import (Command, CombinedController, ConstantAlpha, Controller,
                           PDController, ReconfigurationController, SimContext,
-                          StateFeedbackController)
+                          StateFeedbackController, TrajectoryController)
 from .frames import REFERENCE_STARTS, eci_to_hill, hill_to_eci, reference_initial_state
 from .simulate import DEFAULT_INCLINATION, SimStatus, SimulationResult, simulate
 
 __all__ = [
     "Command", "CombinedController", "ConstantAlpha", "Controller", "PDController",
-    "StateFeedbackController",
+    "StateFeedbackController", "TrajectoryController",
     "ReconfigurationController", "SimContext",
     "REFERENCE_STARTS", "eci_to_hill", "hill_to_eci", "reference_initial_state",
     "DEFAULT_INCLINATION", "SimStatus", "SimulationResult", "simulate",

@@ -28,7 +28,7 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import gain, real_array, real_scalar
+from .._validate import boolean, gain, real_array, real_scalar
 from ..exceptions import DimensionError, InputError
 from ..formation import Equilibrium
 from ..linear import along_track_projector, check_along_track
@@ -287,6 +287,180 @@ class ReconfigurationController(Controller):
             a[self.link] = (-2.0 * self.m * n * self.damping * hill[self.top, 5]
                             + self.m * n**2 * self.z_final)
         return Command(alpha=a)
+
+
+#: Default proportional gain of :class:`TrajectoryController`, in units of n^2.
+TRACKING_KP_FACTOR = 8.0
+#: Default damping ratio of :class:`TrajectoryController`: ``kd = 2 zeta sqrt(kp)``.
+TRACKING_DAMPING = 0.7
+#: Times within this fraction of the shortest interval from a node count as that node
+#: (sample-and-hold at ``k * dt`` picks interval k despite rounding of ``k * dt``).
+_NODE_SNAP = 1e-9
+
+
+class TrajectoryController(Controller):
+    """Fly a planned trajectory: zero-order-hold feedforward plus PD tracking.
+
+    The plan is the node times ``t``, node states ``hill`` and the per-interval controls
+    ``alpha`` and ``thrust`` of an optimal-control solution (arrays only: this layer
+    knows nothing of the optimizer). At time ``tau`` in the interval
+    ``[t_k, t_{k+1})`` the command is
+
+    * exchange forces ``alpha[k]`` (zero-order hold, as the optimizer assumed);
+    * thrust ``thrust[k] + u_pd`` with, per satellite i,
+      ``u_x = -kp_i (x - x_r) - kd_i (x' - x_r')``, the same on y (with
+      ``along_track="relative"``, on the chain-relative along-track error and its rate,
+      as :class:`PDController`), and the same law on z: the z axis is tracked too (its
+      free motion is a stable oscillation, but J2 and the nonlinear terms push it off
+      the plan like the in-plane axes).
+
+    The reference ``(p_r, v_r)`` between nodes is the cubic Hermite interpolant of the
+    node positions and velocities: with ``h = t_{k+1} - t_k`` and ``s = (tau - t_k)/h``,
+    ``p_r = h00(s) p_k + h h10(s) v_k + h01(s) p_{k+1} + h h11(s) v_{k+1}`` (``h00 = 2s^3
+    - 3s^2 + 1``, ``h10 = s^3 - 2s^2 + s``, ``h01 = -2s^3 + 3s^2``, ``h11 = s^3 - s^2``) and
+    ``v_r = dp_r/dtau``. It equals the nodes at the node times and is exact for any
+    cubic in time; the true trajectory under constant controls deviates from it by
+    O(h^4) (about ``a n^2 h^2`` in position for accelerations a), small against the
+    tracking error for the interval lengths of :mod:`momex_opt.ocp`.
+
+    From ``t[-1]`` on (``hold_after=True``) the controller holds the final node
+    position at zero velocity with the last interval's forces (the target's) and the
+    PD law, and no feedforward thrust; with ``hold_after=False`` it gives no command
+    there (the simulator's defaults: no thrust, the simulated equilibrium's forces).
+
+    The controller is stateless, a pure function of ``(tau, hill)``: it can be run
+    under continuous control or with a ``control_period`` (sample-and-hold; with the
+    plan's interval length the samples fall on the nodes).
+
+    Parameters
+    ----------
+    t : array_like, shape (K+1,)
+        Node times, s, strictly increasing (K >= 1).
+    hill : array_like, shape (K+1, N, 6)
+        Node states in the Hill frame, m and m/s (x, y, z, x', y', z').
+    alpha : array_like, shape (K, L)
+        Exchange forces of each interval, N (>= 0).
+    thrust : array_like, shape (K, N, 3)
+        Thrust accelerations of each interval, Hill axes, m/s^2.
+    kp : float or array_like, shape (N,), optional
+        Proportional gain, 1/s^2 (>= 0). Default ``TRACKING_KP_FACTOR * n^2`` = 8 n^2,
+        twice the paper's 4.01 n^2 (Sec. V): well above the 3 n^2 of the radial
+        gravity-gradient instability, so the in-plane tracking error decays. 0 turns the
+        position feedback off.
+    kd : float or array_like, shape (N,), optional
+        Derivative gain, 1/s (>= 0). Default ``2 * TRACKING_DAMPING * sqrt(kp)``
+        (damping ratio 0.7 of the axis ``e'' + kd e' + kp e = 0``).
+    along_track : {"absolute", "relative"}
+        Along-track law of the PD part, as :class:`PDController`.
+    hold_after : bool
+        Hold the final node after ``t[-1]`` (see above).
+
+    Raises
+    ------
+    InputError, DimensionError
+        Non-finite or mis-shaped arrays, times not strictly increasing, negative forces
+        or gains (here); a plan for another number of satellites or links, or one
+        starting after the run (in ``setup``).
+    """
+
+    def __init__(self, t, hill, alpha, thrust, kp=None, kd=None, along_track="absolute",
+                 hold_after=True):
+        t = real_array("t", t, ndim=1)
+        if t.size < 2:
+            raise DimensionError(f"t has shape {t.shape}: expected (K+1,) node times with "
+                                 f"K >= 1 intervals", field="t")
+        dt = np.diff(t)
+        if not (dt > 0).all():
+            k = int(np.argmax(~(dt > 0)))
+            raise InputError(f"t[{k + 1}] = {t[k + 1]!r} s is not after t[{k}] = {t[k]!r} s: "
+                             f"node times must be strictly increasing", field="t")
+        K = t.size - 1
+        hill = real_array("hill", hill, shape=(K + 1, None, 6))
+        N = hill.shape[1]
+        alpha = real_array("alpha", alpha, ndim=2, nonnegative=True)
+        if alpha.shape[0] != K:
+            raise DimensionError(f"alpha has shape {alpha.shape}: expected ({K}, L), one row "
+                                 f"per interval of t", field="alpha")
+        thrust = real_array("thrust", thrust, shape=(K, N, 3))
+        self.t, self.nodes, self.alpha, self.thrust = t, hill, alpha, thrust
+        self.snap = _NODE_SNAP * float(dt.min())
+        self.kp_in = None if kp is None else real_array("kp", kp, nonnegative=True)
+        self.kd_in = None if kd is None else real_array("kd", kd, nonnegative=True)
+        self.along_track = check_along_track(along_track)
+        self.hold_after = boolean("hold_after", hold_after)
+
+    def setup(self, context):
+        eq = context.equilibrium
+        N, L = eq.nsats, eq.nlinks
+        if self.nodes.shape[1] != N:
+            raise DimensionError(f"hill has shape {self.nodes.shape}: the simulated "
+                                 f"formation has {N} satellites, expected "
+                                 f"({self.t.size}, {N}, 6)", field="hill")
+        if self.alpha.shape[1] != L:
+            raise DimensionError(f"alpha has shape {self.alpha.shape}: the simulated "
+                                 f"formation has {L} link(s), expected "
+                                 f"({self.t.size - 1}, {L})", field="alpha")
+        if self.t[0] > context.t0 + self.snap:
+            raise InputError(f"t[0] = {self.t[0]!r} s is after the start of the run "
+                             f"({context.t0} s): the plan must cover the whole run",
+                             field="t")
+        kp = TRACKING_KP_FACTOR * context.n**2 if self.kp_in is None else self.kp_in
+        self.kp = gain("kp", kp, N, nonnegative=True)
+        kd = 2.0 * TRACKING_DAMPING * np.sqrt(self.kp) if self.kd_in is None else self.kd_in
+        self.kd = gain("kd", kd, N, nonnegative=True)
+        self.P = along_track_projector(eq.masses, eq.chains(), self.along_track)
+        return super().setup(context)
+
+    def interval(self, t):
+        """Index k of the interval ``[t_k, t_{k+1})`` containing ``t``; K from ``t[-1]`` on.
+
+        Times before ``t[0]`` give 0; a time within ``1e-9`` of the shortest interval
+        below a node counts as that node.
+        """
+        k = int(np.searchsorted(self.t, t + self.snap, side="right")) - 1
+        return min(max(k, 0), self.t.size - 1)
+
+    def reference(self, t):
+        """Reference positions and velocities at time ``t``, s: two arrays (N, 3), m and m/s.
+
+        Cubic Hermite interpolation between nodes (class docstring); from ``t[-1]`` on,
+        the final node position at zero velocity.
+        """
+        k = self.interval(t)
+        if k == self.t.size - 1:
+            return self.nodes[-1, :, :3].copy(), np.zeros_like(self.nodes[-1, :, 3:])
+        h = self.t[k + 1] - self.t[k]
+        s = (t - self.t[k]) / h
+        p0, v0 = self.nodes[k, :, :3], self.nodes[k, :, 3:]
+        p1, v1 = self.nodes[k + 1, :, :3], self.nodes[k + 1, :, 3:]
+        s2, s3 = s * s, s * s * s
+        pos = ((2 * s3 - 3 * s2 + 1) * p0 + h * (s3 - 2 * s2 + s) * v0
+               + (-2 * s3 + 3 * s2) * p1 + h * (s3 - s2) * v1)
+        vel = ((6 * s2 - 6 * s) * (p0 - p1) / h + (3 * s2 - 4 * s + 1) * v0
+               + (3 * s2 - 2 * s) * v1)
+        return pos, vel
+
+    def feedforward(self, t):
+        """Planned ``(thrust (N, 3), alpha (L,))`` at time ``t``: the interval's controls,
+        or no thrust and the last interval's forces from ``t[-1]`` on."""
+        k = self.interval(t)
+        if k == self.t.size - 1:
+            return np.zeros_like(self.thrust[-1]), self.alpha[-1].copy()
+        return self.thrust[k].copy(), self.alpha[k].copy()
+
+    def feedback(self, t, hill):
+        """PD thrust on the deviation from :meth:`reference`, shape (N, 3), m/s^2."""
+        pos, vel = self.reference(t)
+        e, de = hill[:, :3] - pos, hill[:, 3:] - vel
+        if self.along_track == "relative":
+            e[:, 1], de[:, 1] = self.P @ e[:, 1], self.P @ de[:, 1]
+        return -self.kp[:, None] * e - self.kd[:, None] * de
+
+    def command(self, t, hill):
+        if not self.hold_after and self.interval(t) == self.t.size - 1:
+            return Command()
+        thrust, alpha = self.feedforward(t)
+        return Command(thrust=thrust + self.feedback(t, hill), alpha=alpha)
 
 
 class CombinedController(Controller):
