@@ -11,5 +11,7 @@ recomputed by integrating the controls with scipy (:mod:`~momex_opt.ocp.evidence
 
 from .api import ReconfigurationSolution, solve_reconfiguration
 from .problem import ReconfigurationProblem
+from .replay import ReplayResult, replay
 
-__all__ = ["ReconfigurationProblem", "ReconfigurationSolution", "solve_reconfiguration"]
+__all__ = ["ReconfigurationProblem", "ReconfigurationSolution", "solve_reconfiguration",
+           "ReplayResult", "replay"]
