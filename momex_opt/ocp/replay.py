@@ -6,10 +6,15 @@ with :func:`momex_opt.sim.simulate` (Eq. 44, J2 by default) from the problem's s
 controls interval by interval with a :class:`~momex_opt.sim.TrajectoryController`
 (zero-order hold) and, with ``tracking="pd"``, a PD law on the deviation from the
 planned states. The in-plane motion is unstable (the radial gravity gradient, 3 n^2),
-so the open-loop replay (``tracking="none"``) drifts from the plan: slowly where the
-plan is the exact model's optimum and the simulator adds only what the optimizer's
-model leaves out (J2, the curvature of the relative orbit, integration versus the
-optimizer's transcription), fast for plans that pass satellites close together.
+so the open-loop replay (``tracking="none"``) drifts from the plan by whatever the
+optimizer's model leaves out, grown over the manoeuvre. Measured for the paper's
+reconfiguration (Eq. 45 pair, (10, -100) m to (20, -200) m in one orbit, 40 intervals,
+tests/test_ocp_replay.py): the ``dynamics="hill"`` optimum ends 1.1 m off without J2
+(the quadratic terms of two-body gravity that Eq. (1) drops: the held start equilibrium
+drifts 0.8 m in an orbit too) and 75 m off with J2; the ``"nonlinear"`` optimum, the
+simulator's own model without J2, 2 cm (its interval defects, 2e-6 m, grown by the
+instability). The default PD law brings these to 2 mm without J2 and 0.26 m with J2
+(the steady-state error of J2's unmodelled forcing, ~ 1/kp: 3 cm at 32 n^2).
 
 What the tracking costs
 -----------------------

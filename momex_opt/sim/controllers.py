@@ -319,9 +319,9 @@ class TrajectoryController(Controller):
     ``p_r = h00(s) p_k + h h10(s) v_k + h01(s) p_{k+1} + h h11(s) v_{k+1}`` (``h00 = 2s^3
     - 3s^2 + 1``, ``h10 = s^3 - 2s^2 + s``, ``h01 = -2s^3 + 3s^2``, ``h11 = s^3 - s^2``) and
     ``v_r = dp_r/dtau``. It equals the nodes at the node times and is exact for any
-    cubic in time; the true trajectory under constant controls deviates from it by
-    O(h^4) (about ``a n^2 h^2`` in position for accelerations a), small against the
-    tracking error for the interval lengths of :mod:`momex_opt.ocp`.
+    cubic in time; a smooth trajectory deviates from it by at most
+    ``h^4 / 384 max|p''''|`` in position, and under constant controls ``p''''`` is of
+    order ``n^2 |p''|``: ``7e-5 |p''| h^2`` for 40 intervals per orbit (``n h = 0.16``).
 
     From ``t[-1]`` on (``hold_after=True``) the controller holds the final node
     position at zero velocity with the last interval's forces (the target's) and the
