@@ -32,6 +32,7 @@ from .exceptions import (CertificateError, DimensionError, InfeasibleEquilibrium
                          InputError, MomexError, NotCertifiable, NotStabilizable,
                          ProblemFileError, SolveFailed, SolverNotAvailable)
 from .orbit import Orbit
+from .status import SolveStatus
 from .formation import (Equilibrium, center_of_mass_position, chain_equilibrium,
                         chain_equilibrium_from_positions, combine_equilibria, dispersed_pairs,
                         solve_equilibrium)
@@ -43,10 +44,12 @@ from .stability import (block_polynomial, characteristic_polynomial, critical_ga
 from .certify import (Certificate, certify, certify_model, certify_robust,
                       synthesize_gains)
 from .reconfiguration import reconfiguration_alpha, reconfiguration_response
+from .ocp import (ReconfigurationProblem, ReconfigurationSolution, replay,
+                  solve_reconfiguration)
 from .mpc import MPCController
 from .sim import (DEFAULT_INCLINATION, REFERENCE_STARTS, Command, CombinedController,
                   ConstantAlpha, Controller, PDController, ReconfigurationController,
-                  StateFeedbackController,
+                  StateFeedbackController, TrajectoryController,
                   SimContext, SimStatus, SimulationResult, eci_to_hill, hill_to_eci,
                   reference_initial_state, simulate)
 from .section5 import (GainSearchResult, inclination_study, j2_gain_study,
@@ -75,5 +78,6 @@ __all__ = [
     "SimulationResult", "eci_to_hill", "hill_to_eci", "inclination_study", "j2_gain_study",
     "GainSearchResult", "nonlinear_critical_gain", "reference_initial_state",
     "reproduce_section5", "simulate",
-    "MPCController",
+    "MPCController", "ReconfigurationProblem", "ReconfigurationSolution", "replay",
+    "solve_reconfiguration", "TrajectoryController", "SolveStatus",
 ]

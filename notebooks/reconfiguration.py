@@ -109,3 +109,17 @@ sol5 = solve_reconfiguration(ReconfigurationProblem(five0, five1, orbit.period,
                                                     intervals=max(K // 4, 20),
                                                     min_distance=5.0))
 print(sol5)
+
+# %% [markdown]
+# ## Flying the optimum in the nonlinear simulation with J2
+#
+# The in-plane motion is unstable, so an optimum flown open loop drifts (and J2, which
+# the optimizer's model leaves out, pushes it further); `replay` flies it as
+# feedforward plus a PD tracking law (default kp = 8 n^2) and reports the terminal
+# error and the propellant the tracking added.
+
+# %%
+open_loop = mx.replay(sol1, j2=True, tracking="none")
+tracked = mx.replay(sol1, j2=True)
+print(open_loop)
+print(tracked)

@@ -16,6 +16,8 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     if path.stem == "mpc_closed_loop":
         monkeypatch.setenv("MOMEX_MPC_NOTEBOOK_ORBITS", "1")   # 10 orbits take ~70 s
+    if path.stem == "reconfiguration":
+        monkeypatch.setenv("MOMEX_OCP_NOTEBOOK_INTERVALS", "40")   # 200 take ~1 min here
     ns = runpy.run_path(str(path), run_name="__main__")
     if path.stem == "mpc_closed_loop":
         # one orbit of each law, J2: MPC (quadratic) holds each formation with less
@@ -24,6 +26,18 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
         for case, pd in (("eq45", "PD 4.01 n^2"), ("eq47", "PD 13.01 n^2")):
             assert t[case, "MPC quadratic"]["dv_per_orbit_m_s"] < t[case, pd]["dv_per_orbit_m_s"]
             assert t[case, "MPC quadratic"]["fallbacks"] == 0
+    if path.stem == "reconfiguration":
+        # unperturbed: the exchange force alone (no propellant); with the 1 m offset the
+        # optimum ends at rest on the target and spends less than Eq. (39) + PD, which
+        # ends off the target after one orbit; tracking brings the J2 replay closer
+        s0, s1 = ns["sol0"], ns["sol1"]
+        assert s0.success and s1.success and ns["sol5"].success
+        assert s0.objective < 1e-6 and ns["sol5"].objective < 1e-6
+        for k, r in ns["paper"].items():
+            assert r["propellant_kg_m_s"] > s1.objective
+            assert r["terminal_error_m"] > 100 * s1.violations["terminal_position_m"]
+        assert (ns["tracked"].terminal_position_error_m.max()
+                < ns["open_loop"].terminal_position_error_m.max())
     if path.stem == "stability_walkthrough":
         # what the story shows: Eq. (38) 13 n^2 and the kd = 0 window (10 - 1/16, 10) n^2
         import momex_opt as mx
