@@ -50,7 +50,7 @@ from ..status import SolveStatus, from_solver
 from .models import Scaling, interval_function, rhs_function, substeps_for
 
 #: Subproblem solvers: HiGHS through scipy (LPs) and Clarabel (LPs and SOCPs).
-SUBSOLVERS = ("highs", "clarabel")
+SUBSOLVERS = ("highs", "clarabel", "highs-simplex")
 _HIGHS_METHOD = "highs-ipm"
 #: Trust radius of the final optimality check (nondimensional: 0.1 % of the length scale).
 CERTIFICATE_RADIUS = 1e-3
@@ -84,7 +84,7 @@ class ScpOptions:
     """
 
     max_iter: int = 100
-    tol: float = 1e-7
+    tol: float = 1e-6
     feas_tol: float = 1e-8
     penalty: float = 1e2
     penalty_max: float = 1e9
@@ -492,6 +492,8 @@ class _Transcription:
 def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
     """min c'z, Aeq z = beq, Aub z <= bub, lb <= z <= ub (+ SOC) -> dict."""
     t0 = time.perf_counter()
+    if solver == "highs-simplex":
+        return _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0)
     if solver == "highs":
         bounds = np.column_stack([lb, ub])
         r = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds,
@@ -524,6 +526,57 @@ def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
                             "upper": r.upper.marginals}
         return out
     return _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0)
+
+
+def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
+    """Dual simplex (highspy), warm-started from the previous subproblem's basis."""
+    import highspy
+    A = Aeq if Aub is None else sp.vstack([Aeq, Aub]).tocsc()
+    rl = np.concatenate([beq, np.full(0 if Aub is None else Aub.shape[0], -np.inf)])
+    ru = np.concatenate([beq, np.zeros(0) if Aub is None else bub])
+    h = getattr(tr, "_highs", None)
+    if h is None:
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("solver", "simplex")
+        h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+        h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+        tr._highs = h
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = c.size, A.shape[0]
+    lp.col_cost_ = c
+    inf = highspy.kHighsInf
+    lp.col_lower_ = np.where(np.isfinite(lb), lb, -inf)
+    lp.col_upper_ = np.where(np.isfinite(ub), ub, inf)
+    lp.row_lower_ = np.where(np.isfinite(rl), rl, -inf)
+    lp.row_upper_ = np.where(np.isfinite(ru), ru, inf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = A.indptr
+    lp.a_matrix_.index_ = A.indices
+    lp.a_matrix_.value_ = A.data
+    basis = getattr(tr, "_basis", None)
+    h.passModel(lp)
+    if basis is not None and basis[0] == (c.size, A.shape[0]):
+        h.setBasis(basis[1])
+    h.run()
+    st = from_solver("highs", str(h.getModelStatus()))
+    sol = h.getSolution()
+    z = np.array(sol.col_value)
+    out = {"status": st, "raw": str(h.getModelStatus()), "z": z,
+           "time": time.perf_counter() - t0,
+           "iterations": int(h.getInfo().simplex_iteration_count)}
+    if st.ok:
+        tr._basis = ((c.size, A.shape[0]), h.getBasis())
+        y = np.array(sol.row_dual)
+        cd = np.array(sol.col_dual)
+        g = c - A.T @ y - cd
+        r = A @ z
+        prim = float(max(np.maximum(rl - r, 0).max(initial=0), np.maximum(r - ru, 0).max(initial=0)))
+        out["kkt"] = {"stationarity": float(np.abs(g).max(initial=0)),
+                      "complementarity": float(abs(cd @ z - np.where(cd > 0, np.where(np.isfinite(lb), lb, 0), np.where(np.isfinite(ub), ub, 0)) @ cd)),
+                      "primal": prim, "scale": float(np.abs(c).max(initial=1.0)),
+                      "eq_dual_max": float(np.abs(y[:Aeq.shape[0]]).max(initial=0))}
+    return out
 
 
 def _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0):
