@@ -294,3 +294,14 @@ def test_status_vocabulary(solver, raw, expected):
 def test_unknown_status_is_never_a_solution(solver):
     st = from_solver(solver, "Something_New")
     assert st is SolveStatus.UNKNOWN and not st.ok
+
+
+@pytest.mark.parametrize("opts", [{"max_iter": 0}, {"max_iter": 2.5}, {"max_iter": True},
+                                  {"tol": -1.0}, {"feas_tol": float("nan")},
+                                  {"penalty": "100"}, {"trust_radius": 0.0},
+                                  {"substeps": 0}, {"subsolver": "gurobi"}])
+def test_solver_options_values_are_checked(pair, opts):
+    with pytest.raises(InputError) as e:
+        solve_reconfiguration(_problem(pair), solver_options=opts)
+    assert e.value.field == "solver_options"
+    assert repr(list(opts.values())[0]) in str(e.value)

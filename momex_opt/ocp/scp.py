@@ -106,6 +106,29 @@ class ScpOptions:
         if out.subsolver not in SUBSOLVERS:
             raise InputError(f"solver_options['subsolver'] = {out.subsolver!r}: must be one of "
                              f"{SUBSOLVERS}", field="solver_options")
+        if out.subsolver == "highs-simplex":
+            try:
+                import highspy  # noqa: F401
+            except ImportError:
+                from ..exceptions import SolverNotAvailable
+                raise SolverNotAvailable("solver_options['subsolver'] = 'highs-simplex' needs "
+                                         "the highspy package (pip install highspy)",
+                                         field="solver_options") from None
+        for name in ("max_iter",):
+            v = getattr(out, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"solver_options['{name}'] = {v!r}: must be an integer >= 1",
+                                 field="solver_options")
+        for name in ("tol", "feas_tol", "penalty", "penalty_max", "trust_radius", "trust_min"):
+            v = getattr(out, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 \
+                    or v != v or v == float("inf"):
+                raise InputError(f"solver_options['{name}'] = {v!r}: must be a finite number > 0",
+                                 field="solver_options")
+        if out.substeps is not None and (isinstance(out.substeps, bool) or not isinstance(
+                out.substeps, int) or not 1 <= out.substeps <= 1000):
+            raise InputError(f"solver_options['substeps'] = {out.substeps!r}: must be None or an "
+                             f"integer in [1, 1000]", field="solver_options")
         return out
 
 
