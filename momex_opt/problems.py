@@ -32,6 +32,15 @@ Layout
     z1_final = 20.0                  # m
     damping = 0.5                    # K_D
     start_orbits = 1.0
+
+    [controller]                     # optional, what ``momex simulate`` flies
+    kind = "pd"                      # pd | none | mpc (missing table: pd from [control])
+    kp_n2 = 4.01                     # pd: one gain or one per satellite (or kp, 1/s^2);
+    kd_n = 0.0                       #     kd_n in units of n (or kd, 1/s); default [control]
+    max_thrust = 3e-5                # pd: thruster saturation (norm), m/s^2; default none
+    # mpc: dt = 60.0 (s), horizon = 20, cost = "quadratic" | "l1", thrust_max = 3e-5
+    # (m/s^2), thrust_norm = "euclidean" | "axis", deadband = 1.0 (m), terminal = "lqr" |
+    # "none", fallback = "shift" | "lqr" | "raise", alpha_control = false; see CONTROLLER_FIELDS
 """
 
 from dataclasses import dataclass
@@ -45,6 +54,7 @@ from .exceptions import InputError, ProblemFileError
 from .formation import (chain_equilibrium, chain_equilibrium_from_positions,
                         combine_equilibria, dispersed_pairs, solve_equilibrium)
 from .linear import ALONG_TRACK_VARIANTS
+from .mpc.controller import COSTS, FALLBACKS, MAX_HORIZON, TERMINALS, THRUST_NORMS
 from .orbit import Orbit
 
 # field name -> (required, kind) ; kinds: float, int, str, floats, floats2, ints2, tables
@@ -74,6 +84,25 @@ CONTROL_FIELDS = {"kp_n2": (False, "floats"), "kp": (False, "floats"), "kd": (Fa
                   "along_track": (False, "str")}
 RECONFIG_FIELDS = {"z1_final": (True, "float"), "damping": (True, "float"),
                    "start_orbits": (False, "float")}
+TOP_FIELDS["controller"] = (False, "table")
+#: Keys of the ``[controller]`` table for each ``kind`` (besides ``kind``); units SI,
+#: gains also in units of n (``kp_n2``, ``kd_n``). ``alpha_control`` is a boolean.
+CONTROLLER_FIELDS = {
+    "none": {},
+    "pd": {"kp_n2": (False, "floats_or_float"), "kp": (False, "floats_or_float"),
+           "kd_n": (False, "float"), "kd": (False, "float"), "max_thrust": (False, "float")},
+    "mpc": {"dt": (False, "float"), "horizon": (False, "int"), "cost": (False, "str"),
+            "thrust_max": (False, "float"), "thrust_norm": (False, "str"),
+            "deadband": (False, "float"), "terminal": (False, "str"),
+            "fallback": (False, "str"), "alpha_control": (False, "bool")},
+}
+#: Settings of ``kind = "mpc"`` when the table leaves them out (those of docs/mpc.md's
+#: comparison with the paper's PD: dt 60 s, H = 20, Euclidean bound 3e-5 m/s^2).
+MPC_DEFAULTS = {"dt": 60.0, "horizon": 20, "cost": "quadratic", "thrust_max": 3e-5,
+                "thrust_norm": "euclidean", "deadband": None, "terminal": "lqr",
+                "fallback": "shift", "alpha_control": False}
+_MPC_CHOICES = {"cost": COSTS, "thrust_norm": THRUST_NORMS, "terminal": TERMINALS,
+                "fallback": FALLBACKS}
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,6 +141,7 @@ class Problem:
     kd: float
     along_track: str
     reconfiguration: object
+    controller: object = None
 
 
 def _err(path, field, msg):
@@ -378,6 +408,98 @@ def load_problem(path):
             raise _err(path, "reconfiguration.start_orbits", f"{r['start_orbits']}: must be >= 0")
         reconf = r
 
+    ctrl = load_controller(path, top["controller"], eq) if "controller" in top else None
+
     return Problem(name=path.stem, path=path, source=top["source"], title=top.get("title", path.stem),
                    orbit=orbit, equilibrium=eq, perturbation=pert, kp=kp, kd=kd,
-                   along_track=along, reconfiguration=reconf)
+                   along_track=along, reconfiguration=reconf, controller=ctrl)
+
+
+def load_controller(path, table, equilibrium):
+    """Validate a ``[controller]`` table (module docstring, :data:`CONTROLLER_FIELDS`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The problem file, for messages.
+    table : dict
+        The table as read from TOML.
+    equilibrium : Equilibrium
+        The file's formation (n for ``kp_n2``/``kd_n``; N for per-satellite gains).
+
+    Returns
+    -------
+    dict
+        ``kind`` plus, for ``pd``, the keys given of ``kp`` (1/s^2, a float or a list of
+        N), ``kd`` (1/s), ``max_thrust`` (m/s^2); for ``mpc`` every key of
+        :data:`MPC_DEFAULTS`, filled in from there when not given.
+
+    Raises
+    ------
+    ProblemFileError
+        An unknown kind or key, a value of the wrong type or out of range (the message
+        names the dotted field, e.g. ``controller.horizon``).
+    """
+    if not isinstance(table, dict):
+        raise _err(path, "controller", f"must be a table, got {type(table).__name__}")
+    kinds = CONTROLLER_FIELDS
+    kind = table.get("kind", None)
+    if kind is None:
+        raise _err(path, "controller.kind", f"missing required field; one of {', '.join(kinds)}")
+    if kind not in kinds:
+        raise _err(path, "controller.kind", f"{kind!r} is not one of {', '.join(kinds)}")
+    spec = kinds[kind]
+    body = {k: v for k, v in table.items() if k != "kind"}
+    for key in body:
+        if key not in spec:
+            raise _err(path, f"controller.{key}", f"unknown key for kind = {kind!r}; allowed "
+                       f"here: {', '.join(['kind'] + sorted(spec))}")
+    flags = {k for k, (_, t) in spec.items() if t == "bool"}
+    for k in flags & set(body):
+        if not isinstance(body[k], bool):
+            raise _err(path, f"controller.{k}", f"expected true or false, got {body[k]!r}")
+    c = _check_keys(path, "controller", {k: v for k, v in body.items() if k not in flags},
+                    {k: v for k, v in spec.items() if k not in flags})
+    c.update({k: body[k] for k in flags & set(body)})
+    n = equilibrium.orbit.n
+    out = {"kind": kind}
+    if kind == "pd":
+        if "kp" in c and "kp_n2" in c:
+            raise _err(path, "controller.kp", "give kp (1/s^2) or kp_n2 (units of n^2), not both")
+        if "kd" in c and "kd_n" in c:
+            raise _err(path, "controller.kd", "give kd (1/s) or kd_n (units of n), not both")
+        for key, scale in (("kp", 1.0), ("kp_n2", n**2)):
+            if key in c:
+                v = c[key]
+                vals = v if isinstance(v, list) else [v]
+                if len(vals) not in (1, equilibrium.nsats):
+                    raise _err(path, f"controller.{key}", f"{len(vals)} values: give one "
+                               f"(uniform) or one per satellite ({equilibrium.nsats})")
+                if any(x < 0 for x in vals):
+                    raise _err(path, f"controller.{key}", f"{v}: must be >= 0")
+                kp = [x * scale for x in vals]
+                out["kp"] = kp[0] if len(kp) == 1 else kp
+        for key, scale in (("kd", 1.0), ("kd_n", n)):
+            if key in c:
+                if c[key] < 0:
+                    raise _err(path, f"controller.{key}", f"{c[key]}: must be >= 0")
+                out["kd"] = c[key] * scale
+        if "max_thrust" in c:
+            if not c["max_thrust"] > 0:
+                raise _err(path, "controller.max_thrust", f"{c['max_thrust']}: must be > 0 "
+                           f"(m/s^2)")
+            out["max_thrust"] = c["max_thrust"]
+    elif kind == "mpc":
+        for key in ("dt", "thrust_max", "deadband"):
+            if key in c and not c[key] > 0:
+                unit = {"dt": "s", "thrust_max": "m/s^2", "deadband": "m"}[key]
+                raise _err(path, f"controller.{key}", f"{c[key]}: must be > 0 ({unit})")
+        if "horizon" in c and not 1 <= c["horizon"] <= MAX_HORIZON:
+            raise _err(path, "controller.horizon",
+                       f"{c['horizon']}: must be in 1..{MAX_HORIZON} (steps)")
+        for key, allowed in _MPC_CHOICES.items():
+            if key in c and c[key] not in allowed:
+                raise _err(path, f"controller.{key}",
+                           f"{c[key]!r} is not one of {', '.join(allowed)}")
+        out.update({**MPC_DEFAULTS, **c})
+    return out
