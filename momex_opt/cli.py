@@ -9,12 +9,19 @@
     momex certify FILE (--kp KP [KP ...] | --kp-n2 K [K ...]) [--kd KD] [--decay-rate S]
                   [--method {auto,modal,lmi}] [--solver NAME] [--out CERT.json]
     momex verify CERT.json [--json]
+    momex simulate FILE [--controller {pd,none,mpc}] [--kp-n2 X] [--kd-n Y] [--orbits T]
+                   [--j2 | --no-j2] [--inclination-deg I] [--out DIR]
 
 ``certify`` writes one verified certificate (a new file; never overwrites) for the
 problem file's formation under uniform (one value) or per-satellite (N values) PD
 gains. Without ``--kp``/``--kp-n2`` the file's ``[control]`` kp is used when it is a
 single value or one per satellite (a file listing gains to study asks you to pick).
 ``verify`` needs numpy only (no cvxpy).
+
+``simulate`` flies the problem file's formation and perturbation in the nonlinear J2
+simulation under the file's ``[controller]`` (default: PD from ``[control]``), flags
+overriding the file, and writes ``summary.json``, ``trajectory.npz`` and
+``simulation.png`` into a new folder ``OUT/simulate-<problem>-<timestamp>``.
 
 Exit status 0 on success (certified, verified), 1 when refused (no certificate, a
 failed check, a file that is not a certificate) or a solver failed, 2 on bad input
@@ -29,6 +36,8 @@ from pathlib import Path
 import signal
 import sys
 import threading
+
+import numpy as np
 
 from . import __version__
 from .exceptions import CertificateError, InputError, MomexError
@@ -267,7 +276,149 @@ def build_parser():
                    help="also bisect the critical gain with J2 (several minutes)")
     r.set_defaults(func=cmd_reproduce)
     _add_certify_parsers(sub)
+    _add_simulate_parser(sub)
     return ap
+
+
+# ------------------------------------------------------------------ simulate
+#: Longest run ``momex simulate`` accepts, orbits (a longer one is a typo, not a wait).
+MAX_SIMULATE_ORBITS = 1000.0
+
+
+def _simulate_flags(args):
+    """Check the numeric flags of ``simulate`` before any file is read."""
+    for name, value, low, high in (("orbits", args.orbits, 0.0, MAX_SIMULATE_ORBITS),
+                                   ("kp-n2", args.kp_n2, 0.0, math.inf),
+                                   ("kd-n", args.kd_n, 0.0, math.inf),
+                                   ("inclination-deg", args.inclination_deg, -180.0, 180.0)):
+        if value is None:
+            continue
+        ok = math.isfinite(value) and low <= value <= high
+        if name == "orbits":
+            ok = ok and value > 0
+        if not ok:
+            rule = {"orbits": f"> 0 and <= {MAX_SIMULATE_ORBITS:g} (orbital periods)",
+                    "kp-n2": ">= 0 and finite (units of n^2)",
+                    "kd-n": ">= 0 and finite (units of n)",
+                    "inclination-deg": "in [-180, 180] (degrees)"}[name]
+            raise InputError(f"--{name} {value}: must be {rule}", field=name.replace("-", "_"))
+
+
+def _simulate_controller(args, p):
+    """The controller, the run's keyword arguments and the JSON-ready settings."""
+    from .mpc import MPCController
+    from .problems import MPC_DEFAULTS
+    from .sim import PDController
+    eq = p.equilibrium
+    n = eq.n
+    filed = p.controller or {"kind": "pd"}
+    kind = args.controller or filed["kind"]
+    own = filed if filed["kind"] == kind else {"kind": kind}
+    if kind != "pd":
+        for flag, v in (("--kp-n2", args.kp_n2), ("--kd-n", args.kd_n)):
+            if v is not None:
+                raise InputError(f"{flag} {v}: gains are for --controller pd, not {kind}",
+                                 field=flag.lstrip("-").replace("-", "_"))
+    if kind == "none":
+        return None, {}, {"kind": "none"}
+    if kind == "pd":
+        if args.kp_n2 is not None:
+            kp = args.kp_n2 * n**2
+        elif "kp" in own:
+            kp = own["kp"]
+        elif len(p.kp) in (1, eq.nsats):
+            kp = p.kp[0] if len(p.kp) == 1 else list(p.kp)
+        elif p.kp:
+            raise InputError(f"{p.path}: [control] lists {len(p.kp)} gains to study; pick one "
+                             f"with --kp-n2 or [controller] kp_n2", field="kp_n2")
+        else:
+            raise InputError(f"{p.path}: no PD gain: give --kp-n2 or [controller] kp_n2",
+                             field="kp_n2")
+        kd = args.kd_n * n if args.kd_n is not None else own.get("kd", p.kd)
+        kpa = np.asarray(kp, dtype=float)
+        settings = {"kind": "pd", "kp_per_s2": kp, "kp_n2": (kpa / n**2).tolist(),
+                    "kd_per_s": kd, "kd_n": kd / n, "along_track": p.along_track,
+                    "max_thrust_m_s2": own.get("max_thrust")}
+        return (PDController(kp, kd, along_track=p.along_track),
+                {"max_thrust": own.get("max_thrust")}, settings)
+    m = {**MPC_DEFAULTS, **{k: v for k, v in own.items() if k != "kind"}}
+    ctrl = MPCController(eq, m["dt"], horizon=m["horizon"], cost=m["cost"],
+                         thrust_max=m["thrust_max"], thrust_norm=m["thrust_norm"],
+                         deadband=m["deadband"], terminal=m["terminal"],
+                         fallback=m["fallback"], alpha_control=m["alpha_control"])
+    k = 2 if m["alpha_control"] else 3
+    norm = m["thrust_max"] * (1.0 if m["thrust_norm"] == "euclidean" else math.sqrt(k))
+    return (ctrl, {"control_period": m["dt"], "max_thrust": norm},
+            {"kind": "mpc", **m, "units": {"dt": "s", "thrust_max": "m/s^2", "deadband": "m"}})
+
+
+def cmd_simulate(args):
+    import io
+
+    from .plots import plot_simulation
+    from .results import save_figure, staged_run_dir, write_atomic, write_json
+    from .sim import simulate
+    _simulate_flags(args)
+    p = load_problem(args.file)
+    ctrl, run_kw, ctrl_settings = _simulate_controller(args, p)
+    inclination = math.radians(args.inclination_deg)
+    with staged_run_dir(args.out, f"simulate-{p.name}") as (tmp, holder):
+        res = simulate(p.equilibrium, orbits=args.orbits, controller=ctrl, j2=args.j2,
+                       perturbation=p.perturbation, inclination=inclination, **run_kw)
+        summary = {"problem": p.name, "source": p.source, "file": str(p.path),
+                   "momex_opt": __version__,
+                   "settings": {**res.settings, "orbits": args.orbits,
+                                "inclination_deg": args.inclination_deg,
+                                "perturbation": p.perturbation},
+                   "controller": ctrl_settings, "result": res.summary(),
+                   "files": ["summary.json", "trajectory.npz", "simulation.png"]}
+        if "mpc" in res.controller_logs:
+            summary["controller_log"] = res.controller_logs["mpc"].summary()
+        buf = io.BytesIO()
+        np.savez(buf, t=res.t, hill=res.hill, alpha=res.alpha, thrust=res.thrust,
+                 delta_v_history=res.delta_v_history, nominal_positions=res.equilibrium.positions)
+        write_atomic(tmp / "trajectory.npz", buf.getvalue())
+        j2 = "J2" if args.j2 else "no J2"
+        save_figure(plot_simulation(res, title=f"{p.name}: {ctrl_settings['kind']}, {j2}, "
+                                    f"i = {args.inclination_deg:g} deg"),
+                    tmp / "simulation.png")
+        write_json(tmp / "summary.json", summary)
+    s = summary["result"]
+    print(f"{p.name}: {ctrl_settings['kind']}, {args.orbits:g} orbits, {j2}: {s['status']}; "
+          f"max in-plane deviation {max(s['max_inplane_deviation_m']):.4g} m, delta-v "
+          f"{sum(s['delta_v_m_s']):.4g} m/s")
+    print(f"wrote {holder['path']}")
+    if not res.success:
+        print(f"momex: failed: the simulation ended early ({res.status.value}: {res.message}); "
+              f"the partial run is in {holder['path']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _add_simulate_parser(subparsers):
+    """Add ``simulate`` to an argparse subparsers object (``func`` set)."""
+    m = subparsers.add_parser(
+        "simulate", help="fly a problem file's formation in the nonlinear J2 simulation "
+        "and write summary, trajectory and figure to a new results folder")
+    m.add_argument("file", help="problem file (.toml)")
+    m.add_argument("--controller", choices=["pd", "none", "mpc"], default=None,
+                   help="control law (default: the file's [controller] kind, else pd with "
+                   "the [control] gains; none = nominal forces, no thrust)")
+    m.add_argument("--kp-n2", type=float, default=None,
+                   help="PD proportional gain in units of n^2 (overrides the file)")
+    m.add_argument("--kd-n", type=float, default=None,
+                   help="PD derivative gain in units of n (kd = KD_N * n, 1/s; overrides "
+                   "the file)")
+    m.add_argument("--orbits", type=float, default=1.0,
+                   help="duration in orbital periods (default 1)")
+    m.add_argument("--j2", action=argparse.BooleanOptionalAction, default=True,
+                   help="include Earth's J2 (default on)")
+    m.add_argument("--inclination-deg", type=float, default=45.0,
+                   help="inclination of the reference orbit in DEGREES (default 45)")
+    m.add_argument("--out", default="results",
+                   help="parent folder of the new results folder (default: results)")
+    m.set_defaults(func=cmd_simulate)
+    return m
 
 
 class Interrupted(BaseException):

@@ -198,3 +198,45 @@ def plot_section5_case(case, res, analytic_z=None):
                  f"i = {np.degrees(res.settings['inclination']):.0f} deg")
     fig.tight_layout()
     return fig
+
+
+# ------------------------------------------------------------ momex simulate
+def plot_simulation(res, title=None):
+    """A run at a glance: deviations per satellite and axis, thrust, accumulated delta-v.
+
+    Five panels against time in orbits: the Hill-frame deviation from the nominal
+    position along x (radial), y (along-track) and z (orbit-normal), m, one line per
+    satellite; the thrust magnitude of each satellite, m/s^2; the accumulated thruster
+    delta-v of each satellite, m/s.
+
+    Parameters
+    ----------
+    res : SimulationResult
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    dev = res.deviation
+    names = ("x, radial", "y, along-track", "z, orbit-normal")
+    for k in range(3):
+        for i in range(res.equilibrium.nsats):
+            ax[k].plot(res.orbits, dev[:, i, k], lw=0.9, label=f"sat {i + 1}")
+        ax[k].set_ylabel(f"{names[k]}\ndeviation (m)")
+    for i in range(res.equilibrium.nsats):
+        ax[3].plot(res.orbits, np.linalg.norm(res.thrust[:, i, :], axis=1), lw=0.9,
+                   label=f"sat {i + 1}")
+        ax[4].plot(res.orbits, res.delta_v_history[:, i], lw=0.9, label=f"sat {i + 1}")
+    ax[3].set_ylabel("thrust |u|\n(m/s$^2$)")
+    ax[4].set_ylabel("accumulated\n$\\Delta v$ (m/s)")
+    ax[4].set_xlabel("time (orbits)")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.yaxis.get_major_formatter().set_useOffset(False)
+    ax[0].legend(fontsize=7, ncol=min(res.equilibrium.nsats, 5), loc="upper right")
+    if title:
+        ax[0].set_title(title)
+    fig.tight_layout()
+    return fig
