@@ -218,6 +218,22 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
                 if isinstance(fom, dict) and "kp_over_n2" in fom:
                     say(f"  {case}: Kp = {fom['kp_over_n2']:g} n^2, J2 {'on' if fom['j2'] else 'off'}"
                         + (", unstable" if fom.get("unstable_by_growth_criterion") else ", bounded"))
+
+        # --- MPC against the paper's PD (issue 10 item 4; docs/mpc.md, same settings) ---
+        if simulation:
+            from .mpc.comparison import compare_mpc_pd
+            from .section5 import eq45_case, eq47_case
+            mpc_orbits = 1.0 if quick else 10.0
+            say(f"MPC vs the paper's PD, Eq. (45) and (47), {mpc_orbits:g} orbit(s), J2 ...")
+            cmp = compare_mpc_pd({"eq45": (*eq45_case(), (4.01, 8.0)),
+                                  "eq47": (*eq47_case(), (13.01,))},
+                                 orbits=mpc_orbits, quick=quick, progress=say)
+            write_json(tmp / "mpc_comparison.json", cmp.to_dict())
+            save_figure(cmp.plot(), tmp / "mpc_comparison.png")
+            summary["figures"].append("mpc_comparison.png")
+            summary["mpc_comparison"] = {"file": "mpc_comparison.json", "orbits": mpc_orbits,
+                                         "quick": quick}
+        # --- end of the MPC comparison ---
         summary["elapsed_s"] = time.perf_counter() - t0
         write_json(tmp / "summary.json", summary)
     say(f"wrote {holder['path']}")
