@@ -128,6 +128,9 @@ class Problem:
     along_track : str
     reconfiguration : dict or None
         ``z1_final`` (m), ``damping``, ``start_orbits``.
+    controller : dict or None
+        The ``[controller]`` table, validated and in SI (:func:`load_controller`);
+        None without one (``momex simulate`` then flies PD with the ``[control]`` gains).
     """
 
     name: str
