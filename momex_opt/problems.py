@@ -381,3 +381,168 @@ def load_problem(path):
     return Problem(name=path.stem, path=path, source=top["source"], title=top.get("title", path.stem),
                    orbit=orbit, equilibrium=eq, perturbation=pert, kp=kp, kd=kd,
                    along_track=along, reconfiguration=reconf)
+
+
+# ------------------------------------------------------------------ reconfiguration files
+#: Top level of a reconfiguration file (see docs/reconfiguration_files.md).
+RECONFIGURATION_TOP_FIELDS = {"source": (True, "str"), "title": (False, "str"),
+                              "orbit": (True, "table"), "start": (True, "table"),
+                              "target": (True, "table"), "maneuver": (True, "table"),
+                              "initial_deviation": (False, "table")}
+#: ``[maneuver]``: exactly one of duration_orbits / duration_s; the rest optional.
+MANEUVER_FIELDS = {"duration_orbits": (False, "float"), "duration_s": (False, "float"),
+                   "intervals": (False, "int"), "alpha_max": (False, "floats_or_float"),
+                   "alpha_rate_max": (False, "floats_or_float"),
+                   "thrust_max": (False, "float"), "thrust_norm": (False, "str"),
+                   "objective": (False, "str"), "isp": (False, "float"),
+                   "min_distance": (False, "float"), "beam_clearance": (False, "float"),
+                   "dynamics": (False, "str")}
+#: ``[initial_deviation]``: one row [dx, dy, dz, dvx, dvy, dvz] (m, m/s) per satellite.
+INITIAL_DEVIATION_FIELDS = {"offsets": (True, "floats2")}
+
+
+@dataclass(frozen=True, eq=False)
+class ReconfigurationFile:
+    """A loaded, validated reconfiguration file.
+
+    Attributes
+    ----------
+    name : str
+        File stem.
+    path : pathlib.Path
+    source : str
+        Where in the paper the case comes from.
+    title : str
+    orbit : Orbit
+    problem : momex_opt.ocp.ReconfigurationProblem
+        The manoeuvre, validated (SI units: the duration in s).
+    duration_orbits : float
+        ``problem.duration`` in orbital periods 2 pi / n.
+    """
+
+    name: str
+    path: Path
+    source: str
+    title: str
+    orbit: Orbit
+    problem: object
+    duration_orbits: float
+
+
+def _read_toml(path):
+    """The parsed TOML of ``path``; unreadable or malformed files as ProblemFileError."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ProblemFileError(f"{path}: no such problem file", field="path") from None
+    except IsADirectoryError:
+        raise ProblemFileError(f"{path}: a folder, not a problem file (.toml)",
+                               field="path") from None
+    except UnicodeDecodeError as e:
+        raise ProblemFileError(f"{path}: not UTF-8 text (byte {e.start}): problem files are "
+                               f"UTF-8 TOML", field="path") from None
+    except OSError as e:
+        raise ProblemFileError(f"{path}: cannot be read ({e.strerror})", field="path") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ProblemFileError(f"{path}: not valid TOML: {e}", field="path") from None
+
+
+def _orbit_of(path, table):
+    o = _check_keys(path, "orbit", table, ORBIT_FIELDS)
+    if ("radius" in o) == ("altitude" in o):
+        raise _err(path, "orbit.radius", "give exactly one of radius or altitude (m)")
+    try:
+        return Orbit(radius=o["radius"]) if "radius" in o else Orbit.from_altitude(o["altitude"])
+    except InputError as e:
+        raise _err(path, f"orbit.{e.field}", str(e)) from e
+
+
+def _formation_at(path, orbit, spec, where):
+    """:func:`_formation` for a table named ``where`` (``start``, ``target``): the same
+    kinds and checks, the error's dotted field and message moved from ``formation``."""
+    try:
+        return _formation(path, orbit, spec)
+    except ProblemFileError as e:
+        head = (e.field or "").split(".")[0]
+        if head != "formation":
+            raise
+        field = where + e.field[len("formation"):]
+        msg = str(e)[len(f"{path}: {e.field}: "):]
+        raise _err(path, field, msg) from e
+
+
+def _maneuver_field(name, given):
+    """Dotted file field of a ReconfigurationProblem InputError field."""
+    if name is None:
+        return "maneuver"
+    if name.startswith(("target.", "start.")):
+        return name
+    if name == "duration":
+        return "maneuver." + ("duration_s" if "duration_s" in given else "duration_orbits")
+    if name == "initial_deviation":
+        return "initial_deviation.offsets"
+    return f"maneuver.{name}"
+
+
+def load_reconfiguration(path):
+    """Read and validate a reconfiguration file (minimum-propellant manoeuvre).
+
+    The layout is documented key by key in ``docs/reconfiguration_files.md``: ``source``,
+    ``title``, ``[orbit]`` as in :func:`load_problem`, ``[start]`` and ``[target]``
+    formation tables in the format of ``[formation]`` (same kinds), ``[maneuver]`` (one of
+    ``duration_orbits`` / ``duration_s``, and the options of
+    :class:`~momex_opt.ocp.ReconfigurationProblem`), optional ``[initial_deviation]``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+
+    Returns
+    -------
+    ReconfigurationFile
+
+    Raises
+    ------
+    ProblemFileError
+        Before any solver runs: unreadable file, TOML syntax, unknown key, missing
+        field, wrong type, an invalid value, a formation with no equilibrium, or a rule of
+        :class:`~momex_opt.ocp.ReconfigurationProblem` (other masses or links at the
+        target, alpha_max below the target's forces, min_distance larger than the start
+        or target spacing, ...). The message names the file and the dotted field
+        (``maneuver.min_distance``, ``target.masses``, ...).
+    """
+    from .ocp.problem import ReconfigurationProblem
+
+    path = Path(path)
+    top = _check_keys(path, "", _read_toml(path), RECONFIGURATION_TOP_FIELDS)
+    orbit = _orbit_of(path, top["orbit"])
+    start = _formation_at(path, orbit, top["start"], "start")
+    target = _formation_at(path, orbit, top["target"], "target")
+    m = _check_keys(path, "maneuver", top["maneuver"], MANEUVER_FIELDS)
+    if ("duration_orbits" in m) == ("duration_s" in m):
+        raise _err(path, "maneuver.duration_orbits",
+                   "give exactly one of duration_orbits (orbital periods) or duration_s (s)")
+    key = "duration_orbits" if "duration_orbits" in m else "duration_s"
+    if not m[key] > 0:
+        raise _err(path, f"maneuver.{key}", f"{m[key]}: must be > 0")
+    period = 2.0 * math.pi / orbit.n
+    duration = m[key] * period if key == "duration_orbits" else m[key]
+    dev = None
+    if "initial_deviation" in top:
+        d = _check_keys(path, "initial_deviation", top["initial_deviation"],
+                        INITIAL_DEVIATION_FIELDS)
+        rows = d["offsets"]
+        if len(rows) != start.nsats or any(len(r) != 6 for r in rows):
+            raise _err(path, "initial_deviation.offsets",
+                       f"expected {start.nsats} rows of 6 values (dx, dy, dz in m, dvx, dvy, "
+                       f"dvz in m/s), one per satellite")
+        dev = np.array(rows, dtype=float)
+    options = {k: v for k, v in m.items() if k not in ("duration_orbits", "duration_s")}
+    try:
+        problem = ReconfigurationProblem(start, target, duration, initial_deviation=dev,
+                                         **options)
+    except InputError as e:
+        raise _err(path, _maneuver_field(e.field, m), str(e)) from e
+    return ReconfigurationFile(name=path.stem, path=path, source=top["source"],
+                               title=top.get("title", path.stem), orbit=orbit,
+                               problem=problem, duration_orbits=duration / period)
