@@ -9,12 +9,19 @@
     momex certify FILE (--kp KP [KP ...] | --kp-n2 K [K ...]) [--kd KD] [--decay-rate S]
                   [--method {auto,modal,lmi}] [--solver NAME] [--out CERT.json]
     momex verify CERT.json [--json]
+    momex reconfigure FILE [--intervals K] [--out DIR] [--quiet]
 
 ``certify`` writes one verified certificate (a new file; never overwrites) for the
 problem file's formation under uniform (one value) or per-satellite (N values) PD
 gains. Without ``--kp``/``--kp-n2`` the file's ``[control]`` kp is used when it is a
 single value or one per satellite (a file listing gains to study asks you to pick).
 ``verify`` needs numpy only (no cvxpy).
+
+``reconfigure`` loads a reconfiguration file (docs/reconfiguration_files.md), solves the
+minimum-propellant manoeuvre and writes a new folder ``OUT/FILESTEM-YYYYmmdd-HHMMSS``
+holding ``solution.json`` (solution and problem summaries, convergence history),
+``trajectory.npz`` (t, hill, alpha, thrust, masses, links; SI) and ``trajectory.png``.
+A solver failure still writes the folder (the evidence) and exits 1.
 
 Exit status 0 on success (certified, verified), 1 when refused (no certificate, a
 failed check, a file that is not a certificate) or a solver failed, 2 on bad input
@@ -236,6 +243,73 @@ def _add_certify_parsers(subparsers):
     return c, v
 
 
+def cmd_reconfigure(args):
+    """Load a reconfiguration file, solve it, write a new results folder."""
+    import dataclasses
+    import io
+
+    import numpy as np
+
+    from . import plots
+    from .ocp import solve_reconfiguration
+    from .problems import load_reconfiguration
+    from .results import save_figure, staged_run_dir, write_atomic, write_json
+
+    r = load_reconfiguration(args.file)
+    problem = r.problem
+    if args.intervals is not None:
+        try:
+            problem = dataclasses.replace(problem, intervals=args.intervals)
+        except InputError as e:
+            raise InputError(f"--intervals {args.intervals}: {e}", field="intervals") from None
+    say = (lambda *_: None) if args.quiet else print
+    say(f"{r.title}  ({r.source})")
+    say(f"N = {problem.nsats}, L = {problem.nlinks}, duration {problem.duration:.6g} s "
+        f"({r.duration_orbits:.4g} orbits), {problem.intervals} intervals, "
+        f"dynamics {problem.dynamics}")
+
+    def progress(h):
+        if "objective" in h:
+            say(f"  subproblem {h['iteration']}: objective {h['objective']:.6g}, defect "
+                f"{h['defect_max']:.2e}, trust radius {h['trust_radius']:.3g}, "
+                f"{'accepted' if h.get('accepted', True) else 'rejected'}")
+
+    sol = solve_reconfiguration(problem, progress=progress)
+    print(str(sol))
+    with staged_run_dir(args.out, r.name) as (tmp, holder):
+        write_json(tmp / "solution.json", {
+            "file": str(r.path), "name": r.name, "source": r.source, "title": r.title,
+            "duration_orbits": problem.duration * problem.n / (2 * math.pi),
+            "problem": problem.summary(), "solution": sol.summary(),
+            "masses_kg": problem.start.masses.tolist(),
+            "links": problem.start.links.tolist(), "history": sol.history})
+        buf = io.BytesIO()
+        np.savez(buf, t=sol.t, hill=sol.hill, alpha=sol.alpha, thrust=sol.thrust,
+                 masses=problem.start.masses, links=problem.start.links)
+        write_atomic(tmp / "trajectory.npz", buf.getvalue())
+        save_figure(plots.plot_reconfiguration(sol, title=r.title), tmp / "trajectory.png")
+    print(f"wrote {holder['path']}")
+    if not sol.success:
+        print(f"momex: failed: {r.name}: {sol.status.value}: {sol.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _add_reconfigure_parser(subparsers):
+    """Add ``reconfigure`` to an argparse subparsers object (``func`` set)."""
+    c = subparsers.add_parser("reconfigure", help="solve a minimum-propellant "
+                              "reconfiguration file into a new results folder")
+    c.add_argument("file", help="reconfiguration file (.toml, docs/reconfiguration_files.md)")
+    c.add_argument("--intervals", type=int, default=None,
+                   help="number of zero-order-hold intervals (default: the file's)")
+    c.add_argument("--out", default="results",
+                   help="parent folder for results (default: results)")
+    c.add_argument("--quiet", action="store_true",
+                   help="print only the solution line and the results folder")
+    c.set_defaults(func=cmd_reconfigure)
+    return c
+
+
 def build_parser():
     ap = argparse.ArgumentParser(
         prog="momex", description="Momentum-exchange satellite formations: equilibria, "
@@ -267,6 +341,7 @@ def build_parser():
                    help="also bisect the critical gain with J2 (several minutes)")
     r.set_defaults(func=cmd_reproduce)
     _add_certify_parsers(sub)
+    _add_reconfigure_parser(sub)
     return ap
 
 

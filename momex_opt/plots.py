@@ -198,3 +198,57 @@ def plot_section5_case(case, res, analytic_z=None):
                  f"i = {np.degrees(res.settings['inclination']):.0f} deg")
     fig.tight_layout()
     return fig
+
+
+def plot_reconfiguration(solution, title=None):
+    """A reconfiguration optimum against time: Hill positions, exchange forces, thrust.
+
+    Five panels sharing the time axis (orbits): x, y, z of each satellite (m); alpha of
+    each link (N, with ``alpha_max`` dashed and the target's alpha dotted); the thrust
+    norm of each satellite (m/s^2, the problem's ``thrust_norm``, with ``thrust_max``).
+
+    Parameters
+    ----------
+    solution : momex_opt.ocp.ReconfigurationSolution
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    p = solution.problem
+    period = 2 * np.pi / p.n
+    t = solution.t / period
+    fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    for k, name in enumerate("xyz"):
+        ax = axes[k]
+        for i in range(p.nsats):
+            ax.plot(t, solution.hill[:, i, k], label=f"sat {i}")
+        ax.set_ylabel(f"{name} (m)")
+        ax.ticklabel_format(axis="y", useOffset=False)
+    axes[0].legend(fontsize="small", ncol=min(p.nsats, 6))
+    ax = axes[3]
+    for l, (i, j) in enumerate(p.start.links):
+        line, = ax.step(t, np.append(solution.alpha[:, l], solution.alpha[-1, l]),
+                        where="post", label=f"link {i}-{j}")
+        ax.axhline(p.target.alpha[l], color=line.get_color(), ls=":", lw=0.8)
+        if p.alpha_max is not None:
+            ax.axhline(p.alpha_max[l], color=line.get_color(), ls="--", lw=0.8)
+    ax.set_ylabel("alpha (N)")
+    ax.legend(fontsize="small", ncol=min(p.nlinks, 6),
+              title="dashed: alpha_max, dotted: target" if p.alpha_max is not None
+              else "dotted: target alpha")
+    ax = axes[4]
+    thr = solution.thrust
+    norm = np.abs(thr).sum(axis=2) if p.thrust_norm == "axis" else np.linalg.norm(thr, axis=2)
+    for i in range(p.nsats):
+        ax.step(t, np.append(norm[:, i], norm[-1, i]), where="post", label=f"sat {i}")
+    if p.thrust_max is not None:
+        ax.axhline(p.thrust_max, color="k", ls="--", lw=0.8, label="thrust_max (per axis)"
+                   if p.thrust_norm == "axis" else "thrust_max")
+    ax.set_ylabel("|a| (m/s^2)" if p.thrust_norm == "l2" else "|a_x|+|a_y|+|a_z| (m/s^2)")
+    ax.legend(fontsize="small", ncol=min(p.nsats + 1, 6))
+    ax.set_xlabel("t (orbits)")
+    fig.suptitle(title or "Reconfiguration")
+    fig.tight_layout()
+    return fig
