@@ -706,8 +706,9 @@ def run_scp(tr, X0, U0, options, progress=None):
             if radius > options.trust_min:
                 radius *= 0.1
                 continue
-            status = res["status"]
-            message = f"subproblem {it} returned {res['raw']}"
+            status = SolveStatus.NOT_CONVERGED
+            message = (f"subproblem {it} returned {res['status'].value} ({res['raw']}) at "
+                       f"trust radius {radius:.1e}")
             break
         z = res["z"]
         Xn = z[:tr.iU].reshape(tr.K + 1, tr.nx)
