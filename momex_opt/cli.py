@@ -4,7 +4,7 @@
 
     momex equilibrium FILE [--json]
     momex stability FILE [--kd KD] [--along-track {absolute,relative}] [--json]
-    momex reproduce [--out DIR] [--problems DIR] [--no-simulation] [--quick]
+    momex reproduce [--out DIR] [--problems DIR] [--no-simulation] [--no-optimization] [--quick]
                     [--inclination-study] [--gain-study]
     momex certify FILE (--kp KP [KP ...] | --kp-n2 K [K ...]) [--kd KD] [--decay-rate S]
                   [--method {auto,modal,lmi}] [--solver NAME] [--out CERT.json]
@@ -129,7 +129,7 @@ def cmd_reproduce(args):
     from .reproduce import reproduce
     reproduce(out=args.out, problems_dir=args.problems, simulation=not args.no_simulation,
               quick=args.quick, inclination_study=args.inclination_study,
-              gain_study=args.gain_study)
+              gain_study=args.gain_study, optimization=not args.no_optimization)
     return 0
 
 
@@ -341,6 +341,8 @@ def build_parser():
     r.add_argument("--out", default="results", help="parent folder for results (default: results)")
     r.add_argument("--problems", default="problems",
                    help="folder of problem files (default: problems)")
+    r.add_argument("--no-optimization", action="store_true",
+                   help="skip the reconfiguration optimizations (problems/reconfiguration)")
     r.add_argument("--no-simulation", action="store_true",
                    help="skip the Sec. V nonlinear simulations (Figs. 4-10)")
     r.add_argument("--quick", action="store_true", help="short simulations (smoke test)")

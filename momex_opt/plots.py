@@ -294,3 +294,30 @@ def plot_reconfiguration(solution, title=None):
     fig.suptitle(title or "Reconfiguration")
     fig.tight_layout()
     return fig
+
+
+def plot_trade(rows, title=None):
+    """Propellant of the optimum against the manoeuvre duration.
+
+    Parameters
+    ----------
+    rows : list of dict
+        ``duration_orbits``, ``propellant_kg_m_s``, ``success`` per solve; failed solves
+        are drawn as crosses at zero (no solution).
+    """
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ok = [r for r in rows if r["success"]]
+    ax.plot([r["duration_orbits"] for r in ok], [r["propellant_kg_m_s"] for r in ok], "o-",
+            label="optimum (solved)")
+    bad = [r for r in rows if not r["success"]]
+    if bad:
+        ax.plot([r["duration_orbits"] for r in bad], [0.0] * len(bad), "rx",
+                label="not solved")
+    ax.set_xlabel("duration (orbits)")
+    ax.set_ylabel(r"propellant $\sum_i m_i \Delta v_i$ (kg m/s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig

@@ -138,8 +138,99 @@ def paper_checks():
     return rows
 
 
+#: Reconfiguration files :func:`reproduce` solves, with the intervals of a full and of a
+#: ``quick`` run (None: the file's). The Fig. 2 reshaping is left out: its distance
+#: constraints make the solve take minutes (docs/reconfiguration.md).
+RECONFIGURATION_CASES = {"reconf_eq45_pair": (None, 40), "reconf_eq45_pair_offset": (None, 40),
+                         "reconf_eq45_fast": (None, 40), "reconf_eq47_five": (40, 20)}
+#: Durations (orbits) of the propellant-versus-duration trade of the fast case.
+TRADE_DURATIONS = (0.22, 0.25, 0.3, 0.4, 0.5)
+
+
+def reconfiguration_cases(folder, rdir, quick=False, progress=None):
+    """Solve the reconfiguration files, compare with Eq. (39) + PD, trade duration.
+
+    For each of :data:`RECONFIGURATION_CASES`: the optimum (its ``summary()``, a figure
+    ``reconf_<name>.png``). For the offset case, the paper's way flown in the simulator
+    for the same orbit without J2 (Eq. 39 with K_D = 0.5 on alpha, PD at 4.01 n^2 and
+    8 n^2 on the thrusters): propellant (kg m/s, Euclidean thrust norm) and terminal
+    error, beside the optimum's. For the fast case, the optimum's propellant against the
+    duration (``TRADE_DURATIONS``, 40 intervals each; skipped with ``quick``).
+
+    Returns
+    -------
+    dict
+        JSON-ready results and the list of figure names written into ``folder``.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from .ocp import solve_reconfiguration
+    from .problems import load_reconfiguration
+    from .sim import PDController, ReconfigurationController, simulate
+
+    say = progress or (lambda *_: None)
+    out = {"quick": bool(quick), "cases": {}, "figures": [],
+           "skipped": ["reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)"]
+           + (["the trade curve", "file intervals (40, five craft 20)"] if quick else [])}
+    sols = {}
+    for name, (full, short) in RECONFIGURATION_CASES.items():
+        path = Path(rdir) / f"{name}.toml"
+        if not path.exists():
+            out["cases"][name] = {"missing": str(path)}
+            continue
+        f = load_reconfiguration(path)
+        k = short if quick else full
+        prob = f.problem if k is None else dataclasses.replace(f.problem, intervals=k)
+        sol = solve_reconfiguration(prob)
+        sols[name] = sol
+        out["cases"][name] = {"title": f.title, "intervals": prob.intervals,
+                              **sol.summary()}
+        fig = f"{name}.png"
+        save_figure(plots.plot_reconfiguration(sol, title=f.title), Path(folder) / fig)
+        out["figures"].append(fig)
+        say(f"  {name}: {sol}")
+    sol = sols.get("reconf_eq45_pair_offset")
+    if sol is not None and sol.success:
+        p = sol.problem
+        n = p.n
+        z1f = float(p.target.positions[0, 2])
+        paper = {}
+        for kp in (4.01, 8.0):
+            res = simulate(p.start, t_span=p.duration, j2=False, reference_start="circular",
+                           perturbation=p.initial_deviation,
+                           controller=[PDController(kp * n ** 2, target=p.target.positions),
+                                       ReconfigurationController(z_final=z1f, damping=0.5)])
+            prop = float((p.start.masses * res.delta_v).sum())
+            paper[f"{kp:g}"] = {
+                "propellant_kg_m_s": prop, "ratio_to_optimum": prop / sol.objective,
+                "terminal_error_m": float(np.abs(res.hill[-1, :, :3]
+                                                 - p.target.positions).max()),
+                "success": bool(res.success)}
+            say(f"  Eq. (39) + PD {kp:g} n^2: {prop:.4g} kg m/s "
+                f"({prop / sol.objective:.3g} x the optimum)")
+        out["eq39_pd_comparison"] = {"optimum_kg_m_s": sol.objective, "pd": paper,
+                                     "note": "PD flown continuously, J2 off, one orbit"}
+    fast = sols.get("reconf_eq45_fast")
+    if fast is not None and not quick:
+        trade = []
+        for d in TRADE_DURATIONS:
+            prob = dataclasses.replace(fast.problem, duration=d * fast.problem.start.orbit.period,
+                                       intervals=40)
+            s = solve_reconfiguration(prob)
+            trade.append({"duration_orbits": d, "success": bool(s.success),
+                          "status": s.status.value, "propellant_kg_m_s": s.objective})
+        out["trade"] = trade
+        save_figure(plots.plot_trade(trade, title="Fast reconfiguration: propellant vs "
+                                     "duration (alpha_max, thrust_max bound)"),
+                    Path(folder) / "reconf_trade.png")
+        out["figures"].append("reconf_trade.png")
+    return out
+
+
 def reproduce(out="results", problems_dir="problems", progress=print, simulation=True,
-              quick=False, inclination_study=False, gain_study=False):
+              quick=False, inclination_study=False, gain_study=False, optimization=True):
     """Run every case and write ``out/reproduce-<timestamp>/``.
 
     Parameters
@@ -158,6 +249,9 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
         Also run the inclination study (12 more runs) and the bisection for the
         critical gain with J2 (several minutes), see
         :func:`momex_opt.section5.reproduce_section5`.
+    optimization : bool
+        Solve the reconfiguration files of ``problems_dir/reconfiguration``
+        (:func:`reconfiguration_cases`).
 
     Returns
     -------
@@ -234,6 +328,14 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
             summary["mpc_comparison"] = {"file": "mpc_comparison.json", "orbits": mpc_orbits,
                                          "quick": quick}
         # --- end of the MPC comparison ---
+
+        # --- minimum-propellant reconfiguration (issue 9; docs/reconfiguration.md) ---
+        if optimization:
+            say("minimum-propellant reconfiguration (SCP on the exact model) ...")
+            summary["reconfiguration"] = reconfiguration_cases(
+                tmp, pdir / "reconfiguration", quick=quick, progress=say)
+            summary["figures"] += summary["reconfiguration"]["figures"]
+        # --- end of the reconfiguration cases ---
         summary["elapsed_s"] = time.perf_counter() - t0
         write_json(tmp / "summary.json", summary)
     say(f"wrote {holder['path']}")

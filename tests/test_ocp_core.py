@@ -305,3 +305,24 @@ def test_solver_options_values_are_checked(pair, opts):
         solve_reconfiguration(_problem(pair), solver_options=opts)
     assert e.value.field == "solver_options"
     assert repr(list(opts.values())[0]) in str(e.value)
+
+
+def test_reproduce_reconfiguration_cases(tmp_path):
+    """The cases ``momex reproduce`` solves: all solved, figures written, the paper's
+    Eq. (39) + PD spends more than the optimum (recomputed from its own runs)."""
+    from pathlib import Path
+
+    from momex_opt.reproduce import RECONFIGURATION_CASES, reconfiguration_cases
+    rdir = Path(__file__).resolve().parents[1] / "problems" / "reconfiguration"
+    out = reconfiguration_cases(tmp_path, rdir, quick=True)
+    assert out["quick"] and set(out["cases"]) == set(RECONFIGURATION_CASES)
+    for name, case in out["cases"].items():
+        assert case["success"], (name, case["message"])
+        assert (tmp_path / f"{name}.png").stat().st_size > 0
+    assert out["cases"]["reconf_eq45_pair"]["objective"] < 1e-6          # alpha alone
+    cmp = out["eq39_pd_comparison"]
+    assert cmp["optimum_kg_m_s"] == out["cases"]["reconf_eq45_pair_offset"]["objective"]
+    for row in cmp["pd"].values():
+        assert row["ratio_to_optimum"] == pytest.approx(
+            row["propellant_kg_m_s"] / cmp["optimum_kg_m_s"], rel=1e-12)
+        assert row["ratio_to_optimum"] > 1.0
