@@ -122,3 +122,16 @@ def test_other_formation_is_refused(built):
         MPCController(PAIR, DT, horizon=3).setup(
             SimContext(equilibrium=other, n=other.n, control_period=DT))
     assert e.value.field == "equilibrium"
+
+
+def test_same_formation_on_another_orbit_is_refused(built):
+    """Same masses and positions at r = 7000 km: n, and so alpha* (Eq. 3), differ."""
+    other = mx.chain_equilibrium([1000.0, 100.0], [110.0], mx.Orbit(radius=7000e3), y=10.0)
+    assert np.array_equal(other.positions, PAIR.positions)
+    ctrl = MPCController(PAIR, DT, horizon=3)
+    with pytest.raises(mx.InputError, match="orbit radius 7000000.0 vs the MPC's 6800000.0") as e:
+        ctrl.setup(SimContext(equilibrium=other, n=other.n, control_period=DT))
+    assert e.value.field == "equilibrium" and "alpha" in str(e.value)
+    # an equal copy (not the same object) is accepted
+    copy = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+    ctrl.setup(SimContext(equilibrium=copy, n=copy.n, control_period=DT))

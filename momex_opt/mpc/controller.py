@@ -83,6 +83,38 @@ def _weight(name, value, size, definite):
     return arr
 
 
+def _close(a, b, rtol=1e-12):
+    """Equal within round-off: ``|a - b| <= rtol max(|a|, |b|)`` element by element."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= rtol * np.maximum(
+        np.abs(a), np.abs(b))))
+
+
+def _equilibrium_differences(eq, mine):
+    """What differs between the simulated equilibrium ``eq`` and the controller's
+    ``mine``: a list of short statements, empty if they agree (within round-off)."""
+    if eq is mine:
+        return []
+    if (eq.nsats, eq.nlinks) != (mine.nsats, mine.nlinks):
+        return [f"{eq.nsats} satellites and {eq.nlinks} links, the MPC's {mine.nsats} and "
+                f"{mine.nlinks}"]
+    out = []
+    for name, a, b in (("positions", eq.positions, mine.positions),
+                       ("masses", eq.masses, mine.masses),
+                       ("orbit radius", eq.orbit.radius, mine.orbit.radius),
+                       ("orbit mu", eq.orbit.mu, mine.orbit.mu)):
+        if not _close(a, b):
+            out.append(f"{name} {np.asarray(a).tolist()} vs the MPC's {np.asarray(b).tolist()}")
+    if not np.array_equal(np.asarray(eq.links), np.asarray(mine.links)):
+        out.append(f"links {np.asarray(eq.links).tolist()} vs the MPC's "
+                   f"{np.asarray(mine.links).tolist()}")
+    elif not np.allclose(eq.alpha, mine.alpha, rtol=1e-12,
+                         atol=1e-12 * max(np.abs(mine.alpha).max(initial=0.0), 1e-300)):
+        out.append(f"alpha {np.asarray(eq.alpha).tolist()} N vs the MPC's "
+                   f"{np.asarray(mine.alpha).tolist()} N")
+    return out
+
+
 class MPCController(Controller):
     """Linear MPC on the Hill model, solved by OSQP at every control sample.
 
@@ -351,7 +383,9 @@ class MPCController(Controller):
         ------
         InputError
             ``control_period`` is None or not ``dt`` (field ``control_period``); another
-            formation (``equilibrium``); a thrust bound the run's ``max_thrust`` would
+            formation (``equilibrium``: positions, masses, orbit radius and mu, links and
+            alpha are compared, within round-off, and the message names what differs); a
+            thrust bound the run's ``max_thrust`` would
             cut (``thrust_max``); a force limit above the run's ``max_alpha``
             (``alpha_max``).
         """
@@ -360,12 +394,10 @@ class MPCController(Controller):
             raise InputError(f"control_period = {cp!r} s: the MPC is a discrete-time law "
                              f"with dt = {self.dt:g} s; run simulate(..., control_period="
                              f"{self.dt:g})", field="control_period")
-        eq, mine = context.equilibrium, self.equilibrium
-        if eq is not mine and not (eq.nsats == mine.nsats and eq.nlinks == mine.nlinks
-                                   and np.array_equal(eq.positions, mine.positions)
-                                   and np.array_equal(eq.masses, mine.masses)):
-            raise InputError("equilibrium: the simulated formation is not the one the MPC "
-                             "was built for", field="equilibrium")
+        differs = _equilibrium_differences(context.equilibrium, self.equilibrium)
+        if differs:
+            raise InputError(f"equilibrium: the simulated formation is not the one the MPC "
+                             f"was built for ({'; '.join(differs)})", field="equilibrium")
         T = self._check_thrust(context.max_thrust)
         A = self._check_alpha(context.max_alpha)
         self._bounds_scaled(T, A)
