@@ -235,3 +235,30 @@ def test_deadband_spends_less_propellant_than_quadratic():
     dv_q, dv_d = runs["quadratic"].delta_v.sum(), runs["deadband"].delta_v.sum()
     assert dv_d < 0.97 * dv_q, (dv_q, dv_d)
     assert np.abs(runs["deadband"].deviation[:, :, :2]).max() < 1.0   # inside the box
+
+
+def test_non_finite_state_is_a_numerical_error_not_a_stale_solution():
+    """osqp's update() only prints on NaN data and keeps the previous QP; the stale
+    solution must not be logged "solved" and applied."""
+    ctrl = MPCController(PAIR, DT, horizon=10)
+    ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT))
+    hill = hill_of(PAIR, pert(10.0))
+    ctrl.command(0.0, hill)
+    plan = ctrl._plan.copy()
+    bad = hill.copy()
+    bad[1, 3] = np.nan
+    res = ctrl.solve(state_vector(PAIR, bad), 1)
+    assert res.status == "numerical_error" and not res.success
+    assert "not finite" in res.message and res.w is None
+    cmd = ctrl.command(DT, bad)
+    assert ctrl.log.status == ["solved", "numerical_error"]
+    assert ctrl.log.fallback == [False, True] and ctrl.log.action == ["mpc", "shift"]
+    np.testing.assert_array_equal(cmd.thrust[:, :2].ravel(), plan[1, :4])
+    # bounds with l > u reach neither solver
+    p = ctrl.parameters(state_vector(PAIR, hill), 0)
+    l, u = ctrl.qp.bounds(p)
+    l[0] = u[0] + 1.0
+    for backend in (ctrl.backend, MPCController(PAIR, DT, horizon=10,
+                                                solver="casadi").backend):
+        r = backend.solve(ctrl.qp.q(p), l, u)
+        assert r.status == "numerical_error" and "l[0]" in r.message and "> u[0]" in r.message

@@ -40,7 +40,7 @@ from ..sim.controllers import Command, Controller
 from .log import MPCLog
 from .model import build_model, state_vector
 from .qp import INF, QPSpec, compile_qp, parameter_layout
-from .solvers import ABS_TOL_FACTOR, ABS_TOL_FLOOR, BACKENDS
+from .solvers import ABS_TOL_FACTOR, ABS_TOL_FLOOR, BACKENDS, QPResult
 
 COSTS = ("quadratic", "l1")
 THRUST_NORMS = ("axis", "euclidean")
@@ -468,11 +468,20 @@ class MPCController(Controller):
     def solve(self, x, k=0):
         """Solve the QP for SI state ``x`` (6N,) at step ``k``; no fallback, no log.
 
+        A non-finite state, or QP data that is not finite or has ``l > u``, is not
+        handed to the solver: the result has status ``"numerical_error"`` (so the
+        fallback acts in ``command``) and a message naming the entry.
+
         Returns
         -------
         QPResult
         """
-        p = self.parameters(np.asarray(x, dtype=float), k)
+        x = np.asarray(x, dtype=float)
+        if not np.isfinite(x).all():
+            i = int(np.flatnonzero(~np.isfinite(x))[0])
+            return QPResult("numerical_error", None, None, 0, float("nan"), 0.0,
+                            f"the measured state x[{i}] = {x[i]!r} is not finite")
+        p = self.parameters(x, k)
         l, u = self.qp.bounds(p)
         w0, y0 = self._warm if self._warm is not None else (None, None)
         eps_abs = None

@@ -72,6 +72,32 @@ class QPResult:
         return self.status == "solved"
 
 
+def check_data(q, l, u, w0=None, y0=None):
+    """Why the QP data cannot be solved, or None: every vector finite (``l``, ``u`` may
+    hold the +-``INF`` of :mod:`~momex_opt.mpc.qp`, which are finite numbers) and
+    ``l <= u``.
+
+    osqp 1.x's ``update`` prints an error and returns nothing on invalid data (it does
+    not raise), keeping the previous data, so a solve after it would re-solve the last
+    QP; the data is therefore checked here first.
+    """
+    for name, v in (("q", q), ("l", l), ("u", u), ("warm-start x", w0),
+                    ("warm-start y", y0)):
+        if v is not None and not np.isfinite(v).all():
+            k = int(np.flatnonzero(~np.isfinite(v))[0])
+            return f"QP data {name}[{k}] = {v[k]!r} is not finite"
+    bad = np.flatnonzero(l > u)
+    if bad.size:
+        k = int(bad[0])
+        return f"QP bounds l[{k}] = {l[k]!r} > u[{k}] = {u[k]!r}"
+    return None
+
+
+def _refused(message, t0):
+    return QPResult("numerical_error", None, None, 0, float("nan"),
+                    time.perf_counter() - t0, message)
+
+
 class OSQPBackend:
     """osqp's own API: set up once, then ``update(q, l, u)``, ``warm_start``, ``solve``."""
 
@@ -87,17 +113,24 @@ class OSQPBackend:
 
     def solve(self, q, l, u, w0=None, y0=None, eps_abs=None):
         t0 = time.perf_counter()
+        why = check_data(q, l, u, w0, y0)
+        if why is None and eps_abs is not None and not (np.isfinite(eps_abs) and eps_abs >= 0):
+            why = f"absolute tolerance eps_abs = {eps_abs!r} is not finite and >= 0"
+        if why is not None:
+            return _refused(why, t0)
         try:
             if eps_abs is not None:
                 self.solver.update_settings(eps_abs=eps_abs)
-            self.solver.update(q=q, l=l, u=u)
+            code = self.solver.update(q=q, l=l, u=u)
+            if isinstance(code, (int, np.integer)) and code != 0:
+                return _refused(f"osqp update() returned error code {int(code)}", t0)
             if w0 is not None:
                 if y0 is None:
                     self.solver.warm_start(x=w0)
                 else:
                     self.solver.warm_start(x=w0, y=y0)
             res = self.solver.solve(raise_error=False)
-        except Exception as exc:  # osqp raises on bad data (l > u); never silent
+        except Exception as exc:  # osqp's own errors (e.g. a setting it refuses)
             return QPResult("numerical_error", None, None, 0, float("nan"), time.perf_counter() - t0,
                             f"{type(exc).__name__}: {exc}")
         elapsed = time.perf_counter() - t0
@@ -134,6 +167,9 @@ class CasadiBackend:
     def solve(self, q, l, u, w0=None, y0=None, eps_abs=None):
         ca = self.ca
         t0 = time.perf_counter()
+        why = check_data(q, l, u, w0, y0)
+        if why is not None:
+            return _refused(why, t0)
         args = dict(h=self.P, g=q, a=self.C, lba=np.maximum(l, -1e20),
                     uba=np.minimum(u, 1e20))
         if w0 is not None:
