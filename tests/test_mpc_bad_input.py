@@ -135,3 +135,39 @@ def test_same_formation_on_another_orbit_is_refused(built):
     # an equal copy (not the same object) is accepted
     copy = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
     ctrl.setup(SimContext(equilibrium=copy, n=copy.n, control_period=DT))
+
+
+@pytest.mark.parametrize("solver", ["osqp", "casadi"])
+@pytest.mark.parametrize("options, rule", [
+    ({"max_itr": 10}, r"solver_options\['max_itr'\]: not a known OSQP setting"),
+    ({"max_iter": 0}, r"solver_options\['max_iter'\] = 0: must be an integer, >= 1"),
+    ({"max_iter": "10"}, r"solver_options\['max_iter'\] = '10': must be an integer"),
+    ({"max_iter": math.nan}, r"solver_options\['max_iter'\] = nan: must be an integer"),
+    ({"max_iter": True}, r"solver_options\['max_iter'\] = True: must be an integer"),
+    ({"eps_abs": -1e-6}, r"solver_options\['eps_abs'\] = -1e-06: must be a finite number, >= 0"),
+    ({"eps_rel": math.inf}, r"solver_options\['eps_rel'\] = inf: must be a finite number"),
+    ({"eps_abs": 0.0, "eps_rel": 0.0}, "eps_abs = eps_rel = 0: OSQP cannot terminate"),
+    ({"verbose": "yes"}, r"solver_options\['verbose'\] = 'yes': must be a bool"),
+    ({"alpha": 2.0}, r"solver_options\['alpha'\] = 2.0: must be a finite number, in \(0, 2\)"),
+])
+def test_bad_solver_options(options, rule, solver):
+    with pytest.raises(mx.InputError, match=rule) as e:
+        MPCController(PAIR, DT, horizon=3, solver=solver, solver_options=options)
+    assert e.value.field == "solver_options"
+
+
+@pytest.mark.parametrize("solver, error", [
+    ("osqp", r"solver_options\['time_limit'\] = -1.0: must be a finite number, > 0"),
+    ("casadi", r"solver_options\['time_limit'\]: not an option of CasADi's osqp interface"),
+])
+def test_time_limit(solver, error):
+    with pytest.raises(mx.InputError, match=error) as e:
+        MPCController(PAIR, DT, horizon=3, solver=solver, solver_options={"time_limit": -1.0})
+    assert e.value.field == "solver_options"
+
+
+def test_good_solver_options_are_used(built):
+    ctrl = MPCController(PAIR, DT, horizon=3, solver_options={"max_iter": 7, "polishing": True,
+                                                              "time_limit": 5.0})
+    assert ctrl.backend.options["max_iter"] == 7 and ctrl.backend.options["polishing"] is True
+    MPCController(PAIR, DT, horizon=3, solver="casadi", solver_options={"polishing": True})

@@ -40,7 +40,8 @@ from ..sim.controllers import Command, Controller
 from .log import MPCLog
 from .model import build_model, state_vector
 from .qp import INF, QPSpec, compile_qp, parameter_layout
-from .solvers import ABS_TOL_FACTOR, ABS_TOL_FLOOR, BACKENDS, QPResult
+from .solvers import (ABS_TOL_FACTOR, ABS_TOL_FLOOR, BACKENDS, QPResult,
+                      check_solver_options)
 
 COSTS = ("quadratic", "l1")
 THRUST_NORMS = ("axis", "euclidean")
@@ -179,7 +180,9 @@ class MPCController(Controller):
         CasADi conic interface to OSQP.
     solver_options : dict, optional
         OSQP settings, over :data:`~momex_opt.mpc.solvers.DEFAULT_OSQP_OPTIONS`
-        (``{"max_iter": 1}`` forces a failure, for tests).
+        (``{"max_iter": 1}`` forces a failure, for tests). Each key must be one of
+        :data:`~momex_opt.mpc.solvers.OSQP_SETTINGS`, with its type and range (with
+        ``solver="casadi"``, not one of ``CASADI_UNSUPPORTED``).
     fallback : {"shift", "lqr", "raise"}
         What acts when a QP is not solved (module docstring).
     l1_weight : float or array_like, optional
@@ -243,12 +246,7 @@ class MPCController(Controller):
         self.deadband = None if deadband is None else real_scalar("deadband", deadband,
                                                                    positive=True)
         self.alpha_max = self._check_alpha_max(alpha_max)
-        if solver_options is not None and not (
-                isinstance(solver_options, dict) and all(isinstance(k, str)
-                                                         for k in solver_options)):
-            raise InputError(f"solver_options = {solver_options!r}: must be a dict of OSQP "
-                             f"settings", field="solver_options")
-        self.solver_options = dict(solver_options or {})
+        self.solver_options = check_solver_options(solver_options, self.solver)
         self.l1_regularization = real_scalar("l1_regularization", l1_regularization,
                                              positive=True)
         self.deadband_weight = real_scalar("deadband_weight", deadband_weight, positive=True)

@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from ..exceptions import InputError
 from ..status import SolveStatus, from_solver
 
 #: Solver status vocabulary of the MPC log: the words of
@@ -32,6 +33,84 @@ DEFAULT_OSQP_OPTIONS = {"eps_abs": 1e-7, "eps_rel": 1e-4, "max_iter": 4000,
 #: needlessly tight later; this keeps the termination relative to the problem's size.
 ABS_TOL_FACTOR = 1e-3
 ABS_TOL_FLOOR = 1e-6
+
+
+#: The OSQP settings ``solver_options`` may set, as ``name: (type, rule, test)``: type
+#: ``"int"`` (an integer, not a bool), ``"float"`` (a finite real, not a bool) or
+#: ``"bool"``; ``test`` is the range. OSQP's own checks are stricter in places but raise
+#: its own errors, or only print; these are checked in ``MPCController.__init__``.
+OSQP_SETTINGS = {
+    "max_iter": ("int", ">= 1", lambda v: v >= 1),
+    "eps_abs": ("float", ">= 0 (eps_abs and eps_rel not both 0)", lambda v: v >= 0),
+    "eps_rel": ("float", ">= 0 (eps_abs and eps_rel not both 0)", lambda v: v >= 0),
+    "eps_prim_inf": ("float", "> 0", lambda v: v > 0),
+    "eps_dual_inf": ("float", "> 0", lambda v: v > 0),
+    "rho": ("float", "> 0", lambda v: v > 0),
+    "sigma": ("float", "> 0", lambda v: v > 0),
+    "alpha": ("float", "in (0, 2)", lambda v: 0 < v < 2),
+    "delta": ("float", "> 0", lambda v: v > 0),
+    "scaling": ("int", ">= 0 (iterations; 0 = off)", lambda v: v >= 0),
+    "adaptive_rho": ("bool", "true or false", None),
+    "adaptive_rho_interval": ("int", ">= 0 (0 = automatic)", lambda v: v >= 0),
+    "adaptive_rho_tolerance": ("float", ">= 1", lambda v: v >= 1),
+    "adaptive_rho_fraction": ("float", "in (0, 1]", lambda v: 0 < v <= 1),
+    "polishing": ("bool", "true or false", None),
+    "polish_refine_iter": ("int", ">= 0", lambda v: v >= 0),
+    "verbose": ("bool", "true or false", None),
+    "scaled_termination": ("bool", "true or false", None),
+    "check_termination": ("int", ">= 0 (0 = only at max_iter)", lambda v: v >= 0),
+    "check_dualgap": ("bool", "true or false", None),
+    "warm_starting": ("bool", "true or false", None),
+    "time_limit": ("float", "> 0 (s)", lambda v: v > 0),
+}
+#: Settings CasADi's osqp interface does not recognise (``solver="casadi"``); it warm
+#: starts through its own options, so ``warm_starting`` is accepted and ignored there.
+CASADI_UNSUPPORTED = ("time_limit", "check_dualgap", "adaptive_rho_fraction")
+
+
+def check_solver_options(options, solver="osqp"):
+    """Validate ``solver_options`` against :data:`OSQP_SETTINGS` (and, for
+    ``solver="casadi"``, :data:`CASADI_UNSUPPORTED`); returns a new dict.
+
+    Raises
+    ------
+    InputError
+        ``field="solver_options"``, naming the key, the value and the rule.
+    """
+    field = "solver_options"
+    if options is None:
+        return {}
+    if not (isinstance(options, dict) and all(isinstance(k, str) for k in options)):
+        raise InputError(f"solver_options = {options!r}: must be a dict of OSQP settings",
+                         field=field)
+    out = {}
+    for key, value in options.items():
+        if key not in OSQP_SETTINGS:
+            raise InputError(f"solver_options[{key!r}]: not a known OSQP setting; known: "
+                             f"{', '.join(sorted(OSQP_SETTINGS))}", field=field)
+        if solver == "casadi" and key in CASADI_UNSUPPORTED:
+            raise InputError(f"solver_options[{key!r}]: not an option of CasADi's osqp "
+                             f"interface (solver='casadi'); use solver='osqp'", field=field)
+        kind, rule, test = OSQP_SETTINGS[key]
+        is_bool = isinstance(value, (bool, np.bool_))
+        if kind == "bool":
+            ok = is_bool
+        elif kind == "int":
+            ok = isinstance(value, (int, np.integer)) and not is_bool and test(value)
+        else:
+            ok = (isinstance(value, (int, float, np.integer, np.floating)) and not is_bool
+                  and np.isfinite(value) and test(value))
+        if not ok:
+            what = {"int": "an integer", "float": "a finite number", "bool": "a bool"}[kind]
+            raise InputError(f"solver_options[{key!r}] = {value!r}: must be {what}, {rule}",
+                             field=field)
+        out[key] = bool(value) if kind == "bool" else (int(value) if kind == "int"
+                                                       else float(value))
+    merged = dict(DEFAULT_OSQP_OPTIONS, **out)
+    if merged["eps_abs"] == 0 and merged["eps_rel"] == 0:
+        raise InputError("solver_options: eps_abs = eps_rel = 0: OSQP cannot terminate; "
+                         "at least one tolerance must be > 0", field=field)
+    return out
 
 
 def osqp_status(text):
