@@ -171,3 +171,14 @@ def test_good_solver_options_are_used(built):
                                                               "time_limit": 5.0})
     assert ctrl.backend.options["max_iter"] == 7 and ctrl.backend.options["polishing"] is True
     MPCController(PAIR, DT, horizon=3, solver="casadi", solver_options={"polishing": True})
+
+
+@pytest.mark.parametrize("links, alpha", [(np.zeros((0, 2), int), np.zeros(0)),
+                                          ([[0, 1]], [0.0])])
+def test_alpha_control_without_a_link_that_moves_z(links, alpha):
+    """No links, or one along-track link (no z component, alpha* = 0 by Eq. 3)."""
+    eq = mx.Equilibrium(masses=[100.0, 100.0], positions=[[0.0, 0.0, 0.0], [0.0, 10.0, 0.0]],
+                        links=links, alpha=alpha, orbit=ORBIT)
+    with pytest.raises(mx.InputError, match="no link can move z") as e:
+        MPCController(eq, DT, horizon=3, alpha_control=True)
+    assert e.value.field == "alpha_control"

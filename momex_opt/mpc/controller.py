@@ -166,7 +166,8 @@ class MPCController(Controller):
         ``dlqr``), or none.
     alpha_control : bool
         Move z by the link forces (``alpha = alpha* + d alpha``, 0 <= alpha <= alpha_max)
-        instead of z thrust.
+        instead of z thrust. Refused when no link can move z (no links, or links with
+        no out-of-plane component, e.g. along-track with alpha* = 0).
     alpha_max : float or array_like, shape (L,), optional
         Upper force limit, N (>= the equilibrium's forces); only with ``alpha_control``.
         None: the run's ``max_alpha`` if any, else unbounded above.
@@ -251,6 +252,8 @@ class MPCController(Controller):
                                              positive=True)
         self.deadband_weight = real_scalar("deadband_weight", deadband_weight, positive=True)
         self.model = build_model(eq, self.dt, self.alpha_control)
+        if self.alpha_control:
+            self._check_z_inputs()
         Sx, Su = self.model.Sx, self.model.Su
         self.Q = (np.diag(1.0 / Sx**2) if Q is None else _weight("Q", Q, self.nx, False))
         self.R = (np.diag(1.0 / Su**2) if R is None else _weight("R", R, self.nu, True))
@@ -282,6 +285,18 @@ class MPCController(Controller):
                              f"force {eq.alpha[l]:.6g} N on that link: the formation could "
                              f"not be held", field="alpha_max")
         return arr
+
+    def _check_z_inputs(self):
+        """With ``alpha_control``, some link force must move z (a nonzero column of the
+        out-of-plane rows of B): with no links, or only links normal to z at the
+        equilibrium (an along-track link, alpha* = 0), z would be uncontrollable."""
+        m, N = self.model, self.equilibrium.nsats
+        Bz = m.B[4 * N:, 2 * N:]
+        if Bz.size == 0 or np.abs(Bz).max() <= 1e-12 * np.abs(m.B).max():
+            raise InputError(f"alpha_control = True: no link can move z (the formation has "
+                             f"{self.equilibrium.nlinks} links and none has an out-of-plane "
+                             f"component at the equilibrium); use z thrust "
+                             f"(alpha_control=False)", field="alpha_control")
 
     def _check_reference(self, reference):
         if reference is None:
