@@ -262,3 +262,14 @@ def test_non_finite_state_is_a_numerical_error_not_a_stale_solution():
                                                 solver="casadi").backend):
         r = backend.solve(ctrl.qp.q(p), l, u)
         assert r.status == "numerical_error" and "l[0]" in r.message and "> u[0]" in r.message
+
+
+def test_reused_controller_repeats_the_run_bitwise():
+    """A second run with the same controller object starts cold: no OSQP iterate of the
+    first run carries over."""
+    ctrl = MPCController(PAIR, DT, horizon=10)
+    runs = [simulate(PAIR, t_span=600.0, controller=ctrl, perturbation=pert(10.0), j2=True,
+                     control_period=DT, t_eval=np.arange(0.0, 600.0, DT)) for _ in range(2)]
+    np.testing.assert_array_equal(runs[1].thrust, runs[0].thrust)
+    a, b = (r.controller_logs["mpc"] for r in runs)
+    assert a.iterations == b.iterations and a.status == b.status

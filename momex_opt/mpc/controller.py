@@ -360,7 +360,12 @@ class MPCController(Controller):
                            deadband_weight=self.deadband_weight)
         self.qp = compile_qp(self.spec)
         self.layout = parameter_layout(self.nx, self.nu, self.horizon)
+        self._new_backend()
+
+    def _new_backend(self):
+        """A fresh solver (OSQP keeps its last iterate, rho and settings between solves)."""
         self.backend = BACKENDS[self.solver](self.qp, self.solver_options)
+        self._backend_used = False
 
     def _bounds_scaled(self, thrust_max=None, alpha_max=None):
         """Scaled input bounds ``(ulo, uhi, radius)`` from the thrust and force limits."""
@@ -390,7 +395,9 @@ class MPCController(Controller):
 
     # ------------------------------------------------------------------- setup
     def setup(self, context):
-        """Check the run against the controller and start a new log.
+        """Check the run against the controller and start a new log, with a fresh
+        solver (no iterate, rho or warm start of a previous run is carried over, so
+        identical runs give identical results).
 
         Raises
         ------
@@ -414,6 +421,8 @@ class MPCController(Controller):
         T = self._check_thrust(context.max_thrust)
         A = self._check_alpha(context.max_alpha)
         self._bounds_scaled(T, A)
+        if self._backend_used:    # a second run starts cold, like the first
+            self._new_backend()
         self.log = MPCLog()
         self._reset()
         self.t0 = float(context.t0)
@@ -502,6 +511,7 @@ class MPCController(Controller):
             lay = self.layout
             size = max(np.abs(p[lay["x0"]]).max(), np.abs(p[lay["xref"]]).max(), ABS_TOL_FLOOR)
             eps_abs = ABS_TOL_FACTOR * size
+        self._backend_used = True
         return self.backend.solve(self.qp.q(p), l, u, w0, y0, eps_abs)
 
     def first_input(self, result):
