@@ -182,3 +182,14 @@ def test_alpha_control_without_a_link_that_moves_z(links, alpha):
     with pytest.raises(mx.InputError, match="no link can move z") as e:
         MPCController(eq, DT, horizon=3, alpha_control=True)
     assert e.value.field == "alpha_control"
+
+
+@pytest.mark.parametrize("alpha_control", [False, True])
+def test_run_force_limit_below_the_equilibrium_is_refused(built, alpha_control):
+    ctrl = MPCController(PAIR, DT, horizon=3, alpha_control=alpha_control)
+    with pytest.raises(mx.InputError, match="below the equilibrium's forces") as e:
+        ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT,
+                              max_alpha=0.5 * PAIR.alpha))
+    assert e.value.field == "max_alpha"
+    ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT,
+                          max_alpha=PAIR.alpha))                 # at the force: accepted

@@ -407,7 +407,8 @@ class MPCController(Controller):
             alpha are compared, within round-off, and the message names what differs); a
             thrust bound the run's ``max_thrust`` would
             cut (``thrust_max``); a force limit above the run's ``max_alpha``
-            (``alpha_max``).
+            (``alpha_max``); a run's ``max_alpha`` below the equilibrium's forces, with
+            or without ``alpha_control`` (``max_alpha``).
         """
         cp = context.control_period
         if cp is None or abs(cp - self.dt) > 1e-9 * self.dt:
@@ -444,14 +445,19 @@ class MPCController(Controller):
         return None
 
     def _check_alpha(self, max_alpha):
-        if max_alpha is None or not self.alpha_control:
+        if max_alpha is None:
             return None
         eq = self.equilibrium
         run = np.broadcast_to(np.asarray(max_alpha, dtype=float), (eq.nlinks,))
+        if (run < eq.alpha * (1 - 1e-12)).any():
+            why = ("" if self.alpha_control else ": the simulator would clip the nominal "
+                   "forces the MPC's model holds constant (alpha_control=False), so the "
+                   "model would be wrong")
+            raise InputError(f"max_alpha = {max_alpha!r} N is below the equilibrium's "
+                             f"forces {eq.alpha.tolist()} N{why}", field="max_alpha")
+        if not self.alpha_control:
+            return None
         if self.alpha_max is None:
-            if (run < eq.alpha * (1 - 1e-12)).any():
-                raise InputError(f"max_alpha = {max_alpha!r} N is below the equilibrium's "
-                                 f"forces {eq.alpha.tolist()} N", field="max_alpha")
             return np.array(run)
         if (self.alpha_max > run * (1 + 1e-12)).any():
             raise InputError(f"alpha_max = {self.alpha_max.tolist()} N exceeds the run's "
