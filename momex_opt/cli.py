@@ -120,6 +120,7 @@ def cmd_stability(args):
 
 def cmd_reproduce(args):
     from .reproduce import reproduce
+    check_out_dir(args.out)
     reproduce(out=args.out, problems_dir=args.problems, simulation=not args.no_simulation,
               quick=args.quick, inclination_study=args.inclination_study,
               gain_study=args.gain_study)
@@ -170,6 +171,37 @@ def check_new_file(path, option):
     if not os.access(folder, os.W_OK | os.X_OK):
         raise InputError(f"{option} {path}: the folder {folder} is not writable", field=field)
     return path
+
+
+def check_out_dir(path, option="--out"):
+    """Refuse a results parent folder that cannot be one, before any work is done: the
+    path and every existing ancestor must be folders, and the nearest existing one
+    writable (nothing is created here; :func:`momex_opt.results.staged_run_dir` does).
+
+    Raises
+    ------
+    InputError
+        ``momex: error: --out PATH: <reason>`` (field ``out``).
+    """
+    path = Path(path)
+    field = option.lstrip("-")
+    for folder in (path, *path.parents):
+        if not (folder.exists() or folder.is_symlink()):
+            continue
+        if not folder.is_dir():
+            what = "exists and is not a folder" if folder == path else \
+                f"{folder} is a file, not a folder"
+            raise InputError(f"{option} {path}: {what}", field=field)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise InputError(f"{option} {path}: the folder {folder} is not writable",
+                             field=field)
+        break
+    return path
+
+
+def _out_error(option, path, exc):
+    """An OSError while making or filling the results folder, as bad ``--out`` input."""
+    return InputError(f"{option} {path}: {exc.strerror or exc}", field=option.lstrip("-"))
 
 
 def cmd_certify(args):
@@ -362,27 +394,31 @@ def cmd_simulate(args):
     p = load_problem(args.file)
     ctrl, run_kw, ctrl_settings = _simulate_controller(args, p)
     inclination = math.radians(args.inclination_deg)
-    with staged_run_dir(args.out, f"simulate-{p.name}") as (tmp, holder):
-        res = simulate(p.equilibrium, orbits=args.orbits, controller=ctrl, j2=args.j2,
-                       perturbation=p.perturbation, inclination=inclination, **run_kw)
-        summary = {"problem": p.name, "source": p.source, "file": str(p.path),
-                   "momex_opt": __version__,
-                   "settings": {**res.settings, "orbits": args.orbits,
-                                "inclination_deg": args.inclination_deg,
-                                "perturbation": p.perturbation},
-                   "controller": ctrl_settings, "result": res.summary(),
-                   "files": ["summary.json", "trajectory.npz", "simulation.png"]}
-        if "mpc" in res.controller_logs:
-            summary["controller_log"] = res.controller_logs["mpc"].summary()
-        buf = io.BytesIO()
-        np.savez(buf, t=res.t, hill=res.hill, alpha=res.alpha, thrust=res.thrust,
-                 delta_v_history=res.delta_v_history, nominal_positions=res.equilibrium.positions)
-        write_atomic(tmp / "trajectory.npz", buf.getvalue())
-        j2 = "J2" if args.j2 else "no J2"
-        save_figure(plot_simulation(res, title=f"{p.name}: {ctrl_settings['kind']}, {j2}, "
-                                    f"i = {args.inclination_deg:g} deg"),
-                    tmp / "simulation.png")
-        write_json(tmp / "summary.json", summary)
+    check_out_dir(args.out)
+    try:
+        with staged_run_dir(args.out, f"simulate-{p.name}") as (tmp, holder):
+            res = simulate(p.equilibrium, orbits=args.orbits, controller=ctrl, j2=args.j2,
+                           perturbation=p.perturbation, inclination=inclination, **run_kw)
+            summary = {"problem": p.name, "source": p.source, "file": str(p.path),
+                       "momex_opt": __version__,
+                       "settings": {**res.settings, "orbits": args.orbits,
+                                    "inclination_deg": args.inclination_deg,
+                                    "perturbation": p.perturbation},
+                       "controller": ctrl_settings, "result": res.summary(),
+                       "files": ["summary.json", "trajectory.npz", "simulation.png"]}
+            if "mpc" in res.controller_logs:
+                summary["controller_log"] = res.controller_logs["mpc"].summary()
+            buf = io.BytesIO()
+            np.savez(buf, t=res.t, hill=res.hill, alpha=res.alpha, thrust=res.thrust,
+                     delta_v_history=res.delta_v_history, nominal_positions=res.equilibrium.positions)
+            write_atomic(tmp / "trajectory.npz", buf.getvalue())
+            j2 = "J2" if args.j2 else "no J2"
+            save_figure(plot_simulation(res, title=f"{p.name}: {ctrl_settings['kind']}, {j2}, "
+                                        f"i = {args.inclination_deg:g} deg"),
+                        tmp / "simulation.png")
+            write_json(tmp / "summary.json", summary)
+    except OSError as e:      # the results folder could not be made or filled
+        raise _out_error("--out", args.out, e) from None
     s = summary["result"]
     print(f"{p.name}: {ctrl_settings['kind']}, {args.orbits:g} orbits, {j2}: {s['status']}; "
           f"max in-plane deviation {max(s['max_inplane_deviation_m']):.4g} m, delta-v "

@@ -167,3 +167,44 @@ def test_unknown_controller_flag_is_an_argparse_error(capsys):
         main(["simulate", str(EQ45), "--controller", "lqr"])
     assert e.value.code == 2
     assert "--controller" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- --out refusals
+@pytest.mark.parametrize("where, reason", [
+    (lambda f: f, "exists and is not a folder"),
+    (lambda f: f / "sub", "is a file, not a folder"),
+])
+def test_out_that_cannot_be_a_folder(tmp_path, capsys, where, reason):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    out = where(f)
+    assert main(["simulate", str(EQ45), *SHORT, "--controller", "none", "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"momex: error: --out {out}: ") and reason in err
+    assert len(err.strip().splitlines()) == 1
+    assert f.read_text() == "x"
+
+
+def test_out_os_error_is_one_line(tmp_path, capsys, monkeypatch):
+    """An OSError while the results folder is made (unwritable, read-only file system;
+    as root a chmod does not provoke it, so it is injected) is reported, not a traceback."""
+    import momex_opt.results as results
+
+    def denied(parent, prefix="run"):
+        raise PermissionError(13, "Permission denied", str(parent))
+
+    monkeypatch.setattr(results, "staged_run_dir", denied)
+    out = tmp_path / "out"
+    assert main(["simulate", str(EQ45), *SHORT, "--controller", "none", "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == f"momex: error: --out {out}: Permission denied"
+
+
+def test_reproduce_out_is_checked_the_same_way(tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    assert main(["reproduce", "--quick", "--out", str(f / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"momex: error: --out {f / 'sub'}: ") and "not a folder" in err
