@@ -374,10 +374,14 @@ def _simulate_controller(args, p):
         return (PDController(kp, kd, along_track=p.along_track),
                 {"max_thrust": own.get("max_thrust")}, settings)
     m = {**MPC_DEFAULTS, **{k: v for k, v in own.items() if k != "kind"}}
-    ctrl = MPCController(eq, m["dt"], horizon=m["horizon"], cost=m["cost"],
-                         thrust_max=m["thrust_max"], thrust_norm=m["thrust_norm"],
-                         deadband=m["deadband"], terminal=m["terminal"],
-                         fallback=m["fallback"], alpha_control=m["alpha_control"])
+    try:
+        ctrl = MPCController(eq, m["dt"], horizon=m["horizon"], cost=m["cost"],
+                             thrust_max=m["thrust_max"], thrust_norm=m["thrust_norm"],
+                             deadband=m["deadband"], terminal=m["terminal"],
+                             fallback=m["fallback"], alpha_control=m["alpha_control"])
+    except InputError as e:   # a [controller] value (or default) the MPC refuses
+        field = f"controller.{e.field}" if e.field in m else e.field
+        raise type(e)(f"{p.path}: {field or 'controller'}: {e}", field=field) from None
     k = 2 if m["alpha_control"] else 3
     norm = m["thrust_max"] * (1.0 if m["thrust_norm"] == "euclidean" else math.sqrt(k))
     return (ctrl, {"control_period": m["dt"], "max_thrust": norm},

@@ -208,3 +208,18 @@ def test_reproduce_out_is_checked_the_same_way(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--out", str(f / "sub")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"momex: error: --out {f / 'sub'}: ") and "not a folder" in err
+
+
+@pytest.mark.parametrize("table, field, rule", [
+    ('kind = "mpc"\ndt = 1e-9', "controller.dt", "too short against the orbital time scale"),
+    ('kind = "mpc"\ndt = 1e5', "controller.dt", "longer than half the orbital period"),
+])
+def test_controller_value_refused_by_the_mpc_names_file_and_field(tmp_path, capsys, table,
+                                                                   field, rule):
+    text = EQ45.read_text().split("[controller]")[0] + "[controller]\n" + table + "\n"
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    assert main(["simulate", str(f), *SHORT, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"momex: error: {f}: {field}: ") and rule in err
+    assert len(err.strip().splitlines()) == 1

@@ -193,3 +193,16 @@ def test_run_force_limit_below_the_equilibrium_is_refused(built, alpha_control):
     assert e.value.field == "max_alpha"
     ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT,
                           max_alpha=PAIR.alpha))                 # at the force: accepted
+
+
+@pytest.mark.parametrize("kwargs, field, rule", [
+    (dict(dt=1e-9), "dt", r"dt = 1e-09 s is too short against the orbital time scale"),
+    (dict(dt=1e5), "dt", r"dt = 100000 s is longer than half the orbital period"),
+    (dict(dt=DT, R=np.full(NU, 1e300)), "R", r"R is 1\.\d+e\+292 times Q in scaled units"),
+    (dict(dt=DT, R=np.full(NU, 1e30)), "R", "badly scaled against each other"),
+    (dict(dt=DT, Q=np.zeros(NX)), "Q", "the unstable in-plane modes must be seen by Q"),
+])
+def test_riccati_failure_names_its_cause(built, kwargs, field, rule):
+    with pytest.raises(mx.InputError, match=rule) as e:
+        MPCController(PAIR, horizon=3, **kwargs)
+    assert e.value.field == field and "no stabilizing solution" in str(e.value)

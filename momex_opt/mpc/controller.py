@@ -49,6 +49,11 @@ TERMINALS = ("lqr", "none")
 FALLBACKS = ("shift", "lqr", "raise")
 #: Largest horizon accepted (a larger QP is bad input, not a long wait).
 MAX_HORIZON = 10_000
+#: When the Riccati step fails, ``n dt`` below this (or above pi) is named as the cause.
+DT_MIN_N = 1e-4
+#: When the Riccati step fails, a scaled R with an eigenvalue spread, or a size against
+#: Q, beyond this is named as the cause.
+WEIGHT_RANGE = 1e12
 
 
 def _choice(name, value, allowed):
@@ -328,9 +333,7 @@ class MPCController(Controller):
         try:
             Ks, Ps, _ = control.dlqr(m.A, m.B, Qs, Rs)
         except Exception as exc:
-            raise InputError(f"Q: the LQR problem of (A, B, Q, R) has no stabilizing "
-                             f"solution ({exc}); the unstable in-plane modes must be seen "
-                             f"by Q", field="Q") from None
+            raise self._lqr_failure(Qs, Rs, exc) from None
         self._Ks = np.asarray(Ks)
         self.K = self._Ks * (Su[:, None] / Sx[None, :])
         thr = m.thrust_inputs
@@ -366,6 +369,35 @@ class MPCController(Controller):
         """A fresh solver (OSQP keeps its last iterate, rho and settings between solves)."""
         self.backend = BACKENDS[self.solver](self.qp, self.solver_options)
         self._backend_used = False
+
+    def _lqr_failure(self, Qs, Rs, exc):
+        """The InputError for a failed ``dlqr``, naming the likely cause: ``dt`` far from
+        the orbital time scale 1/n, then a badly conditioned or badly scaled ``R``
+        (scaled units), else ``Q``."""
+        eq, dt = self.equilibrium, self.dt
+        ndt = eq.n * dt
+        detail = f"the LQR problem of (A, B, Q, R) has no stabilizing solution ({exc})"
+        if ndt < DT_MIN_N:
+            return InputError(f"dt = {dt:g} s is too short against the orbital time scale "
+                              f"1/n = {1 / eq.n:.4g} s (n dt = {ndt:.3g} < {DT_MIN_N:g}): the "
+                              f"discrete model is nearly the identity; {detail}",
+                              field="dt")
+        if ndt > math.pi:
+            return InputError(f"dt = {dt:g} s is longer than half the orbital period "
+                              f"{eq.orbit.period:.6g} s (n dt = {ndt:.3g} > pi): the sampled "
+                              f"model aliases the orbital modes; {detail}", field="dt")
+        r = np.linalg.eigvalsh(Rs)
+        q = float(np.abs(np.linalg.eigvalsh(Qs)).max())
+        if r[-1] / r[0] > WEIGHT_RANGE:
+            return InputError(f"R is ill-conditioned (eigenvalues {r[0]:.3g}..{r[-1]:.3g} in "
+                              f"scaled units, ratio above {WEIGHT_RANGE:g}); {detail}",
+                              field="R")
+        if q > 0 and not 1 / WEIGHT_RANGE <= r[-1] / q <= WEIGHT_RANGE:
+            return InputError(f"R is {r[-1] / q:.3g} times Q in scaled units (outside "
+                              f"1/{WEIGHT_RANGE:g}..{WEIGHT_RANGE:g}): the weights are badly "
+                              f"scaled against each other; {detail}", field="R")
+        return InputError(f"Q: {detail}; the unstable in-plane modes must be seen by Q",
+                          field="Q")
 
     def _bounds_scaled(self, thrust_max=None, alpha_max=None):
         """Scaled input bounds ``(ulo, uhi, radius)`` from the thrust and force limits."""
