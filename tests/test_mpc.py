@@ -273,3 +273,17 @@ def test_reused_controller_repeats_the_run_bitwise():
     np.testing.assert_array_equal(runs[1].thrust, runs[0].thrust)
     a, b = (r.controller_logs["mpc"] for r in runs)
     assert a.iterations == b.iterations and a.status == b.status
+
+
+def test_the_same_controller_twice_is_refused():
+    """[m, m] would call one MPC twice per step and double its thrust."""
+    m = MPCController(PAIR, DT, horizon=5)
+    pd = PDController(4.01 * PAIR.n**2)
+    for listed in ([m, m], [pd, m, pd]):
+        with pytest.raises(mx.InputError, match="the same controller object appears twice") as e:
+            simulate(PAIR, t_span=120.0, controller=listed, control_period=DT)
+        assert e.value.field == "controller"
+    # two distinct objects of the same law are fine
+    res = simulate(PAIR, t_span=120.0, controller=[pd, PDController(4.01 * PAIR.n**2)],
+                   control_period=DT)
+    assert res.success

@@ -627,6 +627,20 @@ def _first_root(events, crossed, sol, t_old, t):
     return name, t_hit
 
 
+def _check_distinct(ctrl, seen=None):
+    """Refuse a controller object listed twice (it would act twice per step, and a
+    stateful one would be set up twice), also inside nested combinations."""
+    seen = set() if seen is None else seen
+    for c in ctrl.controllers if isinstance(ctrl, CombinedController) else [ctrl]:
+        if id(c) in seen:
+            raise InputError(f"controller: the same controller object appears twice "
+                             f"({_controller_name(c)}); build one object per law",
+                             field="controller")
+        seen.add(id(c))
+        if isinstance(c, CombinedController):
+            _check_distinct(c, seen)
+
+
 # ------------------------------------------------------------- controller logs
 def controller_logs(ctrl):
     """The per-step logs of a run's controllers, ``{name: log}``.
@@ -761,7 +775,8 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
     Raises
     ------
     InputError
-        Bad input (see module docstring), raised before integration; a non-finite
+        Bad input (see module docstring), raised before integration (also the same
+        controller object listed twice, field ``controller``); a non-finite
         controller command, raised before it is integrated.
     SolveFailed
         With ``check=True``, when the integrator fails.
@@ -785,6 +800,7 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
     y0 = _initial_state(eq, kernel, hill0, inclination, raan, reference_start, j2)
     events = _events(eq, hill0, settings.collision_distance, settings.beam_clearance)
     ctrl = as_controller(controller)
+    _check_distinct(ctrl)
     act = _Actuators(eq, ctrl, settings.max_thrust, settings.max_alpha)
     out = _integrate(kernel, eq, y0, ctrl, act, settings, events)
     result = _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2,
