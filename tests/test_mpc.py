@@ -287,3 +287,12 @@ def test_the_same_controller_twice_is_refused():
     res = simulate(PAIR, t_span=120.0, controller=[pd, PDController(4.01 * PAIR.n**2)],
                    control_period=DT)
     assert res.success
+
+
+def test_casadi_backend_reports_no_iteration_count_as_none():
+    """CasADi's osqp interface gives iter_count = -1: logged as None, not -1."""
+    ctrl = MPCController(PAIR, DT, horizon=5, solver="casadi")
+    ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT))
+    ctrl.command(0.0, hill_of(PAIR, pert(10.0)))
+    assert ctrl.last_result.success and ctrl.log.iterations == [None]
+    assert ctrl.log.summary()["iterations_median"] is None

@@ -61,6 +61,9 @@ def no_solver_built(monkeypatch):
     (dict(fallback="hold"), mx.InputError, "fallback", "must be one of"),
     (dict(solver="qpoases"), mx.InputError, "solver", "must be one of"),
     (dict(terminal="set"), mx.InputError, "terminal", "must be one of"),
+    (dict(terminal=None), mx.InputError, "terminal", "terminal = None: must be one of"),
+    (dict(thrust_max=1e305), mx.InputError, "thrust_max",
+     r"thrust_max = 1e\+305 m/s\^2: must be <= 1 m/s\^2"),
     (dict(solver_options=[("max_iter", 1)]), mx.InputError, "solver_options", "dict"),
 ])
 def test_refused_in_init(kwargs, error, field, rule):

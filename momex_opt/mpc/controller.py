@@ -49,6 +49,9 @@ TERMINALS = ("lqr", "none")
 FALLBACKS = ("shift", "lqr", "raise")
 #: Largest horizon accepted (a larger QP is bad input, not a long wait).
 MAX_HORIZON = 10_000
+#: Largest thrust bound accepted, m/s^2 (0.1 g: formation-keeping thrusters give
+#: 1e-6..1e-3 m/s^2; a larger bound is a unit error, and 1e305 overflows the scaling).
+MAX_THRUST = 1.0
 #: When the Riccati step fails, ``n dt`` below this (or above pi) is named as the cause.
 DT_MIN_N = 1e-4
 #: When the Riccati step fails, a scaled R with an eigenvalue spread, or a size against
@@ -155,7 +158,7 @@ class MPCController(Controller):
         and OSQP a well-conditioned KKT system; with the default 1e-2 it changes the
         marginal cost of a thrust at the bound by 1 %).
     thrust_max : float, optional
-        Thrust bound, m/s^2 (> 0). With ``thrust_norm="axis"`` each component; with
+        Thrust bound, m/s^2 (> 0, <= ``MAX_THRUST`` = 1 m/s^2). With ``thrust_norm="axis"`` each component; with
         ``"euclidean"`` the norm of each satellite's thrust vector (an inscribed
         ``POLYGON_SIDES``-gon on (u_x, u_y); with z thrust the bound is split,
         ``T/sqrt 2`` in-plane and on ``|u_z|``). None: the run's ``max_thrust`` if it
@@ -167,7 +170,7 @@ class MPCController(Controller):
         ``deadband_weight`` per scaled unit of violation (an exact L1 penalty), so the
         thrusters rest while the formation stays inside.
     terminal : {"lqr", "none"}
-        Terminal cost: the discrete Riccati solution of (A, B, Q, R) (python-control
+        (The string ``"none"``; Python's None is refused.) Terminal cost: the discrete Riccati solution of (A, B, Q, R) (python-control
         ``dlqr``), or none.
     alpha_control : bool
         Move z by the link forces (``alpha = alpha* + d alpha``, 0 <= alpha <= alpha_max)
@@ -236,8 +239,7 @@ class MPCController(Controller):
         self.horizon = int(horizon)
         self.cost = _choice("cost", cost, COSTS)
         self.thrust_norm = _choice("thrust_norm", thrust_norm, THRUST_NORMS)
-        self.terminal = _choice("terminal", "none" if terminal is None else terminal,
-                                TERMINALS)
+        self.terminal = _choice("terminal", terminal, TERMINALS)
         self.fallback = _choice("fallback", fallback, FALLBACKS)
         self.solver = _choice("solver", solver, tuple(BACKENDS))
         self.alpha_control = boolean("alpha_control", alpha_control)
@@ -249,6 +251,10 @@ class MPCController(Controller):
         self.nu = 2 * N + (L if self.alpha_control else N)
         self.thrust_max = None if thrust_max is None else real_scalar(
             "thrust_max", thrust_max, positive=True)
+        if self.thrust_max is not None and self.thrust_max > MAX_THRUST:
+            raise InputError(f"thrust_max = {self.thrust_max:g} m/s^2: must be <= "
+                             f"{MAX_THRUST:g} m/s^2 (0.1 g, far above any formation-keeping "
+                             f"thruster; None for no bound)", field="thrust_max")
         self.deadband = None if deadband is None else real_scalar("deadband", deadband,
                                                                    positive=True)
         self.alpha_max = self._check_alpha_max(alpha_max)

@@ -24,8 +24,8 @@ class MPCLog:
     status : list of str
         QP status, one of :data:`momex_opt.mpc.STATUSES` (``"solved"`` is the only
         status whose input is applied).
-    iterations : list of int
-        Solver iterations.
+    iterations : list of int or None
+        Solver iterations (None where the back end reports none: ``solver="casadi"``).
     fallback : list of bool
         True when the QP was not solved and the fallback acted instead.
     objective : list of float
@@ -34,7 +34,8 @@ class MPCLog:
     action : list of str
         What was applied: ``"mpc"`` (this step's solution), ``"shift"`` (the next input
         of the last solved plan) or ``"lqr"`` (the terminal LQR law, clipped to the
-        bounds).
+        bounds); ``"raise"`` for the last step of a run with ``fallback="raise"``,
+        whose QP was not solved: nothing was applied, ``SolveFailed`` was raised.
     """
 
     t: list = field(default_factory=list)
@@ -57,8 +58,10 @@ class MPCLog:
         return {name: np.array(getattr(self, name)) for name in LOG_FIELDS}
 
     def summary(self):
-        """JSON-ready figures: steps, fallbacks, status counts, solve time median/p99 (s)."""
+        """JSON-ready figures: steps, fallbacks, status counts, solve time median/p99 (s),
+        median iterations (over the steps that report them; None if none do)."""
         st = np.array(self.solve_time, dtype=float)
+        its = [i for i in self.iterations if i is not None]
         counts = {}
         for s in self.status:
             counts[s] = counts.get(s, 0) + 1
@@ -66,4 +69,4 @@ class MPCLog:
                 "status_counts": counts,
                 "solve_time_median_s": float(np.median(st)) if st.size else None,
                 "solve_time_p99_s": float(np.percentile(st, 99)) if st.size else None,
-                "iterations_median": float(np.median(self.iterations)) if st.size else None}
+                "iterations_median": float(np.median(its)) if its else None}

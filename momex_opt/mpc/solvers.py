@@ -130,7 +130,9 @@ class QPResult:
         Primal solution (scaled units).
     y : ndarray, shape (nc,) or None
         Constraint multipliers.
-    iterations : int
+    iterations : int or None
+        Solver iterations; None when the back end does not report them (CasADi's
+        osqp interface).
     objective : float
         ``1/2 w' P w + q' w`` of the scaled QP (NaN if no solution).
     solve_time : float
@@ -141,7 +143,7 @@ class QPResult:
     status: str
     w: object
     y: object
-    iterations: int
+    iterations: object
     objective: float
     solve_time: float
     message: str = ""
@@ -268,9 +270,15 @@ class CasadiBackend:
         ok = status in ("solved", "solved_inaccurate", "max_iter")
         return QPResult(status, np.array(sol["x"]).ravel() if ok else None,
                         np.array(sol["lam_a"]).ravel() if ok else None,
-                        int(stats.get("iter_count", -1)),
+                        _casadi_iterations(stats),
                         float(sol["cost"]) if status == "solved" else float("nan"), elapsed,
                         str(stats.get("return_status", "")))
+
+
+def _casadi_iterations(stats):
+    """CasADi's osqp interface reports ``iter_count = -1`` (no count): None then."""
+    it = stats.get("iter_count")
+    return int(it) if it is not None and it >= 0 else None
 
 
 BACKENDS = {"osqp": OSQPBackend, "casadi": CasadiBackend}
