@@ -414,7 +414,8 @@ def cmd_simulate(args):
                 summary["controller_log"] = res.controller_logs["mpc"].summary()
             buf = io.BytesIO()
             np.savez(buf, t=res.t, hill=res.hill, alpha=res.alpha, thrust=res.thrust,
-                     delta_v_history=res.delta_v_history, nominal_positions=res.equilibrium.positions)
+                     delta_v_history=res.delta_v_history,
+                     nominal_positions=res.equilibrium.positions)
             write_atomic(tmp / "trajectory.npz", buf.getvalue())
             j2 = "J2" if args.j2 else "no J2"
             save_figure(plot_simulation(res, title=f"{p.name}: {ctrl_settings['kind']}, {j2}, "

@@ -158,8 +158,8 @@ class MPCController(Controller):
         and OSQP a well-conditioned KKT system; with the default 1e-2 it changes the
         marginal cost of a thrust at the bound by 1 %).
     thrust_max : float, optional
-        Thrust bound, m/s^2 (> 0, <= ``MAX_THRUST`` = 1 m/s^2). With ``thrust_norm="axis"`` each component; with
-        ``"euclidean"`` the norm of each satellite's thrust vector (an inscribed
+        Thrust bound, m/s^2 (> 0, <= ``MAX_THRUST`` = 1 m/s^2). With
+        ``thrust_norm="axis"`` each component; with ``"euclidean"`` the norm of each satellite's thrust vector (an inscribed
         ``POLYGON_SIDES``-gon on (u_x, u_y); with z thrust the bound is split,
         ``T/sqrt 2`` in-plane and on ``|u_z|``). None: the run's ``max_thrust`` if it
         has one (see ``setup``), else unbounded.
@@ -170,8 +170,8 @@ class MPCController(Controller):
         ``deadband_weight`` per scaled unit of violation (an exact L1 penalty), so the
         thrusters rest while the formation stays inside.
     terminal : {"lqr", "none"}
-        (The string ``"none"``; Python's None is refused.) Terminal cost: the discrete Riccati solution of (A, B, Q, R) (python-control
-        ``dlqr``), or none.
+        Terminal cost: the discrete Riccati solution of (A, B, Q, R) (python-control
+        ``dlqr``), or none (the string ``"none"``; Python's None is refused).
     alpha_control : bool
         Move z by the link forces (``alpha = alpha* + d alpha``, 0 <= alpha <= alpha_max)
         instead of z thrust. Refused when no link can move z (no links, or links with
