@@ -159,8 +159,9 @@ class MPCController(Controller):
         marginal cost of a thrust at the bound by 1 %).
     thrust_max : float, optional
         Thrust bound, m/s^2 (> 0, <= ``MAX_THRUST`` = 1 m/s^2). With
-        ``thrust_norm="axis"`` each component; with ``"euclidean"`` the norm of each satellite's thrust vector (an inscribed
-        ``POLYGON_SIDES``-gon on (u_x, u_y); with z thrust the bound is split,
+        ``thrust_norm="axis"`` each component; with ``"euclidean"`` the norm of each
+        satellite's thrust vector (an inscribed ``POLYGON_SIDES``-gon on (u_x, u_y);
+        with z thrust the bound is split,
         ``T/sqrt 2`` in-plane and on ``|u_z|``). None: the run's ``max_thrust`` if it
         has one (see ``setup``), else unbounded.
     thrust_norm : {"axis", "euclidean"}
