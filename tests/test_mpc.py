@@ -235,3 +235,64 @@ def test_deadband_spends_less_propellant_than_quadratic():
     dv_q, dv_d = runs["quadratic"].delta_v.sum(), runs["deadband"].delta_v.sum()
     assert dv_d < 0.97 * dv_q, (dv_q, dv_d)
     assert np.abs(runs["deadband"].deviation[:, :, :2]).max() < 1.0   # inside the box
+
+
+def test_non_finite_state_is_a_numerical_error_not_a_stale_solution():
+    """osqp's update() only prints on NaN data and keeps the previous QP; the stale
+    solution must not be logged "solved" and applied."""
+    ctrl = MPCController(PAIR, DT, horizon=10)
+    ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT))
+    hill = hill_of(PAIR, pert(10.0))
+    ctrl.command(0.0, hill)
+    plan = ctrl._plan.copy()
+    bad = hill.copy()
+    bad[1, 3] = np.nan
+    res = ctrl.solve(state_vector(PAIR, bad), 1)
+    assert res.status == "numerical_error" and not res.success
+    assert "not finite" in res.message and res.w is None
+    cmd = ctrl.command(DT, bad)
+    assert ctrl.log.status == ["solved", "numerical_error"]
+    assert ctrl.log.fallback == [False, True] and ctrl.log.action == ["mpc", "shift"]
+    np.testing.assert_array_equal(cmd.thrust[:, :2].ravel(), plan[1, :4])
+    # bounds with l > u reach neither solver
+    p = ctrl.parameters(state_vector(PAIR, hill), 0)
+    l, u = ctrl.qp.bounds(p)
+    l[0] = u[0] + 1.0
+    for backend in (ctrl.backend, MPCController(PAIR, DT, horizon=10,
+                                                solver="casadi").backend):
+        r = backend.solve(ctrl.qp.q(p), l, u)
+        assert r.status == "numerical_error" and "l[0]" in r.message and "> u[0]" in r.message
+
+
+def test_reused_controller_repeats_the_run_bitwise():
+    """A second run with the same controller object starts cold: no OSQP iterate of the
+    first run carries over."""
+    ctrl = MPCController(PAIR, DT, horizon=10)
+    runs = [simulate(PAIR, t_span=600.0, controller=ctrl, perturbation=pert(10.0), j2=True,
+                     control_period=DT, t_eval=np.arange(0.0, 600.0, DT)) for _ in range(2)]
+    np.testing.assert_array_equal(runs[1].thrust, runs[0].thrust)
+    a, b = (r.controller_logs["mpc"] for r in runs)
+    assert a.iterations == b.iterations and a.status == b.status
+
+
+def test_the_same_controller_twice_is_refused():
+    """[m, m] would call one MPC twice per step and double its thrust."""
+    m = MPCController(PAIR, DT, horizon=5)
+    pd = PDController(4.01 * PAIR.n**2)
+    for listed in ([m, m], [pd, m, pd]):
+        with pytest.raises(mx.InputError, match="the same controller object appears twice") as e:
+            simulate(PAIR, t_span=120.0, controller=listed, control_period=DT)
+        assert e.value.field == "controller"
+    # two distinct objects of the same law are fine
+    res = simulate(PAIR, t_span=120.0, controller=[pd, PDController(4.01 * PAIR.n**2)],
+                   control_period=DT)
+    assert res.success
+
+
+def test_casadi_backend_reports_no_iteration_count_as_none():
+    """CasADi's osqp interface gives iter_count = -1: logged as None, not -1."""
+    ctrl = MPCController(PAIR, DT, horizon=5, solver="casadi")
+    ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT))
+    ctrl.command(0.0, hill_of(PAIR, pert(10.0)))
+    assert ctrl.last_result.success and ctrl.log.iterations == [None]
+    assert ctrl.log.summary()["iterations_median"] is None

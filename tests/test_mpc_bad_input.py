@@ -61,6 +61,9 @@ def no_solver_built(monkeypatch):
     (dict(fallback="hold"), mx.InputError, "fallback", "must be one of"),
     (dict(solver="qpoases"), mx.InputError, "solver", "must be one of"),
     (dict(terminal="set"), mx.InputError, "terminal", "must be one of"),
+    (dict(terminal=None), mx.InputError, "terminal", "terminal = None: must be one of"),
+    (dict(thrust_max=1e305), mx.InputError, "thrust_max",
+     r"thrust_max = 1e\+305 m/s\^2: must be <= 1 m/s\^2"),
     (dict(solver_options=[("max_iter", 1)]), mx.InputError, "solver_options", "dict"),
 ])
 def test_refused_in_init(kwargs, error, field, rule):
@@ -122,3 +125,87 @@ def test_other_formation_is_refused(built):
         MPCController(PAIR, DT, horizon=3).setup(
             SimContext(equilibrium=other, n=other.n, control_period=DT))
     assert e.value.field == "equilibrium"
+
+
+def test_same_formation_on_another_orbit_is_refused(built):
+    """Same masses and positions at r = 7000 km: n, and so alpha* (Eq. 3), differ."""
+    other = mx.chain_equilibrium([1000.0, 100.0], [110.0], mx.Orbit(radius=7000e3), y=10.0)
+    assert np.array_equal(other.positions, PAIR.positions)
+    ctrl = MPCController(PAIR, DT, horizon=3)
+    with pytest.raises(mx.InputError, match="orbit radius 7000000.0 vs the MPC's 6800000.0") as e:
+        ctrl.setup(SimContext(equilibrium=other, n=other.n, control_period=DT))
+    assert e.value.field == "equilibrium" and "alpha" in str(e.value)
+    # an equal copy (not the same object) is accepted
+    copy = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+    ctrl.setup(SimContext(equilibrium=copy, n=copy.n, control_period=DT))
+
+
+@pytest.mark.parametrize("solver", ["osqp", "casadi"])
+@pytest.mark.parametrize("options, rule", [
+    ({"max_itr": 10}, r"solver_options\['max_itr'\]: not a known OSQP setting"),
+    ({"max_iter": 0}, r"solver_options\['max_iter'\] = 0: must be an integer, >= 1"),
+    ({"max_iter": "10"}, r"solver_options\['max_iter'\] = '10': must be an integer"),
+    ({"max_iter": math.nan}, r"solver_options\['max_iter'\] = nan: must be an integer"),
+    ({"max_iter": True}, r"solver_options\['max_iter'\] = True: must be an integer"),
+    ({"eps_abs": -1e-6}, r"solver_options\['eps_abs'\] = -1e-06: must be a finite number, >= 0"),
+    ({"eps_rel": math.inf}, r"solver_options\['eps_rel'\] = inf: must be a finite number"),
+    ({"eps_abs": 0.0, "eps_rel": 0.0}, "eps_abs = eps_rel = 0: OSQP cannot terminate"),
+    ({"verbose": "yes"}, r"solver_options\['verbose'\] = 'yes': must be a bool"),
+    ({"alpha": 2.0}, r"solver_options\['alpha'\] = 2.0: must be a finite number, in \(0, 2\)"),
+])
+def test_bad_solver_options(options, rule, solver):
+    with pytest.raises(mx.InputError, match=rule) as e:
+        MPCController(PAIR, DT, horizon=3, solver=solver, solver_options=options)
+    assert e.value.field == "solver_options"
+
+
+@pytest.mark.parametrize("solver, error", [
+    ("osqp", r"solver_options\['time_limit'\] = -1.0: must be a finite number, > 0"),
+    ("casadi", r"solver_options\['time_limit'\]: not an option of CasADi's osqp interface"),
+])
+def test_time_limit(solver, error):
+    with pytest.raises(mx.InputError, match=error) as e:
+        MPCController(PAIR, DT, horizon=3, solver=solver, solver_options={"time_limit": -1.0})
+    assert e.value.field == "solver_options"
+
+
+def test_good_solver_options_are_used(built):
+    ctrl = MPCController(PAIR, DT, horizon=3, solver_options={"max_iter": 7, "polishing": True,
+                                                              "time_limit": 5.0})
+    assert ctrl.backend.options["max_iter"] == 7 and ctrl.backend.options["polishing"] is True
+    MPCController(PAIR, DT, horizon=3, solver="casadi", solver_options={"polishing": True})
+
+
+@pytest.mark.parametrize("links, alpha", [(np.zeros((0, 2), int), np.zeros(0)),
+                                          ([[0, 1]], [0.0])])
+def test_alpha_control_without_a_link_that_moves_z(links, alpha):
+    """No links, or one along-track link (no z component, alpha* = 0 by Eq. 3)."""
+    eq = mx.Equilibrium(masses=[100.0, 100.0], positions=[[0.0, 0.0, 0.0], [0.0, 10.0, 0.0]],
+                        links=links, alpha=alpha, orbit=ORBIT)
+    with pytest.raises(mx.InputError, match="no link can move z") as e:
+        MPCController(eq, DT, horizon=3, alpha_control=True)
+    assert e.value.field == "alpha_control"
+
+
+@pytest.mark.parametrize("alpha_control", [False, True])
+def test_run_force_limit_below_the_equilibrium_is_refused(built, alpha_control):
+    ctrl = MPCController(PAIR, DT, horizon=3, alpha_control=alpha_control)
+    with pytest.raises(mx.InputError, match="below the equilibrium's forces") as e:
+        ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT,
+                              max_alpha=0.5 * PAIR.alpha))
+    assert e.value.field == "max_alpha"
+    ctrl.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT,
+                          max_alpha=PAIR.alpha))                 # at the force: accepted
+
+
+@pytest.mark.parametrize("kwargs, field, rule", [
+    (dict(dt=1e-9), "dt", r"dt = 1e-09 s is too short against the orbital time scale"),
+    (dict(dt=1e5), "dt", r"dt = 100000 s is longer than half the orbital period"),
+    (dict(dt=DT, R=np.full(NU, 1e300)), "R", r"R is 1\.\d+e\+292 times Q in scaled units"),
+    (dict(dt=DT, R=np.full(NU, 1e30)), "R", "badly scaled against each other"),
+    (dict(dt=DT, Q=np.zeros(NX)), "Q", "the unstable in-plane modes must be seen by Q"),
+])
+def test_riccati_failure_names_its_cause(built, kwargs, field, rule):
+    with pytest.raises(mx.InputError, match=rule) as e:
+        MPCController(PAIR, horizon=3, **kwargs)
+    assert e.value.field == field and "no stabilizing solution" in str(e.value)

@@ -40,7 +40,8 @@ from ..sim.controllers import Command, Controller
 from .log import MPCLog
 from .model import build_model, state_vector
 from .qp import INF, QPSpec, compile_qp, parameter_layout
-from .solvers import ABS_TOL_FACTOR, ABS_TOL_FLOOR, BACKENDS
+from .solvers import (ABS_TOL_FACTOR, ABS_TOL_FLOOR, BACKENDS, QPResult,
+                      check_solver_options)
 
 COSTS = ("quadratic", "l1")
 THRUST_NORMS = ("axis", "euclidean")
@@ -48,6 +49,14 @@ TERMINALS = ("lqr", "none")
 FALLBACKS = ("shift", "lqr", "raise")
 #: Largest horizon accepted (a larger QP is bad input, not a long wait).
 MAX_HORIZON = 10_000
+#: Largest thrust bound accepted, m/s^2 (0.1 g: formation-keeping thrusters give
+#: 1e-6..1e-3 m/s^2; a larger bound is a unit error, and 1e305 overflows the scaling).
+MAX_THRUST = 1.0
+#: When the Riccati step fails, ``n dt`` below this (or above pi) is named as the cause.
+DT_MIN_N = 1e-4
+#: When the Riccati step fails, a scaled R with an eigenvalue spread, or a size against
+#: Q, beyond this is named as the cause.
+WEIGHT_RANGE = 1e12
 
 
 def _choice(name, value, allowed):
@@ -81,6 +90,38 @@ def _weight(name, value, size, definite):
         raise InputError(f"{name} is not positive semidefinite (smallest eigenvalue "
                          f"{lam[0]:.3g}): the state weight must be >= 0", field=name)
     return arr
+
+
+def _close(a, b, rtol=1e-12):
+    """Equal within round-off: ``|a - b| <= rtol max(|a|, |b|)`` element by element."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= rtol * np.maximum(
+        np.abs(a), np.abs(b))))
+
+
+def _equilibrium_differences(eq, mine):
+    """What differs between the simulated equilibrium ``eq`` and the controller's
+    ``mine``: a list of short statements, empty if they agree (within round-off)."""
+    if eq is mine:
+        return []
+    if (eq.nsats, eq.nlinks) != (mine.nsats, mine.nlinks):
+        return [f"{eq.nsats} satellites and {eq.nlinks} links, the MPC's {mine.nsats} and "
+                f"{mine.nlinks}"]
+    out = []
+    for name, a, b in (("positions", eq.positions, mine.positions),
+                       ("masses", eq.masses, mine.masses),
+                       ("orbit radius", eq.orbit.radius, mine.orbit.radius),
+                       ("orbit mu", eq.orbit.mu, mine.orbit.mu)):
+        if not _close(a, b):
+            out.append(f"{name} {np.asarray(a).tolist()} vs the MPC's {np.asarray(b).tolist()}")
+    if not np.array_equal(np.asarray(eq.links), np.asarray(mine.links)):
+        out.append(f"links {np.asarray(eq.links).tolist()} vs the MPC's "
+                   f"{np.asarray(mine.links).tolist()}")
+    elif not np.allclose(eq.alpha, mine.alpha, rtol=1e-12,
+                         atol=1e-12 * max(np.abs(mine.alpha).max(initial=0.0), 1e-300)):
+        out.append(f"alpha {np.asarray(eq.alpha).tolist()} N vs the MPC's "
+                   f"{np.asarray(mine.alpha).tolist()} N")
+    return out
 
 
 class MPCController(Controller):
@@ -117,9 +158,10 @@ class MPCController(Controller):
         and OSQP a well-conditioned KKT system; with the default 1e-2 it changes the
         marginal cost of a thrust at the bound by 1 %).
     thrust_max : float, optional
-        Thrust bound, m/s^2 (> 0). With ``thrust_norm="axis"`` each component; with
-        ``"euclidean"`` the norm of each satellite's thrust vector (an inscribed
-        ``POLYGON_SIDES``-gon on (u_x, u_y); with z thrust the bound is split,
+        Thrust bound, m/s^2 (> 0, <= ``MAX_THRUST`` = 1 m/s^2). With
+        ``thrust_norm="axis"`` each component; with ``"euclidean"`` the norm of each
+        satellite's thrust vector (an inscribed ``POLYGON_SIDES``-gon on (u_x, u_y);
+        with z thrust the bound is split,
         ``T/sqrt 2`` in-plane and on ``|u_z|``). None: the run's ``max_thrust`` if it
         has one (see ``setup``), else unbounded.
     thrust_norm : {"axis", "euclidean"}
@@ -130,10 +172,11 @@ class MPCController(Controller):
         thrusters rest while the formation stays inside.
     terminal : {"lqr", "none"}
         Terminal cost: the discrete Riccati solution of (A, B, Q, R) (python-control
-        ``dlqr``), or none.
+        ``dlqr``), or none (the string ``"none"``; Python's None is refused).
     alpha_control : bool
         Move z by the link forces (``alpha = alpha* + d alpha``, 0 <= alpha <= alpha_max)
-        instead of z thrust.
+        instead of z thrust. Refused when no link can move z (no links, or links with
+        no out-of-plane component, e.g. along-track with alpha* = 0).
     alpha_max : float or array_like, shape (L,), optional
         Upper force limit, N (>= the equilibrium's forces); only with ``alpha_control``.
         None: the run's ``max_alpha`` if any, else unbounded above.
@@ -147,7 +190,9 @@ class MPCController(Controller):
         CasADi conic interface to OSQP.
     solver_options : dict, optional
         OSQP settings, over :data:`~momex_opt.mpc.solvers.DEFAULT_OSQP_OPTIONS`
-        (``{"max_iter": 1}`` forces a failure, for tests).
+        (``{"max_iter": 1}`` forces a failure, for tests). Each key must be one of
+        :data:`~momex_opt.mpc.solvers.OSQP_SETTINGS`, with its type and range (with
+        ``solver="casadi"``, not one of ``CASADI_UNSUPPORTED``).
     fallback : {"shift", "lqr", "raise"}
         What acts when a QP is not solved (module docstring).
     l1_weight : float or array_like, optional
@@ -195,8 +240,7 @@ class MPCController(Controller):
         self.horizon = int(horizon)
         self.cost = _choice("cost", cost, COSTS)
         self.thrust_norm = _choice("thrust_norm", thrust_norm, THRUST_NORMS)
-        self.terminal = _choice("terminal", "none" if terminal is None else terminal,
-                                TERMINALS)
+        self.terminal = _choice("terminal", terminal, TERMINALS)
         self.fallback = _choice("fallback", fallback, FALLBACKS)
         self.solver = _choice("solver", solver, tuple(BACKENDS))
         self.alpha_control = boolean("alpha_control", alpha_control)
@@ -208,19 +252,20 @@ class MPCController(Controller):
         self.nu = 2 * N + (L if self.alpha_control else N)
         self.thrust_max = None if thrust_max is None else real_scalar(
             "thrust_max", thrust_max, positive=True)
+        if self.thrust_max is not None and self.thrust_max > MAX_THRUST:
+            raise InputError(f"thrust_max = {self.thrust_max:g} m/s^2: must be <= "
+                             f"{MAX_THRUST:g} m/s^2 (0.1 g, far above any formation-keeping "
+                             f"thruster; None for no bound)", field="thrust_max")
         self.deadband = None if deadband is None else real_scalar("deadband", deadband,
                                                                    positive=True)
         self.alpha_max = self._check_alpha_max(alpha_max)
-        if solver_options is not None and not (
-                isinstance(solver_options, dict) and all(isinstance(k, str)
-                                                         for k in solver_options)):
-            raise InputError(f"solver_options = {solver_options!r}: must be a dict of OSQP "
-                             f"settings", field="solver_options")
-        self.solver_options = dict(solver_options or {})
+        self.solver_options = check_solver_options(solver_options, self.solver)
         self.l1_regularization = real_scalar("l1_regularization", l1_regularization,
                                              positive=True)
         self.deadband_weight = real_scalar("deadband_weight", deadband_weight, positive=True)
         self.model = build_model(eq, self.dt, self.alpha_control)
+        if self.alpha_control:
+            self._check_z_inputs()
         Sx, Su = self.model.Sx, self.model.Su
         self.Q = (np.diag(1.0 / Sx**2) if Q is None else _weight("Q", Q, self.nx, False))
         self.R = (np.diag(1.0 / Su**2) if R is None else _weight("R", R, self.nu, True))
@@ -253,6 +298,18 @@ class MPCController(Controller):
                              f"not be held", field="alpha_max")
         return arr
 
+    def _check_z_inputs(self):
+        """With ``alpha_control``, some link force must move z (a nonzero column of the
+        out-of-plane rows of B): with no links, or only links normal to z at the
+        equilibrium (an along-track link, alpha* = 0), z would be uncontrollable."""
+        m, N = self.model, self.equilibrium.nsats
+        Bz = m.B[4 * N:, 2 * N:]
+        if Bz.size == 0 or np.abs(Bz).max() <= 1e-12 * np.abs(m.B).max():
+            raise InputError(f"alpha_control = True: no link can move z (the formation has "
+                             f"{self.equilibrium.nlinks} links and none has an out-of-plane "
+                             f"component at the equilibrium); use z thrust "
+                             f"(alpha_control=False)", field="alpha_control")
+
     def _check_reference(self, reference):
         if reference is None:
             return None, None
@@ -283,9 +340,7 @@ class MPCController(Controller):
         try:
             Ks, Ps, _ = control.dlqr(m.A, m.B, Qs, Rs)
         except Exception as exc:
-            raise InputError(f"Q: the LQR problem of (A, B, Q, R) has no stabilizing "
-                             f"solution ({exc}); the unstable in-plane modes must be seen "
-                             f"by Q", field="Q") from None
+            raise self._lqr_failure(Qs, Rs, exc) from None
         self._Ks = np.asarray(Ks)
         self.K = self._Ks * (Su[:, None] / Sx[None, :])
         thr = m.thrust_inputs
@@ -315,7 +370,41 @@ class MPCController(Controller):
                            deadband_weight=self.deadband_weight)
         self.qp = compile_qp(self.spec)
         self.layout = parameter_layout(self.nx, self.nu, self.horizon)
+        self._new_backend()
+
+    def _new_backend(self):
+        """A fresh solver (OSQP keeps its last iterate, rho and settings between solves)."""
         self.backend = BACKENDS[self.solver](self.qp, self.solver_options)
+        self._backend_used = False
+
+    def _lqr_failure(self, Qs, Rs, exc):
+        """The InputError for a failed ``dlqr``, naming the likely cause: ``dt`` far from
+        the orbital time scale 1/n, then a badly conditioned or badly scaled ``R``
+        (scaled units), else ``Q``."""
+        eq, dt = self.equilibrium, self.dt
+        ndt = eq.n * dt
+        detail = f"the LQR problem of (A, B, Q, R) has no stabilizing solution ({exc})"
+        if ndt < DT_MIN_N:
+            return InputError(f"dt = {dt:g} s is too short against the orbital time scale "
+                              f"1/n = {1 / eq.n:.4g} s (n dt = {ndt:.3g} < {DT_MIN_N:g}): the "
+                              f"discrete model is nearly the identity; {detail}",
+                              field="dt")
+        if ndt > math.pi:
+            return InputError(f"dt = {dt:g} s is longer than half the orbital period "
+                              f"{eq.orbit.period:.6g} s (n dt = {ndt:.3g} > pi): the sampled "
+                              f"model aliases the orbital modes; {detail}", field="dt")
+        r = np.linalg.eigvalsh(Rs)
+        q = float(np.abs(np.linalg.eigvalsh(Qs)).max())
+        if r[-1] / r[0] > WEIGHT_RANGE:
+            return InputError(f"R is ill-conditioned (eigenvalues {r[0]:.3g}..{r[-1]:.3g} in "
+                              f"scaled units, ratio above {WEIGHT_RANGE:g}); {detail}",
+                              field="R")
+        if q > 0 and not 1 / WEIGHT_RANGE <= r[-1] / q <= WEIGHT_RANGE:
+            return InputError(f"R is {r[-1] / q:.3g} times Q in scaled units (outside "
+                              f"1/{WEIGHT_RANGE:g}..{WEIGHT_RANGE:g}): the weights are badly "
+                              f"scaled against each other; {detail}", field="R")
+        return InputError(f"Q: {detail}; the unstable in-plane modes must be seen by Q",
+                          field="Q")
 
     def _bounds_scaled(self, thrust_max=None, alpha_max=None):
         """Scaled input bounds ``(ulo, uhi, radius)`` from the thrust and force limits."""
@@ -345,30 +434,35 @@ class MPCController(Controller):
 
     # ------------------------------------------------------------------- setup
     def setup(self, context):
-        """Check the run against the controller and start a new log.
+        """Check the run against the controller and start a new log, with a fresh
+        solver (no iterate, rho or warm start of a previous run is carried over, so
+        identical runs give identical results).
 
         Raises
         ------
         InputError
             ``control_period`` is None or not ``dt`` (field ``control_period``); another
-            formation (``equilibrium``); a thrust bound the run's ``max_thrust`` would
+            formation (``equilibrium``: positions, masses, orbit radius and mu, links and
+            alpha are compared, within round-off, and the message names what differs); a
+            thrust bound the run's ``max_thrust`` would
             cut (``thrust_max``); a force limit above the run's ``max_alpha``
-            (``alpha_max``).
+            (``alpha_max``); a run's ``max_alpha`` below the equilibrium's forces, with
+            or without ``alpha_control`` (``max_alpha``).
         """
         cp = context.control_period
         if cp is None or abs(cp - self.dt) > 1e-9 * self.dt:
             raise InputError(f"control_period = {cp!r} s: the MPC is a discrete-time law "
                              f"with dt = {self.dt:g} s; run simulate(..., control_period="
                              f"{self.dt:g})", field="control_period")
-        eq, mine = context.equilibrium, self.equilibrium
-        if eq is not mine and not (eq.nsats == mine.nsats and eq.nlinks == mine.nlinks
-                                   and np.array_equal(eq.positions, mine.positions)
-                                   and np.array_equal(eq.masses, mine.masses)):
-            raise InputError("equilibrium: the simulated formation is not the one the MPC "
-                             "was built for", field="equilibrium")
+        differs = _equilibrium_differences(context.equilibrium, self.equilibrium)
+        if differs:
+            raise InputError(f"equilibrium: the simulated formation is not the one the MPC "
+                             f"was built for ({'; '.join(differs)})", field="equilibrium")
         T = self._check_thrust(context.max_thrust)
         A = self._check_alpha(context.max_alpha)
         self._bounds_scaled(T, A)
+        if self._backend_used:    # a second run starts cold, like the first
+            self._new_backend()
         self.log = MPCLog()
         self._reset()
         self.t0 = float(context.t0)
@@ -390,14 +484,19 @@ class MPCController(Controller):
         return None
 
     def _check_alpha(self, max_alpha):
-        if max_alpha is None or not self.alpha_control:
+        if max_alpha is None:
             return None
         eq = self.equilibrium
         run = np.broadcast_to(np.asarray(max_alpha, dtype=float), (eq.nlinks,))
+        if (run < eq.alpha * (1 - 1e-12)).any():
+            why = ("" if self.alpha_control else ": the simulator would clip the nominal "
+                   "forces the MPC's model holds constant (alpha_control=False), so the "
+                   "model would be wrong")
+            raise InputError(f"max_alpha = {max_alpha!r} N is below the equilibrium's "
+                             f"forces {eq.alpha.tolist()} N{why}", field="max_alpha")
+        if not self.alpha_control:
+            return None
         if self.alpha_max is None:
-            if (run < eq.alpha * (1 - 1e-12)).any():
-                raise InputError(f"max_alpha = {max_alpha!r} N is below the equilibrium's "
-                                 f"forces {eq.alpha.tolist()} N", field="max_alpha")
             return np.array(run)
         if (self.alpha_max > run * (1 + 1e-12)).any():
             raise InputError(f"alpha_max = {self.alpha_max.tolist()} N exceeds the run's "
@@ -436,11 +535,20 @@ class MPCController(Controller):
     def solve(self, x, k=0):
         """Solve the QP for SI state ``x`` (6N,) at step ``k``; no fallback, no log.
 
+        A non-finite state, or QP data that is not finite or has ``l > u``, is not
+        handed to the solver: the result has status ``"numerical_error"`` (so the
+        fallback acts in ``command``) and a message naming the entry.
+
         Returns
         -------
         QPResult
         """
-        p = self.parameters(np.asarray(x, dtype=float), k)
+        x = np.asarray(x, dtype=float)
+        if not np.isfinite(x).all():
+            i = int(np.flatnonzero(~np.isfinite(x))[0])
+            return QPResult("numerical_error", None, None, 0, float("nan"), 0.0,
+                            f"the measured state x[{i}] = {x[i]!r} is not finite")
+        p = self.parameters(x, k)
         l, u = self.qp.bounds(p)
         w0, y0 = self._warm if self._warm is not None else (None, None)
         eps_abs = None
@@ -448,6 +556,7 @@ class MPCController(Controller):
             lay = self.layout
             size = max(np.abs(p[lay["x0"]]).max(), np.abs(p[lay["xref"]]).max(), ABS_TOL_FLOOR)
             eps_abs = ABS_TOL_FACTOR * size
+        self._backend_used = True
         return self.backend.solve(self.qp.q(p), l, u, w0, y0, eps_abs)
 
     def first_input(self, result):
