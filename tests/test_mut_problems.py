@@ -485,3 +485,28 @@ def test_random_pairs_bounds():
         random_pairs(2, -1, [0.0, 1.0], [1.0, 2.0], [-2.0, -1.0])
     assert err.value.field == "seed"
     assert str(err.value) == "seed = -1: must be >= 0 (numpy.random.default_rng)"
+
+
+def test_problem_files_are_read_as_utf8_whatever_the_locale(tmp_path):
+    # The module promises UTF-8 TOML. Under a plain C locale (no UTF-8 mode, no locale
+    # coercion) Python's default text encoding is ASCII, so a file with a non-ASCII
+    # title is only read correctly if the encoding is given explicitly.
+    import os
+    import subprocess
+    import sys
+
+    f = tmp_path / "accents.toml"
+    f.write_bytes(PAIR.replace('source = "Sec. V, Eq. (45)"',
+                               'source = "Sec. V"\ntitle = "Paire \u00e0 \u0394v nul"')
+                  .encode("utf-8"))
+    env = dict(os.environ, LC_ALL="C", LANG="C", PYTHONUTF8="0", PYTHONCOERCECLOCALE="0",
+               PYTHONPATH=str(Path(mx.__file__).resolve().parents[1]))
+    code = ("import locale, sys; from momex_opt.problems import load_problem; "
+            "print(locale.getpreferredencoding(False)); "
+            "print(ascii(load_problem(sys.argv[1]).title))")
+    out = subprocess.run([sys.executable, "-c", code, str(f)], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    encoding, title = out.stdout.split()[:1] + [out.stdout.split("\n")[1]]
+    assert encoding.lower() in ("ansi_x3.4-1968", "ascii", "us-ascii")   # the locale is ASCII
+    assert title == ascii("Paire \u00e0 \u0394v nul")
