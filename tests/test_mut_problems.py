@@ -499,6 +499,8 @@ def test_problem_files_are_read_as_utf8_whatever_the_locale(tmp_path):
     f.write_bytes(PAIR.replace('source = "Sec. V, Eq. (45)"',
                                'source = "Sec. V"\ntitle = "Paire \u00e0 \u0394v nul"')
                   .encode("utf-8"))
+    # in this process first (which also ties the test to load_problem for mutmut)
+    assert load_problem(f).title == "Paire \u00e0 \u0394v nul"
     env = dict(os.environ, LC_ALL="C", LANG="C", PYTHONUTF8="0", PYTHONCOERCECLOCALE="0",
                PYTHONPATH=str(Path(mx.__file__).resolve().parents[1]))
     code = ("import locale, sys; from momex_opt.problems import load_problem; "
