@@ -487,7 +487,7 @@ def test_random_pairs_bounds():
     assert str(err.value) == "seed = -1: must be >= 0 (numpy.random.default_rng)"
 
 
-def test_problem_files_are_read_as_utf8_whatever_the_locale(tmp_path):
+def test_problem_file_read_as_utf8_under_an_ascii_locale(tmp_path):
     # The module promises UTF-8 TOML. Under a plain C locale (no UTF-8 mode, no locale
     # coercion) Python's default text encoding is ASCII, so a file with a non-ASCII
     # title is only read correctly if the encoding is given explicitly.
