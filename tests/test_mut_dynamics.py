@@ -163,3 +163,76 @@ def test_kernel_construction(N, scalar):
     assert k.links.shape == (N - 1, 2) and k.links.dtype.kind == "i"
     assert (k.mu, k.j2, k.re) == (MU, J2, RE)
     assert dynamics.EnckeKernel(masses, links, MU, J2, RE, scalar=not scalar).scalar is (not scalar)
+
+
+# --------------------------------------------------------- J2 = 1 and unlinked satellites
+# J2 enters every formula linearly; j2 = 0 is the only value that may skip the J2 terms.
+# j2 = 1 (unphysical, but a valid number) must give 1/J2 times Earth's J2 acceleration.
+
+def test_j2_equal_to_one_is_not_treated_as_off():
+    k = 1.5 * MU * RE**2 / R**4
+    np.testing.assert_allclose(dynamics.j2_accel(np.array([R, 0.0, 0.0]), MU, 1.0, RE),
+                               [-k, 0.0, 0.0], rtol=1e-14)
+    np.testing.assert_allclose(dynamics.gravity(np.array([0.0, 0.0, R]), MU, 1.0, RE),
+                               [0.0, 0.0, -MU / R**2 + 2 * k], rtol=1e-14)
+
+
+def test_differential_gravity_with_j2_equal_to_one():
+    mpmath.mp.dps = 40
+    R0 = np.array([4.1e6, -3.3e6, 4.2e6])
+    d = np.array([[10.0, -20.0, 30.0], [0.0, 0.0, 1e3]])
+    got = dynamics.differential_gravity(R0, d, MU, 1.0, RE)
+    mu, re = mpmath.mpf(MU), mpmath.mpf(RE)
+    a0 = _mp_grav(R0, mu, mpmath.mpf(1), re)
+    for i in range(2):
+        want = [float(p - q) for p, q in zip(_mp_grav(R0 + d[i], mu, mpmath.mpf(1), re), a0)]
+        np.testing.assert_allclose(got[i], want, rtol=1e-10, atol=1e-20)
+
+
+def _kernel_reference():
+    # the 32-digit evaluation of Eq. (44) from its definitions (test_sim_kernel.py)
+    from test_sim_kernel import assert_terms_close, random_case, reference_rhs
+    return assert_terms_close, random_case, reference_rhs
+
+
+@pytest.mark.parametrize("scalar", [True, False])
+def test_kernel_with_j2_equal_to_one(scalar):
+    assert_terms_close, random_case, reference_rhs = _kernel_reference()
+    rng = np.random.default_rng(41)
+    y, masses, links, alpha, thrust = random_case(rng, 3)
+    want, scale = reference_rhs(y, masses, links, alpha, thrust, MU, 1.0, RE)
+    k = dynamics.EnckeKernel(masses, links, MU, 1.0, RE, scalar=scalar)
+    assert_terms_close(k.rhs(0.0, y, alpha, thrust), want, scale)
+    assert_terms_close(dynamics.encke_rhs(0.0, y, masses, links, alpha, thrust, MU, 1.0, RE),
+                       want, scale)
+    A0, J0, _, _ = k.frame(y)
+    # the frame's J2 part at R0: 1/J2 of Earth's, as Curtis Eq. 12.30 with J2 = 1
+    R0 = y[:3]
+    r = np.linalg.norm(R0)
+    kk = -1.5 * MU * RE**2 / r**5
+    zz = R0[2] ** 2 / r**2
+    np.testing.assert_allclose(J0, kk * R0 * np.array([1 - 5 * zz, 1 - 5 * zz, 3 - 5 * zz]),
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("scalar", [True, False])
+def test_kernel_with_unlinked_last_satellites(scalar):
+    # links only between satellites 0 and 1 of 4: the link scatter must still cover all 4
+    assert_terms_close, random_case, reference_rhs = _kernel_reference()
+    rng = np.random.default_rng(43)
+    y, masses, _, _, thrust = random_case(rng, 4)
+    links, alpha = np.array([[0, 1]]), np.array([0.015])
+    want, scale = reference_rhs(y, masses, links, alpha, thrust, MU, J2, RE)
+    k = dynamics.EnckeKernel(masses, links, MU, J2, RE, scalar=scalar)
+    assert_terms_close(k.rhs(0.0, y, alpha, thrust), want, scale)
+    # and with no links at all
+    none = np.zeros((0, 2), dtype=int)
+    want, scale = reference_rhs(y, masses, none, np.zeros(0), thrust, MU, J2, RE)
+    k = dynamics.EnckeKernel(masses, none, MU, J2, RE, scalar=scalar)
+    assert_terms_close(k.rhs(0.0, y, np.zeros(0), thrust), want, scale)
+
+
+def test_kernel_keeps_masses_as_float():
+    k = dynamics.EnckeKernel([1000, 100], [[0, 1]], MU, J2, RE)
+    assert k.masses.dtype == np.float64
+    np.testing.assert_array_equal(k.masses, [1000.0, 100.0])
