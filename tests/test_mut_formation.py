@@ -138,3 +138,99 @@ def test_blocked_beam_found_in_any_link(leo):
         mx.solve_equilibrium(m, pos, links, leo)
     assert err.value.field == "links[2]"
     assert str(err.value).startswith("links[2] = [2, 3]: the beam passes within 0 m of satellite 4")
+
+
+# ------------------------------------------------------------------ combine_equilibria
+def _pair(orbit, y=0.0):
+    return mx.chain_equilibrium_from_positions(M, [10.0, -100.0], orbit, y=y)
+
+
+def test_combine_refusals_name_field_and_rule(leo):
+    with pytest.raises(InputError) as err:
+        mx.combine_equilibria([])
+    assert err.value.field == "equilibria"
+    assert str(err.value) == "equilibria is empty: give at least one sub-formation"
+    with pytest.raises(InputError) as err:
+        mx.combine_equilibria([_pair(leo), "pair"])
+    assert err.value.field == "equilibria[1]"
+    assert str(err.value) == "equilibria[1] = 'pair': must be an Equilibrium"
+    high = mx.Orbit(radius=7000e3)
+    with pytest.raises(InputError) as err:
+        mx.combine_equilibria([_pair(leo), _pair(high, y=50.0)])
+    assert err.value.field == "equilibria[1]"
+    assert str(err.value) == ("equilibria[1] has orbit radius 7000000.0 m, equilibria[0] has "
+                              "6800000.0 m: they must share one orbit")
+
+
+def test_combine_a_single_equilibrium(leo):
+    eq = mx.combine_equilibria([_pair(leo, y=3.0)])
+    assert eq.orbit == leo
+    np.testing.assert_array_equal(eq.positions, [[0, 3.0, 10.0], [0, 3.0, -100.0]])
+    np.testing.assert_array_equal(eq.links, [[0, 1]])
+
+
+def test_combine_offsets_links_and_keeps_forces(leo):
+    a = _pair(leo, y=0.0)
+    b = mx.chain_equilibrium([200.0, 200.0, 200.0], [5.0, 5.0], leo, y=30.0)
+    eq = mx.combine_equilibria([a, b])
+    np.testing.assert_array_equal(eq.links, [[0, 1], [2, 3], [3, 4]])
+    # Eq. (10) and (18): 1000 n^2 10, then 200 n^2 5 on both links of the equal chain
+    np.testing.assert_allclose(eq.alpha, [N2 * 1000 * 10, N2 * 200 * 5, N2 * 200 * 5], rtol=1e-12)
+    # unlinked single satellites at z = 0 combine to no links, shape (0, 2)
+    s = mx.solve_equilibrium([5.0], [[0, 0, 0.0]], np.zeros((0, 2), int), leo)
+    t = mx.solve_equilibrium([7.0], [[0, 4.0, 0.0]], np.zeros((0, 2), int), leo)
+    eq = mx.combine_equilibria([s, t])
+    assert eq.links.shape == (0, 2) and eq.nsats == 2
+
+
+@pytest.mark.parametrize("factor, accepted", [(0.5, False), (1.0, False), (2.0, True)])
+def test_combine_along_track_tolerance_both_sides(leo, factor, accepted):
+    # the same along-track location: |y_a - y_b| <= 1e-9 of the largest |coordinate|
+    # (here 100 m, so 1e-7 m), the bound itself included
+    dy = factor * (RTOL * 100.0)
+    a, b = _pair(leo, y=0.0), _pair(leo, y=dy)
+    if accepted:
+        assert mx.combine_equilibria([a, b]).nsats == 4
+    else:
+        with pytest.raises(InputError) as err:
+            mx.combine_equilibria([a, b])
+        assert err.value.field == "equilibria[1]"
+        assert str(err.value).startswith("equilibria[0] and equilibria[1] share the along-track "
+                                         "location y = 0.0 m: only one group can stand")
+
+
+def test_combine_names_the_shared_location(leo):
+    # the first group stands at y = 0 and y = 20 m; the second at 20 m
+    pairs = mx.dispersed_pairs([0.0, 20.0], [10.0, 10.0], [-100.0, -100.0], 1000.0, leo)
+    with pytest.raises(InputError) as err:
+        mx.combine_equilibria([pairs, _pair(leo, y=20.0)])
+    assert str(err.value).startswith("equilibria[0] and equilibria[1] share the along-track "
+                                     "location y = 20.0 m")
+
+
+# ------------------------------------------------------------- solve_equilibrium's branches
+def test_linked_groups_each_need_their_centre_of_mass_on_the_orbit(leo):
+    # two pairs, centres of mass at z = +0.5 m and -0.5 m: the whole formation's is 0
+    # (the Eq. 9 check passes) but neither pair balances on its own
+    pos = [[0, 0, 2.0], [0, 0, -1.0], [0, 10.0, 1.0], [0, 10.0, -2.0]]
+    with pytest.raises(InfeasibleEquilibriumError) as err:
+        mx.solve_equilibrium([1.0] * 4, pos, [[0, 1], [2, 3]], leo)
+    assert err.value.reason == "center_of_mass" and err.value.field == "positions"
+    msg = str(err.value)
+    assert msg.startswith("satellite ") and ": no link forces balance Eq. (3) (residual " in msg
+    assert msg.endswith(" N); check that each linked group has its centre of mass at z = 0")
+    # the residual named is the unbalanced group's net gravity-gradient force, n^2 sum m z
+    k = int(msg.split()[1].rstrip(":"))
+    res = float(msg.split("(residual ")[1].split(" N)")[0])
+    assert abs(res) == pytest.approx(N2 * 1.0 * 1.0, rel=1e-3)     # n^2 (m z) of the group
+    assert k in range(4)
+
+
+def test_unlinked_satellite_off_the_plane_names_its_position(leo):
+    m = [100.0, 50.0, 7.0]
+    pos = [[0, 0, 2.0], [0, 0, -4.0 - 7.0 / 50.0], [0, -8.0, 1.0]]
+    with pytest.raises(InfeasibleEquilibriumError) as err:
+        mx.solve_equilibrium(m, pos, [[0, 1]], leo)
+    assert err.value.reason == "unbalanced" and err.value.field == "positions[2]"
+    assert str(err.value) == ("positions[2] has z = 1 m but no usable link: an unlinked "
+                              "satellite is static only at z = 0")
