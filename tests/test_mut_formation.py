@@ -234,3 +234,33 @@ def test_unlinked_satellite_off_the_plane_names_its_position(leo):
     assert err.value.reason == "unbalanced" and err.value.field == "positions[2]"
     assert str(err.value) == ("positions[2] has z = 1 m but no usable link: an unlinked "
                               "satellite is static only at z = 0")
+
+
+def test_bounds_themselves_are_inside(leo):
+    tol = RTOL * 100.0
+    # x exactly at the tolerance is still x = 0 (the rule is |x| > tol refused)
+    eq = mx.solve_equilibrium(M, [[tol, 0.0, 10.0], [0.0, 0.0, -100.0]], [[0, 1]], leo)
+    assert eq.alpha[0] == pytest.approx(M[0] * N2 * 10.0, rel=1e-9)
+    # ends whose y differ by exactly tol are level: the link is usable and carries Eq. (10)
+    eq = mx.solve_equilibrium(M, [[0.0, 0.0, 10.0], [0.0, tol, -100.0]], [[0, 1]], leo)
+    assert eq.alpha[0] == pytest.approx(M[0] * N2 * 10.0, rel=1e-9)
+    # twice that: an along-track component, the link must carry 0 and the pair falls
+    with pytest.raises(InfeasibleEquilibriumError) as err:
+        mx.solve_equilibrium(M, [[0.0, 0.0, 10.0], [0.0, 2 * tol, -100.0]], [[0, 1]], leo)
+    assert err.value.reason == "along_track_offset" and err.value.field == "links[0]"
+
+
+def test_beam_check_covers_links_beyond_the_first_batch(leo):
+    # The beam test works in batches of 2e6 // N links. With 1001 pairs and a lone
+    # satellite (N = 2003) a batch holds 998 links; the blocked beam is link 1000, in
+    # the second batch.
+    npairs = 1001
+    m = [1000.0, 100.0] * npairs + [1.0]
+    pos = [[0.0, float(y), z] for y in range(npairs) for z in (10.0, -100.0)]
+    pos.append([0.0, float(npairs - 1), 0.0])          # on the last pair's beam, z = 0
+    links = [[2 * k, 2 * k + 1] for k in range(npairs)]
+    with pytest.raises(InfeasibleEquilibriumError) as err:
+        mx.solve_equilibrium(m, pos, links, leo)
+    assert err.value.reason == "beam_blocked" and err.value.field == "links[1000]"
+    assert str(err.value).startswith("links[1000] = [2000, 2001]: the beam passes within 0 m of "
+                                     "satellite 2002")
