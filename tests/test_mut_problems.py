@@ -51,7 +51,7 @@ def _formation(body):
 REFUSALS = [
     # unknown keys, listing the allowed ones in sorted order
     ("colour = 3\n" + PAIR, "colour",
-     "unknown key; allowed here: control, formation, orbit, perturbation, reconfiguration, "
+     "unknown key; allowed here: control, controller, formation, orbit, perturbation, reconfiguration, "
      "source, title"),
     (PAIR.replace("radius = 6800e3", "radius = 6800e3\nheight = 1.0"), "orbit.height",
      "unknown key; allowed here: altitude, radius"),
