@@ -326,3 +326,84 @@ def test_reproduce_reconfiguration_cases(tmp_path):
         assert row["ratio_to_optimum"] == pytest.approx(
             row["propellant_kg_m_s"] / cmp["optimum_kg_m_s"], rel=1e-12)
         assert row["ratio_to_optimum"] > 1.0
+
+
+# ------------------------------------------------------------------ red-team findings
+def test_evidence_of_non_finite_controls_is_infinite_not_a_hang(unperturbed):
+    from momex_opt.ocp import evidence
+    sol = unperturbed
+    alpha = sol.alpha.copy()
+    alpha[3, 0] = np.nan
+    ev = evidence.evaluate(sol.problem, sol.hill, alpha, sol.thrust)
+    assert ev["nonfinite"] == "alpha"
+    assert evidence.within(sol.problem, ev["violations"])     # every check fails
+    viol = dict(sol.violations, terminal_position_m=float("nan"))
+    assert evidence.within(sol.problem, viol) == ["terminal_position_m"]   # NaN fails
+
+
+def test_collapsed_link_is_a_violation_not_a_hang(pair):
+    """Linked satellites on top of each other at a node: the beam has no direction."""
+    from momex_opt.ocp import evidence
+    p = _problem(pair, min_distance=None, intervals=4)
+    hill = np.zeros((5, 2, 6))
+    hill[:, :, :3] = p.start.positions
+    hill[2, 1, :3] = hill[2, 0, :3]                              # node 2: zero-length beam
+    alpha = np.tile(p.target.alpha, (4, 1))
+    ev = evidence.evaluate(p, hill, alpha, np.zeros((4, 2, 3)))
+    assert ev["violations"]["link_length_m"] > 0
+    assert evidence.within(p, ev["violations"])
+
+
+def test_distance_between_samples_is_bounded_not_sampled(pair):
+    """A straight pass at 2 m/s whose closest approach falls between two samples."""
+    from momex_opt.ocp.evidence import _pair_lower
+    h = 1.0
+    t = np.arange(0.0, 4.0 + h, h)                 # samples at 0..4 s, pass at t = 2.5 s
+    pos = np.zeros((t.size, 2, 3))
+    pos[:, 1, 1] = 2.0 * (t - 2.5)                 # y through the other satellite's x = 0.9
+    pos[:, 1, 0] = 0.9
+    true_min = 0.9
+    sampled = np.linalg.norm(pos[:, 1] - pos[:, 0], axis=1).min()
+    assert sampled > 1.3 * true_min                # sampling alone misses the pass
+    lower = _pair_lower(pos, (np.array([0]), np.array([1])), 0.0, h)
+    assert lower == pytest.approx(true_min, abs=1e-12)    # the chord finds it exactly
+    assert _pair_lower(pos, (np.array([0]), np.array([1])), 1e-3, h) < true_min
+
+
+def test_satellites_on_top_of_each_other_at_the_start(pair):
+    orb, s, t = pair
+    dev = np.zeros((2, 6))
+    dev[0, 2] = -110.0
+    with pytest.raises(InputError, match="on top of each other") as e:
+        ReconfigurationProblem(s, t, orb.period, initial_deviation=dev)
+    assert e.value.field == "initial_deviation"
+
+
+@pytest.mark.parametrize("duration,intervals,field", [(5e-324, 200, "duration"),
+                                                      (60 * 5553.0, 200, "duration"),
+                                                      (2 * 5553.0, 1, "intervals")])
+def test_durations_the_transcription_cannot_hold(pair, duration, intervals, field):
+    orb, s, t = pair
+    with pytest.raises(InputError) as e:
+        p = ReconfigurationProblem(s, t, duration, intervals=intervals)
+        solve_reconfiguration(p)
+    assert e.value.field == field
+
+
+def test_tolerance_of_a_tiny_bound_is_relative_to_it(pair):
+    from momex_opt.ocp.evidence import tolerances
+    p = _problem(pair, thrust_max=1e-12)
+    assert tolerances(p)["thrust_max_m_s2"] <= 1e-6 * 1e-12
+
+
+@pytest.mark.parametrize("bad", ["abc", 5, [("max_iter", 3)]])
+def test_solver_options_must_be_a_mapping(pair, bad):
+    with pytest.raises(InputError) as e:
+        solve_reconfiguration(_problem(pair), solver_options=bad)
+    assert e.value.field == "solver_options"
+
+
+def test_progress_must_be_callable(pair):
+    with pytest.raises(InputError) as e:
+        solve_reconfiguration(_problem(pair), progress=5)
+    assert e.value.field == "progress"

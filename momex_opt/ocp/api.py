@@ -202,6 +202,8 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
     if not isinstance(check, bool):
         raise InputError(f"check = {check!r}: must be True or False", field="check")
     options = ScpOptions.from_dict(solver_options)
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress = {progress!r}: must be callable or None", field="progress")
     t0 = time.perf_counter()
     sc = Scaling.of(problem)
     history, iters = [], 0
@@ -209,6 +211,9 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         warm_start = "straight" if problem.dynamics == "frozen" else "frozen"
     if isinstance(warm_start, ReconfigurationSolution):
         X0, U0 = _from_solution(warm_start, problem, sc)
+        if not (np.all(np.isfinite(X0)) and np.all(np.isfinite(U0))):
+            raise InputError("warm_start has non-finite states or controls",
+                             field="warm_start")
     elif warm_start == "frozen" and problem.dynamics != "frozen":
         frozen = dataclasses.replace(problem, dynamics="frozen")
         trf = _Transcription(frozen, sc, options)
@@ -261,15 +266,15 @@ def _binding(problem, tr, res, message):
     U = res.U
     L = tr.L
     names = []
-    if tr.amax is not None and L and (U[:, :L] >= tr.amax * (1 - 1e-6)).any():
+    if tr.amax is not None and L and (U[:, :L] >= tr.amax * (1 - 1e-3)).any():
         names.append("alpha_max")
     if tr.tmax is not None:
         thr = U[:, L:].reshape(tr.K, tr.N, 3)
         mag = np.abs(thr) if tr.axis else np.linalg.norm(thr, axis=2)
-        if (mag >= tr.tmax * (1 - 1e-6)).any():
+        if (mag >= tr.tmax * (1 - 1e-3)).any():
             names.append("thrust_max")
     if tr.rate is not None and L and tr.K > 1:
-        if (np.abs(np.diff(U[:, :L], axis=0)) >= tr.rate * (1 - 1e-6)).any():
+        if (np.abs(np.diff(U[:, :L], axis=0)) >= tr.rate * (1 - 1e-3)).any():
             names.append("alpha_rate_max")
     if problem.min_distance is not None or problem.beam_clearance is not None:
         tot, _ = tr.path_violations(res.X, U)

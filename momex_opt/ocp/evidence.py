@@ -11,8 +11,15 @@ piecewise-constant controls, :func:`evaluate` integrates each interval with scip
   target);
 * ``alpha_negative_N``, ``alpha_max_N``, ``alpha_final_N`` (last interval vs
   ``target.alpha``), ``alpha_rate_N_s``, ``thrust_max_m_s2``;
-* ``min_distance_m``, ``beam_clearance_m``: the worst shortfall over
-  ``samples_per_interval`` points of every interval (dense output), not only nodes;
+* ``min_distance_m``, ``beam_clearance_m``: the worst shortfall of a *lower bound* of
+  the distance over every interval, from ``samples_per_interval`` points (dense
+  output): between two samples a relative position stays within
+  ``2.2 a_max h^2 / 8`` of its chord (a_max the largest sampled acceleration), so the
+  chord's distance (pairs) or a separating plane's margin (beams) minus that bounds the
+  true distance from below, and a pass between samples is caught;
+* ``link_length_m``: linked satellites closer than ``LINK_LENGTH_MIN`` times the
+  length scale (a beam of zero length has no direction: the model is singular there);
+* a non-finite input or right-hand side makes every check infinite (never a hang);
 
 and the objective, delta-v and propellant from the controls. A solution is accepted
 only if every violation is within :func:`tolerances`.
@@ -22,7 +29,6 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .models import Scaling, rhs_numpy
-from .problem import _pair_distances, beam_distances
 
 #: Relative tolerance of the evidence checks, in the problem's units (length scale,
 #: speed scale, force scale, see :class:`~momex_opt.ocp.models.Scaling`).
@@ -30,28 +36,111 @@ RELATIVE_TOLERANCE = 1e-6
 
 
 def tolerances(problem):
-    """Largest accepted violation of each check, SI units (dict like ``violations``)."""
+    """Largest accepted violation of each check, SI units (dict like ``violations``).
+
+    Relative to the problem's scales, and for a bound also relative to the bound itself
+    (``thrust_max``, ``alpha_max``, ``alpha_rate_max``: the smaller of the two), so a
+    tiny bound is not drowned by a tolerance larger than it.
+    """
     sc = Scaling.of(problem)
     r = RELATIVE_TOLERANCE
-    return {"dynamics_position_m": r * sc.ell, "dynamics_velocity_m_s": r * sc.speed,
+    low = lambda t, bound: t if bound is None else min(t, r * float(np.min(bound)))
+    out = {"dynamics_position_m": r * sc.ell, "dynamics_velocity_m_s": r * sc.speed,
             "initial_position_m": r * sc.ell, "initial_velocity_m_s": r * sc.speed,
             "terminal_position_m": r * sc.ell, "terminal_velocity_m_s": r * sc.speed,
             "alpha_negative_N": r * sc.force, "alpha_max_N": r * sc.force,
             "alpha_final_N": r * sc.force, "alpha_rate_N_s": r * sc.force * sc.n,
             "thrust_max_m_s2": r * sc.accel, "min_distance_m": r * sc.ell,
-            "beam_clearance_m": r * sc.ell}
+            "beam_clearance_m": r * sc.ell, "link_length_m": r * sc.ell}
+    out["thrust_max_m_s2"] = low(out["thrust_max_m_s2"], problem.thrust_max)
+    out["alpha_max_N"] = low(out["alpha_max_N"], problem.alpha_max)
+    out["alpha_rate_N_s"] = low(out["alpha_rate_N_s"], problem.alpha_rate_max)
+    return out
+
+#: Shortest link the evidence accepts, in units of the length scale: at zero length a
+#: beam has no direction (the model is singular), so a trajectory through it is refused.
+LINK_LENGTH_MIN = 1e-3
+
+
+class _NonFinite(Exception):
+    pass
 
 
 def integrate_interval(g, y0, dt, alpha, thrust, samples, rtol=1e-12):
-    """Integrate one held interval with scipy; returns (end state, sampled positions)."""
+    """Integrate one held interval with scipy; returns (end state, sampled states).
+
+    Raises ``_NonFinite`` if the right-hand side is not finite (a collapsed link) or the
+    integration fails, so that the caller reports it instead of looping.
+    """
     scale = max(float(np.abs(y0).max(initial=0.0)), 1e-9)
-    sol = solve_ivp(lambda t, y: g(t, y, alpha, thrust), (0.0, dt), y0, method="DOP853",
-                    rtol=rtol, atol=1e-13 * scale, dense_output=samples > 0)
+
+    def rhs(t, y):
+        with np.errstate(all="ignore"):
+            out = g(t, y, alpha, thrust)
+        if not np.all(np.isfinite(out)):
+            raise _NonFinite("non-finite right-hand side")
+        return out
+
+    sol = solve_ivp(rhs, (0.0, dt), y0, method="DOP853", rtol=rtol, atol=1e-13 * scale,
+                    dense_output=samples > 0)
+    if not sol.success:
+        raise _NonFinite(sol.message)
     pts = None
     if samples > 0:
         ts = np.linspace(0.0, dt, samples + 1)
-        pts = sol.sol(ts).T.reshape(samples + 1, -1, 6)[:, :, :3]
+        pts = sol.sol(ts).T.reshape(samples + 1, -1, 6)
     return sol.y[:, -1], pts
+
+
+def _curvature(amax, h):
+    """How far a relative position (relative acceleration <= 2 amax, +10 %) can leave the
+    chord between two samples h apart: 2.2 amax h^2 / 8 (linear-interpolation error)."""
+    return 2.2 * amax * h * h / 8.0
+
+
+def _pair_lower(pos, pairs, amax, h):
+    """Lower bound of each pair's distance over the sampled span, m (min over pairs).
+
+    Between consecutive samples r_i - r_j stays within :func:`_curvature` of its chord,
+    so the chord's distance from 0 minus that bounds the true distance from below.
+    """
+    i, j = pairs
+    p = pos[:, i] - pos[:, j]
+    p0, d = p[:-1], p[1:] - p[:-1]
+    s = np.clip(-np.sum(p0 * d, axis=2) / np.maximum(np.sum(d * d, axis=2), 1e-300), 0, 1)
+    chord = np.linalg.norm(p0 + s[..., None] * d, axis=2)
+    return float(chord.min()) - _curvature(amax, h)
+
+
+def _beam_lower(pos, links, amax, h):
+    """Lower bound of every satellite's distance from the other links' beams, m.
+
+    For two consecutive samples: a plane with the normal of the nearer sample; the
+    satellite's distance from the beam is at least the smallest of e.(s - a), e.(s - b)
+    at both samples (the beam lies between a and b), each a function whose values
+    between samples stay within :func:`_curvature` of the chord.
+    """
+    N, L = pos.shape[1], links.shape[0]
+    kk, ll = np.meshgrid(np.arange(N), np.arange(L), indexing="ij")
+    kk, ll = kk.ravel(), ll.ravel()
+    keep = (links[ll, 0] != kk) & (links[ll, 1] != kk)
+    kk, ll = kk[keep], ll[keep]
+    if not kk.size:
+        return np.inf
+    a, b = pos[:, links[ll, 0]], pos[:, links[ll, 1]]
+    ab = b - a
+    t = np.clip(np.sum((pos[:, kk] - a) * ab, axis=2) / np.sum(ab * ab, axis=2), 0, 1)
+    r = pos[:, kk] - (a + t[..., None] * ab)
+    dist = np.linalg.norm(r, axis=2)
+    pick = dist[1:] < dist[:-1]
+    e = np.where(pick[..., None], r[1:], r[:-1])
+    e = e / np.maximum(np.linalg.norm(e, axis=2), 1e-300)[..., None]
+    m = np.full(e.shape[:2], np.inf)
+    for n in (0, 1):
+        sl = slice(n, n + e.shape[0])
+        for end in (a, b):
+            m = np.minimum(m, np.sum(e * (pos[sl, kk] - end[sl]), axis=2))
+    return float(m.min()) - _curvature(amax, h)
 
 
 def thrust_norms(problem, thrust):
@@ -85,6 +174,14 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
         without the nodes: the drift of unstable dynamics, for information).
     """
     K, N = problem.intervals, problem.nsats
+    bad = {"hill": hill, "alpha": alpha, "thrust": thrust}
+    for name, arr in bad.items():
+        if not np.all(np.isfinite(arr)):
+            viol = {k: float("inf") for k in tolerances(problem)}
+            return {"violations": viol, "delta_v": np.full(N, np.nan), "propellant": np.nan,
+                    "objective": np.nan, "min_pair_distance_m": None,
+                    "min_beam_distance_m": None, "open_loop_terminal_position_m": np.inf,
+                    "nonfinite": name}
     g = rhs_numpy(problem)
     dt = problem.dt
     links = np.asarray(problem.start.links)
@@ -92,22 +189,37 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
     worst_pos = worst_vel = 0.0
     dmin = np.inf
     bmin = np.inf
+    lmin = np.inf
+    h = dt / samples_per_interval
     y = problem.initial_state().ravel()
+    open_loop_ok = True
     for k in range(K):
-        end, pts = integrate_interval(g, hill[k].ravel(), dt, alpha[k], thrust[k],
-                                      samples_per_interval)
+        try:
+            end, pts = integrate_interval(g, hill[k].ravel(), dt, alpha[k], thrust[k],
+                                          samples_per_interval)
+        except _NonFinite:
+            worst_pos = worst_vel = float("inf")
+            lmin = 0.0
+            continue
         d = end.reshape(N, 6) - hill[k + 1]
         worst_pos = max(worst_pos, float(np.abs(d[:, :3]).max()))
         worst_vel = max(worst_vel, float(np.abs(d[:, 3:]).max()))
-        if problem.min_distance is not None and N > 1:
-            for p in pts:
-                dmin = min(dmin, float(_pair_distances(p)[0].min()))
+        pos = pts[:, :, :3]
+        acc = np.array([g(0.0, y_, alpha[k], thrust[k]).reshape(N, 6)[:, 3:]
+                        for y_ in pts.reshape(pts.shape[0], -1)])
+        amax = float(np.linalg.norm(acc, axis=2).max())       # relative <= 2 amax
+        if N > 1:
+            if problem.min_distance is not None:
+                dmin = min(dmin, _pair_lower(pos, np.triu_indices(N, 1), amax, h))
+            if len(links):
+                lmin = min(lmin, _pair_lower(pos, (links[:, 0], links[:, 1]), amax, h))
         if problem.beam_clearance is not None and len(links):
-            for p in pts:
-                bd = beam_distances(p, links)[0]
-                if bd.size:
-                    bmin = min(bmin, float(bd.min()))
-        y, _ = integrate_interval(g, y, dt, alpha[k], thrust[k], 0)
+            bmin = min(bmin, _beam_lower(pos, links, amax, h))
+        if open_loop_ok:
+            try:
+                y, _ = integrate_interval(g, y, dt, alpha[k], thrust[k], 0)
+            except _NonFinite:
+                open_loop_ok = False
     viol["dynamics_position_m"] = worst_pos
     viol["dynamics_velocity_m_s"] = worst_vel
     x0, xf = problem.initial_state(), problem.final_state()
@@ -130,6 +242,9 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
         viol["min_distance_m"] = max(0.0, problem.min_distance - dmin)
     if problem.beam_clearance is not None and np.isfinite(bmin):
         viol["beam_clearance_m"] = max(0.0, problem.beam_clearance - bmin)
+    sc = Scaling.of(problem)
+    if np.isfinite(lmin) or lmin == 0.0:
+        viol["link_length_m"] = max(0.0, LINK_LENGTH_MIN * sc.ell - lmin)
     norms = thrust_norms(problem, thrust)
     delta_v = norms.sum(axis=0) * dt
     w = problem.propellant_weights()
@@ -142,10 +257,10 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
             "min_pair_distance_m": None if not np.isfinite(dmin) else dmin,
             "min_beam_distance_m": None if not np.isfinite(bmin) else bmin,
             "open_loop_terminal_position_m": float(np.abs(
-                y.reshape(N, 6)[:, :3] - xf[:, :3]).max())}
+                y.reshape(N, 6)[:, :3] - xf[:, :3]).max()) if open_loop_ok else float("inf")}
 
 
 def within(problem, violations):
     """Names of the checks whose violation exceeds its tolerance (empty: all hold)."""
     tol = tolerances(problem)
-    return [k for k, v in violations.items() if v > tol[k]]
+    return [k for k, v in violations.items() if not v <= tol[k]]     # NaN fails too

@@ -19,7 +19,7 @@ import numpy as np
 
 from .._validate import _short, real_array, real_scalar
 from ..exceptions import DimensionError, InputError
-from ..formation import Equilibrium
+from ..formation import Equilibrium, check_hill_extent
 
 #: Transcriptions of the dynamics (see :mod:`momex_opt.ocp.models`).
 DYNAMICS = ("hill", "nonlinear", "frozen")
@@ -29,6 +29,8 @@ THRUST_NORMS = ("axis", "l2")
 OBJECTIVES = ("propellant", "delta_v")
 #: Largest number of intervals accepted (memory of the sparse subproblems).
 MAX_INTERVALS = 20_000
+#: Longest manoeuvre accepted, orbits of the reference.
+MAX_DURATION_ORBITS = 50
 #: Standard gravity for the specific impulse, m/s^2.
 G0 = 9.80665
 
@@ -174,6 +176,14 @@ class ReconfigurationProblem:
             raise InputError(f"intervals = {self.intervals}: must be between 1 and "
                              f"{MAX_INTERVALS}", field="intervals")
         N, L = s.nsats, s.nlinks
+        if not duration * s.n >= 1e-9 * self.intervals:
+            raise InputError(f"duration = {duration:g} s: too short for {self.intervals} "
+                             f"intervals (each must be at least 1e-9 / n = {1e-9 / s.n:.3g} s)",
+                             field="duration")
+        if duration > MAX_DURATION_ORBITS * s.orbit.period:
+            raise InputError(f"duration = {duration:g} s is more than {MAX_DURATION_ORBITS} "
+                             f"orbits: the in-plane motion is unstable and a longer manoeuvre "
+                             f"is not a reconfiguration", field="duration")
         dev = (np.zeros((N, 6)) if self.initial_deviation is None else
                real_array("initial_deviation", self.initial_deviation, shape=(N, 6)))
         if self.thrust_norm not in THRUST_NORMS:
@@ -201,6 +211,14 @@ class ReconfigurationProblem:
         clear = (None if self.beam_clearance is None else
                  real_scalar("beam_clearance", self.beam_clearance, positive=True))
         p0 = s.positions + dev[:, :3]
+        check_hill_extent(p0, s.orbit, field="initial_deviation")
+        if N > 1:
+            d, i, j = _pair_distances(p0)
+            if d.min() <= 1e-6 * s.length_scale:
+                k = int(d.argmin())
+                raise InputError(f"initial_deviation puts satellites {i[k]} and {j[k]} "
+                                 f"{d[k]:.3g} m apart: they start on top of each other",
+                                 field="initial_deviation")
         if dmin is not None and N > 1:
             for name, pos in (("start", p0), ("target", t.positions)):
                 d, i, j = _pair_distances(pos)

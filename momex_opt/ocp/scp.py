@@ -52,6 +52,8 @@ from .models import Scaling, interval_function, rhs_function, substeps_for
 #: Subproblem solvers: HiGHS through scipy (LPs) and Clarabel (LPs and SOCPs).
 SUBSOLVERS = ("highs", "clarabel", "highs-simplex")
 _HIGHS_METHOD = "highs-ipm"
+#: Largest number of RK4 substeps per interval chosen automatically (memory, time).
+MAX_SUBSTEPS = 200
 #: Trust radius of the final optimality check (nondimensional: 0.1 % of the length scale).
 CERTIFICATE_RADIUS = 1e-3
 _HIGHS_OPTIONS = {"presolve": True}
@@ -96,6 +98,10 @@ class ScpOptions:
     @classmethod
     def from_dict(cls, opts):
         from ..exceptions import InputError
+        from collections.abc import Mapping
+        if opts is not None and not isinstance(opts, Mapping):
+            raise InputError(f"solver_options = {opts!r}: must be a dict of ScpOptions fields "
+                             f"or None", field="solver_options")
         opts = dict(opts or {})
         known = set(cls.__dataclass_fields__)
         bad = sorted(set(opts) - known)
@@ -161,6 +167,13 @@ class _Transcription:
         self.ns = 3 * self.N if self.axis else self.N
         self.dtau = problem.dt * scaling.n
         self.M = options.substeps or substeps_for(problem, scaling)
+        if self.M > MAX_SUBSTEPS:
+            from ..exceptions import InputError
+            need = int(np.ceil(problem.intervals * self.M / MAX_SUBSTEPS))
+            raise InputError(f"intervals = {problem.intervals}: each interval of {problem.dt:.4g} s "
+                             f"would need {self.M} Runge-Kutta substeps (more than "
+                             f"{MAX_SUBSTEPS}); use at least {need} intervals",
+                             field="intervals")
         f = rhs_function(problem, scaling)
         F = interval_function(f, self.dtau, self.M)
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
@@ -286,7 +299,8 @@ class _Transcription:
     # interval a relative position p(t) stays within h^2/8 max|p''| of the chord
     # between its node values (linear-interpolation error of a C^2 function), so
     #   pairs: the chord [p_k, p_k+1] of r_i - r_j stays >= d + delta_k from 0;
-    #   beams: the satellite stays >= c + delta_k from the beam at both nodes,
+    #   beams: one plane per interval separates the satellite from both beam ends
+    #   at both nodes by c + delta_k (see _beam_planes),
     # with delta_k = 2 h^2/8 max|relative acceleration| at the two nodes of the
     # iterate (factor 2 for the change of the accelerations within a step). The
     # evidence then checks the true trajectory at 16 points per interval.
@@ -336,11 +350,35 @@ class _Transcription:
             total += v.sum()
             worst = max(worst, float(v.max(initial=0.0)))
         if db is not None:
-            _, dist = self._beam_geometry(P)
-            v = np.maximum(0.0, self.clear + db - np.minimum(dist[:-1], dist[1:]))
+            _, margin = self._beam_planes(P)
+            v = np.maximum(0.0, self.clear + db - margin)
             total += v.sum()
             worst = max(worst, float(v.max(initial=0.0)))
         return total, worst
+
+    def _beam_planes(self, P):
+        """One separating plane per (interval, satellite, beam): normal and margin (K, Pb).
+
+        The normal e is that of the node (k or k+1) where the satellite is nearer the
+        beam; the margin is the smallest of e . (s_n - a_n), e . (s_n - b_n) over both
+        nodes. Each of these is a linear function of time up to h^2/8 of its second
+        derivative, so margin >= c + delta keeps the satellite at least c from the beam
+        over the whole interval (the beam's points lie between a and b, all behind the
+        plane), not only at the nodes.
+        """
+        r, dist = self._beam_geometry(P)
+        pick = dist[1:] < dist[:-1]                        # (K, Pb): node k+1 nearer
+        rr = np.where(pick[..., None], r[1:], r[:-1])
+        dd = np.where(pick, dist[1:], dist[:-1])
+        e = rr / np.maximum(dd, 1e-300)[..., None]
+        sat = P[:, self.bk]
+        a, b = P[:, self.links[self.bl, 0]], P[:, self.links[self.bl, 1]]
+        m = np.full(e.shape[:2], np.inf)
+        for n in (0, 1):
+            sl = slice(n, n + e.shape[0])
+            for end in (a, b):
+                m = np.minimum(m, np.sum(e * (sat[sl] - end[sl]), axis=2))
+        return e, m
 
     def merit(self, X, U, lam):
         """Exact-penalty merit ``J + lam (sum |defect|_eps + sum violations)``.
@@ -395,14 +433,13 @@ class _Transcription:
                     add([(n, i, e), (n, j, -e)], lim, nslack)
                 nslack += 1
         if db is not None:
-            r, dist = self._beam_geometry(P)
-            near = np.minimum(dist[:-1], dist[1:])
-            for k, m in np.argwhere(near < 2 * self.clear + 2 * radius + db):
+            planes, margin = self._beam_planes(P)
+            for k, m in np.argwhere(margin < 2 * self.clear + 2 * radius + db):
                 sat = self.bk[m]
                 ia, ib = self.links[self.bl[m]]
                 lim = self.clear + db[k, m]
+                e = planes[k, m]
                 for n in (k, k + 1):
-                    e = r[n, m] / max(dist[n, m], 1e-300)
                     add([(n, sat, e), (n, ia, -e)], lim, nslack)
                     add([(n, sat, e), (n, ib, -e)], lim, nslack)
                 nslack += 1
