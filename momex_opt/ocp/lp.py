@@ -25,8 +25,9 @@ part of this program.
 Solver scaling
 --------------
 The variables are scaled by an explicit, invertible map before cvxpy sees them:
-lengths by ``ell`` (the formation's length scale), time by ``1/n``, accelerations by
-``ell n^2``, forces by ``m_ref ell n^2``; SI values in, SI values out.
+lengths by ``ell`` (the formation's length scale), time by ``1/n``, forces by
+``m_ref ell n^2``, thrust accelerations by ``ell / duration^2`` (at most ``ell n^2``);
+SI values in, SI values out.
 """
 
 import time
@@ -41,14 +42,17 @@ from ..status import SolveStatus, from_solver
 
 #: Solvers accepted by :func:`frozen_lp` (cvxpy names).
 SOLVERS = ("HIGHS", "CLARABEL")
-#: Default solver tolerances. The scaled objective is small (~1e-2 for the Eq. (45)
-#: pair: the exchange force does most of the work), so the solvers' default 1e-8
-#: absolute gaps and feasibilities leave ~1e-6 of it undetermined (Clarabel was 1.3e-6
-#: above the optimum); with these, HiGHS and Clarabel agree to ~4e-9 (tests/test_ocp_lp.py).
+#: Default solver settings. HiGHS drops matrix entries below ``small_matrix_value``
+#: (default 1e-9) as zeros: entries of the discretized map that small exist (slow
+#: couplings over short intervals), and with them dropped HiGHS solved another program,
+#: 1.4e-7 (relative) above Clarabel's optimum on the five-craft chain; at 1e-12 the two
+#: agree to 1.2e-10. Its interior-point method is 7x faster here than the simplex that
+#: cvxpy would pick. Clarabel at 1e-9 (at 1e-10 the "l2" cone program ends optimal_inaccurate).
 SOLVER_DEFAULTS = {
-    "HIGHS": {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10,
+    "HIGHS": {"highs_options": {"solver": "ipm"}, "small_matrix_value": 1e-12,
+              "primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10,
               "ipm_optimality_tolerance": 1e-12},
-    "CLARABEL": {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12},
+    "CLARABEL": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9},
 }
 
 
@@ -103,6 +107,15 @@ def _units(problem):
     ell = max(problem.start.length_scale, problem.target.length_scale,
               float(np.abs(problem.initial_deviation[:, :3]).max(initial=0.0)), 1e-3)
     return ell, problem.n, float(np.max(problem.start.masses))
+
+
+def _thrust_unit(problem, ell, n):
+    """Thrust unit: ``ell / duration^2`` (what moves the formation by ``ell`` in the
+    manoeuvre time), at most ``ell n^2``. Thrust is small next to ``ell n^2`` in slow
+    manoeuvres: in ``ell n^2`` the scaled objective of a one-orbit case is ~1e-2, and
+    absolute solver tolerances of 1e-8 leave 1e-6 of it undetermined."""
+    tau = n * problem.duration
+    return ell * n * n / max(1.0, tau * tau)
 
 
 def frozen_model(problem):
@@ -238,7 +251,8 @@ def frozen_lp(problem, solver="HIGHS", exact_zoh=True, ignore_distance=False, ch
     K, N, L = problem.intervals, problem.nsats, problem.nlinks
     dt = problem.dt
     ell, n, m_ref = _units(problem)
-    speed, accel, force = ell * n, ell * n * n, m_ref * ell * n * n
+    speed, force = ell * n, m_ref * ell * n * n
+    accel = _thrust_unit(problem, ell, n)
     A, B, c = frozen_model(problem)
     Ad, Bd, cd = discretize(A, B, c, dt) if exact_zoh else _euler_zoh(A, B, c, dt)
     # explicit scaling: x = Dx xs, u = Du us
