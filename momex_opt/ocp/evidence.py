@@ -18,7 +18,8 @@ piecewise-constant controls, :func:`evaluate` integrates each interval with scip
   chord's distance (pairs) or a separating plane's margin (beams) minus that bounds the
   true distance from below, and a pass between samples is caught;
 * ``link_length_m``: linked satellites closer than ``LINK_LENGTH_MIN`` times the
-  length scale (a beam of zero length has no direction: the model is singular there);
+  length scale (a beam of zero length has no direction: the model is singular there;
+  not checked for ``"frozen"``, whose directions are fixed);
 * a non-finite input or right-hand side makes every check infinite (never a hang);
 
 and the objective, delta-v and propellant from the controls. A solution is accepted
@@ -211,7 +212,7 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
         if N > 1:
             if problem.min_distance is not None:
                 dmin = min(dmin, _pair_lower(pos, np.triu_indices(N, 1), amax, h))
-            if len(links):
+            if len(links) and problem.dynamics != "frozen":   # frozen: fixed directions
                 lmin = min(lmin, _pair_lower(pos, (links[:, 0], links[:, 1]), amax, h))
         if problem.beam_clearance is not None and len(links):
             bmin = min(bmin, _beam_lower(pos, links, amax, h))
