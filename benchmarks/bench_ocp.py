@@ -33,8 +33,11 @@ Every row's objective and violations are recomputed by
 interval by interval); ``viol/tol`` is the worst ratio of violation to tolerance (<= 1
 is feasible). ``status`` is the one vocabulary of :mod:`momex_opt.status`.
 
-``MOMEX_BENCH_OCP=quick`` runs only the pair at 100 and 200 intervals (a couple of
-minutes). Run: ``python -m benchmarks.run ocp``.
+``MOMEX_BENCH_OCP=quick`` runs only the pair at 100 and 200 intervals (~3 minutes with
+``MOMEX_BENCH_ROCKIT_LIMIT_S=60``). Run: ``python -m benchmarks.run ocp``. Rows are
+printed as they come: the one full run tried on the shared 2-core machine was killed
+by the OOM killer at 24 GB resident before its table (which row is not known; the
+400-interval rockit transcription with its exact Hessian is the likely one).
 """
 
 import dataclasses
@@ -193,13 +196,26 @@ def _have_rockit():
 
 
 # ------------------------------------------------------------------ rows
-def rows():
+class _Rows(list):
+    """A list that reports each row as it comes (a long run killed midway keeps them)."""
+
+    def __init__(self, progress):
+        super().__init__()
+        self.progress = progress
+
+    def append(self, row):
+        super().append(row)
+        if self.progress is not None:
+            self.progress(row)
+
+
+def rows(progress=None):
     limit = float(os.environ.get("MOMEX_BENCH_ROCKIT_LIMIT_S", "120"))
     have_rockit = _have_rockit()
     # untimed warm-up: imports, CasADi code paths, cvxpy
     solve_reconfiguration(pair_case(10))
     frozen_lp(pair_case(10), ignore_distance=True)
-    out = []
+    out = _Rows(progress)
     for name, problem in cases():
         K = problem.intervals
         sol = solve_reconfiguration(problem)
@@ -236,8 +252,10 @@ def rows():
                         solve_s=round(rk["solve_time"], 2),
                         **{"viol/tol": _fmt(rw, ".2g"),
                            "rockit/scp time": f"{rk['solve_time'] / scp_time:.2f}",
-                           "note": f"IPOPT {rk['raw']} (IPOPT {rk['ipopt_time']:.1f} s)"}))
-    return out
+                           "note": f"IPOPT {rk['raw']}"
+                                   + (" (time-capped: ratio is a lower bound)"
+                                      if rk["status"] is SolveStatus.TIME_LIMIT else "")}))
+    return list(out)
 
 
 def goals(table):
@@ -262,7 +280,7 @@ def goals(table):
 
 def main():
     from benchmarks.run import format_table
-    table = rows()
+    table = rows(progress=lambda r: print("row:", {k: r.get(k) for k in COLUMNS}, flush=True))
     print(format_table(table, COLUMNS))
     print()
     for line in goals(table):
