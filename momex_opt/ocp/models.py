@@ -189,8 +189,9 @@ def substeps_for(problem, scaling, target=5e-3):
     """Runge-Kutta substeps per interval: the step (in units of 1/n) at most ``target``.
 
     A classical RK4 step of length h has a local error ~ h^5/120 on dynamics of unit
-    frequency, so h = 5e-3 keeps the transcription error near 1e-13 of the state per
-    interval (the interval defects recomputed with scipy in the evidence show it).
+    frequency; h = 5e-3 keeps the transcription error of an interval near 1e-10 of the
+    state (measured 7.4e-11 at random states, tests/test_ocp_models.py; the interval
+    defects recomputed with scipy in the evidence show it for each solution).
     """
     h = problem.dt * scaling.n
     return max(1, int(math.ceil(h / target)))

@@ -56,7 +56,7 @@ _HIGHS_METHOD = "highs-ipm"
 MAX_SUBSTEPS = 200
 #: Trust radius of the final optimality check (nondimensional: 0.1 % of the length scale).
 CERTIFICATE_RADIUS = 1e-3
-_HIGHS_OPTIONS = {"presolve": True}
+_HIGHS_OPTIONS = {"presolve": True, "small_matrix_value": 1e-12}   # default 1e-9 drops real entries
 
 
 @dataclass
