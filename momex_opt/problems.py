@@ -344,20 +344,7 @@ def load_problem(path):
         formation with no equilibrium (message from the equilibrium solver).
     """
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ProblemFileError(f"{path}: no such problem file", field="path") from None
-    except IsADirectoryError:
-        raise ProblemFileError(f"{path}: a folder, not a problem file (.toml)",
-                               field="path") from None
-    except UnicodeDecodeError as e:
-        raise ProblemFileError(f"{path}: not UTF-8 text (byte {e.start}): problem files are "
-                               f"UTF-8 TOML", field="path") from None
-    except OSError as e:
-        raise ProblemFileError(f"{path}: cannot be read ({e.strerror})", field="path") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ProblemFileError(f"{path}: not valid TOML: {e}", field="path") from None
+    raw = _read_toml(path)
     top = _check_keys(path, "", raw, TOP_FIELDS)
     o = _check_keys(path, "orbit", top["orbit"], ORBIT_FIELDS)
     if ("radius" in o) == ("altitude" in o):

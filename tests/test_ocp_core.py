@@ -407,3 +407,15 @@ def test_progress_must_be_callable(pair):
     with pytest.raises(InputError) as e:
         solve_reconfiguration(_problem(pair), progress=5)
     assert e.value.field == "progress"
+
+
+def test_an_iteration_limit_is_a_status_never_a_solution(pair):
+    """max_iter = 1: the SCP stops before it can converge; nothing is reported solved."""
+    sol = solve_reconfiguration(_problem(pair, initial_deviation=_offset(), intervals=20),
+                                solver_options={"max_iter": 1})
+    assert not sol.success
+    assert sol.status is SolveStatus.MAX_ITER
+    assert "max_iter" in sol.message
+    with pytest.raises(SolveFailed):
+        solve_reconfiguration(_problem(pair, initial_deviation=_offset(), intervals=20),
+                              solver_options={"max_iter": 1}, check=True)
