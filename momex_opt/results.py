@@ -118,3 +118,137 @@ def _clean(obj):
     if isinstance(obj, (np.bool_,)):
         return bool(obj)
     return obj
+
+
+# --- provenance ---------------------------------------------------------------------
+
+MANIFEST_NAME = "manifest.json"
+MANIFEST_FORMAT = "momex_opt.manifest/1"
+
+#: distributions whose versions every manifest records (missing ones are recorded as None)
+MANIFEST_PACKAGES = ("momex_opt", "numpy", "scipy", "control", "casadi", "cvxpy", "clarabel",
+                     "scs", "osqp", "matplotlib", "tqdm", "xarray", "h5netcdf", "pandas",
+                     "dask", "distributed", "pyarrow", "highspy")
+
+
+def versions(packages=MANIFEST_PACKAGES):
+    """``{"python": ..., "platform": ..., name: version or None}`` of the running interpreter."""
+    import importlib.metadata as md
+    import platform
+    import sys
+
+    out = {"python": sys.version.split()[0], "implementation": platform.python_implementation(),
+           "platform": platform.platform()}
+    for name in packages:
+        try:
+            out[name] = md.version(name)
+        except md.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def git_commit(path=None):
+    """``{"commit": sha, "dirty": bool}`` of the git checkout holding ``path`` (default:
+    this package's source), or None outside a checkout or without git."""
+    import subprocess
+
+    where = Path(path) if path is not None else Path(__file__).resolve().parent
+    if where.is_file():
+        where = where.parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True,
+                             text=True, timeout=10)
+        if sha.returncode != 0:
+            return None
+        if path is None:    # an installed copy inside some checkout (a venv) is not its commit
+            tracked = subprocess.run(["git", "ls-files", "--error-unmatch", "__init__.py"],
+                                     cwd=where, capture_output=True, text=True, timeout=10)
+            if tracked.returncode != 0:
+                return None
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
+                            capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {"commit": sha.stdout.strip(), "dirty": bool(st.stdout.strip()) if st.returncode == 0
+            else None}
+
+
+def file_sha256(path):
+    """Hex SHA-256 of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def build_manifest(call, *, problem_files=(), seeds=None, started=None, finished=None,
+                   extra=None):
+    """The provenance record of a run (see :func:`write_manifest`).
+
+    Parameters
+    ----------
+    call : str or sequence of str
+        The exact command line (``sys.argv``) or a Python call written out, e.g.
+        ``"simulate(eq, orbit, 3 * T, j2=True)"``.
+    problem_files : sequence of path-like
+        Input files; each is recorded with its absolute path and SHA-256.
+    seeds : dict or int or None
+        Every random seed the run used (``{"root": 1234}``), None if it used none.
+    started, finished : float, optional
+        ``time.time()`` stamps; ``wall_time_s`` is their difference.
+    extra : dict, optional
+        Further fields (scheduler, worker count, quick-mode skips, ...).
+
+    Returns
+    -------
+    dict
+        ``format, momex_opt, call, git, python, versions, problem_files, seeds,
+        started_utc, finished_utc, wall_time_s`` and ``extra``'s keys.
+    """
+    import sys
+    import time
+
+    if finished is None:
+        finished = time.time()
+    if not isinstance(call, str):
+        call = [str(a) for a in call]
+    ver = versions()
+    files = []
+    for p in problem_files:
+        p = Path(p)
+        files.append({"path": str(p.resolve()), "sha256": file_sha256(p)})
+
+    def utc(stamp):
+        if stamp is None:
+            return None
+        return _dt.datetime.fromtimestamp(stamp, _dt.timezone.utc).isoformat(timespec="seconds")
+
+    out = {
+        "format": MANIFEST_FORMAT,
+        "momex_opt": ver.get("momex_opt"),
+        "call": call,
+        "cwd": os.getcwd(),
+        "executable": sys.executable,
+        "git": git_commit(),
+        "python": ver["python"],
+        "versions": ver,
+        "problem_files": files,
+        "seeds": seeds,
+        "started_utc": utc(started),
+        "finished_utc": utc(finished),
+        "wall_time_s": None if started is None else float(finished - started),
+    }
+    for k, v in (extra or {}).items():
+        if k in out:
+            raise ValueError(f"build_manifest: extra key {k!r} would replace a manifest field")
+        out[k] = v
+    return out
+
+
+def write_manifest(folder, call, **kwargs):
+    """Write :func:`build_manifest` ``(call, **kwargs)`` as ``folder/manifest.json``
+    (a new file, atomically) and return its path."""
+    return write_json(Path(folder) / MANIFEST_NAME, build_manifest(call, **kwargs))

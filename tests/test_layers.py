@@ -18,6 +18,7 @@ PACKAGE = Path(momex_opt.__file__).parent
 #: layer of each top-level module or subpackage, bottom (0) to top (6)
 LAYERS = {
     "constants": 0, "exceptions": 0, "_validate": 0, "results": 0, "status": 0,
+    "progress": 0,
     "orbit": 1, "formation": 1,
     "linear": 2,
     "stability": 3, "certify": 3,
