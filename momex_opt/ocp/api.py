@@ -19,10 +19,10 @@ import numpy as np
 
 from ..exceptions import InputError, SolveFailed
 from ..status import SolveStatus
-from . import evidence
+from . import evidence, feasibility
 from .models import Scaling
 from .problem import ReconfigurationProblem
-from .scp import ScpOptions, _Transcription, run_scp
+from .scp import ScpOptions, ScpResult, _Transcription, run_scp
 
 #: Methods of :func:`solve_reconfiguration`.
 METHODS = ("auto", "scp")
@@ -188,6 +188,10 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
     Returns
     -------
     ReconfigurationSolution
+        ``status`` is ``INFEASIBLE`` without any SCP iteration when ``thrust_max`` is
+        proven too small to move the centre of mass (:mod:`momex_opt.ocp.feasibility`;
+        the exchange forces are internal and cannot move it); the message gives the
+        bound the centre of mass needs.
     """
     if not isinstance(problem, ReconfigurationProblem):
         raise InputError(f"problem is a {type(problem).__name__}: must be a "
@@ -206,6 +210,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         raise InputError(f"progress = {progress!r}: must be callable or None", field="progress")
     t0 = time.perf_counter()
     sc = Scaling.of(problem)
+    proof = feasibility.infeasibility(problem)     # None unless thrust_max is proven short
     history, iters = [], 0
     if warm_start is None:
         warm_start = "straight" if problem.dynamics == "frozen" else "frozen"
@@ -214,7 +219,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         if not (np.all(np.isfinite(X0)) and np.all(np.isfinite(U0))):
             raise InputError("warm_start has non-finite states or controls",
                              field="warm_start")
-    elif warm_start == "frozen" and problem.dynamics != "frozen":
+    elif warm_start == "frozen" and problem.dynamics != "frozen" and proof is None:
         frozen = dataclasses.replace(problem, dynamics="frozen")
         trf = _Transcription(frozen, sc, options)
         Xs, Us = straight_guess(frozen, sc)
@@ -228,7 +233,12 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
     else:
         X0, U0 = straight_guess(problem, sc)
     tr = _Transcription(problem, sc, options)
-    res, tr = run_scp(tr, X0, U0, options, progress)
+    if proof is not None:       # proven infeasible: no SCP run, the guess is returned as is
+        res = ScpResult(X=np.array(X0, float), U=np.array(U0, float),
+                        status=SolveStatus.INFEASIBLE, message=proof, iterations=0,
+                        history=[], kkt={}, penalty=options.penalty)
+    else:
+        res, tr = run_scp(tr, X0, U0, options, progress)
     for h in res.history:
         h.setdefault("stage", problem.dynamics)
     history += res.history
@@ -242,7 +252,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         status = SolveStatus.SOLVED_INACCURATE
         message = (f"{message}; but the recomputed evidence exceeds its tolerance for "
                    + ", ".join(f"{k} = {ev['violations'][k]:.3g} > {tol[k]:.3g}" for k in bad))
-    if not status.ok:
+    if not status.ok and proof is None:
         message = _binding(problem, tr, res, message)
     sol = ReconfigurationSolution(
         success=status.ok, status=status, message=message,
