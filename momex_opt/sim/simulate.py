@@ -61,7 +61,8 @@ from ..constants import J2_EARTH, MU_EARTH, R_EARTH
 from ..exceptions import DimensionError, InputError, SolveFailed
 from ..formation import HILL_EXTENT_LIMIT, Equilibrium, check_hill_extent
 from . import dynamics
-from .controllers import CombinedController, SimContext, as_controller
+from ..progress import progress as progress_bar
+from .controllers import CombinedController, PDController, SimContext, as_controller
 from .frames import REFERENCE_STARTS, hill_to_eci, reference_initial_state
 
 #: Default inclination of the reference orbit, rad (45 deg; see module docstring).
@@ -183,6 +184,80 @@ class SimulationResult:
             "solve_time_s": float(self.solve_time),
         }
 
+    def __str__(self):
+        """The :meth:`summary` as indented JSON text."""
+        from ..results import summary_text
+        return summary_text(self.summary())
+
+    def __repr__(self):
+        return (f"<SimulationResult N={self.equilibrium.nsats} duration="
+                f"{float(self.t[-1]):.6g} s status={self.status.value}>")
+
+    # -------------------------------------------------------------- figures, files
+    def plot(self, kind="deviation", ax=None, time="orbits", title=None):
+        """Draw the run: ``"deviation"``, ``"alpha"``, ``"thrust"`` or ``"delta_v"``.
+
+        See :func:`momex_opt.sim.plotting.plot_simulation` (panels, units, ``ax``).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .plotting import plot_simulation
+        return plot_simulation(self, kind=kind, ax=ax, time=time, title=title)
+
+    def to_xarray(self):
+        """The run as an :class:`xarray.Dataset` (dims ``time x satellite x state``, ...;
+        units in attributes; see :mod:`momex_opt.sim.io`)."""
+        from .io import simulation_to_xarray
+        return simulation_to_xarray(self)
+
+    def to_dataframe(self):
+        """Long-form :class:`pandas.DataFrame` (time, satellite, quantity, axis, value,
+        unit); see :func:`momex_opt.sim.io.simulation_to_dataframe`."""
+        from .io import simulation_to_dataframe
+        return simulation_to_dataframe(self)
+
+    def save(self, path, overwrite=False):
+        """Write the run to a new NetCDF-4 file (h5netcdf), atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        overwrite : bool
+            Replace an existing file; otherwise an existing ``path`` is refused.
+
+        Returns
+        -------
+        pathlib.Path
+
+        Raises
+        ------
+        InputError
+            ``path`` exists, or a controller log has no file form (it is never dropped).
+        """
+        from .io import simulation_to_xarray, write_netcdf
+        return write_netcdf(simulation_to_xarray(self, strict=True), path, overwrite)
+
+    @classmethod
+    def load(cls, path):
+        """Read a file written by :meth:`save`; every field comes back bit for bit.
+
+        Raises
+        ------
+        InputError
+            Not a momex_opt simulation result, a newer format version, a corrupt or
+            truncated file, a missing or mistyped variable (the message names the file).
+        """
+        from .io import simulation_fields
+        fields = simulation_fields(path)
+        try:
+            fields["status"] = SimStatus(fields["status"])
+        except ValueError:
+            raise InputError(f"{path}: status {fields['status']!r} is not one of "
+                             f"{[s.value for s in SimStatus]}", field="path") from None
+        return cls(**fields)
+
 
 # ------------------------------------------------------------------------ input
 #: Integrators :func:`simulate` accepts by name (those of ``scipy.integrate.solve_ivp``).
@@ -240,8 +315,13 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
         pert = np.zeros((N, 6))
     else:
         pert = real_array("perturbation", perturbation, shape=(N, 6))
-    real_scalar("inclination", inclination)
-    real_scalar("raan", raan)
+    if abs(real_scalar("inclination", inclination)) > math.pi:
+        raise InputError(f"inclination = {inclination!r} rad: |inclination| must be <= pi; "
+                         f"the unit is radians (for degrees use "
+                         f"np.radians({inclination!r}))", field="inclination")
+    if abs(real_scalar("raan", raan)) > 2 * math.pi:
+        raise InputError(f"raan = {raan!r} rad: |raan| must be <= 2 pi; the unit is radians "
+                         f"(for degrees use np.radians({raan!r}))", field="raan")
     if reference_start not in REFERENCE_STARTS:
         raise InputError(f"reference_start = {reference_start!r}: must be one of "
                          f"{REFERENCE_STARTS}", field="reference_start")
@@ -490,7 +570,7 @@ def _segments(T, control_period):
     return np.append(np.arange(ksamp) * control_period, T)
 
 
-def _integrate(kernel, eq, y0, ctrl, act, settings, events):
+def _integrate(kernel, eq, y0, ctrl, act, settings, events, show_progress=None):
     """Fly the run: one solver loop over the held segments (one segment if continuous).
 
     Continuous control calls the controller inside the right-hand side; under
@@ -498,7 +578,8 @@ def _integrate(kernel, eq, y0, ctrl, act, settings, events):
     held. Each segment gets a fresh solver (the command jumps there), started with
     the last step size of the previous one. Output at ``settings.t_eval`` uses the
     solver's dense output, and a terminal event is located on it with ``brentq``, as
-    :func:`scipy.integrate.solve_ivp` does.
+    :func:`scipy.integrate.solve_ivp` does. A progress bar (:func:`momex_opt.progress.progress`,
+    ``show_progress``) counts simulated seconds, updated per accepted step.
     """
     ctrl.setup(SimContext(equilibrium=eq, n=eq.n, t0=0.0,
                           control_period=settings.control_period,
@@ -514,6 +595,7 @@ def _integrate(kernel, eq, y0, ctrl, act, settings, events):
     edges = _segments(settings.T, settings.control_period)
     out = _Trajectory(t_events={name: np.zeros(0) for name in events})
     y, h = y0, None
+    bar = progress_bar(total=settings.T, desc="simulate", unit="s", enabled=show_progress)
     for k in range(edges.size - 1):
         ta, tb, last = edges[k], edges[k + 1], k == edges.size - 2
         if held:
@@ -524,13 +606,14 @@ def _integrate(kernel, eq, y0, ctrl, act, settings, events):
         solver = settings.solver(fun, ta, y, tb, rtol=settings.rtol, atol=atol,
                                  max_step=max_step,
                                  first_step=None if h is None else min(h, tb - ta))
-        h = _run_segment(solver, events, settings.t_eval, last, out)
+        h = _run_segment(solver, events, settings.t_eval, last, out, bar)
         if held:
             out.thrust.extend([thrust] * (len(out.t) - len(out.thrust)))
             out.alpha.extend([alpha] * (len(out.t) - len(out.alpha)))
         if out.status is not SimStatus.COMPLETED:
             break
         y = solver.y
+    bar.close()
     if not held:
         for t, yk in zip(out.t, out.y):
             thrust, alpha = act(ctrl.command(t, kernel.hill(yk, kernel.frame(yk))), t)
@@ -567,7 +650,7 @@ def _held_rhs(kernel, thrust, alpha):
     return lambda t, y: rhs(t, y, alpha, thrust)
 
 
-def _run_segment(solver, events, t_eval, last, out):
+def _run_segment(solver, events, t_eval, last, out, bar):
     """Step ``solver`` to its end, appending output samples and any terminal event.
 
     Output times are those of ``t_eval`` in ``[t0, t_bound)`` (``[t0, t_bound]`` for the
@@ -585,6 +668,7 @@ def _run_segment(solver, events, t_eval, last, out):
             out.status, out.message = SimStatus.FAILED, f"integration failed: {message}"
             break
         t_old, t, y = solver.t_old, solver.t, solver.y
+        bar.update(t - t_old)
         if t < t_end or h is None:
             h = solver.step_size
         sol = None
@@ -671,6 +755,23 @@ def controller_logs(ctrl):
 
 
 # --------------------------------------------------------------------- assemble
+def _controller_settings(ctrl):
+    """``{"controller": name}`` of the run's control law, with the gains ``kp`` (1/s^2)
+    and ``kd`` (1/s) per satellite when exactly one PD law acts."""
+    flat, todo = [], [ctrl]
+    while todo:
+        c = todo.pop(0)
+        if isinstance(c, CombinedController):
+            todo = list(c.controllers) + todo
+        else:
+            flat.append(c)
+    out = {"controller": _controller_name(ctrl)}
+    pd = [c for c in flat if isinstance(c, PDController)]
+    if len(pd) == 1:
+        out["kp"], out["kd"] = pd[0].kp.tolist(), pd[0].kd.tolist()
+    return out
+
+
 def _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2, inclination, raan,
               reference_start):
     """Build the :class:`SimulationResult` from the integration output."""
@@ -696,7 +797,7 @@ def _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2, incli
         success=out.status is SimStatus.COMPLETED, status=out.status, message=out.message,
         solver=method, nfev=int(out.nfev), solve_time=out.solve_time, t_events=out.t_events,
         controller_logs=controller_logs(ctrl),
-        settings=dict(j2=bool(j2), inclination=float(inclination), raan=float(raan),
+        settings=dict(**_controller_settings(ctrl), j2=bool(j2), inclination=float(inclination), raan=float(raan),
                       reference_start=reference_start, control_period=settings.control_period,
                       max_thrust=settings.max_thrust, isp=settings.isp, rtol=settings.rtol,
                       atol=settings.atol, method=method, duration=settings.T))
@@ -708,7 +809,7 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
              reference_start="j2_mean", control_period=None, max_thrust=None,
              max_alpha=None, isp=None, samples_per_orbit=100, t_eval=None,
              rtol=1e-10, atol=1e-8, method="DOP853", collision_distance=0.1,
-             beam_clearance=0.1, max_step=None, check=False):
+             beam_clearance=0.1, max_step=None, check=False, progress=None):
     """Simulate a formation with the nonlinear model of Eq. (44).
 
     Parameters
@@ -729,9 +830,11 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
         Initial Hill-frame offsets per satellite ``[dx, dy, dz, dx', dy', dz']``, m and
         m/s, as in Eq. (46).
     inclination : float
-        Inclination of the reference orbit, rad (default 45 deg, module docstring).
+        Inclination of the reference orbit, **rad**, ``|inclination| <= pi`` (default
+        45 deg, module docstring); convert degrees with ``np.radians``. (The CLI's
+        ``--inclination-deg`` takes degrees.)
     raan : float
-        Right ascension of the ascending node, rad.
+        Right ascension of the ascending node, **rad**, ``|raan| <= 2 pi``.
     reference_start : {"circular", "j2_circular", "j2_mean"}
         Speed of the reference at the start, see
         :func:`~momex_opt.sim.frames.reference_initial_state`. Default ``"j2_mean"``.
@@ -767,6 +870,9 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
         v * max_step is below the threshold), unbounded otherwise.
     check : bool
         Raise :class:`SolveFailed` on integration failure.
+    progress : bool, optional
+        Show a progress bar over the simulated seconds (None: when standard error is a
+        terminal, see :mod:`momex_opt.progress`).
 
     Returns
     -------
@@ -787,6 +893,8 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
     """
     j2 = boolean("j2", j2)
     check = boolean("check", check)
+    if progress is not None:
+        progress = boolean("progress", progress)
     settings = _validate(equilibrium, orbits, t_span, perturbation, inclination, raan,
                          reference_start, control_period, max_thrust, max_alpha, isp,
                          samples_per_orbit, t_eval, rtol, atol, method, collision_distance,
@@ -802,7 +910,7 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
     ctrl = as_controller(controller)
     _check_distinct(ctrl)
     act = _Actuators(eq, ctrl, settings.max_thrust, settings.max_alpha)
-    out = _integrate(kernel, eq, y0, ctrl, act, settings, events)
+    out = _integrate(kernel, eq, y0, ctrl, act, settings, events, progress)
     result = _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2,
                        inclination, raan, reference_start)
     if check and result.status is SimStatus.FAILED:

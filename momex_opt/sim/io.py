@@ -1,0 +1,535 @@
+"""Result files: simulation results as xarray datasets, NetCDF files and data frames.
+
+A :class:`~momex_opt.sim.SimulationResult` (and, through the same helpers,
+:class:`~momex_opt.ocp.ReconfigurationSolution`) becomes an :class:`xarray.Dataset`
+with named dimensions and unit attributes (:func:`simulation_to_xarray`), a NetCDF-4
+file (:func:`write_netcdf`, engine ``h5netcdf``) and a long-form
+:class:`pandas.DataFrame` (:func:`simulation_to_dataframe`).
+
+Exactness
+---------
+Arrays are stored as they are (float64 and int64 HDF5 datasets, no fill values, no
+packing), so a load gives them back byte for byte, NaN and infinities included. Every
+other field (settings, event times, controller logs, history records) is stored as JSON
+in a typed form (:func:`dumps` / :func:`loads`): Python floats through their shortest
+round-trip ``repr``, numpy scalars and arrays as their raw bytes in base64 with the
+dtype, tuples and non-string keys tagged, so each value comes back with its type and
+bits.
+
+File layout, format ``momex_opt.SimulationResult`` version 1
+-------------------------------------------------------------
+Dimensions ``time``, ``satellite``, ``state`` (x, y, z, vx, vy, vz), ``axis`` (x, y, z),
+``link``, ``end`` (the two satellites of a link), ``eci_state``. Variables ``hill``,
+``alpha``, ``thrust``, ``delta_v_history``, ``reference``, ``delta_v``, ``propellant``
+(absent when the run had no ``isp``), ``equilibrium_{masses,positions,links,alpha}``.
+Attributes ``momex_opt_format``, ``momex_opt_format_version``, ``status``, ``message``,
+``solver``, ``success``, ``nfev``, ``solve_time``, ``equilibrium_orbit_radius``,
+``equilibrium_orbit_mu`` and the JSON attributes ``settings``, ``t_events``,
+``controller_logs``, ``versions``.
+
+Controller logs
+---------------
+A log type is stored only if it is registered with :func:`register_log_type` (a
+dataclass whose fields are rebuilt by ``cls(**fields)``; :class:`momex_opt.mpc.MPCLog`
+registers itself). Saving a result with any other log raises
+:class:`~momex_opt.exceptions.InputError` naming it: a log is never silently dropped.
+"""
+
+import base64
+import dataclasses
+import json
+import os
+from pathlib import Path
+import tempfile
+
+import numpy as np
+
+from ..exceptions import InputError
+from ..formation import Equilibrium
+from ..orbit import Orbit
+
+FORMAT_ATTR = "momex_opt_format"
+VERSION_ATTR = "momex_opt_format_version"
+#: Format name and version of simulation result files.
+SIM_FORMAT, SIM_VERSION = "momex_opt.SimulationResult", 1
+#: Names of the Hill state components, and their units.
+STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz")
+STATE_UNITS = ("m", "m", "m", "m/s", "m/s", "m/s")
+AXIS_NAMES = ("x", "y", "z")
+ECI_NAMES = ("X", "Y", "Z", "VX", "VY", "VZ")
+
+#: Registered controller-log types, ``{name: class}`` (see :func:`register_log_type`).
+LOG_TYPES = {}
+
+
+# ------------------------------------------------------------------ typed JSON
+def register_log_type(cls):
+    """Allow controller logs of dataclass ``cls`` in result files; returns ``cls``.
+
+    The log is stored as its fields (each through :func:`dumps`) and rebuilt with
+    ``cls(**fields)``; the key is the class name.
+    """
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise InputError(f"register_log_type({cls!r}): a log type must be a dataclass",
+                         field="cls")
+    LOG_TYPES[cls.__name__] = cls
+    return cls
+
+
+def _encode(obj):
+    if obj is None or isinstance(obj, str) or type(obj) in (bool, int, float):
+        return obj
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.kind not in "biuf":
+            raise TypeError(f"an array of dtype {obj.dtype} (only numbers and booleans)")
+        a = np.ascontiguousarray(obj)
+        return {"__ndarray__": a.dtype.str, "shape": list(a.shape),
+                "b64": base64.b64encode(a.tobytes()).decode("ascii")}
+    if isinstance(obj, np.generic) and obj.dtype.kind in "biuf":
+        return {"__npscalar__": obj.dtype.str,
+                "b64": base64.b64encode(obj.tobytes()).decode("ascii")}
+    if isinstance(obj, list):
+        return [_encode(v) for v in obj]
+    if isinstance(obj, tuple):
+        return {"__tuple__": [_encode(v) for v in obj]}
+    if isinstance(obj, dict):
+        if all(isinstance(k, str) and not k.startswith("__") for k in obj):
+            return {k: _encode(v) for k, v in obj.items()}
+        return {"__items__": [[_encode(k), _encode(v)] for k, v in obj.items()]}
+    if dataclasses.is_dataclass(obj) and type(obj).__name__ in LOG_TYPES \
+            and LOG_TYPES[type(obj).__name__] is type(obj):
+        return {"__log__": type(obj).__name__,
+                "fields": {f.name: _encode(getattr(obj, f.name))
+                           for f in dataclasses.fields(obj) if f.init}}
+    raise TypeError(f"a {type(obj).__module__}.{type(obj).__qualname__}")
+
+
+def _decode(obj):
+    if isinstance(obj, list):
+        return [_decode(v) for v in obj]
+    if not isinstance(obj, dict):
+        return obj
+    if "__ndarray__" in obj:
+        dt = np.dtype(obj["__ndarray__"])
+        if dt.kind not in "biuf":
+            raise ValueError(f"array dtype {dt}")
+        shape = tuple(int(s) for s in obj["shape"])
+        return np.frombuffer(base64.b64decode(obj["b64"]), dtype=dt).reshape(shape).copy()
+    if "__npscalar__" in obj:
+        dt = np.dtype(obj["__npscalar__"])
+        if dt.kind not in "biuf":
+            raise ValueError(f"scalar dtype {dt}")
+        return np.frombuffer(base64.b64decode(obj["b64"]), dtype=dt)[0]
+    if "__tuple__" in obj:
+        return tuple(_decode(v) for v in obj["__tuple__"])
+    if "__items__" in obj:
+        return {_decode(k): _decode(v) for k, v in obj["__items__"]}
+    if "__log__" in obj:
+        cls = LOG_TYPES.get(obj["__log__"])
+        if cls is None:
+            raise ValueError(f"controller log type {obj['__log__']!r} is not registered "
+                             f"(known: {sorted(LOG_TYPES)})")
+        return cls(**{k: _decode(v) for k, v in obj["fields"].items()})
+    return {k: _decode(v) for k, v in obj.items()}
+
+
+def dumps(obj):
+    """``obj`` as typed JSON text that :func:`loads` turns back into an equal object
+    of the same types, bit for bit (see the module docstring).
+
+    Raises
+    ------
+    TypeError
+        ``obj`` holds something without a file form (the message names its type).
+    """
+    return json.dumps(_encode(obj), allow_nan=True)
+
+
+def loads(text):
+    """Inverse of :func:`dumps`; raises ``ValueError`` on malformed text."""
+    try:
+        return _decode(json.loads(text))
+    except (TypeError, KeyError, AttributeError, IndexError) as e:
+        raise ValueError(f"malformed typed JSON ({type(e).__name__}: {e})") from None
+
+
+# ----------------------------------------------------------------- file access
+def _as_path(path):
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputError(f"path = {path!r}: must be a str or os.PathLike", field="path")
+    return Path(path)
+
+
+def write_netcdf(ds, path, overwrite=False):
+    """Write ``ds`` to ``path`` as NetCDF-4 (engine h5netcdf), atomically.
+
+    The file is written under a temporary name in the same folder and linked into
+    place (refused if ``path`` exists meanwhile) or, with ``overwrite=True``, renamed
+    over it. No fill values or packing: arrays are stored byte for byte.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    path : str or os.PathLike
+    overwrite : bool
+        Replace an existing file (never a folder).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    InputError
+        ``path`` exists (and ``overwrite`` is False) or is a folder, or its folder does
+        not exist.
+    """
+    path = _as_path(path)
+    if not isinstance(overwrite, (bool, np.bool_)):
+        raise InputError(f"overwrite = {overwrite!r}: must be True or False",
+                         field="overwrite")
+    if path.is_dir():
+        raise InputError(f"path = {str(path)!r} is a folder: give a file name (.nc)",
+                         field="path")
+    if path.exists() and not overwrite:
+        raise InputError(f"path = {str(path)!r} exists: results are written to new files "
+                         f"only (pass overwrite=True to replace it)", field="path")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"path = {str(path)!r}: its folder {str(parent)!r} does not exist",
+                         field="path")
+    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        encoding = {name: {"_FillValue": None} for name in ds.variables}
+        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)           # mkstemp makes it private (0600)
+        if overwrite:
+            os.replace(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise InputError(f"path = {str(path)!r} appeared while writing: results "
+                                 f"are written to new files only", field="path") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def read_netcdf(path, fmt, version):
+    """Open a result file written by :func:`write_netcdf` and check its format.
+
+    Returns
+    -------
+    FileReader
+        The dataset, loaded into memory (the file is closed), with checked accessors.
+
+    Raises
+    ------
+    InputError
+        Not a file, not a readable NetCDF-4/HDF5 file (corrupt or truncated), not a
+        momex_opt result, a result of another kind, or a newer format version; the
+        message names the file.
+    """
+    import xarray as xr
+
+    path = _as_path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file", field="path")
+    try:
+        with xr.open_dataset(path, engine="h5netcdf", mask_and_scale=False,
+                             decode_times=False, decode_timedelta=False, cache=False) as ds:
+            ds = ds.load()
+    except Exception as e:    # h5py/h5netcdf raise OSError, ValueError, KeyError, ...
+        raise InputError(f"{path}: not a readable NetCDF-4/HDF5 file, corrupt or truncated "
+                         f"({type(e).__name__}: {e})", field="path") from None
+    got = ds.attrs.get(FORMAT_ATTR)
+    if got is None:
+        raise InputError(f"{path}: not a momex_opt result file (no {FORMAT_ATTR!r} "
+                         f"attribute)", field="path")
+    if got != fmt:
+        raise InputError(f"{path}: holds a {got!r}, not a {fmt!r}", field="path")
+    ver = ds.attrs.get(VERSION_ATTR)
+    if not isinstance(ver, (int, np.integer)) or isinstance(ver, (bool, np.bool_)):
+        raise InputError(f"{path}: attribute {VERSION_ATTR!r} = {ver!r} is not an integer",
+                         field="path")
+    if ver > version:
+        raise InputError(f"{path}: format {fmt} version {int(ver)} is newer than this "
+                         f"momex_opt reads (version {version}): upgrade momex_opt",
+                         field="path")
+    if ver < 1:
+        raise InputError(f"{path}: format version {int(ver)} is not a valid version (>= 1)",
+                         field="path")
+    return FileReader(ds, path)
+
+
+class FileReader:
+    """Checked access to the variables and attributes of a loaded result dataset: each
+    missing or mistyped item raises :class:`InputError` naming the file and the item."""
+
+    def __init__(self, ds, path):
+        self.ds, self.path = ds, path
+
+    def fail(self, what):
+        raise InputError(f"{self.path}: {what}", field="path")
+
+    def array(self, name, dims, kind="f"):
+        """Variable ``name`` as a new ndarray; checks its dims and dtype (``"f"``:
+        float64, ``"i"``: int64)."""
+        if name not in self.ds.variables:
+            self.fail(f"variable {name!r} is missing")
+        var = self.ds.variables[name]
+        if tuple(var.dims) != tuple(dims):
+            self.fail(f"variable {name!r} has dimensions {tuple(var.dims)}, expected "
+                      f"{tuple(dims)}")
+        want = np.dtype(np.float64 if kind == "f" else np.int64)
+        if var.dtype != want:
+            self.fail(f"variable {name!r} has dtype {var.dtype}, expected {want}")
+        return np.array(var.values, dtype=want)
+
+    def attr(self, name, types, what):
+        """Attribute ``name``; refused unless an instance of ``types`` (``what`` says which)."""
+        if name not in self.ds.attrs:
+            self.fail(f"attribute {name!r} is missing")
+        v = self.ds.attrs[name]
+        if isinstance(v, np.ndarray) and v.shape == ():
+            v = v[()]
+        if not isinstance(v, types) or (isinstance(v, (bool, np.bool_)) and bool not in types):
+            self.fail(f"attribute {name!r} = {v!r} is not {what}")
+        return v
+
+    def text(self, name):
+        return str(self.attr(name, (str,), "a string"))
+
+    def integer(self, name):
+        return int(self.attr(name, (int, np.integer), "an integer"))
+
+    def real(self, name):
+        return float(self.attr(name, (float, np.floating), "a real number"))
+
+    def flag(self, name):
+        v = self.integer(name)
+        if v not in (0, 1):
+            self.fail(f"attribute {name!r} = {v} is not 0 or 1")
+        return bool(v)
+
+    def json(self, name):
+        """A typed-JSON attribute (:func:`loads`)."""
+        try:
+            return loads(self.text(name))
+        except ValueError as e:
+            self.fail(f"attribute {name!r} is not valid typed JSON ({e})")
+
+
+# ------------------------------------------------------------------ equilibria
+def equilibrium_variables(eq, prefix="equilibrium"):
+    """Data variables and attributes that store ``eq`` (see :func:`read_equilibrium`)."""
+    variables = {
+        f"{prefix}_masses": (("satellite",), np.asarray(eq.masses), {"units": "kg"}),
+        f"{prefix}_positions": (("satellite", "axis"), np.asarray(eq.positions),
+                                {"units": "m", "long_name": "nominal Hill-frame positions"}),
+        f"{prefix}_links": (("link", "end"), np.asarray(eq.links, dtype=np.int64),
+                            {"long_name": "satellite indices (0-based) of each link"}),
+        f"{prefix}_alpha": (("link",), np.asarray(eq.alpha), {"units": "N"}),
+    }
+    attrs = {f"{prefix}_orbit_radius": float(eq.orbit.radius),
+             f"{prefix}_orbit_mu": float(eq.orbit.mu)}
+    return variables, attrs
+
+
+def read_equilibrium(reader, prefix="equilibrium"):
+    """Rebuild the :class:`Equilibrium` stored by :func:`equilibrium_variables` (its
+    constructor re-checks Eq. (3); a failure is reported against the file)."""
+    masses = reader.array(f"{prefix}_masses", ("satellite",))
+    positions = reader.array(f"{prefix}_positions", ("satellite", "axis"))
+    links = reader.array(f"{prefix}_links", ("link", "end"), kind="i")
+    alpha = reader.array(f"{prefix}_alpha", ("link",))
+    try:
+        orbit = Orbit(radius=reader.real(f"{prefix}_orbit_radius"),
+                      mu=reader.real(f"{prefix}_orbit_mu"))
+        return Equilibrium(masses=masses, positions=positions,
+                           links=links.reshape(-1, 2), alpha=alpha, orbit=orbit)
+    except InputError as e:
+        reader.fail(f"the stored {prefix} is not a valid equilibrium: {e}")
+
+
+def dataset(variables, coords, attrs):
+    """An :class:`xarray.Dataset` from ``{name: (dims, values, attrs)}``."""
+    import xarray as xr
+
+    return xr.Dataset({k: xr.Variable(d, v, a) for k, (d, v, a) in variables.items()},
+                      coords=coords, attrs=attrs)
+
+
+def _logs_json(logs, strict):
+    """The controller logs as typed JSON; unregistered ones raise (``strict``) or are
+    listed under ``"__not_stored__"``."""
+    stored, skipped = {}, []
+    for name, log in logs.items():
+        cls = type(log)
+        if LOG_TYPES.get(cls.__name__) is cls:
+            stored[name] = log
+        elif strict:
+            raise InputError(
+                f"controller_logs[{name!r}] is a {cls.__module__}.{cls.__qualname__}, which "
+                f"has no file form (register a dataclass log type with "
+                f"momex_opt.sim.io.register_log_type); the result was not saved",
+                field="controller_logs")
+        else:
+            skipped.append(name)
+    text = dumps(stored)
+    return text, skipped
+
+
+# ------------------------------------------------------------ SimulationResult
+def simulation_to_xarray(res, strict=False):
+    """The :class:`~momex_opt.sim.SimulationResult` ``res`` as an :class:`xarray.Dataset`.
+
+    Parameters
+    ----------
+    res : SimulationResult
+    strict : bool
+        Raise :class:`InputError` for a controller log of an unregistered type (what
+        :meth:`SimulationResult.save` does); otherwise its name is listed in the
+        attribute ``controller_logs_not_stored``.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``time x satellite x state`` etc. (module docstring), SI units in each
+        variable's ``units`` attribute.
+    """
+    from ..results import versions
+
+    eq = res.equilibrium
+    N, L = eq.nsats, eq.nlinks
+    coords = {"time": ("time", np.asarray(res.t), {"units": "s", "long_name": "time"}),
+              "satellite": ("satellite", np.arange(N, dtype=np.int64)),
+              "link": ("link", np.arange(L, dtype=np.int64)),
+              "state": ("state", list(STATE_NAMES)),
+              "state_units": ("state", list(STATE_UNITS)),
+              "axis": ("axis", list(AXIS_NAMES)),
+              "eci_state": ("eci_state", list(ECI_NAMES))}
+    variables = {
+        "hill": (("time", "satellite", "state"), res.hill,
+                 {"units": "m (x, y, z), m/s (vx, vy, vz)",
+                  "long_name": "Hill-frame state of each satellite (x radial, y along-track, "
+                               "z orbit-normal)"}),
+        "alpha": (("time", "link"), res.alpha, {"units": "N",
+                                                "long_name": "exchange force of each link"}),
+        "thrust": (("time", "satellite", "axis"), res.thrust,
+                   {"units": "m/s^2", "long_name": "thruster acceleration, Hill axes"}),
+        "delta_v_history": (("time", "satellite"), res.delta_v_history,
+                            {"units": "m/s", "long_name": "accumulated thruster delta-v"}),
+        "reference": (("time", "eci_state"), res.reference,
+                      {"units": "m (X, Y, Z), m/s (VX, VY, VZ)",
+                       "long_name": "ECI state of the reference orbit"}),
+        "delta_v": (("satellite",), res.delta_v, {"units": "m/s",
+                                                  "long_name": "total delta-v"}),
+    }
+    if res.propellant is not None:
+        variables["propellant"] = (("satellite",), res.propellant,
+                                   {"units": "kg", "long_name": "propellant mass used"})
+    ev, ea = equilibrium_variables(eq)
+    variables.update(ev)
+    logs, skipped = _logs_json(res.controller_logs, strict)
+    try:
+        settings = dumps(res.settings)
+        t_events = dumps(res.t_events)
+    except TypeError as e:
+        raise InputError(f"settings / t_events hold {e}, which has no file form",
+                         field="settings") from None
+    attrs = {FORMAT_ATTR: SIM_FORMAT, VERSION_ATTR: SIM_VERSION,
+             "status": res.status.value, "message": res.message, "solver": res.solver,
+             "success": int(bool(res.success)), "nfev": int(res.nfev),
+             "solve_time": float(res.solve_time), "settings": settings,
+             "t_events": t_events, "controller_logs": logs,
+             "versions": json.dumps(versions()), **ea}
+    if skipped:
+        attrs["controller_logs_not_stored"] = json.dumps(skipped)
+    return dataset(variables, coords, attrs)
+
+
+def simulation_fields(path):
+    """Read a simulation result file: the keyword arguments of ``SimulationResult``
+    (``status`` as its string value), each field as it was saved.
+
+    Raises
+    ------
+    InputError
+        See :func:`read_netcdf`; also a missing or mistyped variable or attribute, an
+        inconsistent shape, or an invalid stored equilibrium.
+    """
+    r = read_netcdf(path, SIM_FORMAT, SIM_VERSION)
+    t = r.array("time", ("time",))
+    hill = r.array("hill", ("time", "satellite", "state"))
+    if hill.shape[2] != 6:
+        r.fail(f"variable 'hill' has {hill.shape[2]} states, expected 6")
+    thrust = r.array("thrust", ("time", "satellite", "axis"))
+    if thrust.shape[2] != 3:
+        r.fail(f"variable 'thrust' has {thrust.shape[2]} axes, expected 3")
+    eq = read_equilibrium(r)
+    if hill.shape[1] != eq.nsats:
+        r.fail(f"{hill.shape[1]} satellites in 'hill' but {eq.nsats} in the equilibrium")
+    prop = r.array("propellant", ("satellite",)) if "propellant" in r.ds.variables else None
+    ref = r.array("reference", ("time", "eci_state"))
+    if ref.shape[1] != 6:
+        r.fail(f"variable 'reference' has {ref.shape[1]} components, expected 6")
+    fields = dict(
+        t=t, hill=hill, alpha=r.array("alpha", ("time", "link")), thrust=thrust,
+        delta_v_history=r.array("delta_v_history", ("time", "satellite")),
+        delta_v=r.array("delta_v", ("satellite",)), propellant=prop, reference=ref,
+        equilibrium=eq, success=r.flag("success"), status=r.text("status"),
+        message=r.text("message"), solver=r.text("solver"), nfev=r.integer("nfev"),
+        solve_time=r.real("solve_time"), t_events=r.json("t_events"),
+        settings=r.json("settings"), controller_logs=r.json("controller_logs"))
+    for name in ("t_events", "settings", "controller_logs"):
+        if not isinstance(fields[name], dict):
+            r.fail(f"attribute {name!r} is not a JSON object")
+    return fields
+
+
+def simulation_to_dataframe(res):
+    """Long form of a run: one row per time, satellite (or link), quantity and axis.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``time`` (s), ``satellite`` (0-based index; ``<NA>`` on link rows),
+        ``quantity`` (``"position"``, ``"velocity"``, ``"thrust"``, ``"delta_v"``,
+        ``"alpha"``), ``axis`` (``"x"``, ``"y"``, ``"z"``; ``""`` for delta-v; the link
+        ``"i-j"`` for alpha), ``value`` and ``unit`` (SI). Rows: ``ntimes * (10 N + L)``.
+    """
+    import pandas as pd
+
+    T, N = res.hill.shape[:2]
+    L = res.alpha.shape[1]
+    links = np.asarray(res.equilibrium.links)
+    blocks = []
+
+    def block(values, quantity, axes, unit, per_sat=True):
+        # values: (T, K, A) with K satellites or links, A axes
+        K, A = values.shape[1], values.shape[2]
+        blocks.append(pd.DataFrame({
+            "time": np.repeat(res.t, K * A),
+            "satellite": pd.array(np.tile(np.repeat(np.arange(K), A), T) if per_sat
+                                  else [pd.NA] * (T * K * A), dtype="Int64"),
+            "quantity": quantity,
+            "axis": np.tile(np.asarray(axes, dtype=object), T * K) if per_sat
+            else np.tile(np.asarray(axes, dtype=object), T),
+            "value": values.reshape(-1), "unit": unit}))
+
+    block(res.hill[:, :, :3], "position", AXIS_NAMES, "m")
+    block(res.hill[:, :, 3:], "velocity", AXIS_NAMES, "m/s")
+    block(res.thrust, "thrust", AXIS_NAMES, "m/s^2")
+    block(res.delta_v_history[:, :, None], "delta_v", ("",), "m/s")
+    if L:
+        block(res.alpha[:, :, None], "alpha", [f"{i}-{j}" for i, j in links], "N",
+              per_sat=False)
+    out = pd.concat(blocks, ignore_index=True)
+    out["quantity"] = out["quantity"].astype(str)
+    return out
