@@ -83,6 +83,11 @@ def write_json(path, obj):
     return write_atomic(path, json.dumps(_clean(obj), indent=2) + "\n")
 
 
+def summary_text(summary):
+    """A result's JSON-ready ``summary()`` as indented JSON text (the results' ``__str__``)."""
+    return json.dumps(_clean(summary), indent=2)
+
+
 def save_figure(fig, path, dpi=130):
     """Atomically save a matplotlib figure as PNG and close it."""
     import io
