@@ -70,3 +70,12 @@ class MPCLog:
                 "solve_time_median_s": float(np.median(st)) if st.size else None,
                 "solve_time_p99_s": float(np.percentile(st, 99)) if st.size else None,
                 "iterations_median": float(np.median(its)) if its else None}
+
+
+def _register():
+    # results files store MPC logs (momex_opt.sim.io): registered once, on import
+    from ..sim.io import register_log_type
+    register_log_type(MPCLog)
+
+
+_register()
