@@ -108,17 +108,63 @@ class ReconfigurationSolution:
                 **{k: v for k, v in self.extra.items() if not isinstance(v, np.ndarray)}}
 
     def __str__(self):
-        unit = self.problem.objective_unit() if self.problem else ""
-        worst = max(((v / self.tolerances[k], k) for k, v in self.violations.items()
-                     if self.tolerances.get(k)), default=(0.0, "-"))
-        return (f"ReconfigurationSolution({self.status.value}, objective {self.objective:.6g} "
-                f"{unit}, {self.iterations} subproblems in {self.solve_time:.2f} s, worst "
-                f"violation {worst[0]:.2g} x tolerance ({worst[1]}))")
+        """The :meth:`summary` as indented JSON text."""
+        from ..results import summary_text
+        return summary_text(self.summary())
 
     def __repr__(self):
-        return (f"<ReconfigurationSolution success={self.success} status={self.status.value} "
-                f"objective={self.objective:.6g} K={self.alpha.shape[0]} "
-                f"N={self.hill.shape[1]}>")
+        return (f"<ReconfigurationSolution N={self.hill.shape[1]} duration="
+                f"{float(self.t[-1]):.6g} s K={self.alpha.shape[0]} "
+                f"status={self.status.value}>")
+
+    # -------------------------------------------------------------- figures, files
+    def plot(self, kind="trajectory", ax=None, time="orbits", title=None, plane="xy"):
+        """Draw the solution: ``"trajectory"`` (Hill x-y plane, or ``plane``), ``"alpha"``
+        or ``"thrust"``; see :func:`momex_opt.ocp.io.plot_solution`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .io import plot_solution
+        return plot_solution(self, kind=kind, ax=ax, time=time, title=title, plane=plane)
+
+    def to_xarray(self):
+        """The solution as an :class:`xarray.Dataset` (:mod:`momex_opt.ocp.io`)."""
+        from .io import solution_to_xarray
+        return solution_to_xarray(self)
+
+    def to_dataframe(self):
+        """Long-form :class:`pandas.DataFrame` (time, satellite, quantity, axis, value,
+        unit); see :func:`momex_opt.ocp.io.solution_to_dataframe`."""
+        from .io import solution_to_dataframe
+        return solution_to_dataframe(self)
+
+    def save(self, path, overwrite=False):
+        """Write the solution to a new NetCDF-4 file, atomically (an existing ``path``
+        is refused unless ``overwrite=True``: :class:`InputError`).
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        from ..sim.io import write_netcdf
+        from .io import solution_to_xarray
+        return write_netcdf(solution_to_xarray(self), path, overwrite)
+
+    @classmethod
+    def load(cls, path):
+        """Read a file written by :meth:`save`; every field comes back bit for bit (the
+        problem rebuilt from its stored equilibria and fields).
+
+        Raises
+        ------
+        InputError
+            Not a momex_opt reconfiguration solution, a newer format version, a corrupt
+            or truncated file, a missing or mistyped variable (names the file).
+        """
+        from .io import solution_fields
+        return cls(**solution_fields(path))
 
 
 # ------------------------------------------------------------------ start

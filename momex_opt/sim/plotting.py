@@ -35,7 +35,9 @@ _AXIS_LABELS = ("x, radial", "y, along-track", "z, orbit-normal")
 def si_scale(values):
     """``(factor, prefix)`` that brings the largest finite ``|values|`` into [1, 1000).
 
-    Returns ``(1.0, "")`` for all-zero or non-finite data.
+    ``prefix`` is an SI prefix (``"m"``, ``"µ"``, ...) or, beyond nano and mega, a
+    power of ten in mathtext followed by a space. Returns ``(1.0, "")`` for all-zero or
+    non-finite data.
     """
     v = np.asarray(values, dtype=float)
     v = np.abs(v[np.isfinite(v)])
@@ -43,8 +45,7 @@ def si_scale(values):
     if top == 0.0:
         return 1.0, ""
     e = 3 * math.floor(math.log10(top) / 3)
-    e = min(max(e, -9), 6)
-    return 10.0 ** -e, _PREFIX[e]
+    return 10.0 ** -e, _PREFIX.get(e, f"$10^{{{e}}}$ ")
 
 
 def finish(ax):
