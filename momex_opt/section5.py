@@ -319,6 +319,15 @@ class GainSearchResult:
     kp_crit_over_n2: float = None
     trials: dict = field(default_factory=dict)
 
+    def __str__(self):
+        """The :meth:`summary` as indented JSON text."""
+        from .results import summary_text
+        return summary_text(self.summary())
+
+    def __repr__(self):
+        kp = "None" if self.kp_crit_over_n2 is None else f"{self.kp_crit_over_n2:.6g} n^2"
+        return f"<GainSearchResult found={self.found} kp_crit={kp} trials={len(self.trials)}>"
+
     def summary(self):
         """JSON-ready dict of the search."""
         return {"found": self.found, "bracket": list(self.bracket),

@@ -344,6 +344,16 @@ class StabilityReport:
     paper_bound_valid: Optional[bool] = None
     paper_bound_sufficient: Optional[bool] = None
 
+    def __str__(self):
+        """The :meth:`summary` as indented JSON text."""
+        from .results import summary_text
+        return summary_text(self.summary())
+
+    def __repr__(self):
+        return (f"<StabilityReport N={self.nsats} critical_gain="
+                f"{self.critical_gain / self.mean_motion ** 2:.6g} n^2 kd={self.kd:.3g} 1/s "
+                f"along_track={self.along_track}>")
+
     def summary(self):
         """JSON-ready dict: SI values and the same in units of n^2 (the paper's).
 

@@ -619,6 +619,14 @@ class Certificate:
                                    f"(raise max_bytes to read it)")
         return cls.from_dict(loads(raw, str(path)), **limits)
 
+    def __str__(self):
+        """The :meth:`summary` text."""
+        return self.summary()
+
+    def __repr__(self):
+        return (f"<Certificate {self.kind} {self.form} nstates={self.nstates} "
+                f"decay_rate={self.decay_rate:.6g} 1/s status={self.status}>")
+
     def summary(self):
         """Short text: kind, rate, abscissa, status, margins; solver and time are
         informational (not part of the checked claim)."""

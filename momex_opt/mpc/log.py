@@ -53,6 +53,14 @@ class MPCLog:
     def __len__(self):
         return len(self.t)
 
+    def __str__(self):
+        """The :meth:`summary` as indented JSON text."""
+        from ..results import summary_text
+        return summary_text(self.summary())
+
+    def __repr__(self):
+        return f"<MPCLog steps={len(self)} fallbacks={int(sum(bool(f) for f in self.fallback))}>"
+
     def as_arrays(self):
         """The log as a dict of ndarrays, shape (nsteps,) each."""
         return {name: np.array(getattr(self, name)) for name in LOG_FIELDS}

@@ -115,7 +115,7 @@ class ReconfigurationSolution:
     def __repr__(self):
         return (f"<ReconfigurationSolution N={self.hill.shape[1]} duration="
                 f"{float(self.t[-1]):.6g} s K={self.alpha.shape[0]} "
-                f"status={self.status.value}>")
+                f"status={self.status.value} objective={self.objective:.6g}>")
 
     # -------------------------------------------------------------- figures, files
     def plot(self, kind="trajectory", ax=None, time="orbits", title=None, plane="xy"):

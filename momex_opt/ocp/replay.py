@@ -130,14 +130,14 @@ class ReplayResult:
         }
 
     def __str__(self):
-        s = self.summary()
-        f = lambda v: ", ".join(f"{x:.3g}" for x in v)
-        return (f"replay ({s['tracking']}, j2={s['j2']}, {s['status']}) over "
-                f"{s['duration_s']:.6g} s: terminal error [{f(s['terminal_position_error_m'])}] m, "
-                f"[{f(s['terminal_velocity_error_m_s'])}] m/s; max tracking error "
-                f"[{f(s['max_tracking_error_m'])}] m; tracking delta-v "
-                f"[{f(s['tracking_delta_v_m_s'])}] m/s, propellant "
-                f"{s['tracking_propellant_kg_m_s']:.4g} kg m/s")
+        """The :meth:`summary` as indented JSON text."""
+        from ..results import summary_text
+        return summary_text(self.summary())
+
+    def __repr__(self):
+        sim = self.simulation
+        return (f"<ReplayResult N={sim.equilibrium.nsats} duration={float(self.duration):.6g} s "
+                f"tracking={self.tracking} status={sim.status.value}>")
 
 
 def feedforward_delta_v(solution):
