@@ -133,7 +133,7 @@ def test_hold_after_and_summary(unperturbed):
     s = r.summary()
     json.dumps(s)
     assert s["tracking"] == "pd" and s["j2"] is True
-    assert "terminal error" in str(r) and "tracking delta-v" in str(r)
+    assert json.loads(str(r)) == json.loads(json.dumps(s))   # str is the summary
 
 
 # ----------------------------------------------------------- perturbed optimum
