@@ -486,7 +486,8 @@ def cmd_simulate(args):
                                     "inclination_deg": args.inclination_deg,
                                     "perturbation": p.perturbation},
                        "controller": ctrl_settings, "result": res.summary(),
-                       "files": ["summary.json", "trajectory.npz", "simulation.png"]}
+                       "files": ["summary.json", "trajectory.npz", "simulation.png",
+                                 "result.nc", *_simulate_figure_names()]}
             if "mpc" in res.controller_logs:
                 summary["controller_log"] = res.controller_logs["mpc"].summary()
             buf = io.BytesIO()
@@ -498,6 +499,8 @@ def cmd_simulate(args):
             save_figure(plot_simulation(res, title=f"{p.name}: {ctrl_settings['kind']}, {j2}, "
                                         f"i = {args.inclination_deg:g} deg"),
                         tmp / "simulation.png")
+            res.save(tmp / "result.nc")
+            _simulate_figures(res, p.name, tmp)
             write_json(tmp / "summary.json", summary)
     except OSError as e:      # the results folder could not be made or filled
         raise _out_error("--out", args.out, e) from None
@@ -513,11 +516,27 @@ def cmd_simulate(args):
     return 0
 
 
+def _simulate_figure_names():
+    """File names of the per-kind figures of ``simulate`` (one per plot kind)."""
+    from .sim.plotting import KINDS
+    return [f"{kind}.png" for kind in KINDS]
+
+
+def _simulate_figures(res, name, folder):
+    """One figure per :meth:`SimulationResult.plot` kind, titled with the problem."""
+    from .results import save_figure
+    from .sim.plotting import KINDS, run_title
+    title = f"{name}: {run_title(res.settings, res.equilibrium.n)}"
+    for kind, fname in zip(KINDS, _simulate_figure_names()):
+        save_figure(res.plot(kind, title=title), folder / fname)
+
+
 def _add_simulate_parser(subparsers):
     """Add ``simulate`` to an argparse subparsers object (``func`` set)."""
     m = subparsers.add_parser(
         "simulate", help="fly a problem file's formation in the nonlinear J2 simulation "
-        "and write summary, trajectory and figure to a new results folder")
+        "and write summary, trajectory, result.nc (SimulationResult.load) and figures to a "
+        "new results folder")
     m.add_argument("file", help="problem file (.toml)")
     m.add_argument("--controller", choices=["pd", "none", "mpc"], default=None,
                    help="control law (default: the file's [controller] kind, else pd with "
