@@ -595,7 +595,8 @@ def _integrate(kernel, eq, y0, ctrl, act, settings, events, show_progress=None):
     edges = _segments(settings.T, settings.control_period)
     out = _Trajectory(t_events={name: np.zeros(0) for name in events})
     y, h = y0, None
-    bar = progress_bar(total=settings.T, desc="simulate", unit="s", enabled=show_progress)
+    bar = progress_bar(total=settings.T, desc="simulate", unit="s", unit_scale=True,
+                       enabled=show_progress)
     for k in range(edges.size - 1):
         ta, tb, last = edges[k], edges[k + 1], k == edges.size - 2
         if held:
