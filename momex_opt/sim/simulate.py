@@ -44,6 +44,14 @@ the solver's message (or raises :class:`~momex_opt.exceptions.SolveFailed` with
 a run in which a satellite strays beyond ``HILL_EXTENT_LIMIT`` x the orbit radius from
 the reference (where nothing built on the Hill model applies any more) stops with
 status ``HILL_LIMIT``. Starting there, or with ``j2`` not a boolean, is bad input.
+Angles are in radians: ``|inclination| > pi`` or ``|raan| > 2 pi`` is bad input whose
+message suggests ``np.radians`` (``inclination=45`` would otherwise be 45 rad).
+
+Results
+-------
+:class:`SimulationResult` plots itself (``plot(kind)``, :mod:`momex_opt.sim.plotting`),
+becomes an xarray dataset or a long-form data frame, and is saved to / loaded from a
+NetCDF-4 file bit for bit (:mod:`momex_opt.sim.io`).
 """
 
 import enum
@@ -798,7 +806,8 @@ def _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2, incli
         success=out.status is SimStatus.COMPLETED, status=out.status, message=out.message,
         solver=method, nfev=int(out.nfev), solve_time=out.solve_time, t_events=out.t_events,
         controller_logs=controller_logs(ctrl),
-        settings=dict(**_controller_settings(ctrl), j2=bool(j2), inclination=float(inclination), raan=float(raan),
+        settings=dict(**_controller_settings(ctrl), j2=bool(j2),
+                      inclination=float(inclination), raan=float(raan),
                       reference_start=reference_start, control_period=settings.control_period,
                       max_thrust=settings.max_thrust, isp=settings.isp, rtol=settings.rtol,
                       atol=settings.atol, method=method, duration=settings.T))
