@@ -426,3 +426,26 @@ def test_solution_views(solution):
     assert len(df) == (K + 1) * 2 * 6 + K * (2 * 3 + 1)
     row = df[(df.quantity == "alpha") & (df.time == solution.t[5])]
     assert row.value.item() == solution.alpha[5, 0]
+
+
+# ------------------------------------------------------------ edge shapes
+def test_single_satellite_without_links_round_trips(tmp_path):
+    one = mx.solve_equilibrium([100.0], [[0.0, 0.0, 0.0]], [], ORBIT)
+    res = simulate(one, orbits=0.1, controller=PDController(1e-6))
+    assert res.alpha.shape == (res.t.size, 0)
+    back = roundtrip(res, tmp_path)
+    assert_same(res, back)
+    assert back.equilibrium.links.shape == (0, 2)
+    assert len(res.to_dataframe()) == res.t.size * 10
+
+
+def test_solution_without_problem_round_trips(solution, tmp_path):
+    bare = dataclasses.replace(solution, problem=None)
+    back = roundtrip(bare, tmp_path)
+    assert back.problem is None
+    assert_same(bare, back, "solution")
+
+
+def test_a_folder_is_not_a_result_file(tmp_path):
+    with pytest.raises(InputError, match="not a regular file"):
+        SimulationResult.load(tmp_path)

@@ -144,12 +144,12 @@ def solution_to_dataframe(sol):
     pandas.DataFrame
         Columns ``time`` (s), ``satellite`` (0-based; ``<NA>`` on link rows),
         ``quantity``, ``axis`` (``"x"``, ``"y"``, ``"z"``; the link ``"i-j"`` for
-        alpha), ``value``, ``unit``. Rows: ``(K+1) 6 N + K (3 N + L)``.
+        alpha, its index without a problem), ``value``, ``unit``. Rows: ``(K+1) 6 N + K (3 N + L)``.
     """
     import pandas as pd
 
-    links = np.asarray(sol.problem.start.links) if sol.problem is not None else \
-        np.array([[-1, -1]] * sol.alpha.shape[1])
+    names = ([f"{i}-{j}" for i, j in np.asarray(sol.problem.start.links)]
+             if sol.problem is not None else [str(l) for l in range(sol.alpha.shape[1])])
     t_int = sol.t[:-1]
     blocks = []
 
@@ -166,8 +166,7 @@ def solution_to_dataframe(sol):
     block(sol.t, sol.hill[:, :, 3:], "velocity", simio.AXIS_NAMES, "m/s")
     block(t_int, sol.thrust, "thrust", simio.AXIS_NAMES, "m/s^2")
     if sol.alpha.shape[1]:
-        block(t_int, sol.alpha[:, :, None], "alpha", [f"{i}-{j}" for i, j in links], "N",
-              per_sat=False)
+        block(t_int, sol.alpha[:, :, None], "alpha", names, "N", per_sat=False)
     return pd.concat(blocks, ignore_index=True)
 
 
@@ -229,11 +228,12 @@ def plot_solution(sol, kind="trajectory", ax=None, time="orbits", title=None, pl
         if kind == "alpha":
             axes = simplot.panels(ax, 1, kind)
             f, p = simplot.si_scale(sol.alpha)
-            links = (np.asarray(sol.problem.start.links) if sol.problem is not None
-                     else [(l, l) for l in range(sol.alpha.shape[1])])
-            for l, (i, j) in enumerate(links):
+            names = ([f"link {i + 1}-{j + 1}" for i, j in np.asarray(sol.problem.start.links)]
+                     if sol.problem is not None
+                     else [f"link {l + 1}" for l in range(sol.alpha.shape[1])])
+            for l, name in enumerate(names):
                 axes[0].step(tx, np.append(sol.alpha[:, l], sol.alpha[-1, l]) * f,
-                             where="post", lw=0.9, label=f"link {i + 1}-{j + 1}")
+                             where="post", lw=0.9, label=name)
             axes[0].set_ylabel(f"exchange force $\\alpha$ ({p}N)")
         else:
             axes = simplot.panels(ax, 3, kind)

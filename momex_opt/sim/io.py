@@ -238,8 +238,11 @@ def read_netcdf(path, fmt, version):
     import xarray as xr
 
     path = _as_path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(f"{path}: no such file", field="path")
+    if not path.is_file():
+        raise InputError(f"{path}: not a regular file (a folder, device or pipe)",
+                         field="path")
     try:
         with xr.open_dataset(path, engine="h5netcdf", mask_and_scale=False,
                              decode_times=False, decode_timedelta=False, cache=False) as ds:
@@ -275,6 +278,7 @@ class FileReader:
         self.ds, self.path = ds, path
 
     def fail(self, what):
+        """Raise :class:`InputError` ``"<file>: <what>"``."""
         raise InputError(f"{self.path}: {what}", field="path")
 
     def array(self, name, dims, kind="f"):
@@ -303,15 +307,19 @@ class FileReader:
         return v
 
     def text(self, name):
+        """A string attribute."""
         return str(self.attr(name, (str,), "a string"))
 
     def integer(self, name):
+        """An integer attribute, as int."""
         return int(self.attr(name, (int, np.integer), "an integer"))
 
     def real(self, name):
+        """A real attribute, as float."""
         return float(self.attr(name, (float, np.floating), "a real number"))
 
     def flag(self, name):
+        """A 0/1 attribute, as bool."""
         v = self.integer(name)
         if v not in (0, 1):
             self.fail(f"attribute {name!r} = {v} is not 0 or 1")
