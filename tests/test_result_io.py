@@ -12,7 +12,6 @@ import dataclasses
 import enum
 import math
 import os
-import shutil
 import struct
 
 import h5py
