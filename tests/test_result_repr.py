@@ -148,3 +148,10 @@ def test_progress_bar_counts_simulated_seconds(capsys, monkeypatch):
     assert capsys.readouterr().err == ""
     with pytest.raises(InputError, match="progress = 'yes': must be True or False"):
         simulate(PAIR, orbits=0.2, progress="yes")
+
+
+def test_solution_headline_is_one_line(objects):
+    sol = objects["ReconfigurationSolution"]
+    text = sol.headline()
+    assert "\n" not in text and text.startswith("ReconfigurationSolution(solved, objective ")
+    assert f"{sol.iterations} subproblems" in text and f"{sol.objective:.6g} kg m/s" in text

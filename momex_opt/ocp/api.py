@@ -107,8 +107,17 @@ class ReconfigurationSolution:
                 "kkt": {k: float(v) for k, v in self.kkt.items()},
                 **{k: v for k, v in self.extra.items() if not isinstance(v, np.ndarray)}}
 
+    def headline(self):
+        """One line of text: status, objective, subproblems, worst violation."""
+        unit = self.problem.objective_unit() if self.problem else ""
+        worst = max(((v / self.tolerances[k], k) for k, v in self.violations.items()
+                     if self.tolerances.get(k)), default=(0.0, "-"))
+        return (f"ReconfigurationSolution({self.status.value}, objective {self.objective:.6g} "
+                f"{unit}, {self.iterations} subproblems in {self.solve_time:.2f} s, worst "
+                f"violation {worst[0]:.2g} x tolerance ({worst[1]}))")
+
     def __str__(self):
-        """The :meth:`summary` as indented JSON text."""
+        """The :meth:`summary` as indented JSON text (:meth:`headline`: one line)."""
         from ..results import summary_text
         return summary_text(self.summary())
 
