@@ -316,7 +316,7 @@ def cmd_reconfigure(args):
                 f"{'accepted' if h.get('accepted', True) else 'rejected'}")
 
     sol = solve_reconfiguration(problem, progress=progress)
-    print(str(sol))
+    print(sol.headline())
     with staged_run_dir(args.out, r.name) as (tmp, holder):
         write_json(tmp / "solution.json", {
             "file": str(r.path), "name": r.name, "source": r.source, "title": r.title,

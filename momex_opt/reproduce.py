@@ -190,7 +190,7 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
         fig = f"{name}.png"
         save_figure(plots.plot_reconfiguration(sol, title=f.title), Path(folder) / fig)
         out["figures"].append(fig)
-        say(f"  {name}: {sol!r}")
+        say(f"  {name}: {sol.headline()}")
     sol = sols.get("reconf_eq45_pair_offset")
     if sol is not None and sol.success:
         p = sol.problem
