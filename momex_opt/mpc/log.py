@@ -53,6 +53,14 @@ class MPCLog:
     def __len__(self):
         return len(self.t)
 
+    def __str__(self):
+        """The :meth:`summary` as indented JSON text."""
+        from ..results import summary_text
+        return summary_text(self.summary())
+
+    def __repr__(self):
+        return f"<MPCLog steps={len(self)} fallbacks={int(sum(bool(f) for f in self.fallback))}>"
+
     def as_arrays(self):
         """The log as a dict of ndarrays, shape (nsteps,) each."""
         return {name: np.array(getattr(self, name)) for name in LOG_FIELDS}
@@ -70,3 +78,12 @@ class MPCLog:
                 "solve_time_median_s": float(np.median(st)) if st.size else None,
                 "solve_time_p99_s": float(np.percentile(st, 99)) if st.size else None,
                 "iterations_median": float(np.median(its)) if its else None}
+
+
+def _register():
+    # results files store MPC logs (momex_opt.sim.io): registered once, on import
+    from ..sim.io import register_log_type
+    register_log_type(MPCLog)
+
+
+_register()
