@@ -562,6 +562,8 @@ def main(argv=None):
     """Run ``momex``; returns the exit status (0 ok, 1 refused or failed, 2 bad input,
     128 + signal number when interrupted)."""
     args = build_parser().parse_args(argv)
+    import matplotlib    # files only, never a window (momex_opt.plots leaves the backend alone)
+    matplotlib.use("Agg")
     handled = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     previous = ({s: signal.signal(s, _raise_interrupted) for s in handled}
                 if threading.current_thread() is threading.main_thread() else {})
