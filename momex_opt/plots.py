@@ -1,18 +1,17 @@
 """Figures: formations in the y-z plane (Figs. 2-3) and stable-gain sets.
 
-Uses matplotlib's non-interactive Agg backend; every function returns the Figure.
-Unit conversion (gains to units of n^2) happens here, at the boundary.
+Every function returns the Figure and leaves the backend alone: inline in a notebook,
+Agg (set by ``momex``) on the command line. Unit conversion (gains to units of n^2,
+small lengths and accelerations to mm, um, ...) happens here, at the boundary.
 """
 
 import matplotlib
 import matplotlib.ticker
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .formation import chain_equilibrium  # noqa: E402
-from .stability import critical_gain, stable_gains  # noqa: E402
+from .formation import chain_equilibrium
+from .stability import critical_gain, stable_gains
 
 
 def plot_formation(equilibrium, ax=None, title=None, arrow_scale=None, dot_scale=None):

@@ -1,10 +1,16 @@
 # ---
 # jupyter:
 #   jupytext:
-#     formats: py:percent
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
 # ---
 
 # %% [markdown]
@@ -19,14 +25,11 @@
 #
 # Here: issue one just above the critical gain, see it refused just below, save it,
 # reload and verify it, watch a forged copy fail, and compare the certified decay rate
-# with the spectral abscissa. Open it as a notebook with
-# `jupytext --to notebook notebooks/certificate_five_craft.py`; the test suite runs it
-# as a script (it writes two files in the current directory).
+# with the spectral abscissa. It writes two new files (the certificate and the figure)
+# in the current directory. Open `certificate_five_craft.ipynb` in Jupyter or VS Code;
+# this `.py` is its jupytext pair and the source of truth (README, "Notebooks").
 
 # %%
-import matplotlib
-
-matplotlib.use("Agg")
 import json
 from pathlib import Path
 
@@ -185,5 +188,10 @@ ax[1].set_title("Eq. (46) start, linear closed loop")
 ax[1].legend(fontsize=8)
 fig.tight_layout()
 figure_path = Path("certificate_five_craft.png")
+k = 1
+while figure_path.exists():              # a new file, never over an earlier one
+    figure_path = Path(f"certificate_five_craft-{k}.png")
+    k += 1
 fig.savefig(figure_path, dpi=110)
 print("figure:", figure_path.resolve())
+plt.show()

@@ -1,9 +1,16 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
 # ---
 
 # %% [markdown]
@@ -96,6 +103,7 @@ ax[2].set_ylabel(r"$|a|_1$ ($\mu$m/s$^2$)")
 ax[2].set_xlabel("orbits")
 ax[2].legend()
 fig.tight_layout()
+plt.show()
 
 # %% [markdown]
 # ## Five craft: re-spacing the Eq. (47) chain from 10 m to 20 m

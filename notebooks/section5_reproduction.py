@@ -1,12 +1,14 @@
 # ---
 # jupyter:
 #   jupytext:
-#     formats: py:percent
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
-#     display_name: Python 3
+#     display_name: Python 3 (ipykernel)
 #     language: python
 #     name: python3
 # ---
@@ -22,9 +24,6 @@
 # reconfiguration of Fig. 10.
 
 # %%
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -59,6 +58,7 @@ ax[1].set_xlabel("orbits")
 ax[1].set_ylabel("z1 (m)")
 ax[0].legend()
 ax[1].legend()
+plt.show()
 for kp, r in runs.items():
     print(kp, r.status.value, "max |dz1| =", np.abs(r.deviation[:, 0, 2]).max(),
           " final z =", r.hill[-1, :, 2])
@@ -85,6 +85,7 @@ for i, za in enumerate((z1a, z2a)):
     ax[i].set_ylabel(f"z{i + 1} (m)")
     ax[i].legend()
 ax[1].set_xlabel("orbits")
+plt.show()
 diff = [np.abs(r.hill[after, 0, 2] - z1a).max(), np.abs(r.hill[after, 1, 2] - z2a).max()]
 print("max simulation - analytic (m):", diff, " (paper: 0.06 and 0.15)")
 print("delta-v per satellite (m/s):", r.delta_v)

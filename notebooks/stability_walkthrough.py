@@ -1,10 +1,16 @@
 # ---
 # jupyter:
 #   jupytext:
-#     formats: py:percent
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
 # ---
 
 # %% [markdown]
@@ -12,14 +18,11 @@
 #
 # A walk through Secs. II-III of the paper with the public API: build the Eq. (45)
 # pair and the Eq. (47) five-craft chain, find their exact stable gains, and see where
-# the paper's bound Eq. (38) holds and where it does not. Open it as a notebook with
-# `jupytext --to notebook notebooks/stability_walkthrough.py`; the test suite runs it
-# as a script.
+# the paper's bound Eq. (38) holds and where it does not. Open
+# `stability_walkthrough.ipynb` in Jupyter or VS Code; this `.py` is its jupytext pair
+# and the source of truth (README, "Notebooks").
 
 # %%
-import matplotlib
-
-matplotlib.use("Agg")
 import numpy as np
 
 import momex_opt as mx
@@ -62,8 +65,16 @@ print(f"critical gain {kc / n2:.4f} n^2 > 6 n^2")
 A, _ = mx.inplane_matrices(three, 6.01 * n2, kd=0.1 * orbit.n)
 print("at 6.01 n^2 with damping: max Re(eig) =", np.linalg.eigvals(A).real.max() / orbit.n, "n")
 
+# %% [markdown]
+# The exact stable-gain sets of unequal spacings against the paper's bound, and the
+# Eq. (47) chain drawn as the paper's Fig. 3 (dot area: mass; arrows: the exchange
+# force on each satellite, with a key in newtons).
+
 # %%
+import matplotlib.pyplot as plt
+
 from momex_opt import plots
 
 fig = plots.plot_stable_gain_sets(orbit, ratios=np.geomspace(0.3, 3.0, 31))
 fig2 = plots.plot_formation(five, title="Eq. (47) chain")
+plt.show()
