@@ -92,7 +92,7 @@ fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
 tk = sol1.t / orbit.period
 for i in range(2):
     ax[0].plot(tk, sol1.hill[:, i, 2], label=f"satellite {i + 1}")
-ax[0].set_ylabel("z (m)")
+ax[0].set_ylabel("$z$, out-of-plane (m)")
 ax[0].legend()
 ax[1].step(tk[:-1], sol1.alpha[:, 0] * 1e3, where="post")
 ax[1].set_ylabel(r"$\alpha_{12}$ (mN)")
@@ -100,7 +100,7 @@ for i in range(2):
     ax[2].step(tk[:-1], np.abs(sol1.thrust[:, i, :]).sum(axis=1) * 1e6, where="post",
                label=f"satellite {i + 1}")
 ax[2].set_ylabel(r"$|a|_1$ ($\mu$m/s$^2$)")
-ax[2].set_xlabel("orbits")
+ax[2].set_xlabel("time (orbits)")
 ax[2].legend()
 fig.tight_layout()
 plt.show()

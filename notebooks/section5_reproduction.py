@@ -49,15 +49,17 @@ runs = {kp: simulate(eq, orbits=30, controller=PDController(kp * n**2), j2=False
                      perturbation=pert) for kp in (4.01, 3.99)}
 fig, ax = plt.subplots(1, 2, figsize=(10, 4))
 for kp, r in runs.items():
-    ax[0].plot(r.orbits, np.abs(r.deviation[:, :, :2]).max(axis=(1, 2)), label=f"{kp} n^2")
-    ax[1].plot(r.orbits, r.hill[:, 0, 2], label=f"z1, {kp} n^2")
+    ax[0].plot(r.orbits, np.abs(r.deviation[:, :, :2]).max(axis=(1, 2)),
+               label=f"$K_p$ = {kp} $n^2$")
+    ax[1].plot(r.orbits, r.hill[:, 0, 2], label=f"$z_1$, $K_p$ = {kp} $n^2$")
 ax[0].set_yscale("log")
-ax[0].set_xlabel("orbits")
+ax[0].set_xlabel("time (orbits)")
 ax[0].set_ylabel("max in-plane deviation (m)")
-ax[1].set_xlabel("orbits")
-ax[1].set_ylabel("z1 (m)")
+ax[1].set_xlabel("time (orbits)")
+ax[1].set_ylabel("$z_1$, out-of-plane (m)")     # absolute: it flips from 10 m to -10 m
 ax[0].legend()
 ax[1].legend()
+fig.tight_layout()
 plt.show()
 for kp, r in runs.items():
     print(kp, r.status.value, "max |dz1| =", np.abs(r.deviation[:, 0, 2]).max(),
@@ -81,10 +83,11 @@ z1a, z2a = reconfiguration_response(r.t[after] - T, 10.0, 20.0, 1000.0, 100.0, n
 fig, ax = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
 for i, za in enumerate((z1a, z2a)):
     ax[i].plot(r.orbits, r.hill[:, i, 2], label="simulation")
-    ax[i].plot(r.orbits[after], za, "--", label="Eq. (41)/(43)")
-    ax[i].set_ylabel(f"z{i + 1} (m)")
+    ax[i].plot(r.orbits[after], za, "--", label=f"Eq. ({41 + 2 * i})")
+    ax[i].set_ylabel(f"$z_{i + 1}$, out-of-plane (m)")
     ax[i].legend()
-ax[1].set_xlabel("orbits")
+ax[1].set_xlabel("time (orbits)")
+fig.tight_layout()
 plt.show()
 diff = [np.abs(r.hill[after, 0, 2] - z1a).max(), np.abs(r.hill[after, 1, 2] - z2a).max()]
 print("max simulation - analytic (m):", diff, " (paper: 0.06 and 0.15)")
