@@ -287,8 +287,9 @@ def plot_section5_case(case, res, analytic_z=None):
         _zplot(ax[1, 1], res, [1])
         ax[1, 1].set_title("d) out-of-plane motion of $m_2$")
     elif name == "fig10":
-        rows = 2 if analytic_z is None else 3
-        fig, ax = plt.subplots(rows, 1, figsize=(8, 3.4 * rows), sharex=True)
+        ratios = (1.0, 1.0) if analytic_z is None else (1.0, 1.0, 0.8)
+        fig, ax = plt.subplots(len(ratios), 1, figsize=(8, 7), sharex=True,
+                               gridspec_kw={"height_ratios": ratios})
         for i in range(2):
             ax[i].plot(res.orbits, res.hill[:, i, 2], "-", label=f"$z_{i + 1}$ simulation")
             if analytic_z is not None:
