@@ -114,8 +114,12 @@ def test_notebook_pair_in_sync(path):
     assert ([(c.cell_type, c.source) for c in actual.cells]
             == [(c.cell_type, c.source) for c in expected.cells]), (
         f"{ipynb.name} differs from {path.name}: run jupytext --sync {path.name}")
-    assert actual.metadata["jupytext"]["formats"] == "ipynb,py:percent"
-    assert actual.metadata["kernelspec"]["name"] == "python3"
+    # pairing comes from jupytext.toml; a formats entry, if any, must agree with it
+    assert actual.metadata.get("jupytext", {}).get("formats", "ipynb,py:percent") == (
+        "ipynb,py:percent")
+    # Jupyter and VS Code open it with the python3 kernel (the venv's ipykernel)
+    assert actual.metadata.get("kernelspec", {}).get("name") == "python3", (
+        f"{path.name}: no python3 kernelspec; copy the header of another notebook")
     for cell in actual.cells:
         if cell.cell_type == "code":
             assert cell.outputs == [] and cell.execution_count is None, (
