@@ -1,10 +1,16 @@
 # ---
 # jupyter:
 #   jupytext:
-#     formats: py:percent
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
 # ---
 
 # %% [markdown]
@@ -19,14 +25,11 @@
 #
 # Here: issue one just above the critical gain, see it refused just below, save it,
 # reload and verify it, watch a forged copy fail, and compare the certified decay rate
-# with the spectral abscissa. Open it as a notebook with
-# `jupytext --to notebook notebooks/certificate_five_craft.py`; the test suite runs it
-# as a script (it writes two files in the current directory).
+# with the spectral abscissa. It writes two new files (the certificate and the figure)
+# in the current directory. Open `certificate_five_craft.ipynb` in Jupyter or VS Code;
+# this `.py` is its jupytext pair and the source of truth (README, "Notebooks").
 
 # %%
-import matplotlib
-
-matplotlib.use("Agg")
 import json
 from pathlib import Path
 
@@ -164,26 +167,32 @@ envelope = np.exp(-cert.decay_rate * t)
 print("max sqrt(V(t)/V(0)) / e^(-sigma t):", (v_ratio / envelope).max())
 
 fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
-ax[0].axvspan(12.5, 13.0, color="0.9", label="kp < 13 n^2: refused")
+ax[0].axvspan(12.5, 13.0, color="0.9", label="$K_p < 13\\,n^2$: refused")
 ax[0].plot(kps, -abscissas / n, "k-", lw=2.5, alpha=0.35, label="-spectral abscissa (eigvals)")
 ax[0].plot(kps, rates / n, "C0-", label="certified rate, modal route")
 ax[0].plot(kps_lmi, rates_lmi / n, "C3o", ms=6, mfc="none", label="certified rate, LMI (Clarabel)")
 ax[0].axvline(13.5, color="C2", ls=":", lw=1)
-ax[0].plot([12.9], [0.0], "C3x", ms=8, label="12.9 n^2: no certificate")
+ax[0].plot([12.9], [0.0], "C3x", ms=8, label="12.9 $n^2$: no certificate")
 ax[0].set_xlim(12.5, 20.0)
 ax[0].set_ylim(bottom=-0.01)
-ax[0].set_xlabel("kp (n^2), kd = n")
-ax[0].set_ylabel("decay rate (n)")
+ax[0].set_xlabel("$K_p$ ($n^2$), with $K_d$ = $n$")
+ax[0].set_ylabel(r"decay rate $\sigma$ ($n$)")
 ax[0].set_title("Certified decay rate vs gain")
 ax[0].legend(loc="lower right", fontsize=8)
-ax[1].semilogy(orbits, v_ratio, "C0-", label="sqrt(V(t)/V(0)), 13.5 n^2")
-ax[1].semilogy(orbits, envelope, "C0--", label="certified bound exp(-sigma t)")
+ax[1].semilogy(orbits, v_ratio, "C0-", label=r"$\sqrt{V(t)/V(0)}$, 13.5 $n^2$")
+ax[1].semilogy(orbits, envelope, "C0--", label=r"certified bound $e^{-\sigma t}$")
 ax[1].semilogy(orbits, np.linalg.norm(xs_bad, axis=1) / np.linalg.norm(x0), "C3-",
-               label="|x(t)|/|x(0)|, 12.9 n^2 (refused)")
-ax[1].set_xlabel("orbits")
+               label="$|x(t)|/|x(0)|$, 12.9 $n^2$ (refused)")
+ax[1].set_xlabel("time (orbits)")
+ax[1].set_ylabel("norm relative to the start")
 ax[1].set_title("Eq. (46) start, linear closed loop")
 ax[1].legend(fontsize=8)
 fig.tight_layout()
 figure_path = Path("certificate_five_craft.png")
+k = 1
+while figure_path.exists():              # a new file, never over an earlier one
+    figure_path = Path(f"certificate_five_craft-{k}.png")
+    k += 1
 fig.savefig(figure_path, dpi=110)
 print("figure:", figure_path.resolve())
+plt.show()

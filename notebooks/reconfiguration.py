@@ -1,9 +1,16 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
 # ---
 
 # %% [markdown]
@@ -85,7 +92,7 @@ fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
 tk = sol1.t / orbit.period
 for i in range(2):
     ax[0].plot(tk, sol1.hill[:, i, 2], label=f"satellite {i + 1}")
-ax[0].set_ylabel("z (m)")
+ax[0].set_ylabel("$z$, out-of-plane (m)")
 ax[0].legend()
 ax[1].step(tk[:-1], sol1.alpha[:, 0] * 1e3, where="post")
 ax[1].set_ylabel(r"$\alpha_{12}$ (mN)")
@@ -93,9 +100,10 @@ for i in range(2):
     ax[2].step(tk[:-1], np.abs(sol1.thrust[:, i, :]).sum(axis=1) * 1e6, where="post",
                label=f"satellite {i + 1}")
 ax[2].set_ylabel(r"$|a|_1$ ($\mu$m/s$^2$)")
-ax[2].set_xlabel("orbits")
+ax[2].set_xlabel("time (orbits)")
 ax[2].legend()
 fig.tight_layout()
+plt.show()
 
 # %% [markdown]
 # ## Five craft: re-spacing the Eq. (47) chain from 10 m to 20 m
