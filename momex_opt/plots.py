@@ -12,19 +12,17 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .formation import chain_equilibrium
+from .sim.plotting import si_scale
 from .stability import critical_gain, stable_gains
 
 
-#: SI prefixes the figures scale small quantities to (factor, prefix)
-_PREFIXES = ((1.0, ""), (1e3, "m"), (1e6, "\u00b5"), (1e9, "n"))
-
-
 def _unit_scale(values, unit):
-    """The factor and unit label that show ``values`` with readable tick labels.
+    """The factor and prefixed unit that show ``values`` with readable tick labels.
 
-    The smallest of the factors 1, 1e3, 1e6, 1e9 (prefixes none, m, µ, n) that brings the
-    largest magnitude to 0.1 or more, so tick labels need neither an offset nor a
-    power-of-ten multiplier; factor 1 for all-zero or non-finite data.
+    The one rule of the package's figures (:func:`momex_opt.sim.plotting.si_scale`): the
+    SI prefix that brings the largest finite magnitude into [1, 1000), so tick labels
+    need neither an offset nor a power-of-ten multiplier; factor 1 for all-zero or
+    non-finite data.
 
     Parameters
     ----------
@@ -40,14 +38,8 @@ def _unit_scale(values, unit):
     label : str
         The prefixed unit, e.g. ``"mm"``.
     """
-    v = np.abs(np.asarray(values, dtype=float))
-    peak = float(v[np.isfinite(v)].max(initial=0.0))
-    if peak == 0.0:
-        return 1.0, unit
-    for factor, prefix in _PREFIXES:
-        if peak * factor >= 0.1:
-            return factor, prefix + unit
-    return _PREFIXES[-1][0], _PREFIXES[-1][1] + unit
+    factor, prefix = si_scale(values)
+    return factor, prefix + unit
 
 
 def _plain_ticks(fig):

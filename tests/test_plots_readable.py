@@ -99,13 +99,15 @@ def test_no_axis_has_offset_text(runs, reconfiguration):
 
 
 def test_unit_scale_brings_values_to_readable_ticks():
-    # hand values: the smallest of 1, 1e3, 1e6, 1e9 with peak * factor >= 0.1
-    assert plots._unit_scale([0.0, -0.5], "m") == (1.0, "m")
+    # hand values: the SI prefix that brings the peak into [1, 1000)
+    assert plots._unit_scale([0.0, -0.5], "m") == (1e3, "mm")
     assert plots._unit_scale([0.05], "m") == (1e3, "mm")
-    assert plots._unit_scale(3e-7, "m/s$^2$") == (1e6, "\u00b5m/s$^2$")
-    assert plots._unit_scale([2e-11], "N") == (1e9, "nN")
+    assert plots._unit_scale(3e-7, "m/s$^2$") == (1e9, "nm/s$^2$")
+    assert plots._unit_scale(3e-6, "m/s$^2$") == (1e6, "\u00b5m/s$^2$")
+    assert plots._unit_scale([2e-11], "N") == (1e12, "$10^{-12}$ N")
     assert plots._unit_scale([0.0, np.nan], "m") == (1.0, "m")
     assert plots._unit_scale([250.0], "m") == (1.0, "m")
+    assert plots._unit_scale([2500.0], "m") == (1e-3, "km")
 
 
 def test_fig9_z_panel_is_the_deviation_from_the_nominal(runs):

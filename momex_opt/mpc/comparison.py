@@ -64,8 +64,6 @@ class MPCComparison:
         -------
         matplotlib.figure.Figure
         """
-        import matplotlib
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         cases = list(dict.fromkeys(r["case"] for r in self.rows))
