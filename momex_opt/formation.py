@@ -3,7 +3,7 @@
 A formation is N satellites with masses, Hill-frame nominal positions and a set of
 exchange links (pairs that push each other apart with force alpha_ij >= 0 along the
 line between them). An :class:`Equilibrium` is a formation together with link forces
-that make every satellite stationary in the rotating frame, Eq. (3):
+that make every satellite stationary in the rotating frame, Eq. (3)::
 
     3 m_i n^2 x_i + sum_j alpha_ij (x_i - x_j)/|r_ij| = 0
           sum_j alpha_ij (y_i - y_j)/|r_ij| = 0
@@ -36,12 +36,12 @@ from .orbit import Orbit
 #: (relative to the formation's size) and that Eq. (3) holds (relative to m n^2 size).
 RTOL = 1e-9
 #: Largest distance of a satellite from the reference accepted, as a fraction of the
-#: orbit radius. Eq. (1) keeps the gravity gradient to first order in |r| / R; the
-#: neglected second-order terms are (3/2) |r| / R of it, 7.5 % at this limit. Farther
+#: orbit radius. Eq. (1) keeps the gravity gradient to first order in ``|r| / R``; the
+#: neglected second-order terms are (3/2) ``|r| / R`` of it, 7.5 % at this limit. Farther
 #: out the Hill model (and every equilibrium, stability and certificate built on it)
 #: says nothing about the real motion.
 HILL_EXTENT_LIMIT = 0.05
-#: Smallest gravity-gradient force scale m_i n^2 |r|_max of a satellite accepted, N.
+#: Smallest gravity-gradient force scale ``m_i n^2 |r|_max`` of a satellite accepted, N.
 #: Below it the link forces of Eq. (3) and the coupling alpha / (m d) underflow towards
 #: subnormal numbers (a 1e-320 kg pair gets alpha = 0 and loses its n^2 tilt mode), so
 #: every result built on them would be silently wrong.
@@ -140,7 +140,7 @@ class Equilibrium:
 
     @property
     def separations(self):
-        """Length of each link |r_i - r_j|, m, shape (L,)."""
+        """Length of each link ``|r_i - r_j|``, m, shape (L,)."""
         i, j = self.links.T
         return np.linalg.norm(self.positions[i] - self.positions[j], axis=1)
 
