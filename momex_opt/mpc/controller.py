@@ -127,7 +127,7 @@ def _equilibrium_differences(eq, mine):
 class MPCController(Controller):
     """Linear MPC on the Hill model, solved by OSQP at every control sample.
 
-    At each sample ``t`` it solves, in the scaled units of :mod:`momex_opt.mpc.model`,
+    At each sample ``t`` it solves, in the scaled units of :mod:`momex_opt.mpc.model`::
 
         min  sum_{k<H} |x_k - r_k|_Q^2 + phi(u_k - v_k) + |x_H - r_H|_P^2 (+ penalties)
         s.t. x_0 = x(t),  x_{k+1} = A x_k + B u_k,  input bounds
