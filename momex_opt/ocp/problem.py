@@ -104,7 +104,7 @@ class ReconfigurationProblem:
         Euclidean norm (``"l2"``). Default: none.
     thrust_norm : {"axis", "l2"}
         ``"axis"``: thrusters along the Hill axes, propellant and bound per axis (the
-        propellant of a satellite is m * integral(|a_x| + |a_y| + |a_z|) dt);
+        propellant of a satellite is ``m * integral(|a_x| + |a_y| + |a_z|) dt``);
         ``"l2"``: one gimballed thruster, m * integral ||a|| dt.
     objective : {"propellant", "delta_v"}
         ``"propellant"``: sum_i m_i * integral ||a_i|| dt, kg m/s (or kg with ``isp``:
@@ -124,7 +124,7 @@ class ReconfigurationProblem:
         ``"hill"``: Eq. (1)-(2), linear gravity gradient with the exact line of action of
         each beam; ``"nonlinear"``: relative two-body motion about the circular
         reference (no J2); ``"frozen"``: the Hill model with the beam directions and
-        the in-plane stiffness alpha/|r| frozen at the start (a linear model, whose
+        the in-plane stiffness ``alpha/|r|`` frozen at the start (a linear model, whose
         problem is a linear program: the convex cross-check and the warm start).
 
     Raises
