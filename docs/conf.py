@@ -5,7 +5,7 @@ Build (from the repository root; the README's "Documentation" section has the co
     .venv/bin/python -m sphinx -W --keep-going -b html docs docs/_build/html
 
 Warnings are errors (``-W``), in CI too: ``tests/test_docs_build.py`` builds a copy of
-this folder. No warning class is silenced here. Nothing is fetched from the network
+this folder. No warning class is silenced. Nothing is fetched from the network
 (no intersphinx) and no notebook is executed (``nb_execution_mode = "off"``; the test
 suite runs every notebook, ``tests/test_notebooks.py``).
 """
@@ -70,7 +70,6 @@ myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
 myst_heading_anchors = 3
 nb_custom_formats = {".py": "momex_docs.read_percent_script"}
 nb_execution_mode = "off"
-nb_merge_streams = True
 
 # --- HTML ---------------------------------------------------------------------------
 html_theme = "alabaster"
@@ -79,5 +78,8 @@ html_static_path = []
 html_theme_options = {
     "description": "Satellite formations held by momentum exchange",
     "fixed_sidebar": True,
+    "page_width": "1240px",       # the wide tables of docs/*.md (mutation_report)
+    "sidebar_width": "240px",
+    "body_max_width": "none",
 }
 
