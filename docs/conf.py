@@ -54,7 +54,7 @@ momex_api_modules = [
     "momex_opt.certify", "momex_opt.sim", "momex_opt.ocp", "momex_opt.mpc",
     "momex_opt.problems", "momex_opt.plots", "momex_opt.results", "momex_opt.progress",
 ]
-autosummary_generate = True
+autosummary_generate = True   # set to the api/*.rst pages by momex_docs.write_api_pages
 autosummary_imported_members = False
 autodoc_default_options = {"members": True, "member-order": "bysource"}
 autodoc_typehints = "none"          # the numpydoc Parameters sections give types and units

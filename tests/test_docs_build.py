@@ -44,6 +44,7 @@ class _Page(HTMLParser):
         self.params = []          # names in the "Parameters" field list
         self._field = None
         self._strong = False
+        self._dt = None
 
     def handle_starttag(self, tag, attrs):
         attrs = dict(attrs)
@@ -61,6 +62,8 @@ class _Page(HTMLParser):
             self.hrefs.append(attrs["href"])
         elif tag == "strong":
             self._strong = True
+        elif tag == "dt":           # a field name (Parameters) or a parameter's term
+            self._dt = "field" if attrs.get("class", "").startswith("field-") else "term"
 
     def handle_endtag(self, tag):
         if tag in ("script", "style"):
@@ -71,6 +74,8 @@ class _Page(HTMLParser):
             self._h1 -= 1
         elif tag == "strong":
             self._strong = False
+        elif tag == "dt":
+            self._dt = None
 
     def handle_data(self, data):
         if self._skip:
@@ -80,11 +85,9 @@ class _Page(HTMLParser):
             self.pre[-1] += data
         if self._h1:
             self.h1[-1] += data
-        if data.strip() in ("Parameters", "Returns", "Raises", "Attributes", "Yields",
-                            "Other Parameters", "See also", "Notes", "References",
-                            "Examples", "Methods", "Warns"):
+        if self._dt == "field" and data.strip() not in ("", ":"):
             self._field = data.strip()
-        elif self._strong and self._field == "Parameters":
+        elif self._dt == "term" and self._strong and self._field == "Parameters":
             self.params.extend(n.strip() for n in data.split(","))   # "rtol, atol : float"
 
     @property

@@ -179,6 +179,31 @@ def kind(obj):
     return "Constants"
 
 
+def own_names(module, package="momex_opt"):
+    """The names a module's page documents on pages of their own, by kind.
+
+    Parameters
+    ----------
+    module : str
+        Dotted module name.
+    package : str
+        The top-level package.
+
+    Returns
+    -------
+    dict of str to list of str
+        ``"Functions"``, ``"Classes"``, ``"Exceptions"``, ``"Constants"``: the
+        module's public names less those shared with the package's top level.
+    """
+    mod = importlib.import_module(module)
+    shared = shared_with_top(module, package)
+    groups = {"Functions": [], "Classes": [], "Exceptions": [], "Constants": []}
+    for name in public_names(mod):
+        if name not in shared:
+            groups[kind(getattr(mod, name))].append(name)
+    return groups
+
+
 def module_page(module, package="momex_opt", objects="../generated"):
     """The reStructuredText of one module's API page.
 
@@ -197,10 +222,7 @@ def module_page(module, package="momex_opt", objects="../generated"):
     """
     mod = importlib.import_module(module)
     shared = shared_with_top(module, package)
-    groups = {"Functions": [], "Classes": [], "Exceptions": [], "Constants": []}
-    for name in public_names(mod):
-        if name not in shared:
-            groups[kind(getattr(mod, name))].append(name)
+    groups = own_names(module, package)
     title = module.replace("_", r"\_")
     lines = [title, "=" * len(title), ""]
     parent, _, last = module.rpartition(".")
@@ -236,20 +258,29 @@ def write_api_pages(app, config):
     """config-inited: write ``api/<module>.rst`` for each of ``momex_api_modules``.
 
     A page is rewritten only when its text changes (incremental builds stay
-    incremental); pages of modules no longer listed are removed. The folder is
-    generated (git-ignored), like autosummary's ``generated/``.
+    incremental); pages of modules no longer listed, and per-object pages in
+    ``generated/`` of names no longer public, are removed (else the build would fail on
+    a page that no table of contents reaches). Both folders are generated and
+    git-ignored. ``autosummary_generate`` is set to these module pages, the only pages
+    with autosummary tables, so that their stubs are generated on an incremental build
+    too (autosummary's default scans only the documents of the previous build).
     """
     folder = app.srcdir / "api"
     folder.mkdir(exist_ok=True)
-    wanted = {}
+    wanted, stubs = {}, set()
     for module in config.momex_api_modules:
         wanted[folder / f"{module}.rst"] = module_page(module)
+        stubs |= {f"{module}.{n}.rst" for names in own_names(module).values() for n in names}
     for path in folder.glob("*.rst"):
         if path not in wanted:
             path.unlink()
     for path, text in wanted.items():
         if not path.exists() or path.read_text(encoding="utf-8") != text:
             path.write_text(text, encoding="utf-8")
+    for path in (app.srcdir / "generated").glob("*.rst"):
+        if path.name not in stubs:
+            path.unlink()
+    config.autosummary_generate = [f"api/{path.name}" for path in wanted]
 
 
 def setup(app):
