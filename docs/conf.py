@@ -36,7 +36,8 @@ extensions = [
 # the symlink notebooks -> ../notebooks (jupytext percent scripts, read as notebooks).
 # Only the .py files there are notebooks: this file is not one, and an .ipynb pair of
 # a notebook (jupytext --set-formats ipynb,py:percent) would be a second copy of it.
-exclude_patterns = ["_build", "_ext", "_templates", "*.py", "notebooks/*.ipynb", "notebooks/.ipynb_checkpoints"]
+exclude_patterns = ["_build", "_ext", "_templates", "*.py",
+                    "notebooks/*.ipynb", "notebooks/.ipynb_checkpoints"]
 root_doc = "index"
 # docstrings write time derivatives with primes (x' = A x): no curly quotes
 smartquotes = False
@@ -55,7 +56,6 @@ momex_api_modules = [
     "momex_opt.problems", "momex_opt.plots", "momex_opt.results", "momex_opt.progress",
 ]
 autosummary_generate = True   # set to the api/*.rst pages by momex_docs.write_api_pages
-autosummary_imported_members = False
 autodoc_default_options = {"members": True, "member-order": "bysource"}
 autodoc_typehints = "none"          # the numpydoc Parameters sections give types and units
 autodoc_preserve_defaults = True    # show `j2=True`, not evaluated constants

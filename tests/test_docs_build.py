@@ -181,6 +181,20 @@ def test_every_top_level_name_has_a_page(site, name):
         assert contains_run(words(page.plain), words(doc.splitlines()[0]))
 
 
+@pytest.mark.parametrize("name", [k for k in mx.__all__ if not (
+    inspect.isroutine(getattr(mx, k)) or inspect.isclass(getattr(mx, k)))])
+def test_top_level_constants_carry_their_definition_comment(site, name):
+    # reference: the "#:" lines right above "NAME =" in the module that assigns it
+    defined = [(path, m) for path in sorted((ROOT / "momex_opt").rglob("*.py"))
+               for m in [re.search(rf"((?:^#:.*\n)+)^{name} = ", path.read_text(
+                   encoding="utf-8"), re.M)] if m]
+    assert len(defined) == 1, defined
+    comment = re.sub(r"^#: ?", "", defined[0][1].group(1), flags=re.M)
+    page = read_page(site["out"] / "generated" / f"momex_opt.{name}.html")
+    assert contains_run(words(page.plain), words(comment))
+    assert repr(getattr(mx, name)) in page.plain or str(getattr(mx, name)) in page.plain
+
+
 @pytest.mark.parametrize("module", API_MODULES)
 def test_module_pages_link_every_public_name(site, module):
     mod = importlib.import_module(f"momex_opt.{module}")

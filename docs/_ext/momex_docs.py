@@ -19,7 +19,6 @@ the package re-exports over its subpackage of the same name.
 import ast
 import importlib
 import inspect
-import pkgutil
 from pathlib import PurePosixPath
 import re
 
