@@ -226,6 +226,20 @@ def test_examples_page_holds_the_readme_examples(site):
         assert code.strip() in pre
 
 
+def test_install_page_holds_the_readme_commands(site):
+    readme = README.read_text(encoding="utf-8")
+    pre = [p.strip() for p in read_page(site["out"] / "install.html").pre]
+    for start, end in (("docs-install-start", "docs-install-end"),
+                       ("docs-site-start", "docs-site-end")):
+        part = readme.split(f"<!-- {start} -->")[1].split(f"<!-- {end} -->")[0]
+        blocks = re.findall(r"```bash\n(.*?)```", part, re.S)
+        assert blocks
+        for code in blocks:
+            assert code.strip() in pre
+    # the test command of the README (what CI runs) is among them
+    assert any("pip install -e \".[test]\"" in p and "pytest" in p for p in pre)
+
+
 def test_index_holds_the_readme_introduction(site):
     readme = README.read_text(encoding="utf-8")
     intro = readme.split("<!-- docs-intro-start -->")[1].split("<!-- docs-intro-end -->")[0]
