@@ -2,7 +2,10 @@
 
 A run writes into a private folder built beside its final place and renamed into
 place in one step (:func:`staged_run_dir`); single files are written to a temporary
-name and linked into place (:func:`write_atomic`), never over an existing file.
+name and linked into place (:func:`write_atomic`), never over an existing file unless
+the caller asks for it (``overwrite=True``, the CLI's ``--force``: an atomic replace).
+:func:`next_free_path` finds, and reserves, the next free numbered name
+(``fig.png`` -> ``fig-1.png``).
 """
 
 import contextlib
@@ -58,33 +61,67 @@ def _umask():
     return mask
 
 
-def write_atomic(path, data):
-    """Write ``data`` (str or bytes) to ``path`` via a temporary file and a rename.
+def write_atomic(path, data, overwrite=False):
+    """Write ``data`` (str or bytes) to ``path`` via a temporary file in the same folder.
 
-    Raises ``FileExistsError`` if ``path`` exists: results never replace a file.
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write.
+    data : str or bytes
+        Text (written as UTF-8) or bytes.
+    overwrite : bool
+        False (default): the temporary file is hard-linked to ``path``, which fails if
+        ``path`` exists, even if another process creates it meanwhile. True: the
+        temporary file is renamed over ``path`` in one step (``os.replace``), so a reader
+        sees the old file or the new one, never a partial one; a folder at ``path`` is
+        still refused.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` exists and ``overwrite`` is False: results never replace a file unless
+        asked to.
+    IsADirectoryError
+        ``path`` is a folder (with ``overwrite=True``).
     """
     path = Path(path)
-    if path.exists():
-        raise FileExistsError(f"{path} exists; results are written to new files only")
+    if not overwrite and (path.exists() or path.is_symlink()):
+        raise FileExistsError(f"{path} exists; results are written to new files only "
+                              f"(overwrite=True replaces it)")
+    if overwrite and path.is_dir() and not path.is_symlink():
+        raise IsADirectoryError(f"{path} is a folder; overwrite=True replaces files only")
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as f:
             f.write(data)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private (0600)
+        if overwrite:
+            os.replace(tmp, path)        # atomic; tmp is gone afterwards
+            return path
         os.link(tmp, path)  # fails if path appeared meanwhile
     finally:
-        os.unlink(tmp)
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
     return path
 
 
-def write_json(path, obj):
-    """Atomically write ``obj`` as indented JSON (inf written as the string "inf")."""
-    return write_atomic(path, json.dumps(_clean(obj), indent=2) + "\n")
+def write_json(path, obj, overwrite=False):
+    """Atomically write ``obj`` as indented JSON (inf written as the string "inf").
+
+    ``overwrite`` as in :func:`write_atomic` (default False: a new file only)."""
+    return write_atomic(path, json.dumps(_clean(obj), indent=2) + "\n", overwrite=overwrite)
 
 
-def save_figure(fig, path, dpi=130):
-    """Atomically save a matplotlib figure as PNG and close it."""
+def save_figure(fig, path, dpi=130, overwrite=False):
+    """Atomically save a matplotlib figure as PNG and close it.
+
+    ``overwrite`` as in :func:`write_atomic` (default False: a new file only)."""
     import io
 
     import matplotlib.pyplot as plt
@@ -92,7 +129,57 @@ def save_figure(fig, path, dpi=130):
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
-    return write_atomic(path, buf.getvalue())
+    return write_atomic(path, buf.getvalue(), overwrite=overwrite)
+
+
+#: Most numbered names :func:`next_free_path` tries before giving up.
+MAX_FREE_NAME_TRIES = 10_000
+
+
+def next_free_path(path, reserve=True):
+    """The first of ``path``, ``stem-1.suffix``, ``stem-2.suffix``, ... that is free.
+
+    ``fig.png`` -> ``fig.png`` if there is none, else ``fig-1.png``, ``fig-2.png``, ...;
+    only the last suffix moves (``a.certificate.json`` -> ``a.certificate-1.json``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The wanted file name; its folder must exist.
+    reserve : bool
+        True (default, race-safe): the name is taken by creating an empty file there
+        with ``O_CREAT | O_EXCL``, which fails if any other process created it first, so
+        two concurrent callers never get the same name. Fill the reserved file with
+        ``write_atomic(p, data, overwrite=True)`` (an atomic replace of the empty
+        placeholder) or remove it. False: only looks (the name may be taken before it
+        is used).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    FileExistsError
+        All of :data:`MAX_FREE_NAME_TRIES` numbered names are taken.
+    FileNotFoundError
+        The folder does not exist.
+    """
+    path = Path(path)
+    for k in range(MAX_FREE_NAME_TRIES + 1):
+        cand = path if k == 0 else path.with_name(f"{path.stem}-{k}{path.suffix}")
+        if not reserve:
+            if not (cand.exists() or cand.is_symlink()):
+                return cand
+            continue
+        try:
+            fd = os.open(cand, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return cand
+    raise FileExistsError(f"{path}: it and {MAX_FREE_NAME_TRIES} numbered names "
+                          f"({path.stem}-1{path.suffix}, ...) exist")
 
 
 def _clean(obj):
