@@ -572,15 +572,17 @@ class Certificate:
         data["margins"] = {}
         return cls(**data)
 
-    def save(self, path):
-        """Write the certificate as JSON to a new file ``path`` (never overwrites).
+    def save(self, path, overwrite=False):
+        """Write the certificate as JSON to a new file ``path`` (``overwrite=True``:
+        replace an existing file atomically, :func:`momex_opt.results.write_atomic`).
 
         Raises
         ------
         FileExistsError
-            If ``path`` exists.
+            If ``path`` exists and ``overwrite`` is False.
         """
-        return write_atomic(Path(path), json.dumps(self.to_dict(), indent=1) + "\n")
+        return write_atomic(Path(path), json.dumps(self.to_dict(), indent=1) + "\n",
+                            overwrite=overwrite)
 
     @classmethod
     def load(cls, path, max_bytes=MAX_FILE_BYTES, **limits):
