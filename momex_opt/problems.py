@@ -41,6 +41,11 @@ Layout
     # mpc: dt = 60.0 (s), horizon = 20, cost = "quadratic" | "l1", thrust_max = 3e-5
     # (m/s^2), thrust_norm = "euclidean" | "axis", deadband = 1.0 (m), terminal = "lqr" |
     # "none", fallback = "shift" | "lqr" | "raise", alpha_control = false; see CONTROLLER_FIELDS
+
+Every key, its unit and its default are listed in ``docs/problem_files.md`` (checked
+against :data:`TOP_FIELDS` ... :data:`CONTROLLER_FIELDS`, :data:`DEFAULTS` and
+:data:`DEFAULT_RULES` by ``tests/test_problem_schema_doc.py``). The paper's files ship
+with the package (:func:`default_problems_dir`).
 """
 
 from dataclasses import dataclass
@@ -103,6 +108,26 @@ MPC_DEFAULTS = {"dt": 60.0, "horizon": 20, "cost": "quadratic", "thrust_max": 3e
                 "fallback": "shift", "alpha_control": False}
 _MPC_CHOICES = {"cost": COSTS, "thrust_norm": THRUST_NORMS, "terminal": TERMINALS,
                 "fallback": FALLBACKS}
+
+#: Values the loader uses for optional keys left out, by dotted key (``formation.<kind>.``
+#: for the keys of one formation kind, ``controller.mpc.`` for :data:`MPC_DEFAULTS`).
+DEFAULTS = {
+    "formation.chain.y": 0.0, "formation.positions.clearance": 0.0,
+    "control.kd": 0.0, "control.along_track": "absolute",
+    "reconfiguration.start_orbits": 0.0,
+    **{f"controller.mpc.{k}": v for k, v in MPC_DEFAULTS.items() if v is not None},
+}
+#: Optional keys whose default is not one value but a rule (the text is the page's).
+DEFAULT_RULES = {
+    "title": "the file stem",
+    "formation.pairs.masses_lower": "from Eq. (9): -masses_upper z_upper / z_lower",
+    "control.kp_n2": "no gains to study", "control.kp": "no gains to study",
+    "controller.pd.kp_n2": "[control] kp (one gain, or one per satellite)",
+    "controller.pd.kp": "[control] kp (one gain, or one per satellite)",
+    "controller.pd.kd_n": "[control] kd", "controller.pd.kd": "[control] kd",
+    "controller.pd.max_thrust": "no saturation",
+    "controller.mpc.deadband": "no deadband",
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,11 +256,14 @@ def _formation(path, orbit, spec):
                 raise _err(path, "formation.separations",
                            "give exactly one of separations (Eq. 17) or z (Eq. 15)")
             if "z" in f:
-                return chain_equilibrium_from_positions(f["masses"], f["z"], orbit, f.get("y", 0.0))
-            return chain_equilibrium(f["masses"], f["separations"], orbit, f.get("y", 0.0))
+                y = f.get("y", DEFAULTS["formation.chain.y"])
+                return chain_equilibrium_from_positions(f["masses"], f["z"], orbit, y)
+            return chain_equilibrium(f["masses"], f["separations"], orbit,
+                                     f.get("y", DEFAULTS["formation.chain.y"]))
         if kind == "positions":
             return solve_equilibrium(f["masses"], f["positions"], f["links"], orbit,
-                                     f.get("clearance", 0.0))
+                                     f.get("clearance",
+                                           DEFAULTS["formation.positions.clearance"]))
         if kind == "pairs":
             return dispersed_pairs(f["y"], f["z_upper"], f["z_lower"], f["masses_upper"], orbit,
                                    f.get("masses_lower"))
@@ -366,7 +394,7 @@ def load_problem(path):
         pert = np.array(rows, dtype=float)
         pert.setflags(write=False)
 
-    kp, kd, along = (), 0.0, "absolute"
+    kp, kd, along = (), DEFAULTS["control.kd"], DEFAULTS["control.along_track"]
     if "control" in top:
         c = _check_keys(path, "control", top["control"], CONTROL_FIELDS)
         if "kp" in c and "kp_n2" in c:
@@ -375,10 +403,10 @@ def load_problem(path):
             kp = tuple(v * orbit.n**2 for v in c["kp_n2"])
         elif "kp" in c:
             kp = tuple(c["kp"])
-        kd = c.get("kd", 0.0)
+        kd = c.get("kd", DEFAULTS["control.kd"])
         if kd < 0:
             raise _err(path, "control.kd", f"{kd}: must be >= 0 (1/s)")
-        along = c.get("along_track", "absolute")
+        along = c.get("along_track", DEFAULTS["control.along_track"])
         if along not in ALONG_TRACK_VARIANTS:
             raise _err(path, "control.along_track",
                        f"{along!r} is not one of {', '.join(ALONG_TRACK_VARIANTS)}")
@@ -393,7 +421,7 @@ def load_problem(path):
             raise _err(path, "reconfiguration.z1_final", f"{r['z1_final']}: must be > 0 (m)")
         if not r["damping"] > 0:
             raise _err(path, "reconfiguration.damping", f"{r['damping']}: must be > 0")
-        r.setdefault("start_orbits", 0.0)
+        r.setdefault("start_orbits", DEFAULTS["reconfiguration.start_orbits"])
         if r["start_orbits"] < 0:
             raise _err(path, "reconfiguration.start_orbits", f"{r['start_orbits']}: must be >= 0")
         reconf = r
@@ -403,6 +431,62 @@ def load_problem(path):
     return Problem(name=path.stem, path=path, source=top["source"], title=top.get("title", path.stem),
                    orbit=orbit, equilibrium=eq, perturbation=pert, kp=kp, kd=kd,
                    along_track=along, reconfiguration=reconf, controller=ctrl)
+
+
+#: Folder of the paper's problem files inside the installed package (a symlink to the
+#: repository's ``problems/`` in a checkout, real files in a wheel).
+PROBLEM_FILES = "problem_files"
+
+
+def default_problems_dir():
+    """The paper's problem files shipped with the package, as a folder.
+
+    Found with :func:`importlib.resources.files`, so it is the same in an editable
+    install (the checkout's ``problems/``, through the ``momex_opt/problem_files``
+    link) and in an installed wheel (a copy). ``momex reproduce --problems DIR``
+    overrides it.
+
+    Returns
+    -------
+    pathlib.Path
+        Holding ``*.toml`` and ``reconfiguration/*.toml``.
+
+    Raises
+    ------
+    InputError
+        The package was installed without its data (e.g. zipped), so there is no folder.
+    """
+    import importlib.resources
+
+    where = importlib.resources.files("momex_opt") / PROBLEM_FILES
+    if not isinstance(where, Path) or not where.is_dir():
+        raise InputError(f"problems_dir: the installed momex_opt has no {PROBLEM_FILES} "
+                         f"folder ({where}); pass --problems DIR", field="problems_dir")
+    return where
+
+
+#: Keys of a problem or reconfiguration file that hold a random seed, by table.
+SEED_TABLES = ("formation", "start", "target")
+
+
+def problem_seeds(path):
+    """The random seeds a problem or reconfiguration file uses, for run manifests.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+
+    Returns
+    -------
+    dict or None
+        ``{"formation.seed": 2}`` (``start.seed``, ``target.seed`` in reconfiguration
+        files) for ``kind = "pairs_random"`` tables, None when the file uses none.
+    """
+    path = Path(path)
+    raw = _read_toml(path)
+    out = {f"{t}.seed": raw[t]["seed"] for t in SEED_TABLES
+           if isinstance(raw.get(t), dict) and "seed" in raw[t]}
+    return out or None
 
 
 def load_controller(path, table, equilibrium):
