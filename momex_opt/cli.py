@@ -2,20 +2,32 @@
 
 ::
 
+    momex [-v | -q] COMMAND ...
     momex equilibrium FILE [--json]
     momex stability FILE [--kd KD] [--along-track {absolute,relative}] [--json]
     momex reproduce [--out DIR] [--problems DIR] [--no-simulation] [--no-optimization] [--quick]
                     [--inclination-study] [--gain-study]
     momex certify FILE (--kp KP [KP ...] | --kp-n2 K [K ...]) [--kd KD] [--decay-rate S]
-                  [--method {auto,modal,lmi}] [--solver NAME] [--out CERT.json]
+                  [--method {auto,modal,lmi}] [--solver NAME] [--out CERT.json] [--force]
     momex verify CERT.json [--json]
     momex simulate FILE [--controller {pd,none,mpc}] [--kp-n2 X] [--kd-n Y] [--orbits T]
                    [--j2 | --no-j2] [--inclination-deg I] [--out DIR]
     momex reconfigure FILE [--intervals K] [--out DIR] [--quiet]
 
-``certify`` writes one verified certificate (a new file; never overwrites) for the
-problem file's formation under uniform (one value) or per-satellite (N values) PD
-gains. Without ``--kp``/``--kp-n2`` the file's ``[control]`` kp is used when it is a
+``-v/--verbose`` logs debug messages, ``-q/--quiet`` only warnings and errors and no
+progress bars (default: progress messages on standard error, bars on a terminal).
+Requested output (tables, JSON, ``wrote PATH``) goes to standard output.
+
+Every results folder (``reproduce``, ``simulate``, ``reconfigure``) holds a
+``manifest.json`` (:func:`momex_opt.results.build_manifest`: the command line, problem
+file hashes, seeds, wall time, versions, git commit).
+
+``certify`` writes one verified certificate (a new file; ``--force`` replaces an
+existing one atomically) for the problem file's formation under uniform (one value) or
+per-satellite (N values) PD gains, with the run's provenance in the certificate's
+informational ``stats["provenance"]`` (not part of the checked claim). It prints which
+method and solver ran; ``--solver`` with ``--method modal`` is refused (the modal
+route is closed form, numpy only). Without ``--kp``/``--kp-n2`` the file's ``[control]`` kp is used when it is a
 single value or one per satellite (a file listing gains to study asks you to pick).
 ``verify`` needs numpy only (no cvxpy).
 
@@ -30,13 +42,19 @@ holding ``solution.json`` (solution and problem summaries, convergence history),
 ``trajectory.npz`` (t, hill, alpha, thrust, masses, links; SI) and ``trajectory.png``.
 A solver failure still writes the folder (the evidence) and exits 1.
 
+``reproduce`` reads the paper's problem files shipped with the package
+(:func:`momex_opt.problems.default_problems_dir`) unless ``--problems DIR`` is given.
+
 Exit status 0 on success (certified, verified), 1 when refused (no certificate, a
 failed check, a file that is not a certificate) or a solver failed, 2 on bad input
-(the message names the field and the rule; a missing file included).
+(the message names the field and the rule; a missing file included), 141
+(128 + SIGPIPE) when the reader of standard output went away (``momex ... | head``:
+no traceback), 128 + signal number when interrupted.
 """
 
 import argparse
 import json
+import logging
 import math
 import os
 from pathlib import Path
@@ -48,7 +66,8 @@ import numpy as np
 
 from . import __version__
 from .exceptions import CertificateError, InputError, MomexError
-from .problems import load_problem
+from .problems import load_problem, problem_seeds
+from .progress import LOGGER_NAME, set_progress
 from .results import _clean
 from .stability import stability_report
 
@@ -128,9 +147,11 @@ def cmd_stability(args):
 def cmd_reproduce(args):
     from .reproduce import reproduce
     check_out_dir(args.out)
-    reproduce(out=args.out, problems_dir=args.problems, simulation=not args.no_simulation,
-              quick=args.quick, inclination_study=args.inclination_study,
-              gain_study=args.gain_study, optimization=not args.no_optimization)
+    path = reproduce(out=args.out, problems_dir=args.problems,
+                     simulation=not args.no_simulation, quick=args.quick,
+                     inclination_study=args.inclination_study, gain_study=args.gain_study,
+                     optimization=not args.no_optimization, call=args.argv)
+    print(f"wrote {path}")
     return 0
 
 
@@ -151,9 +172,10 @@ def _gains(args, problem):
     return kp[0] if len(kp) == 1 else kp
 
 
-def check_new_file(path, option):
-    """Refuse an output path before any work is done: it must be a new file in an
-    existing, writable folder, with a name the file system accepts.
+def check_new_file(path, option, force=False):
+    """Refuse an output path before any work is done: it must be a new file (or, with
+    ``force``, an existing regular file to replace) in an existing, writable folder, with
+    a name the file system accepts.
 
     Raises
     ------
@@ -172,9 +194,12 @@ def check_new_file(path, option):
     if len(os.fsencode(path.name)) > limit:
         raise InputError(f"{option} {str(path)[:60]}...: the file name is longer than {limit} "
                          f"bytes", field=field)
-    if path.exists() or path.is_symlink():
+    if force and (path.is_symlink() or (path.exists() and not path.is_file())):
+        raise InputError(f"{option} {path}: exists and is not a regular file; --force "
+                         f"replaces files only", field=field)
+    if not force and (path.exists() or path.is_symlink()):
         raise InputError(f"{option} {path}: exists; results are written to new files only "
-                         f"(give another {option})", field=field)
+                         f"(give another {option}, or --force to replace it)", field=field)
     if not os.access(folder, os.W_OK | os.X_OK):
         raise InputError(f"{option} {path}: the folder {folder} is not writable", field=field)
     return path
@@ -212,18 +237,41 @@ def _out_error(option, path, exc):
 
 
 def cmd_certify(args):
+    import dataclasses
+    import time
+
     from .certify import certify     # cvxpy only for the LMI routes, imported there
+    from .results import build_manifest
+    started = time.time()
+    if args.method == "modal" and args.solver is not None:
+        raise InputError(f"--solver {args.solver} with --method modal: the modal route is "
+                         f"closed form (numpy, 4 x 4 blocks per mode) and uses no solver; "
+                         f"leave --solver out, or give --method lmi", field="solver")
     p = load_problem(args.file)
     kp = _gains(args, p)
     kd = p.kd if args.kd is None else args.kd
     if not (math.isfinite(kd) and kd >= 0):
         raise InputError(f"--kd {kd}: must be finite and >= 0 (1/s)", field="kd")
-    out = check_new_file(args.out or f"{p.name}.certificate.json", "--out")
+    out = check_new_file(args.out or f"{p.name}.certificate.json", "--out", force=args.force)
     cert = certify(p.equilibrium, kp, kd, decay_rate=args.decay_rate,
                    along_track=p.along_track, method=args.method, solver=args.solver,
                    name=p.name)
-    cert.save(out)
+    route = "modal" if cert.form == "modal" else "lmi"
+    why = ""
+    if args.method == "auto":
+        why = (" (auto: uniform kp and kd with absolute along-track control)" if
+               route == "modal" else " (auto: per-satellite gains or relative along-track "
+               "control need the full LMI)")
+    provenance = build_manifest(args.argv, problem_files=[p.path], seeds=problem_seeds(p.path),
+                                started=started, extra={"method": route})
+    cert = dataclasses.replace(cert, stats={**cert.stats, "provenance": provenance})
+    cert.save(out, overwrite=args.force)
     print(cert.summary())
+    print(f"method {route}{why}; solver {cert.solver}")
+    if args.solver is not None and route == "modal":
+        print(f"momex: note: --solver {args.solver} was not used: the modal route needs no "
+              f"solver; give --method lmi to solve the LMI with {args.solver}",
+              file=sys.stderr)
     print(f"wrote {out}")
     return 0
 
@@ -271,11 +319,19 @@ def _add_certify_parsers(subparsers):
                    help="derivative gain, 1/s (default: the file's, else 0 -> Lyapunov only)")
     c.add_argument("--decay-rate", type=float, default=None,
                    help="decay rate to certify, 1/s (default: the largest found)")
-    c.add_argument("--method", choices=["auto", "modal", "lmi"], default="auto")
+    c.add_argument("--method", choices=["auto", "modal", "lmi"], default="auto",
+                   help="modal: closed-form 4 x 4 blocks per coupling mode (uniform gains, "
+                   "absolute along-track; numpy, no solver); lmi: the full LMI with a "
+                   "conic solver; auto (default): modal when it applies, else lmi "
+                   "(the route taken is printed)")
     c.add_argument("--solver", default=None,
-                   help="LMI route: CLARABEL, SCS or BARTELS_STEWART (closed form, kd > 0)")
+                   help="LMI route only (refused with --method modal; unused when auto "
+                   "picks modal): CLARABEL, SCS or BARTELS_STEWART (closed form, kd > 0)")
     c.add_argument("--out", default=None,
-                   help="certificate file to write (default FILESTEM.certificate.json)")
+                   help="certificate file to write (default FILESTEM.certificate.json); "
+                   "must be new unless --force")
+    c.add_argument("--force", action="store_true",
+                   help="replace an existing --out file (atomically)")
     c.set_defaults(func=cmd_certify)
     v = subparsers.add_parser("verify", help="re-check a certificate with numpy (no cvxpy)")
     v.add_argument("cert", help="certificate file (.json)")
@@ -296,6 +352,10 @@ def cmd_reconfigure(args):
     from .problems import load_reconfiguration
     from .results import save_figure, staged_run_dir, write_atomic, write_json
 
+    import time
+
+    from .results import write_manifest
+    started = time.time()
     r = load_reconfiguration(args.file)
     problem = r.problem
     if args.intervals is not None:
@@ -303,7 +363,7 @@ def cmd_reconfigure(args):
             problem = dataclasses.replace(problem, intervals=args.intervals)
         except InputError as e:
             raise InputError(f"--intervals {args.intervals}: {e}", field="intervals") from None
-    say = (lambda *_: None) if args.quiet else print
+    say = (lambda *_: None) if args.quiet or args.verbosity < 0 else print
     say(f"{r.title}  ({r.source})")
     say(f"N = {problem.nsats}, L = {problem.nlinks}, duration {problem.duration:.6g} s "
         f"({r.duration_orbits:.4g} orbits), {problem.intervals} intervals, "
@@ -329,6 +389,9 @@ def cmd_reconfigure(args):
                  masses=problem.start.masses, links=problem.start.links)
         write_atomic(tmp / "trajectory.npz", buf.getvalue())
         save_figure(plots.plot_reconfiguration(sol, title=r.title), tmp / "trajectory.png")
+        write_manifest(tmp, args.argv, problem_files=[r.path], seeds=problem_seeds(r.path),
+                       started=started, extra={"intervals": problem.intervals,
+                                               "status": sol.status.value})
     print(f"wrote {holder['path']}")
     if not sol.success:
         print(f"momex: failed: {r.name}: {sol.status.value}: {sol.message}", file=sys.stderr)
@@ -346,7 +409,7 @@ def _add_reconfigure_parser(subparsers):
     c.add_argument("--out", default="results",
                    help="parent folder for results (default: results)")
     c.add_argument("--quiet", action="store_true",
-                   help="print only the solution line and the results folder")
+                   help="print only the solution line and the results folder (as momex -q)")
     c.set_defaults(func=cmd_reconfigure)
     return c
 
@@ -356,6 +419,11 @@ def build_parser():
         prog="momex", description="Momentum-exchange satellite formations: equilibria, "
         "stability and the paper's cases (SI units; gains also shown in units of n^2).")
     ap.add_argument("--version", action="version", version=f"momex_opt {__version__}")
+    loud = ap.add_mutually_exclusive_group()
+    loud.add_argument("-v", "--verbose", dest="verbosity", action="store_const", const=1,
+                      default=0, help="also log debug messages (standard error)")
+    loud.add_argument("-q", "--quiet", dest="verbosity", action="store_const", const=-1,
+                      help="log only warnings and errors; no progress bars")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     e = sub.add_parser("equilibrium", help="solve and print a problem file's equilibrium")
     e.add_argument("file", help="problem file (.toml)")
@@ -371,13 +439,16 @@ def build_parser():
     s.set_defaults(func=cmd_stability)
     r = sub.add_parser("reproduce", help="reproduce the paper's cases into a new results folder")
     r.add_argument("--out", default="results", help="parent folder for results (default: results)")
-    r.add_argument("--problems", default="problems",
-                   help="folder of problem files (default: problems)")
+    r.add_argument("--problems", default=None,
+                   help="folder of problem files (default: the paper's files shipped with "
+                   "momex_opt, i.e. the repository's problems/)")
     r.add_argument("--no-optimization", action="store_true",
                    help="skip the reconfiguration optimizations (problems/reconfiguration)")
     r.add_argument("--no-simulation", action="store_true",
                    help="skip the Sec. V nonlinear simulations (Figs. 4-10)")
-    r.add_argument("--quick", action="store_true", help="short simulations (smoke test)")
+    r.add_argument("--quick", action="store_true",
+                   help="short simulations (smoke test; its verdicts are marked quick and are "
+                   "not stability verdicts)")
     r.add_argument("--inclination-study", action="store_true",
                    help="also rerun Figs. 6-7 at 0, 45 and 90 deg inclination")
     r.add_argument("--gain-study", action="store_true",
@@ -558,17 +629,78 @@ def _raise_interrupted(signum, frame):
     raise Interrupted(signum)
 
 
+class _LogHandler(logging.Handler):
+    """Log records to standard error through ``tqdm.write``, so a progress bar on the
+    terminal is not torn by a message; INFO as is, other levels tagged ``momex: LEVEL:``."""
+
+    def __init__(self, stream):
+        super().__init__()
+        self.stream = stream
+
+    def emit(self, record):
+        try:
+            msg = record.getMessage()
+            if record.levelno != logging.INFO:
+                msg = f"momex: {record.levelname.lower()}: {msg}"
+            from tqdm.auto import tqdm
+            tqdm.write(msg, file=self.stream)
+        except Exception:       # noqa: BLE001 -- logging must never raise
+            self.handleError(record)
+
+
+#: ``--quiet``, default, ``--verbose`` -> the level of the ``momex_opt`` logger
+LOG_LEVELS = {-1: logging.WARNING, 0: logging.INFO, 1: logging.DEBUG}
+
+
+def _configure_logging(verbosity):
+    """Send the package's log to standard error at the level of ``-v``/``-q`` (quiet also
+    turns the progress bars off); returns a function that restores the previous state."""
+    logger = logging.getLogger(LOGGER_NAME)
+    saved = (logger.level, logger.propagate, list(logger.handlers))
+    handler = _LogHandler(sys.stderr)
+    logger.handlers = [handler]
+    logger.setLevel(LOG_LEVELS[verbosity])
+    logger.propagate = False
+    if verbosity < 0:
+        set_progress(False)
+
+    def restore():
+        logger.setLevel(saved[0])
+        logger.propagate = saved[1]
+        logger.handlers = saved[2]
+        if verbosity < 0:
+            set_progress(None)
+    return restore
+
+
+def _stdout_gone():
+    """The reader of standard output went away (``momex ... | head``): point stdout at
+    /dev/null so the interpreter's last flush does not fail too, exit 128 + SIGPIPE."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):   # no real file descriptor (tests)
+        pass
+    return 128 + signal.SIGPIPE
+
+
 def main(argv=None):
     """Run ``momex``; returns the exit status (0 ok, 1 refused or failed, 2 bad input,
-    128 + signal number when interrupted)."""
+    141 when standard output was closed early, 128 + signal number when interrupted)."""
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv) if argv is None else ["momex", *map(str, argv)]
+    restore_logging = _configure_logging(args.verbosity)
     handled = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     previous = ({s: signal.signal(s, _raise_interrupted) for s in handled}
                 if threading.current_thread() is threading.main_thread() else {})
     _received.clear()
     try:
         code = _run(args)
+        sys.stdout.flush()      # a closed pipe shows here, not at interpreter exit
         return _interrupted(_received[0]) if _received else code
+    except BrokenPipeError:
+        return _stdout_gone()
     except Exception:
         if not _received:
             raise
@@ -578,6 +710,7 @@ def main(argv=None):
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+        restore_logging()
 
 
 def _interrupted(signum):

@@ -8,22 +8,24 @@ and (unless skipped) the nonlinear simulations of Sec. V, Figs. 4-10
 J2 gain studies.
 """
 
-import math
 from pathlib import Path
 import time
 
 import numpy as np
 
 from . import plots
+from .exceptions import InputError
 from .formation import chain_equilibrium
 from .linear import inplane_matrices
 from .orbit import Orbit
-from .problems import load_problem
+from .problems import default_problems_dir, load_problem, problem_seeds
+from .progress import get_logger, progress as progress_bar
 from .reconfiguration import reconfiguration_response
-from .results import save_figure, staged_run_dir, write_json
-from .section5 import reproduce_section5
+from .results import save_figure, staged_run_dir, write_json, write_manifest
+from .section5 import QUICK_ORBITS, QUICK_RTOL, reproduce_section5, section5_case
 from .stability import critical_gain, paper_gain_bound, stability_report, stable_gains
-from .exceptions import InputError
+
+log = get_logger("reproduce")
 
 FIGURES = {  # problem file stem -> (figure file, title)
     "fig2a_circle_pairs": ("fig2a_circle_pairs.png", "Fig. 2a: circular formation of pairs"),
@@ -85,56 +87,118 @@ def gain_certificates(problem, folder=None):
     return out
 
 
+def printed_value(text):
+    """A number as the paper prints it, and half a unit of its last printed digit.
+
+    ``"0.013"`` -> ``(0.013, 0.0005)``, ``"5.1e-6"`` -> ``(5.1e-06, 5e-08)``: the paper's
+    printed precision, the tolerance of a check against a rounded value.
+    """
+    from decimal import Decimal
+
+    d = Decimal(text)
+    return float(d), float(Decimal(5).scaleb(d.as_tuple().exponent - 1))
+
+
+#: Basis of the tolerance of checks against rounded printed values.
+PRINTED_PRECISION = "the paper's printed precision (half a unit of its last digit)"
+
+
+def paper_check(quantity, source, value, paper, tolerance, basis, relative=False,
+                expected_to_agree=True):
+    """One row of :func:`paper_checks`: a computed value beside the paper's, within a tolerance.
+
+    Parameters
+    ----------
+    quantity, source : str
+        What is compared, and where the paper states it.
+    value, paper : float or list of float
+        Computed value(s) and the paper's (same shape).
+    tolerance : float
+        Largest accepted ``|value - paper|`` (absolute), or ``|value - paper| / |paper|``
+        with ``relative``.
+    basis : str
+        Why this tolerance (:data:`PRINTED_PRECISION`, or a stated reason).
+    expected_to_agree : bool
+        False for checks that show where a bound stops holding.
+
+    Returns
+    -------
+    dict
+        ``quantity, source, value, paper, tolerance, tolerance_kind, tolerance_basis,
+        error, agrees, expected_to_agree``; ``error`` is the largest absolute (or
+        relative) difference, ``agrees`` is ``error <= tolerance``.
+    """
+    v, pp = np.asarray(value, dtype=float), np.asarray(paper, dtype=float)
+    err = np.abs(v - pp)
+    if relative:
+        err = err / np.abs(pp)
+    err = float(err.max())
+    return {"quantity": quantity, "source": source, "value": value, "paper": paper,
+            "tolerance": float(tolerance), "tolerance_kind": "relative" if relative
+            else "absolute", "tolerance_basis": basis, "error": err,
+            "agrees": bool(err <= tolerance), "expected_to_agree": bool(expected_to_agree)}
+
+
+#: Relative tolerance of the closed-form critical gains against the eigenvalue test.
+CLOSED_FORM_RTOL = 1e-9
+CLOSED_FORM_BASIS = ("closed form against the exact eigenvalue test: equal up to rounding; "
+                     "1e-9 relative is far above the eigensolver's error at N <= 10")
+#: Absolute tolerance of the Eq. (41)/(43) final positions, m.
+FINAL_POSITION_ATOL = 1e-6
+
+
 def paper_checks():
-    """Numbers quoted in Secs. II-IV, recomputed. ``paper`` is the paper's printed value."""
+    """Numbers quoted in Secs. II-IV, recomputed beside the paper's, each with its
+    tolerance and the tolerance's basis (see :func:`paper_check`)."""
     rows = []
     o = Orbit(radius=6800e3)
     n2 = o.n**2
     pair = chain_equilibrium([1000.0, 100.0], [110.0], o, y=10.0)
-    rows.append({"quantity": "alpha_12 of Eq. (45), N", "source": "Sec. V after Eq. (45)",
-                 "paper": 0.013, "computed": float(pair.alpha[0]),
-                 "agrees": round(float(pair.alpha[0]), 3) == 0.013})
-    kc = critical_gain(pair)
-    rows.append({"quantity": "minimum Kp of Eq. (45) case, 1/s^2", "source": "Eq. (32), Sec. V",
-                 "paper": 5.1e-6, "computed": kc, "agrees": round(kc, 7) == 5.1e-6})
+    p, tol = printed_value("0.013")
+    rows.append(paper_check("alpha_12 of Eq. (45), N", "Sec. V after Eq. (45)",
+                            float(pair.alpha[0]), p, tol, PRINTED_PRECISION))
+    p, tol = printed_value("5.1e-6")
+    rows.append(paper_check("minimum Kp of Eq. (45) case, 1/s^2", "Eq. (32), Sec. V",
+                            critical_gain(pair), p, tol, PRINTED_PRECISION))
     for alt in (160e3, 2000e3):
-        r = Orbit.from_altitude(alt).exchange_rate * 1e6
-        rows.append({"quantity": f"exchange rate at {alt / 1e3:.0f} km, uN/kg/m",
-                     "source": "Sec. II.B.3", "paper": 1.0, "computed": r,
-                     "agrees": 0.5 < r < 1.5})
-    g = Orbit(radius=42164e3).exchange_rate * 1e6
-    rows.append({"quantity": "exchange rate in GEO, uN/kg/m", "source": "Sec. II.B.3",
-                 "paper": 0.005, "computed": g, "agrees": round(g, 3) == 0.005})
+        p, tol = printed_value("1")      # "about 1 uN/kg/m" from 160 to 2000 km
+        rows.append(paper_check(f"exchange rate at {alt / 1e3:.0f} km, uN/kg/m",
+                                "Sec. II.B.3", Orbit.from_altitude(alt).exchange_rate * 1e6,
+                                p, tol, PRINTED_PRECISION + ": the paper says about 1"))
+    p, tol = printed_value("0.005")
+    rows.append(paper_check("exchange rate in GEO, uN/kg/m", "Sec. II.B.3",
+                            Orbit(radius=42164e3).exchange_rate * 1e6, p, tol,
+                            PRINTED_PRECISION))
     A, _ = inplane_matrices(pair)
     ev = np.linalg.eigvals(A / o.n)
     cplx = ev[np.abs(ev.real) > 0.5]
-    rows.append({"quantity": "Eq. (27) complex roots, units of n", "source": "text under Eq. (27)",
-                 "paper": [1.12, 0.87],
-                 "computed": [float(np.abs(cplx.real).max()), float(np.abs(cplx.imag).max())],
-                 "agrees": bool(np.allclose(np.round([np.abs(cplx.real).max(),
-                                                       np.abs(cplx.imag).max()], 2), [1.12, 0.87]))})
+    (pr, tol), (pi, _) = printed_value("1.12"), printed_value("0.87")
+    rows.append(paper_check("Eq. (27) complex roots, units of n", "text under Eq. (27)",
+                            [float(np.abs(cplx.real).max()), float(np.abs(cplx.imag).max())],
+                            [pr, pi], tol, PRINTED_PRECISION))
     for N in range(2, 11):
         eq = chain_equilibrium([1000.0] * N, [10.0] * (N - 1), o)
-        kcn = critical_gain(eq) / n2
-        pb = paper_gain_bound(N, o.n) / n2
-        rows.append({"quantity": f"critical Kp/n^2, N = {N} equal masses and spacing",
-                     "source": {2: "Eq. (32)", 3: "Eq. (37)"}.get(N, "Eq. (38)"),
-                     "paper": pb, "computed": kcn, "agrees": math.isclose(kcn, pb, rel_tol=1e-9)})
+        rows.append(paper_check(f"critical Kp/n^2, N = {N} equal masses and spacing",
+                                {2: "Eq. (32)", 3: "Eq. (37)"}.get(N, "Eq. (38)"),
+                                critical_gain(eq) / n2, paper_gain_bound(N, o.n) / n2,
+                                CLOSED_FORM_RTOL, CLOSED_FORM_BASIS, relative=True))
     # unequal spacing: where Eq. (37) stops being sufficient
     eq3 = chain_equilibrium([1000.0] * 3, [10.0, 30.0], o)
-    k3 = critical_gain(eq3) / n2
-    rows.append({"quantity": "critical Kp/n^2, three equal masses, spacing 10 m / 30 m",
-                 "source": "Eq. (37), outside its validity (unequal spacing)", "paper": 6.0,
-                 "computed": k3, "agrees": math.isclose(k3, 6.0, rel_tol=1e-9),
-                 "expected_to_agree": False})
-    # Eq. (41)/(43) settle on z1f = 20 m, z2f = -200 m (Fig. 10)
+    rows.append(paper_check("critical Kp/n^2, three equal masses, spacing 10 m / 30 m",
+                            "Eq. (37), outside its validity (unequal spacing)",
+                            critical_gain(eq3) / n2, paper_gain_bound(3, o.n) / n2,
+                            CLOSED_FORM_RTOL, CLOSED_FORM_BASIS, relative=True,
+                            expected_to_agree=False))
+    # Eq. (41)/(43) settle on z1f = 20 m, z2f = -m1 z1f / m2 = -200 m (Eq. 9; Fig. 10)
     t = np.array([40 * o.period])
-    z1, z2 = reconfiguration_response(t, 10.0, 20.0, 1000.0, 100.0, o.n, 0.5)
-    rows.append({"quantity": "Eq. (41)/(43) final positions z1, z2, m", "source": "Sec. V, Fig. 10",
-                 "paper": [20.0, -200.0], "computed": [float(z1[0]), float(z2[0])],
-                 "agrees": bool(np.allclose([z1[0], z2[0]], [20.0, -200.0], atol=1e-6))})
-    for r in rows:
-        r.setdefault("expected_to_agree", True)
+    m1, m2, z1f = 1000.0, 100.0, 20.0
+    z1, z2 = reconfiguration_response(t, 10.0, z1f, m1, m2, o.n, 0.5)
+    rows.append(paper_check("Eq. (41)/(43) final positions z1, z2, m", "Sec. V, Fig. 10",
+                            [float(z1[0]), float(z2[0])], [z1f, -m1 * z1f / m2],
+                            FINAL_POSITION_ATOL,
+                            "the targets are exact (Eq. 9); after 40 orbits the closed "
+                            "form's transient (3.5e-7 m at 5 orbits, K_D = 0.5) is gone, "
+                            "so 1e-6 m only allows for rounding"))
     return rows
 
 
@@ -160,7 +224,8 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     Returns
     -------
     dict
-        JSON-ready results and the list of figure names written into ``folder``.
+        JSON-ready results, the list of figure names written into ``folder`` and the
+        reconfiguration files read (``files``).
     """
     import dataclasses
 
@@ -170,17 +235,20 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     from .problems import load_reconfiguration
     from .sim import PDController, ReconfigurationController, simulate
 
-    say = progress or (lambda *_: None)
-    out = {"quick": bool(quick), "cases": {}, "figures": [],
+    say = progress or log.info
+    out = {"quick": bool(quick), "cases": {}, "figures": [], "files": [],
            "skipped": ["reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)"]
            + (["the trade curve", "file intervals (40, five craft 20)"] if quick else [])}
     sols = {}
-    for name, (full, short) in RECONFIGURATION_CASES.items():
+    for name, (full, short) in progress_bar(RECONFIGURATION_CASES.items(),
+                                            total=len(RECONFIGURATION_CASES),
+                                            desc="reconfiguration", unit="case"):
         path = Path(rdir) / f"{name}.toml"
         if not path.exists():
             out["cases"][name] = {"missing": str(path)}
             continue
         f = load_reconfiguration(path)
+        out["files"].append(str(path))
         k = short if quick else full
         prob = f.problem if k is None else dataclasses.replace(f.problem, intervals=k)
         sol = solve_reconfiguration(prob)
@@ -197,7 +265,7 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
         n = p.n
         z1f = float(p.target.positions[0, 2])
         paper = {}
-        for kp in (4.01, 8.0):
+        for kp in progress_bar((4.01, 8.0), desc="Eq. (39) + PD", unit="run"):
             res = simulate(p.start, t_span=p.duration, j2=False, reference_start="circular",
                            perturbation=p.initial_deviation,
                            controller=[PDController(kp * n ** 2, target=p.target.positions),
@@ -215,7 +283,7 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     fast = sols.get("reconf_eq45_fast")
     if fast is not None and not quick:
         trade = []
-        for d in TRADE_DURATIONS:
+        for d in progress_bar(TRADE_DURATIONS, desc="trade curve", unit="solve"):
             prob = dataclasses.replace(fast.problem, duration=d * fast.problem.start.orbit.period,
                                        intervals=40)
             s = solve_reconfiguration(prob)
@@ -229,22 +297,87 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     return out
 
 
-def reproduce(out="results", problems_dir="problems", progress=print, simulation=True,
-              quick=False, inclination_study=False, gain_study=False, optimization=True):
+#: Durations of the MPC-vs-PD comparison, orbits: (full run, quick run).
+MPC_ORBITS = (10.0, 1.0)
+
+
+def section5_verdict(name, fom, quick):
+    """The growth criterion's verdict on one Sec. V run, marked when the run was shortened.
+
+    Parameters
+    ----------
+    name : str
+        ``"fig4"`` ... ``"fig10"``.
+    fom : dict
+        Its figures of merit (``unstable_by_growth_criterion``, ``duration_s``).
+    quick : bool
+        The run was a ``quick`` one (shorter, looser tolerance).
+
+    Returns
+    -------
+    str
+        ``"unstable (growth criterion, 30 orbits)"`` / ``"bounded (growth criterion, 30
+        orbits)"``; a quick run: ``"bounded (quick: 8 orbits at rtol 1e-09, the full run
+        takes 30 at rtol 1e-10; not a stability verdict)"``.
+    """
+    case = section5_case(name)
+    ran = fom["duration_s"] / case.equilibrium.orbit.period
+    word = "unstable" if fom.get("unstable_by_growth_criterion") else "bounded"
+    if not quick or ran >= case.orbits * (1 - 1e-9):
+        return f"{word} (growth criterion, {ran:.3g} orbits)"
+    return (f"{word} (quick: {ran:.3g} orbits at rtol {QUICK_RTOL:g}, the full run takes "
+            f"{case.orbits:g} at rtol 1e-10; not a stability verdict)")
+
+
+def skipped_parts(simulation=True, quick=False, inclination_study=False, gain_study=False,
+                  optimization=True):
+    """What a :func:`reproduce` run with these switches leaves out, in words."""
+    out = []
+    if not simulation:
+        out.append("Sec. V nonlinear simulations, Figs. 4-10 (--no-simulation)")
+        out.append("MPC vs the paper's PD (needs the simulations)")
+    elif quick:
+        out.append(f"full-length Sec. V runs: {QUICK_ORBITS:g} orbits at rtol {QUICK_RTOL:g} "
+                   f"instead of 30 at 1e-10 (Fig. 10 keeps its 5): quick verdicts are not "
+                   f"stability verdicts")
+        out.append(f"MPC vs PD over {MPC_ORBITS[0]:g} orbits: {MPC_ORBITS[1]:g} orbit only")
+    if simulation and not inclination_study:
+        out.append("inclination study (--inclination-study)")
+    if simulation and not gain_study:
+        out.append("J2 gain study (--gain-study)")
+    if not optimization:
+        out.append("minimum-propellant reconfiguration (--no-optimization)")
+    else:
+        out.append("reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)")
+        if quick:
+            out.append("reconfiguration trade curve and file intervals (quick: 40, five "
+                       "craft 20)")
+    return out
+
+
+def reproduce(out="results", problems_dir=None, progress=None, simulation=True,
+              quick=False, inclination_study=False, gain_study=False, optimization=True,
+              call=None):
     """Run every case and write ``out/reproduce-<timestamp>/``.
 
     Parameters
     ----------
     out : str or Path
         Parent folder for the new results folder (created if missing).
-    problems_dir : str or Path
-        Folder of ``*.toml`` problem files (default ``problems`` in the current folder).
+    problems_dir : str or Path, optional
+        Folder of ``*.toml`` problem files. Default: the paper's files shipped with the
+        package (:func:`momex_opt.problems.default_problems_dir`, the repository's
+        ``problems/``).
     progress : callable or None
-        Called with one line of text per step.
+        Called with one line of text per step (default: logged at INFO level to the
+        ``momex_opt.reproduce`` logger). Progress bars (:mod:`momex_opt.progress`) show
+        the steps on a terminal.
     simulation : bool
         Run the Sec. V nonlinear simulations (Figs. 4-10, about half a minute).
     quick : bool
-        Shorter simulations (smoke test).
+        Shorter simulations (smoke test). Its verdicts say so, and ``summary.json``
+        and ``manifest.json`` record ``quick`` and the parts skipped
+        (:func:`section5_verdict`, :func:`skipped_parts`).
     inclination_study, gain_study : bool
         Also run the inclination study (12 more runs) and the bisection for the
         critical gain with J2 (several minutes), see
@@ -252,30 +385,60 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
     optimization : bool
         Solve the reconfiguration files of ``problems_dir/reconfiguration``
         (:func:`reconfiguration_cases`).
+    call : str or list of str, optional
+        The command recorded in ``manifest.json`` (the CLI passes ``sys.argv``);
+        default: this call written out.
 
     Returns
     -------
     pathlib.Path
-        The results folder, holding ``summary.json`` and the PNG figures.
+        The results folder, holding ``summary.json``, ``manifest.json`` (provenance:
+        :func:`momex_opt.results.build_manifest`) and the PNG figures.
+
+    Raises
+    ------
+    InputError
+        ``problems_dir`` holds no ``*.toml`` files.
     """
-    say = progress or (lambda *_: None)
-    pdir = Path(problems_dir)
+    say = progress or log.info
+    pdir = default_problems_dir() if problems_dir is None else Path(problems_dir)
     files = sorted(pdir.glob("*.toml"))
     if not files:
         raise InputError(f"problems_dir = {str(pdir)!r}: no *.toml problem files there "
-                         f"(run from the repository root or pass --problems)",
+                         f"(pass --problems DIR, or leave it out for the paper's files)",
                          field="problems_dir")
-    t0 = time.perf_counter()
-    with staged_run_dir(out, "reproduce") as (tmp, holder):
-        summary = {"paper_checks": paper_checks(), "problems": {}, "figures": []}
+    switches = dict(simulation=simulation, quick=quick, inclination_study=inclination_study,
+                    gain_study=gain_study, optimization=optimization)
+    if call is None:
+        call = "reproduce(" + ", ".join(
+            [f"out={str(out)!r}", f"problems_dir={str(pdir)!r}"]
+            + [f"{k}={v!r}" for k, v in switches.items()]) + ")"
+    skipped = skipped_parts(**switches)
+    started, t0 = time.time(), time.perf_counter()
+    steps = ["paper checks", "problem files", "stable gain sets"] + \
+        (["Sec. V simulations", "MPC vs PD"] if simulation else []) + \
+        (["reconfiguration"] if optimization else [])
+    with staged_run_dir(out, "reproduce") as (tmp, holder), \
+            progress_bar(total=len(steps), desc="reproduce", unit="step") as bar:
+        def step(name):
+            bar.set_postfix_str(name, refresh=False)
+
+        step("paper checks")
+        summary = {"quick": bool(quick), "skipped": skipped, "paper_checks": paper_checks(),
+                   "problems": {}, "figures": []}
         checks = summary["paper_checks"]
         bad = [r["quantity"] for r in checks if r["agrees"] != r["expected_to_agree"]]
         say(f"paper checks: {len(checks) - len(bad)} of {len(checks)} as expected"
             + (f"; UNEXPECTED: {'; '.join(bad)}" if bad else "")
             + f" ({sum(not r['expected_to_agree'] for r in checks)} show where a bound "
               f"stops holding)")
-        for f in files:
+        bar.update()
+        step("problem files")
+        seeds = {}
+        for f in progress_bar(files, desc="problem files", unit="file"):
             p = load_problem(f)
+            for k, v in (problem_seeds(f) or {}).items():
+                seeds[f"{p.name}.{k}"] = v
             eq = p.equilibrium
             entry = {"source": p.source, "title": p.title,
                      "equilibrium": eq.to_dict() if eq.nsats <= 100 else
@@ -296,11 +459,16 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
                 name, title = FIGURES[p.name]
                 save_figure(plots.plot_formation(eq, title=title), tmp / name)
                 summary["figures"].append(name)
+        bar.update()
+        step("stable gain sets")
         o = Orbit(radius=6800e3)
         save_figure(plots.plot_stable_gain_sets(o), tmp / "stable_gain_sets.png")
         summary["figures"].append("stable_gain_sets.png")
+        bar.update()
         if simulation:
+            step("Sec. V simulations")
             say("Sec. V nonlinear simulations (Figs. 4-10)"
+                + (" (quick: shortened, verdicts are not stability verdicts)" if quick else "")
                 + (", inclination study" if inclination_study else "")
                 + (", J2 gain study (several minutes)" if gain_study else "") + " ...")
             sec5 = reproduce_section5(str(tmp), quick=quick, study_inclination=inclination_study,
@@ -310,14 +478,16 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
                                          if p.name not in summary["figures"])
             for case, fom in sec5.items():
                 if isinstance(fom, dict) and "kp_over_n2" in fom:
-                    say(f"  {case}: Kp = {fom['kp_over_n2']:g} n^2, J2 {'on' if fom['j2'] else 'off'}"
-                        + (", unstable" if fom.get("unstable_by_growth_criterion") else ", bounded"))
+                    fom["verdict"] = section5_verdict(case, fom, quick)
+                    say(f"  {case}: Kp = {fom['kp_over_n2']:g} n^2, J2 "
+                        f"{'on' if fom['j2'] else 'off'}: {fom['verdict']}")
+            bar.update()
 
-        # --- MPC against the paper's PD (issue 10 item 4; docs/mpc.md, same settings) ---
-        if simulation:
+            # --- MPC against the paper's PD (issue 10 item 4; docs/mpc.md, same settings) ---
+            step("MPC vs PD")
             from .mpc.comparison import compare_mpc_pd
             from .section5 import eq45_case, eq47_case
-            mpc_orbits = 1.0 if quick else 10.0
+            mpc_orbits = MPC_ORBITS[1] if quick else MPC_ORBITS[0]
             say(f"MPC vs the paper's PD, Eq. (45) and (47), {mpc_orbits:g} orbit(s), J2 ...")
             cmp = compare_mpc_pd({"eq45": (*eq45_case(), (4.01, 8.0)),
                                   "eq47": (*eq47_case(), (13.01,))},
@@ -327,16 +497,27 @@ def reproduce(out="results", problems_dir="problems", progress=print, simulation
             summary["figures"].append("mpc_comparison.png")
             summary["mpc_comparison"] = {"file": "mpc_comparison.json", "orbits": mpc_orbits,
                                          "quick": quick}
-        # --- end of the MPC comparison ---
+            bar.update()
+            # --- end of the MPC comparison ---
 
         # --- minimum-propellant reconfiguration (issue 9; docs/reconfiguration.md) ---
+        reconf_files = []
         if optimization:
+            step("reconfiguration")
             say("minimum-propellant reconfiguration (SCP on the exact model) ...")
             summary["reconfiguration"] = reconfiguration_cases(
                 tmp, pdir / "reconfiguration", quick=quick, progress=say)
             summary["figures"] += summary["reconfiguration"]["figures"]
+            reconf_files = summary["reconfiguration"]["files"]
+            for f in reconf_files:
+                for k, v in (problem_seeds(f) or {}).items():
+                    seeds[f"{Path(f).stem}.{k}"] = v
+            bar.update()
         # --- end of the reconfiguration cases ---
         summary["elapsed_s"] = time.perf_counter() - t0
         write_json(tmp / "summary.json", summary)
-    say(f"wrote {holder['path']}")
+        write_manifest(tmp, call, problem_files=[*files, *reconf_files], seeds=seeds or None,
+                       started=started, extra={"quick": bool(quick), "skipped": skipped,
+                                               "switches": switches,
+                                               "problems_dir": str(pdir)})
     return holder["path"]

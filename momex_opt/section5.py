@@ -32,8 +32,11 @@ from .exceptions import InputError
 from .formation import Equilibrium, chain_equilibrium
 from .orbit import Orbit
 from .reconfiguration import reconfiguration_response
+from .progress import get_logger, progress
 from .results import save_figure, write_json
 from .sim import DEFAULT_INCLINATION, PDController, ReconfigurationController, simulate
+
+log = get_logger("section5")
 
 #: Reference orbit radius of Sec. V, m.
 RADIUS = 6800e3
@@ -109,6 +112,8 @@ def _figures_of_merit(res):
 
 
 CASES = ("fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10")
+#: A ``quick`` run of :func:`run_case`: orbits (Fig. 10 keeps its 5) and rtol.
+QUICK_ORBITS, QUICK_RTOL = 8, 1e-9
 
 
 @dataclass(frozen=True)
@@ -175,7 +180,8 @@ def run_case(name, quick=False, **overrides):
     name : str
         One of :data:`CASES`.
     quick : bool
-        8 orbits at rtol 1e-9 instead of 30 at 1e-10 (smoke tests; Fig. 10 keeps 5).
+        :data:`QUICK_ORBITS` (8) orbits at :data:`QUICK_RTOL` (1e-9) instead of 30 at
+        1e-10 (smoke tests; Fig. 10 keeps 5).
     **overrides
         Keywords of :func:`~momex_opt.sim.simulate` replacing the case's own.
 
@@ -184,9 +190,9 @@ def run_case(name, quick=False, **overrides):
     SimulationResult
     """
     case = section5_case(name)
-    kw = dict(orbits=8 if quick and name != "fig10" else case.orbits,
+    kw = dict(orbits=QUICK_ORBITS if quick and name != "fig10" else case.orbits,
               controller=case.controller(), j2=case.j2, perturbation=case.perturbation,
-              rtol=1e-9 if quick else 1e-10, samples_per_orbit=100)
+              rtol=QUICK_RTOL if quick else 1e-10, samples_per_orbit=100)
     kw.update(overrides)
     return simulate(case.equilibrium, **kw)
 
@@ -225,19 +231,19 @@ def inclination_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j
         per satellite, growth ratio, and the growth criterion's verdict.
     """
     rows = []
-    for name in cases:
-        for start in starts:
-            for inc in inclinations_deg:
-                res = run_case(name, quick=quick, inclination=math.radians(inc),
-                               reference_start=start, samples_per_orbit=50)
-                s = res.summary()
-                rows.append({"case": name, "kp_over_n2": section5_case(name).kp_over_n2,
-                             "reference_start": start, "inclination_deg": inc,
-                             "status": s["status"],
-                             "max_inplane_deviation_m": s["max_inplane_deviation_m"],
-                             "max_outofplane_deviation_m": s["max_outofplane_deviation_m"],
-                             "growth_ratio": growth_ratio(res),
-                             "unstable_by_growth_criterion": is_unstable(res)})
+    combos = [(name, start, inc) for name in cases for start in starts
+              for inc in inclinations_deg]
+    for name, start, inc in progress(combos, desc="inclination study", unit="run"):
+        res = run_case(name, quick=quick, inclination=math.radians(inc),
+                       reference_start=start, samples_per_orbit=50)
+        s = res.summary()
+        rows.append({"case": name, "kp_over_n2": section5_case(name).kp_over_n2,
+                     "reference_start": start, "inclination_deg": inc,
+                     "status": s["status"],
+                     "max_inplane_deviation_m": s["max_inplane_deviation_m"],
+                     "max_outofplane_deviation_m": s["max_outofplane_deviation_m"],
+                     "growth_ratio": growth_ratio(res),
+                     "unstable_by_growth_criterion": is_unstable(res)})
     return rows
 
 
@@ -272,8 +278,9 @@ def reproduce_section5(outdir, quick=False, cases=CASES, study_inclination=False
     outdir.mkdir(parents=True, exist_ok=True)
     out = {"settings": {"radius_m": RADIUS, "inclination_deg": math.degrees(DEFAULT_INCLINATION),
                         "reference_start": "j2_mean", "quick": bool(quick)}}
-    for name in cases:
+    for name in progress(cases, desc="Sec. V", unit="case"):
         case = section5_case(name)
+        log.debug("Sec. V %s: Kp = %g n^2, J2 %s", name, case.kp_over_n2, case.j2)
         res = run_case(name, quick=quick)
         fom = _figures_of_merit(res)
         fom["kp_over_n2"] = case.kp_over_n2
@@ -371,14 +378,22 @@ def nonlinear_critical_gain(equilibrium, perturbation, lo, hi, j2=True,
         trials[float(k)] = u
         return u
 
-    if not unstable(lo) or unstable(hi):
-        return GainSearchResult(found=False, bracket=(lo, hi), trials=trials)
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        if unstable(mid):
-            lo = mid
-        else:
-            hi = mid
+    with progress(total=iterations + 2, desc="gain bisection", unit="run") as bar:
+        found = unstable(lo)
+        bar.update()
+        found = found and not unstable(hi)
+        bar.update()
+        if not found:
+            log.debug("no bracket: trials %s", trials)
+            return GainSearchResult(found=False, bracket=(lo, hi), trials=trials)
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            if unstable(mid):
+                lo = mid
+            else:
+                hi = mid
+            bar.update()
+            log.debug("gain bracket (%g, %g) n^2", lo, hi)
     return GainSearchResult(found=True, bracket=(lo, hi), kp_crit_over_n2=0.5 * (lo + hi),
                             trials=trials)
 
@@ -409,7 +424,7 @@ def j2_gain_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j2_ci
         lo, hi = brackets[case]
         combos = [(False, "j2_mean", 45.0)] + [(True, s, i) for s in starts
                                                 for i in inclinations_deg]
-        for j2, start, inc in combos:
+        for j2, start, inc in progress(combos, desc=f"J2 gain study {case}", unit="search"):
             res = nonlinear_critical_gain(eq, pert, lo, hi, j2=j2, inclination=math.radians(inc),
                                           reference_start=start, orbits=orbits,
                                           iterations=iterations)
