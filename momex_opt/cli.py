@@ -542,6 +542,8 @@ def cmd_simulate(args):
     from .plots import plot_simulation
     from .results import save_figure, staged_run_dir, write_atomic, write_json
     from .sim import simulate
+    import time
+    started = time.time()
     _simulate_flags(args)
     p = load_problem(args.file)
     ctrl, run_kw, ctrl_settings = _simulate_controller(args, p)
@@ -570,6 +572,9 @@ def cmd_simulate(args):
                                         f"i = {args.inclination_deg:g} deg"),
                         tmp / "simulation.png")
             write_json(tmp / "summary.json", summary)
+            from .results import write_manifest
+            write_manifest(tmp, args.argv, problem_files=[p.path], seeds=problem_seeds(p.path),
+                           started=started)
     except OSError as e:      # the results folder could not be made or filled
         raise _out_error("--out", args.out, e) from None
     s = summary["result"]
