@@ -57,6 +57,7 @@ import scipy
 import momex_opt as mx
 from momex_opt.certify import CertificateError, full_gain
 from momex_opt.certify.models import pd_gain_matrix
+from momex_opt.progress import progress
 
 ORBIT = mx.Orbit(radius=6800e3)
 LMI_SIZES = (2, 5, 10, 25)
@@ -187,7 +188,7 @@ def _estimate(measured, N, floor=None):
 # ------------------------------------------------------------------ tables
 def analysis_table(failures):
     rows, raw = [], {}
-    for N in LMI_SIZES:
+    for N in progress(LMI_SIZES, desc="certify analysis: N", unit="size"):
         eq = chain(N)
         kp, kd = gains(eq)
         alpha = block_abscissa(eq, kp, kd)
@@ -222,7 +223,7 @@ def analysis_table(failures):
 
 def modal_table(failures):
     rows, raw = [], {}
-    for N in MODAL_SIZES:
+    for N in progress(MODAL_SIZES, desc="certify modal: N", unit="size"):
         eq = chain(N)
         kp, kd = gains(eq)
         alpha = block_abscissa(eq, kp, kd)
@@ -244,7 +245,7 @@ def modal_table(failures):
 def synthesis_table(failures):
     rows, raw = [], {}
     measured = {}
-    for N in LMI_SIZES:
+    for N in progress(LMI_SIZES, desc="certify synthesis: N", unit="size"):
         eq = chain(N)
         n = eq.n
         for structure in STRUCTURES:
@@ -348,7 +349,7 @@ def dense_modal_verify(cert):
 
 def scale_table(failures):
     rows, raw = [], {}
-    for N in SCALE_SIZES:
+    for N in progress(SCALE_SIZES, desc="certify scale: N", unit="size"):
         eq = chain(N)
         kp, kd = SCALE_GAIN_FACTOR * mx.critical_gain(eq), eq.n
         wall, calls, cert = timed(lambda: mx.certify(eq, kp, kd, method="modal", check=False),
@@ -442,9 +443,10 @@ def _run(verbose=False):
     tables, raws = {}, {}
     if set(TABLES) & {"analysis", "synthesis", "conditioning"}:
         warm_up()
-    for name, fn in (("analysis", analysis_table), ("modal", modal_table),
-                     ("synthesis", synthesis_table), ("conditioning", conditioning_table),
-                     ("scale", scale_table)):
+    for name, fn in progress((("analysis", analysis_table), ("modal", modal_table),
+                              ("synthesis", synthesis_table),
+                              ("conditioning", conditioning_table), ("scale", scale_table)),
+                             desc="certify tables", unit="table"):
         if name not in TABLES:
             continue
         t0 = time.perf_counter()

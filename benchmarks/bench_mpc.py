@@ -34,6 +34,7 @@ import scipy.sparse as sp
 
 from momex_opt.mpc import MPCController, state_vector
 from momex_opt.mpc.solvers import ABS_TOL_FACTOR, ABS_TOL_FLOOR, DEFAULT_OSQP_OPTIONS
+from momex_opt.progress import progress
 from momex_opt.section5 import eq45_case, eq47_case
 from momex_opt.sim import simulate
 
@@ -173,7 +174,7 @@ def rows():
     out = []
     for name, case in (("eq45", eq45_case), ("eq47", eq47_case)):
         eq, pert = case()
-        for H in HORIZONS:
+        for H in progress(HORIZONS, desc=f"mpc {name}: H", unit="horizon"):
             X = states(eq, pert, H)
             ctrl = MPCController(eq, DT, horizon=H, thrust_max=T_AXIS)
             t_m, u_m, it = time_controller(ctrl, X)

@@ -52,6 +52,7 @@ from momex_opt.ocp import ReconfigurationProblem, evidence, solve_reconfiguratio
 from momex_opt.ocp.api import straight_guess
 from momex_opt.ocp.lp import frozen_lp
 from momex_opt.ocp.models import Scaling, rhs_function, substeps_for
+from momex_opt.progress import progress
 from momex_opt.status import SolveStatus, from_solver
 
 ORBIT = Orbit(radius=6800e3)
@@ -216,7 +217,7 @@ def rows(progress=None):
     solve_reconfiguration(pair_case(10))
     frozen_lp(pair_case(10), ignore_distance=True)
     out = _Rows(progress)
-    for name, problem in cases():
+    for name, problem in progress(cases(), desc="ocp cases", unit="case"):
         K = problem.intervals
         sol = solve_reconfiguration(problem)
         worst = max(sol.violations[k] / sol.tolerances[k] for k in sol.tolerances)

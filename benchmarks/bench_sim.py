@@ -32,6 +32,7 @@ from momex_opt import Orbit, chain_equilibrium, combine_equilibria, critical_gai
 from momex_opt._validate import real_scalar
 from momex_opt.constants import J2_EARTH, MU_EARTH, R_EARTH
 from momex_opt.exceptions import DimensionError, InputError, SolveFailed
+from momex_opt.progress import progress
 from momex_opt.sim import PDController, dynamics, simulate
 from momex_opt.sim.controllers import SimContext, as_controller
 from momex_opt.sim.frames import reference_initial_state
@@ -113,7 +114,7 @@ def rows():
     out.append(row)
     # one orbit of N = 25, 100, 1000
     rng = np.random.default_rng(0)
-    for nchains in (5, 20, 200):
+    for nchains in progress((5, 20, 200), desc="sim: N", unit="size"):
         eq = chains_formation(nchains, orbit)
         N = eq.nsats
         pert = np.zeros((N, 6))

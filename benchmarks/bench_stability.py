@@ -28,6 +28,7 @@ import scipy
 
 from momex_opt import Orbit, chain_equilibrium, critical_gain, paper_gain_bound
 from momex_opt.linear import coupling_matrix, inplane_matrices
+from momex_opt.progress import progress
 
 ORBIT = Orbit(radius=6800e3)
 SIZES = (10, 100, 1000, 10000)
@@ -224,16 +225,16 @@ def measure(kind, N, dense_ref):
 def _run(sizes=SIZES, kinds=("equal", "random"), verbose=False):
     rows, raws, ok = [], [], True
     ref = None
-    for kind in kinds:
-        for N in sizes:
-            t0 = time.perf_counter()
-            row, raw, ref, good = measure(kind, N, ref)
-            rows.append(row)
-            raws.append(raw)
-            ok &= good
-            if verbose:
-                print(f"  [{kind} N={N} measured in {time.perf_counter() - t0:.1f} s]",
-                      flush=True)
+    for kind, N in progress([(k, n) for k in kinds for n in sizes], desc="stability",
+                            unit="size"):
+        t0 = time.perf_counter()
+        row, raw, ref, good = measure(kind, N, ref)
+        rows.append(row)
+        raws.append(raw)
+        ok &= good
+        if verbose:
+            print(f"  [{kind} N={N} measured in {time.perf_counter() - t0:.1f} s]",
+                  flush=True)
     return rows, raws, ok
 
 

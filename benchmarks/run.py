@@ -4,6 +4,8 @@ Usage, from the repository root::
 
     python -m benchmarks.run               # every benchmark module
     python -m benchmarks.run stability     # only modules whose name contains "stability"
+    python -m benchmarks.run --list        # the suites, one per line
+    python -m benchmarks.run --help        # the same, with usage
 
 A benchmark module is any ``benchmarks/<name>.py`` (not starting with ``_``, not this
 file) that defines ``main()`` or ``rows()``:
@@ -15,11 +17,14 @@ file) that defines ``main()`` or ``rows()``:
 The exit status is 1 if a module raised or its ``main()`` returned ``False``.
 """
 
+import argparse
 import importlib
 import pkgutil
 import sys
 import time
 import traceback
+
+from momex_opt.progress import progress
 
 PACKAGE = "benchmarks"
 
@@ -58,10 +63,35 @@ def run_module(name):
     return None  # not a benchmark module
 
 
+def build_parser():
+    """The argument parser; its help lists the suites found in this folder."""
+    suites = [n.split(".", 1)[1] for n in discover()]
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.run",
+        description="Run the benchmark suites of benchmarks/ and print their tables "
+        "(timings depend on the machine and its load: run them on a quiet one).",
+        epilog="suites: " + ", ".join(suites) + ". Each also runs alone: "
+        "python -m benchmarks.<suite>. Environment switches are in benchmarks/README.md.")
+    ap.add_argument("filters", nargs="*", metavar="SUITE",
+                    help="run only suites whose name contains one of these (default: all)")
+    ap.add_argument("--list", action="store_true", help="print the suites and exit")
+    return ap
+
+
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
+    """Run the suites picked by ``argv`` (see :func:`build_parser`); exit status 0 if every
+    suite ran and passed its checks, 1 otherwise, 2 when no suite matches."""
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    names = discover(args.filters)
+    if args.list:
+        print("\n".join(n.split(".", 1)[1] for n in names))
+        return 0
+    if not names:
+        print(f"no benchmark suite matches {' '.join(args.filters)}; suites: "
+              f"{', '.join(n.split('.', 1)[1] for n in discover())}", file=sys.stderr)
+        return 2
     ok = True
-    for name in discover(argv):
+    for name in progress(names, desc="benchmarks", unit="suite"):
         print(f"=== {name} ===", flush=True)
         t0 = time.perf_counter()
         try:
