@@ -18,7 +18,7 @@ STATUS = 128 + signal.SIGPIPE
 PIPE_BUFFER = 1 << 16     # Linux pipe capacity: the output must exceed it to block
 
 
-def big_problem(tmp_path, counts=2000):
+def big_problem(tmp_path, counts=1200):
     f = tmp_path / "big.toml"
     f.write_text('source = "test: many pairs, for an output larger than a pipe"\n'
                  '[orbit]\nradius = 6800e3\n[formation]\nkind = "pairs_circle"\n'
@@ -28,20 +28,19 @@ def big_problem(tmp_path, counts=2000):
 
 
 @pytest.mark.parametrize("extra", [["--json"], []], ids=["json", "tables"])
-def test_closed_pipe_exits_141_without_traceback(tmp_path, extra):
+def test_closed_pipe_exits_141_without_traceback(tmp_path, extra, capsys):
     f = big_problem(tmp_path)
-    # the full output, for the size and the first line
-    full = subprocess.run([sys.executable, "-m", "momex_opt.cli", "equilibrium", str(f),
-                           *extra], capture_output=True, text=True, timeout=300)
-    assert full.returncode == 0
-    assert len(full.stdout.encode()) > 2 * PIPE_BUFFER   # momex blocks on the full pipe
+    # the full output (in process), for its size and its first line
+    assert cli.main(["equilibrium", str(f), *extra]) == 0
+    full = capsys.readouterr()
+    assert len(full.out.encode()) > 2 * PIPE_BUFFER   # momex blocks on the full pipe
     p = subprocess.Popen([sys.executable, "-m", "momex_opt.cli", "equilibrium", str(f),
                           *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     first = p.stdout.readline().decode()
     p.stdout.close()                                   # like head -1 exiting
     err = p.stderr.read().decode()
     rc = p.wait(timeout=300)
-    assert first == full.stdout.splitlines(keepends=True)[0]
+    assert first == full.out.splitlines(keepends=True)[0]
     assert rc == STATUS, err
     assert "Traceback" not in err and "BrokenPipeError" not in err and err == ""
 
