@@ -27,8 +27,9 @@ existing one atomically) for the problem file's formation under uniform (one val
 per-satellite (N values) PD gains, with the run's provenance in the certificate's
 informational ``stats["provenance"]`` (not part of the checked claim). It prints which
 method and solver ran; ``--solver`` with ``--method modal`` is refused (the modal
-route is closed form, numpy only). Without ``--kp``/``--kp-n2`` the file's ``[control]`` kp is used when it is a
-single value or one per satellite (a file listing gains to study asks you to pick).
+route is closed form, numpy only). Without ``--kp``/``--kp-n2`` the file's
+``[control]`` kp is used when it is a single value or one per satellite (a file listing
+gains to study asks you to pick).
 ``verify`` needs numpy only (no cvxpy).
 
 ``simulate`` flies the problem file's formation and perturbation in the nonlinear J2
@@ -195,8 +196,8 @@ def check_new_file(path, option, force=False):
         raise InputError(f"{option} {str(path)[:60]}...: the file name is longer than {limit} "
                          f"bytes", field=field)
     if force and (path.is_symlink() or (path.exists() and not path.is_file())):
-        raise InputError(f"{option} {path}: exists and is not a regular file; --force "
-                         f"replaces files only", field=field)
+        raise InputError(f"{option} {path}: exists and is a link or not a regular file; "
+                         f"--force replaces regular files only", field=field)
     if not force and (path.exists() or path.is_symlink()):
         raise InputError(f"{option} {path}: exists; results are written to new files only "
                          f"(give another {option}, or --force to replace it)", field=field)

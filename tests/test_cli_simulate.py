@@ -48,7 +48,7 @@ def test_pd_summary_matches_the_trajectory(pd_runs):
     assert code == 0 and len(new) == 1
     folder = new[0]
     assert {p.name for p in folder.iterdir()} == {"summary.json", "trajectory.npz",
-                                                  "simulation.png"}
+                                                  "simulation.png", "manifest.json"}
     s, tr = load(folder)
     assert set(tr) >= {"t", "hill", "alpha", "thrust", "delta_v_history"}
     # the file's [controller]: kp_n2 = 4.01 (Fig. 6), kd from [control] = 0

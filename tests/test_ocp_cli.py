@@ -48,8 +48,8 @@ def test_reconfigure_writes_a_new_folder_each_run(tmp_path, capsys):
     assert not [p for p in out.iterdir() if p.name.startswith(".")], "no partial folder left"
     assert all(r.name.startswith("reconf_eq45_pair-") for r in runs)
     for run in runs:
-        assert sorted(p.name for p in run.iterdir()) == ["solution.json", "trajectory.npz",
-                                                          "trajectory.png"]
+        assert sorted(p.name for p in run.iterdir()) == ["manifest.json", "solution.json",
+                                                          "trajectory.npz", "trajectory.png"]
         assert (run / "trajectory.png").stat().st_size > 10_000
     s = json.loads((runs[0] / "solution.json").read_text())
     assert s["solution"]["success"] is True and s["solution"]["status"] == "solved"
