@@ -173,16 +173,18 @@ def test_simulate_manifest(tmp_path, capsys):
     check_manifest(m, argv, [EQ45], None, t0, t1)
 
 
-def test_reconfigure_manifest_and_quiet(tmp_path, capsys):
+@pytest.mark.parametrize("quiet", ["top", "verb"])
+def test_reconfigure_manifest_and_quiet(tmp_path, capsys, quiet):
     f = PROBLEMS / "reconfiguration" / "reconf_eq45_pair.toml"
     out = tmp_path / "res"
-    argv = ["-q", "reconfigure", str(f), "--intervals", "10", "--out", str(out)]
+    argv = ["reconfigure", str(f), "--intervals", "10", "--out", str(out)]
+    argv = ["-q", *argv] if quiet == "top" else [*argv, "--quiet"]
     t0 = time.time()
     code = main(argv)
     t1 = time.time()
     run = only_run(out)
     lines = capsys.readouterr().out.splitlines()
-    # -q as the verb's own --quiet: the solution line and the folder only
+    # momex -q and the verb's own --quiet: the solution line and the folder only
     assert len(lines) == 2 and lines[-1] == f"wrote {run}"
     m = json.loads((run / MANIFEST_NAME).read_text())
     check_manifest(m, argv, [f], None, t0, t1)
