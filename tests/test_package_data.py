@@ -61,9 +61,17 @@ def test_editable_install_finds_the_repository_files(tmp_path):
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
+    import shutil
     out = tmp_path_factory.mktemp("wheel")
+    # built from a copy, so the build leaves nothing (build/, *.egg-info) in the checkout;
+    # the problem_files link is copied as a link, as git checks it out
+    src = tmp_path_factory.mktemp("src") / "momex_opt"
+    shutil.copytree(ROOT, src, symlinks=True, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "dist", "*.egg-info", "results", "mutants", "__pycache__",
+        ".hypothesis", ".pytest_cache"))
+    assert (src / "momex_opt" / "problem_files").is_symlink()
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                        str(out), str(ROOT)], capture_output=True, text=True, timeout=600)
+                        str(out), str(src)], capture_output=True, text=True, timeout=600)
     if r.returncode != 0 and "setuptools" in r.stderr and "No matching distribution" \
             in r.stderr:
         pytest.skip("no build backend available to pip (offline)")
