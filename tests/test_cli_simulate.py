@@ -50,7 +50,7 @@ def test_pd_summary_matches_the_trajectory(pd_runs):
     assert {p.name for p in folder.iterdir()} == {"summary.json", "trajectory.npz",
                                                   "simulation.png", "result.nc",
                                                   "deviation.png", "alpha.png",
-                                                  "thrust.png", "delta_v.png"}
+                                                  "thrust.png", "delta_v.png", "manifest.json"}
     s, tr = load(folder)
     assert set(tr) >= {"t", "hill", "alpha", "thrust", "delta_v_history"}
     # the file's [controller]: kp_n2 = 4.01 (Fig. 6), kd from [control] = 0
