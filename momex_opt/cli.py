@@ -561,7 +561,7 @@ def cmd_simulate(args):
                                     "perturbation": p.perturbation},
                        "controller": ctrl_settings, "result": res.summary(),
                        "files": ["summary.json", "trajectory.npz", "simulation.png",
-                                 "result.nc", *_simulate_figure_names()]}
+                                 "result.nc", *_simulate_figure_names(), "manifest.json"]}
             if "mpc" in res.controller_logs:
                 summary["controller_log"] = res.controller_logs["mpc"].summary()
             buf = io.BytesIO()

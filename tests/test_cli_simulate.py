@@ -52,6 +52,7 @@ def test_pd_summary_matches_the_trajectory(pd_runs):
                                                   "deviation.png", "alpha.png",
                                                   "thrust.png", "delta_v.png", "manifest.json"}
     s, tr = load(folder)
+    assert set(s["files"]) == {p.name for p in folder.iterdir()}   # the summary lists them all
     assert set(tr) >= {"t", "hill", "alpha", "thrust", "delta_v_history"}
     # the file's [controller]: kp_n2 = 4.01 (Fig. 6), kd from [control] = 0
     assert s["controller"]["kind"] == "pd"
