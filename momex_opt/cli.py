@@ -106,12 +106,25 @@ def cmd_equilibrium(args):
     return 0
 
 
+def _kd(args, p):
+    """The derivative gain of a verb, 1/s: ``--kd`` (1/s) or ``--kd-n`` (units of n), else
+    the problem file's. The value is checked by the caller."""
+    if getattr(args, "kd_n", None) is not None:
+        return args.kd_n * p.equilibrium.n
+    return p.kd if args.kd is None else args.kd
+
+
+def _kd_flag(args):
+    return "--kd-n" if getattr(args, "kd_n", None) is not None else "--kd"
+
+
 def cmd_stability(args):
     p = load_problem(args.file)
-    kd = p.kd if args.kd is None else args.kd
+    kd = _kd(args, p)
     if not (math.isfinite(kd) and kd >= 0):
-        raise InputError(f"--kd {kd}: must be finite and >= 0 (1/s); a negative derivative "
-                         f"gain pumps energy in", field="kd")
+        raise InputError(f"{_kd_flag(args)} {args.kd_n if _kd_flag(args) == '--kd-n' else kd}: "
+                         f"must be finite and >= 0 (kd = {kd:g} 1/s); a negative derivative "
+                         f"gain pumps energy in", field=_kd_flag(args).lstrip("-").replace("-", "_"))
     along = args.along_track or p.along_track
     rep = stability_report(p.equilibrium, kd=kd, along_track=along).summary()
     from .reproduce import gain_verdicts
@@ -250,9 +263,11 @@ def cmd_certify(args):
                          f"leave --solver out, or give --method lmi", field="solver")
     p = load_problem(args.file)
     kp = _gains(args, p)
-    kd = p.kd if args.kd is None else args.kd
+    kd = _kd(args, p)
     if not (math.isfinite(kd) and kd >= 0):
-        raise InputError(f"--kd {kd}: must be finite and >= 0 (1/s)", field="kd")
+        raise InputError(f"{_kd_flag(args)} {args.kd_n if _kd_flag(args) == '--kd-n' else kd}: "
+                         f"must be finite and >= 0 (kd = {kd:g} 1/s)",
+                         field=_kd_flag(args).lstrip("-").replace("-", "_"))
     out = check_new_file(args.out or f"{p.name}.certificate.json", "--out", force=args.force)
     cert = certify(p.equilibrium, kp, kd, decay_rate=args.decay_rate,
                    along_track=p.along_track, method=args.method, solver=args.solver,
@@ -316,8 +331,11 @@ def _add_certify_parsers(subparsers):
                    help="proportional gain(s), 1/s^2: one (uniform) or one per satellite")
     g.add_argument("--kp-n2", type=float, nargs="+", default=None,
                    help="proportional gain(s) in units of n^2")
-    c.add_argument("--kd", type=float, default=None,
-                   help="derivative gain, 1/s (default: the file's, else 0 -> Lyapunov only)")
+    gd = c.add_mutually_exclusive_group()
+    gd.add_argument("--kd", type=float, default=None,
+                    help="derivative gain, 1/s (default: the file's, else 0 -> Lyapunov only)")
+    gd.add_argument("--kd-n", type=float, default=None,
+                    help="derivative gain in units of n (kd = KD_N * n, 1/s)")
     c.add_argument("--decay-rate", type=float, default=None,
                    help="decay rate to certify, 1/s (default: the largest found)")
     c.add_argument("--method", choices=["auto", "modal", "lmi"], default="auto",
@@ -432,8 +450,11 @@ def build_parser():
     e.set_defaults(func=cmd_equilibrium)
     s = sub.add_parser("stability", help="exact stable gains of a problem file's formation")
     s.add_argument("file", help="problem file (.toml)")
-    s.add_argument("--kd", type=float, default=None,
-                   help="uniform derivative gain, 1/s (default: the file's, else 0)")
+    gd = s.add_mutually_exclusive_group()
+    gd.add_argument("--kd", type=float, default=None,
+                    help="uniform derivative gain, 1/s (default: the file's, else 0)")
+    gd.add_argument("--kd-n", type=float, default=None,
+                    help="uniform derivative gain in units of n (kd = KD_N * n, 1/s)")
     s.add_argument("--along-track", choices=["absolute", "relative"], default=None,
                    help="along-track law (default: the file's, else absolute)")
     s.add_argument("--json", action="store_true", help="print JSON instead of tables")
