@@ -1,0 +1,233 @@
+"""Red-team attacks on the result files, plots and reprs (momex_opt.sim.io,
+momex_opt.ocp.io, momex_opt.sim.plotting).
+
+Each test states the correct behaviour: a hostile or odd file is refused with
+InputError naming the file; save never leaves a partial file, never writes what load
+refuses, and refuses odd paths clearly; plots and reprs work on edge results.
+References: h5py/xarray writing the hostile files by hand, the in-memory result.
+"""
+
+import dataclasses
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+import xarray as xr
+
+import momex_opt as mx
+from momex_opt.exceptions import InputError
+from momex_opt.ocp import ReconfigurationProblem, ReconfigurationSolution, solve_reconfiguration
+from momex_opt.sim import PDController, SimulationResult, simulate
+from momex_opt.sim import io as simio
+
+from test_result_io import assert_same
+
+ORBIT = mx.Orbit(radius=6800e3)
+PAIR = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+PY = sys.executable
+
+
+def pert():
+    p = np.zeros((2, 6))
+    p[0, 1], p[0, 2], p[1, 0] = 0.01, 0.01, 0.01
+    return p
+
+
+@pytest.fixture(scope="module")
+def run():
+    return simulate(PAIR, orbits=0.05, controller=PDController(4.01 * PAIR.n ** 2, 0.5 * PAIR.n),
+                    perturbation=pert(), j2=True, isp=220.0)
+
+
+@pytest.fixture(scope="module")
+def solution():
+    s = mx.chain_equilibrium_from_positions([1000.0, 100.0], [10.0, -100.0], ORBIT)
+    t = mx.chain_equilibrium_from_positions([1000.0, 100.0], [20.0, -200.0], ORBIT)
+    return solve_reconfiguration(ReconfigurationProblem(s, t, ORBIT.period, intervals=8,
+                                                        min_distance=5.0))
+
+
+@pytest.fixture
+def good(run, tmp_path):
+    return run.save(tmp_path / "good.nc")
+
+
+def rewrite(src, tmp_path, edit, name="bad.nc"):
+    ds = xr.open_dataset(src, engine="h5netcdf", mask_and_scale=False).load()
+    path = tmp_path / name
+    edit(ds).to_netcdf(path, engine="h5netcdf")
+    return path
+
+
+def set_attr(name, value):
+    def edit(ds):
+        ds.attrs[name] = value
+        return ds
+    return edit
+
+
+def refused(path, match, cls=SimulationResult):
+    with pytest.raises(InputError, match=match) as e:
+        cls.load(path)
+    assert str(path) in str(e.value)
+
+
+# ================================================================ file structure
+
+
+def test_format_attribute_that_is_an_array_is_refused(good, tmp_path):  # pins
+    path = tmp_path / "fmt.nc"
+    shutil.copy(good, path)
+    with h5py.File(path, "a") as f:
+        f.attrs["momex_opt_format"] = np.array([b"momex_opt.SimulationResult", b"x"])
+    refused(path, "not a momex_opt result|holds")
+
+
+def test_symlink_to_a_result_loads(run, good, tmp_path):       # pins behaviour
+    link = tmp_path / "link.nc"
+    os.symlink(good, link)
+    assert_same(run, SimulationResult.load(link))
+
+
+def test_missing_file_and_folder_still_refused(tmp_path):       # pins behaviour
+    refused(tmp_path / "absent.nc", "no such file")
+    with pytest.raises(InputError, match="not a regular file"):
+        SimulationResult.load(tmp_path)
+
+
+# ================================================================ typed JSON
+
+
+@pytest.mark.parametrize("dt", ["|O", "<U3", "|V8", "<M8[s]", "<c16", "(2,)<f8", "f8,f8"])
+def test_non_numeric_dtype_tags_are_refused(dt):                # pins behaviour
+    with pytest.raises(ValueError):
+        simio.loads('{"__ndarray__": "%s", "shape": [1], "b64": "AAAAAAAAAAAAAAAAAAAAAA=="}'
+                    % dt)
+    with pytest.raises(ValueError):
+        simio.loads('{"__npscalar__": "%s", "b64": "AAAAAAAAAAAAAAAAAAAAAA=="}' % dt)
+
+
+def test_huge_shape_in_json_is_refused_without_allocating():   # pins behaviour
+    for shape in ("[100000000000000000000000000000]", "[4294967296, 4294967296]"):
+        with pytest.raises(ValueError):
+            simio.loads('{"__ndarray__": "<f8", "shape": %s, "b64": ""}' % shape)
+
+
+# ================================================================ decoded types
+
+
+def test_bad_link_indices_are_refused(good, tmp_path):          # pins behaviour
+    def links(ds):
+        ds["equilibrium_links"] = (("link", "end"), np.array([[0, 5]], dtype=np.int64))
+        return ds
+    refused(rewrite(good, tmp_path, links), "not a valid equilibrium")
+
+
+# ================================================================ solution files
+@pytest.fixture
+def sol_file(solution, tmp_path):
+    return solution.save(tmp_path / "sol.nc")
+
+
+def edit_json(attr, **kw):
+    def edit(ds):
+        f = simio.loads(ds.attrs[attr])
+        f.update(kw)
+        ds.attrs[attr] = simio.dumps(f)
+        return ds
+    return edit
+
+
+def test_solution_problem_field_types_are_checked(sol_file, tmp_path):   # pins behaviour
+    refused(rewrite(sol_file, tmp_path, edit_json("problem", duration="x")),
+            "not valid", ReconfigurationSolution)
+
+
+# ================================================================ save
+
+
+def test_symlink_to_a_user_file_is_never_written_through(run, tmp_path):   # pins
+    user = tmp_path / "user.txt"
+    user.write_text("precious")
+    link = tmp_path / "link.nc"
+    os.symlink(user, link)
+    with pytest.raises(InputError, match="exists"):
+        run.save(link)
+    run.save(link, overwrite=True)          # replaces the link, not the user's file
+    assert user.read_text() == "precious" and not link.is_symlink()
+
+
+def test_write_failure_leaves_nothing_behind(run, tmp_path, monkeypatch):   # pins
+    def boom(self, path, **kw):
+        with open(path, "wb") as f:
+            f.write(b"\x89HDF partial")
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", boom)
+    with pytest.raises(OSError, match="No space left"):
+        run.save(tmp_path / "r.nc")
+    assert os.listdir(tmp_path) == []
+
+
+def test_kill_mid_write_leaves_no_file_at_the_path(tmp_path):   # pins behaviour
+    path = tmp_path / "r.nc"
+    code = textwrap.dedent(f"""
+        import time, xarray as xr, momex_opt as mx
+        from momex_opt.sim import simulate
+        real = xr.Dataset.to_netcdf
+        def slow(self, p, **kw):
+            real(self, p, **kw)
+            print("WRITTEN", flush=True)
+            time.sleep(60)
+        xr.Dataset.to_netcdf = slow
+        P = mx.chain_equilibrium([1000.0, 100.0], [110.0], mx.Orbit(radius=6800e3), y=10.0)
+        simulate(P, orbits=0.02).save({str(path)!r})
+    """)
+    proc = subprocess.Popen([PY, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "WRITTEN"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not path.exists()            # only a hidden .tmp may remain
+    assert all(n.startswith(".r.nc.") and n.endswith(".tmp") for n in os.listdir(tmp_path))
+
+
+# ================================================================ plots
+def one_sample(run):
+    return dataclasses.replace(run, t=run.t[:1], hill=run.hill[:1], alpha=run.alpha[:1],
+                               thrust=run.thrust[:1], delta_v_history=run.delta_v_history[:1],
+                               reference=run.reference[:1])
+
+
+@pytest.mark.parametrize("kind", ["deviation", "alpha", "thrust", "delta_v"])
+def test_plots_of_edge_results(run, kind):                      # pins behaviour
+    import matplotlib.pyplot as plt
+    for res in (one_sample(run), dataclasses.replace(run, alpha=run.alpha * np.nan)):
+        fig = res.plot(kind)
+        plt.close(fig)
+
+
+def test_plot_refuses_bad_ax(run):                              # pins behaviour
+    import matplotlib.pyplot as plt
+    fig, axs = plt.subplots(3)
+    for kind, ax in (("deviation", fig), ("alpha", axs), ("deviation", axs[:2]),
+                     ("alpha", "x")):
+        with pytest.raises(InputError, match="ax"):
+            run.plot(kind, ax=ax)
+    plt.close(fig)
+
+
+# ================================================================ repr
+def test_repr_stays_short_on_edge_results(run, solution):      # pins behaviour
+    for obj in (dataclasses.replace(run, message="x" * 10 ** 5), one_sample(run),
+                dataclasses.replace(solution, message="x" * 10 ** 5)):
+        text = repr(obj)
+        assert len(text) < 200 and "\n" not in text and "array" not in text
