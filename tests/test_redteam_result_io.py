@@ -119,6 +119,18 @@ def test_huge_shape_in_json_is_refused_without_allocating():   # pins behaviour
             simio.loads('{"__ndarray__": "<f8", "shape": %s, "b64": ""}' % shape)
 
 
+def test_exotic_settings_round_trip(run, tmp_path):
+    settings = {**run.settings, "b": np.bool_(True), "i32": np.int32(-7),
+                "zero_d": np.array(2.5), "fortran": np.asfortranarray(np.arange(6.0).reshape(2, 3)),
+                "empty": np.zeros((0, 3)), "big": 2 ** 100, "negzero": -0.0,
+                "nested": {(1, "a"): [None, (np.float16(0.1),)]}, "__dunder": 1,
+                "tagged": {"__ndarray__": "x"}, "u8": np.arange(3, dtype=np.uint8),
+                "be": np.arange(3.0).astype(">f8")}
+    res = dataclasses.replace(run, settings=settings)
+    back = SimulationResult.load(res.save(tmp_path / "r.nc"))
+    assert_same(res, back)
+
+
 # ================================================================ decoded types
 
 

@@ -82,9 +82,10 @@ def _encode(obj):
     if isinstance(obj, np.ndarray):
         if obj.dtype.kind not in "biuf":
             raise TypeError(f"an array of dtype {obj.dtype} (only numbers and booleans)")
-        a = np.ascontiguousarray(obj)
-        return {"__ndarray__": a.dtype.str, "shape": list(a.shape),
-                "b64": base64.b64encode(a.tobytes()).decode("ascii")}
+        # tobytes() is C order whatever the layout; not np.ascontiguousarray, which
+        # turns a 0-d array into shape (1,)
+        return {"__ndarray__": obj.dtype.str, "shape": list(obj.shape),
+                "b64": base64.b64encode(obj.tobytes()).decode("ascii")}
     if isinstance(obj, np.generic) and obj.dtype.kind in "biuf":
         return {"__npscalar__": obj.dtype.str,
                 "b64": base64.b64encode(obj.tobytes()).decode("ascii")}
