@@ -102,6 +102,11 @@ def test_missing_file_and_folder_still_refused(tmp_path):       # pins behaviour
 
 
 # ================================================================ typed JSON
+def test_deeply_nested_json_is_refused_not_recursion_error(good, tmp_path):
+    with pytest.raises(ValueError):
+        simio.loads("[" * 100000 + "]" * 100000)
+    deep = '{"a": ' + "[" * 100000 + "]" * 100000 + "}"
+    refused(rewrite(good, tmp_path, set_attr("settings", deep)), "settings")
 
 
 @pytest.mark.parametrize("dt", ["|O", "<U3", "|V8", "<M8[s]", "<c16", "(2,)<f8", "f8,f8"])

@@ -150,6 +150,8 @@ def loads(text):
     """Inverse of :func:`dumps`; raises ``ValueError`` on malformed text."""
     try:
         return _decode(json.loads(text))
+    except RecursionError:
+        raise ValueError("malformed typed JSON (nested too deeply)") from None
     except (TypeError, KeyError, AttributeError, IndexError) as e:
         raise ValueError(f"malformed typed JSON ({type(e).__name__}: {e})") from None
 
