@@ -109,6 +109,25 @@ def test_deeply_nested_json_is_refused_not_recursion_error(good, tmp_path):
     refused(rewrite(good, tmp_path, set_attr("settings", deep)), "settings")
 
 
+@pytest.mark.parametrize("shape", ["[-1]", '"2"', "[1.9]", "[true]", "[2, -1]"])
+def test_ndarray_tag_with_a_bad_shape_is_refused(shape):
+    text = '{"__ndarray__": "<f8", "shape": %s, "b64": "AAAAAAAAAAAAAAAAAAAAAA=="}' % shape
+    with pytest.raises(ValueError):
+        simio.loads(text)
+
+
+def test_base64_with_garbage_characters_is_refused():
+    # 16 valid characters plus junk: b64decode(validate=False) would silently skip it
+    text = '{"__ndarray__": "<f8", "shape": [2], "b64": "AAAA!!AAAA**AAAA$$AAAA%%AAAAAAAA"}'
+    with pytest.raises(ValueError):
+        simio.loads(text)
+
+
+def test_tag_with_unknown_extra_keys_is_refused():
+    with pytest.raises(ValueError):
+        simio.loads('{"__tuple__": [1], "junk": 2}')
+
+
 @pytest.mark.parametrize("dt", ["|O", "<U3", "|V8", "<M8[s]", "<c16", "(2,)<f8", "f8,f8"])
 def test_non_numeric_dtype_tags_are_refused(dt):                # pins behaviour
     with pytest.raises(ValueError):

@@ -105,23 +105,51 @@ def _encode(obj):
     raise TypeError(f"a {type(obj).__module__}.{type(obj).__qualname__}")
 
 
+#: The keys of each tagged object, exactly.
+_TAG_KEYS = {"__ndarray__": {"__ndarray__", "shape", "b64"},
+             "__npscalar__": {"__npscalar__", "b64"}, "__tuple__": {"__tuple__"},
+             "__items__": {"__items__"}, "__log__": {"__log__", "fields"}}
+
+
+def _b64(text):
+    if not isinstance(text, str):
+        raise ValueError(f"b64 = {text!r} is not a string")
+    return base64.b64decode(text, validate=True)     # no silently skipped characters
+
+
+def _numeric_dtype(text, what):
+    if not isinstance(text, str):
+        raise ValueError(f"{what} dtype {text!r} is not a string")
+    dt = np.dtype(text)
+    if dt.kind not in "biuf":
+        raise ValueError(f"{what} dtype {dt}")
+    return dt
+
+
 def _decode(obj):
     if isinstance(obj, list):
         return [_decode(v) for v in obj]
     if not isinstance(obj, dict):
         return obj
+    tags = [k for k in _TAG_KEYS if k in obj]
+    if tags and (len(tags) > 1 or set(obj) != _TAG_KEYS[tags[0]]):
+        raise ValueError(f"tagged object with keys {sorted(obj)} (a {tags[0]!r} object "
+                         f"has exactly {sorted(_TAG_KEYS[tags[0]])})")
     if "__ndarray__" in obj:
-        dt = np.dtype(obj["__ndarray__"])
-        if dt.kind not in "biuf":
-            raise ValueError(f"array dtype {dt}")
-        shape = tuple(int(s) for s in obj["shape"])
-        return np.frombuffer(base64.b64decode(obj["b64"]), dtype=dt).reshape(shape).copy()
+        dt = _numeric_dtype(obj["__ndarray__"], "array")
+        shape = obj["shape"]
+        if not (isinstance(shape, list) and all(type(s) is int and s >= 0 for s in shape)):
+            raise ValueError(f"array shape {shape!r} is not a list of sizes >= 0")
+        return np.frombuffer(_b64(obj["b64"]), dtype=dt).reshape(tuple(shape)).copy()
     if "__npscalar__" in obj:
-        dt = np.dtype(obj["__npscalar__"])
-        if dt.kind not in "biuf":
-            raise ValueError(f"scalar dtype {dt}")
-        return np.frombuffer(base64.b64decode(obj["b64"]), dtype=dt)[0]
+        dt = _numeric_dtype(obj["__npscalar__"], "scalar")
+        data = _b64(obj["b64"])
+        if len(data) != dt.itemsize:
+            raise ValueError(f"scalar of dtype {dt} with {len(data)} bytes")
+        return np.frombuffer(data, dtype=dt)[0]
     if "__tuple__" in obj:
+        if not isinstance(obj["__tuple__"], list):
+            raise ValueError("__tuple__ is not a list")
         return tuple(_decode(v) for v in obj["__tuple__"])
     if "__items__" in obj:
         return {_decode(k): _decode(v) for k, v in obj["__items__"]}
