@@ -81,6 +81,29 @@ def refused(path, match, cls=SimulationResult):
 # ================================================================ file structure
 
 
+def test_fifo_swapped_in_after_the_check_does_not_hang(tmp_path):
+    # the path is a regular file when checked and a FIFO when opened (simulated by
+    # making the checks lie): load must refuse, not block forever on open()
+    fifo = tmp_path / "fifo.nc"
+    os.mkfifo(fifo)
+    code = textwrap.dedent(f"""
+        import pathlib
+        pathlib.Path.is_file = lambda self: True
+        pathlib.Path.exists = lambda self: True
+        from momex_opt.sim import SimulationResult
+        from momex_opt.exceptions import InputError
+        try:
+            SimulationResult.load({str(fifo)!r})
+        except InputError as e:
+            print("REFUSED", e)
+    """)
+    try:
+        out = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        pytest.fail("load blocked on a FIFO")
+    assert "REFUSED" in out.stdout and "not a regular file" in out.stdout, out.stderr
+
+
 def test_format_attribute_that_is_an_array_is_refused(good, tmp_path):  # pins
     path = tmp_path / "fmt.nc"
     shutil.copy(good, path)

@@ -37,9 +37,11 @@ registers itself). Saving a result with any other log raises
 
 import base64
 import dataclasses
+import io
 import json
 import os
 from pathlib import Path
+import stat
 import tempfile
 
 import numpy as np
@@ -251,6 +253,28 @@ def write_netcdf(ds, path, overwrite=False):
     return path
 
 
+def _read_file(path):
+    """The bytes of the regular file ``path``, read through one descriptor: the file
+    checked is the file read (no race with a rename), and a FIFO or device swapped in
+    is refused instead of blocking ``open``."""
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except (FileNotFoundError, NotADirectoryError):
+        raise InputError(f"{path}: no such file", field="path") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot be opened ({e.strerror})", field="path") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise InputError(f"{path}: not a regular file (a folder, device or pipe)",
+                         field="path")
+    with os.fdopen(fd, "rb") as f:
+        try:
+            return f.read()
+        except OSError as e:
+            raise InputError(f"{path}: cannot be read ({e.strerror})", field="path") from None
+
+
 def read_netcdf(path, fmt, version):
     """Open a result file written by :func:`write_netcdf` and check its format.
 
@@ -269,13 +293,9 @@ def read_netcdf(path, fmt, version):
     import xarray as xr
 
     path = _as_path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file", field="path")
-    if not path.is_file():
-        raise InputError(f"{path}: not a regular file (a folder, device or pipe)",
-                         field="path")
+    data = _read_file(path)
     try:
-        with xr.open_dataset(path, engine="h5netcdf", mask_and_scale=False,
+        with xr.open_dataset(io.BytesIO(data), engine="h5netcdf", mask_and_scale=False,
                              decode_times=False, decode_timedelta=False, cache=False) as ds:
             ds = ds.load()
     except Exception as e:    # h5py/h5netcdf raise OSError, ValueError, KeyError, ...
