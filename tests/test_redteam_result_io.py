@@ -79,6 +79,40 @@ def refused(path, match, cls=SimulationResult):
 
 
 # ================================================================ file structure
+def test_dataset_with_external_storage_is_refused(good, tmp_path):
+    # an HDF5 dataset whose bytes live in another file: load must not read that file
+    secret = tmp_path / "secret.bin"
+    np.array([7.0, 8.0]).tofile(secret)
+    path = tmp_path / "ext.nc"
+    shutil.copy(good, path)
+    with h5py.File(path, "a") as f:
+        attrs = {k: v for k, v in f["delta_v"].attrs.items() if k != "DIMENSION_LIST"}
+        del f["delta_v"]
+        d = f.create_dataset("delta_v", shape=(2,), dtype="<f8",
+                             external=[(str(secret), 0, 16)])
+        d.attrs.update(attrs)
+        d.dims[0].attach_scale(f["satellite"])
+    refused(path, "external storage")
+
+
+def test_external_link_is_refused(good, tmp_path):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["dv"] = np.array([7.0, 8.0])
+    path = tmp_path / "elink.nc"
+    shutil.copy(good, path)
+    with h5py.File(path, "a") as f:
+        del f["delta_v"]
+        f["delta_v"] = h5py.ExternalLink(str(other), "/dv")
+    refused(path, "'delta_v' is an external link")
+
+
+def test_extra_group_is_refused(good, tmp_path):
+    path = tmp_path / "grp.nc"
+    shutil.copy(good, path)
+    with h5py.File(path, "a") as f:
+        f.create_group("extra")["x"] = np.arange(3.0)
+    refused(path, "group 'extra'")
 
 
 def test_fifo_swapped_in_after_the_check_does_not_hang(tmp_path):

@@ -275,6 +275,35 @@ def _read_file(path):
             raise InputError(f"{path}: cannot be read ({e.strerror})", field="path") from None
 
 
+def _check_layout(data, path):
+    """Refuse an HDF5 file laid out unlike :func:`write_netcdf`'s: only datasets, hard
+    linked in the root group; none with external or virtual storage (which would read
+    other files)."""
+    import h5py
+
+    def fail(what):
+        raise InputError(f"{path}: {what}: not a momex_opt result file", field="path")
+
+    try:
+        f = h5py.File(io.BytesIO(data), "r")
+    except Exception:         # not HDF5: reported by the NetCDF reader below
+        return
+    with f:
+        for name in f:
+            link = f.get(name, getlink=True)
+            if isinstance(link, h5py.ExternalLink):
+                fail(f"{name!r} is an external link (to {link.filename!r})")
+            if not isinstance(link, h5py.HardLink):
+                fail(f"{name!r} is a {type(link).__name__}")
+            obj = f.get(name)
+            if not isinstance(obj, h5py.Dataset):
+                fail(f"it holds a group {name!r}")
+            if obj.external:
+                fail(f"variable {name!r} has external storage (in {obj.external[0][0]!r})")
+            if obj.is_virtual:
+                fail(f"variable {name!r} is a virtual dataset (data in other files)")
+
+
 def read_netcdf(path, fmt, version):
     """Open a result file written by :func:`write_netcdf` and check its format.
 
@@ -294,6 +323,7 @@ def read_netcdf(path, fmt, version):
 
     path = _as_path(path)
     data = _read_file(path)
+    _check_layout(data, path)
     try:
         with xr.open_dataset(io.BytesIO(data), engine="h5netcdf", mask_and_scale=False,
                              decode_times=False, decode_timedelta=False, cache=False) as ds:
