@@ -115,6 +115,28 @@ def test_extra_group_is_refused(good, tmp_path):
     refused(path, "group 'extra'")
 
 
+def test_huge_declared_size_is_refused_before_allocating(good, tmp_path):
+    # a 24 kB file declaring 8 GB of (unwritten, chunked) data; run under a 3 GB address
+    # space limit so the attack cannot hurt the machine
+    path = tmp_path / "big.nc"
+    shutil.copy(good, path)
+    with h5py.File(path, "a") as f:
+        f.create_dataset("junk", shape=(10 ** 9,), dtype="<f8", chunks=(10 ** 6,))
+    code = textwrap.dedent(f"""
+        import resource
+        from momex_opt.sim import SimulationResult
+        from momex_opt.exceptions import InputError
+        resource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, 3 * 2**30))
+        try:
+            SimulationResult.load({str(path)!r})
+        except InputError as e:
+            print("REFUSED", e)
+    """)
+    out = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=120)
+    assert "REFUSED" in out.stdout, out.stderr
+    assert "declares" in out.stdout and "MemoryError" not in out.stdout, out.stdout
+
+
 def test_fifo_swapped_in_after_the_check_does_not_hang(tmp_path):
     # the path is a regular file when checked and a FIFO when opened (simulated by
     # making the checks lie): load must refuse, not block forever on open()

@@ -275,10 +275,17 @@ def _read_file(path):
             raise InputError(f"{path}: cannot be read ({e.strerror})", field="path") from None
 
 
+#: Largest ratio of declared data to file size accepted by a load (compressed copies
+#: of a result, e.g. by nccopy -d, stay well below it).
+MAX_EXPANSION = 64
+
+
 def _check_layout(data, path):
     """Refuse an HDF5 file laid out unlike :func:`write_netcdf`'s: only datasets, hard
     linked in the root group; none with external or virtual storage (which would read
-    other files)."""
+    other files); declared data at most :data:`MAX_EXPANSION` times the file size
+    (plus 1 MiB), so a small file cannot make load allocate gigabytes (save writes
+    uncompressed data: its files declare less than they hold)."""
     import h5py
 
     def fail(what):
@@ -288,6 +295,7 @@ def _check_layout(data, path):
         f = h5py.File(io.BytesIO(data), "r")
     except Exception:         # not HDF5: reported by the NetCDF reader below
         return
+    declared = 0
     with f:
         for name in f:
             link = f.get(name, getlink=True)
@@ -302,6 +310,9 @@ def _check_layout(data, path):
                 fail(f"variable {name!r} has external storage (in {obj.external[0][0]!r})")
             if obj.is_virtual:
                 fail(f"variable {name!r} is a virtual dataset (data in other files)")
+            declared += obj.size * obj.dtype.itemsize
+        if declared > MAX_EXPANSION * len(data) + 2 ** 20:
+            fail(f"it declares {declared} bytes of data in a file of {len(data)} bytes")
 
 
 def read_netcdf(path, fmt, version):
