@@ -235,6 +235,19 @@ def test_exotic_settings_round_trip(run, tmp_path):
 
 
 # ================================================================ decoded types
+def test_t_events_that_are_not_arrays_are_refused(good, tmp_path):
+    refused(rewrite(good, tmp_path, set_attr("t_events", '{"collision": "boom"}')),
+            "t_events")
+
+
+def test_controller_log_that_is_not_a_log_is_refused(good, tmp_path):
+    refused(rewrite(good, tmp_path, set_attr("controller_logs", '{"mpc": {"a": 1}}')),
+            "controller_logs")
+
+
+def test_mpc_log_with_mistyped_fields_is_refused(good, tmp_path):
+    text = '{"mpc": {"__log__": "MPCLog", "fields": {"t": "abc"}}}'
+    refused(rewrite(good, tmp_path, set_attr("controller_logs", text)), "controller_logs")
 
 
 def test_bad_link_indices_are_refused(good, tmp_path):          # pins behaviour

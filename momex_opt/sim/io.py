@@ -590,7 +590,35 @@ def simulation_fields(path):
     for name in ("t_events", "settings", "controller_logs"):
         if not isinstance(fields[name], dict):
             r.fail(f"attribute {name!r} is not a JSON object")
+    for name, v in fields["t_events"].items():
+        if not (isinstance(name, str) and isinstance(v, np.ndarray) and v.ndim == 1
+                and v.dtype == np.float64):
+            r.fail(f"attribute 't_events': entry {name!r} is not a 1-d float64 array of "
+                   f"event times")
+    for name, log in fields["controller_logs"].items():
+        if LOG_TYPES.get(type(log).__name__) is not type(log):
+            r.fail(f"attribute 'controller_logs': entry {name!r} is a "
+                   f"{type(log).__name__}, not a registered log type {sorted(LOG_TYPES)}")
+        bad = _mistyped_log_field(log)
+        if bad:
+            r.fail(f"attribute 'controller_logs': entry {name!r}: {bad}")
     return fields
+
+
+def _mistyped_log_field(log):
+    """Which field of a decoded log differs in type from its default (a list field that
+    is not a list, ...), or None."""
+    for f in dataclasses.fields(log):
+        if f.default_factory is not dataclasses.MISSING:
+            want = type(f.default_factory())
+        elif f.default is not dataclasses.MISSING and f.default is not None:
+            want = type(f.default)
+        else:
+            continue
+        v = getattr(log, f.name)
+        if not isinstance(v, want):
+            return f"field {f.name!r} = {v!r:.60} is not a {want.__name__}"
+    return None
 
 
 def simulation_to_dataframe(res):
