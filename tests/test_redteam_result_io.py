@@ -250,6 +250,14 @@ def test_mpc_log_with_mistyped_fields_is_refused(good, tmp_path):
     refused(rewrite(good, tmp_path, set_attr("controller_logs", text)), "controller_logs")
 
 
+def test_file_without_time_samples_is_refused(good, tmp_path):
+    refused(rewrite(good, tmp_path, lambda ds: ds.isel(time=slice(0, 0))), "time")
+
+
+def test_negative_nfev_is_refused(good, tmp_path):
+    refused(rewrite(good, tmp_path, set_attr("nfev", -5)), "nfev")
+
+
 def test_bad_link_indices_are_refused(good, tmp_path):          # pins behaviour
     def links(ds):
         ds["equilibrium_links"] = (("link", "end"), np.array([[0, 5]], dtype=np.int64))

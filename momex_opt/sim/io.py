@@ -566,6 +566,8 @@ def simulation_fields(path):
     """
     r = read_netcdf(path, SIM_FORMAT, SIM_VERSION)
     t = r.array("time", ("time",))
+    if t.size == 0:
+        r.fail("dimension 'time' is empty: a run has at least its initial sample")
     hill = r.array("hill", ("time", "satellite", "state"))
     if hill.shape[2] != 6:
         r.fail(f"variable 'hill' has {hill.shape[2]} states, expected 6")
@@ -587,6 +589,8 @@ def simulation_fields(path):
         message=r.text("message"), solver=r.text("solver"), nfev=r.integer("nfev"),
         solve_time=r.real("solve_time"), t_events=r.json("t_events"),
         settings=r.json("settings"), controller_logs=r.json("controller_logs"))
+    if fields["nfev"] < 0:
+        r.fail(f"attribute 'nfev' = {fields['nfev']} is negative")
     for name in ("t_events", "settings", "controller_logs"):
         if not isinstance(fields[name], dict):
             r.fail(f"attribute {name!r} is not a JSON object")
