@@ -280,6 +280,19 @@ def edit_json(attr, **kw):
     return edit
 
 
+@pytest.mark.parametrize("kw", [{"objective": "big"}, {"success": "yes"},
+                                {"iterations": [1]}, {"iterations": True}, {"history": {}}, {"message": 3},
+                                {"violations": [1.0]}])
+def test_solution_fields_of_the_wrong_type_are_refused(sol_file, tmp_path, kw):
+    refused(rewrite(sol_file, tmp_path, edit_json("fields", **kw)), list(kw)[0],
+            ReconfigurationSolution)
+
+
+def test_solution_problem_with_other_interval_count_is_refused(sol_file, tmp_path):
+    refused(rewrite(sol_file, tmp_path, edit_json("problem", intervals=20)), "intervals",
+            ReconfigurationSolution)
+
+
 def test_solution_problem_field_types_are_checked(sol_file, tmp_path):   # pins behaviour
     refused(rewrite(sol_file, tmp_path, edit_json("problem", duration="x")),
             "not valid", ReconfigurationSolution)

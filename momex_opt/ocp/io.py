@@ -35,6 +35,15 @@ KINDS = ("trajectory", "alpha", "thrust")
 _SCALAR_FIELDS = ("success", "message", "propellant", "objective", "violations",
                   "tolerances", "iterations", "solve_time", "method", "history", "kkt",
                   "extra")
+#: Type of each stored scalar field, and what the error message calls it.
+_FIELD_TYPES = {
+    "success": ((bool, np.bool_), "True or False"), "message": (str, "a string"),
+    "propellant": ((float, np.floating), "a real number"),
+    "objective": ((float, np.floating), "a real number"),
+    "violations": (dict, "a dict"), "tolerances": (dict, "a dict"),
+    "iterations": ((int, np.integer), "an integer"),
+    "solve_time": ((float, np.floating), "a real number"), "method": (str, "a string"),
+    "history": (list, "a list"), "kkt": (dict, "a dict"), "extra": (dict, "a dict")}
 #: Problem fields besides the two equilibria.
 _PROBLEM_FIELDS = ("duration", "intervals", "initial_deviation", "alpha_max", "thrust_max",
                    "thrust_norm", "objective", "isp", "min_distance", "beam_clearance",
@@ -119,12 +128,27 @@ def solution_fields(path):
     fields = r.json("fields")
     if not isinstance(fields, dict) or set(fields) != set(_SCALAR_FIELDS):
         r.fail(f"attribute 'fields' must hold exactly {sorted(_SCALAR_FIELDS)}")
+    for name, (types, what) in _FIELD_TYPES.items():
+        v = fields[name]
+        if not isinstance(v, types) or (isinstance(v, (bool, np.bool_))
+                                        and name != "success"):
+            r.fail(f"attribute 'fields': {name!r} = {v!r:.60} is not {what}")
+    for name in ("violations", "tolerances", "kkt"):
+        for k, v in fields[name].items():
+            if not isinstance(k, str) or isinstance(v, (bool, np.bool_)) \
+                    or not isinstance(v, (int, float, np.integer, np.floating)):
+                r.fail(f"attribute 'fields': {name}[{k!r}] = {v!r:.60} is not a real number")
+    if not all(isinstance(h, dict) for h in fields["history"]):
+        r.fail("attribute 'fields': 'history' is not a list of records (dicts)")
     out.update(fields)
     out["problem"] = None
     if "problem" in r.ds.attrs:
         pf = r.json("problem")
         if not isinstance(pf, dict) or set(pf) != set(_PROBLEM_FIELDS):
             r.fail(f"attribute 'problem' must hold exactly {sorted(_PROBLEM_FIELDS)}")
+        if pf["intervals"] != out["alpha"].shape[0]:
+            r.fail(f"the stored problem has intervals = {pf['intervals']!r} but the "
+                   f"solution {out['alpha'].shape[0]}")
         start, target = simio.read_equilibrium(r, "start"), simio.read_equilibrium(r, "target")
         try:
             out["problem"] = ReconfigurationProblem(start=start, target=target, **pf)
