@@ -299,6 +299,32 @@ def test_solution_problem_field_types_are_checked(sol_file, tmp_path):   # pins 
 
 
 # ================================================================ save
+@pytest.mark.parametrize("field", ["message", "solver"])
+def test_string_with_nul_is_refused_before_writing(run, tmp_path, field):
+    res = dataclasses.replace(run, **{field: "abc\x00def"})
+    with pytest.raises(InputError, match=field):
+        res.save(tmp_path / "r.nc")
+    assert os.listdir(tmp_path) == []
+
+
+def test_string_with_lone_surrogate_is_refused(run, tmp_path):
+    with pytest.raises(InputError, match="message"):
+        dataclasses.replace(run, message="bad \udcff").save(tmp_path / "r.nc")
+    assert os.listdir(tmp_path) == []
+
+
+def test_nfev_beyond_int64_is_refused(run, tmp_path):
+    with pytest.raises(InputError, match="nfev"):
+        dataclasses.replace(run, nfev=2 ** 70).save(tmp_path / "r.nc")
+
+
+def test_non_float64_arrays_are_refused_at_save(run, tmp_path):
+    # a file load would refuse must not be written
+    for name, value in (("alpha", run.alpha.astype(np.float32)),
+                        ("hill", run.hill.astype(">f8"))):
+        with pytest.raises(InputError, match=name):
+            dataclasses.replace(run, **{name: value}).save(tmp_path / f"{name}.nc")
+    assert os.listdir(tmp_path) == []
 
 
 def test_symlink_to_a_user_file_is_never_written_through(run, tmp_path):   # pins

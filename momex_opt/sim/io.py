@@ -193,6 +193,38 @@ def _as_path(path):
     return Path(path)
 
 
+def _check_storable(ds):
+    """Refuse, before anything is written, what the file cannot hold or the load would
+    refuse: a string with NUL or an unpaired surrogate (HDF5 strings are NUL-ended
+    UTF-8), an integer beyond int64, a numeric array that is not native float64 or int64."""
+    def check_text(where, v):
+        if "\x00" in v:
+            raise InputError(f"{where} = {v!r:.60} holds a NUL character, which a result "
+                             f"file cannot store", field=where)
+        try:
+            v.encode("utf-8")
+        except UnicodeEncodeError:
+            raise InputError(f"{where} = {v!r:.60} is not valid Unicode (an unpaired "
+                             f"surrogate)", field=where) from None
+
+    for name, v in ds.attrs.items():
+        if isinstance(v, str):
+            check_text(name, v)
+        elif isinstance(v, int) and not -2 ** 63 <= v < 2 ** 63:
+            raise InputError(f"{name} = {v}: beyond the int64 range of a result file",
+                             field=name)
+    for name, var in ds.variables.items():
+        if var.dtype.kind in "biufc" and var.dtype not in (np.dtype(np.float64),
+                                                           np.dtype(np.int64)):
+            raise InputError(f"{name} has dtype {var.dtype}: result files store float64 "
+                             f"(and int64 indices) arrays; convert it with "
+                             f"np.asarray(..., dtype=np.float64)", field=name)
+        if var.dtype.kind in "OUS":
+            for v in np.ravel(var.values):
+                if isinstance(v, str):
+                    check_text(name, v)
+
+
 def write_netcdf(ds, path, overwrite=False):
     """Write ``ds`` to ``path`` as NetCDF-4 (engine h5netcdf), atomically.
 
@@ -231,6 +263,7 @@ def write_netcdf(ds, path, overwrite=False):
     if not parent.is_dir():
         raise InputError(f"path = {str(path)!r}: its folder {str(parent)!r} does not exist",
                          field="path")
+    _check_storable(ds)
     fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
