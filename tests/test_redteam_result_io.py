@@ -327,6 +327,12 @@ def test_non_float64_arrays_are_refused_at_save(run, tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+def test_longest_valid_file_name_can_be_saved(run, tmp_path):
+    path = tmp_path / ("a" * 252 + ".nc")            # 255 bytes: a valid name
+    assert_same(run, SimulationResult.load(run.save(path)))
+    assert os.listdir(tmp_path) == [path.name]
+
+
 def test_symlink_to_a_user_file_is_never_written_through(run, tmp_path):   # pins
     user = tmp_path / "user.txt"
     user.write_text("precious")

@@ -264,7 +264,8 @@ def write_netcdf(ds, path, overwrite=False):
         raise InputError(f"path = {str(path)!r}: its folder {str(parent)!r} does not exist",
                          field="path")
     _check_storable(ds)
-    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+    # the temporary name stays within NAME_MAX (255 bytes) for any valid file name
+    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name[:40]}.", suffix=".tmp")
     os.close(fd)
     try:
         encoding = {name: {"_FillValue": None} for name in ds.variables}
