@@ -333,6 +333,11 @@ def test_longest_valid_file_name_can_be_saved(run, tmp_path):
     assert os.listdir(tmp_path) == [path.name]
 
 
+def test_path_with_nul_is_refused(run, tmp_path):
+    with pytest.raises(InputError, match="path"):
+        run.save(str(tmp_path / "a\x00b.nc"))
+
+
 def test_symlink_to_a_user_file_is_never_written_through(run, tmp_path):   # pins
     user = tmp_path / "user.txt"
     user.write_text("precious")

@@ -190,6 +190,8 @@ def loads(text):
 def _as_path(path):
     if not isinstance(path, (str, os.PathLike)):
         raise InputError(f"path = {path!r}: must be a str or os.PathLike", field="path")
+    if "\x00" in os.fsdecode(os.fspath(path)):
+        raise InputError(f"path = {path!r}: holds a NUL character", field="path")
     return Path(path)
 
 
