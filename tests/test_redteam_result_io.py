@@ -338,6 +338,22 @@ def test_path_with_nul_is_refused(run, tmp_path):
         run.save(str(tmp_path / "a\x00b.nc"))
 
 
+def test_overwrite_refuses_to_replace_a_fifo(run, tmp_path):
+    fifo = tmp_path / "fifo.nc"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match="not a regular file"):
+        run.save(fifo, overwrite=True)
+    assert not fifo.is_file() and fifo.exists()
+
+
+def test_dangling_symlink_is_refused_clearly(run, tmp_path):
+    link = tmp_path / "dangling.nc"
+    os.symlink(tmp_path / "nowhere.nc", link)
+    with pytest.raises(InputError, match="symbolic link"):
+        run.save(link)
+    assert os.listdir(tmp_path) == ["dangling.nc"]
+
+
 def test_symlink_to_a_user_file_is_never_written_through(run, tmp_path):   # pins
     user = tmp_path / "user.txt"
     user.write_text("precious")

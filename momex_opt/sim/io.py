@@ -258,6 +258,13 @@ def write_netcdf(ds, path, overwrite=False):
     if path.is_dir():
         raise InputError(f"path = {str(path)!r} is a folder: give a file name (.nc)",
                          field="path")
+    if path.is_symlink() and not path.exists() and not overwrite:
+        raise InputError(f"path = {str(path)!r} is a symbolic link to a missing file "
+                         f"({os.readlink(path)!r}): results are written to new files only "
+                         f"(pass overwrite=True to replace the link)", field="path")
+    if path.exists() and not path.is_file():
+        raise InputError(f"path = {str(path)!r} exists and is not a regular file (a pipe, "
+                         f"socket or device): it is never replaced", field="path")
     if path.exists() and not overwrite:
         raise InputError(f"path = {str(path)!r} exists: results are written to new files "
                          f"only (pass overwrite=True to replace it)", field="path")
