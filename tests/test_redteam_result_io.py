@@ -417,6 +417,15 @@ def test_plots_of_edge_results(run, kind):                      # pins behaviour
         plt.close(fig)
 
 
+def test_plot_kind_that_is_an_array_is_refused(run, solution):
+    with pytest.raises(InputError, match="kind"):
+        run.plot(np.array(["alpha", "thrust"]))
+    with pytest.raises(InputError, match="time"):
+        run.plot(time=np.array(["s", "orbits"]))
+    with pytest.raises(InputError, match="plane"):
+        solution.plot(plane=np.array(["xy", "xz"]))
+
+
 def test_plot_refuses_bad_ax(run):                              # pins behaviour
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(3)

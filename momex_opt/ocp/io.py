@@ -230,7 +230,7 @@ def plot_solution(sol, kind="trajectory", ax=None, time="orbits", title=None, pl
     if kind != "trajectory" and period is None and time == "orbits":
         time = "s"
     if kind == "trajectory":
-        if plane not in PLANES:
+        if not isinstance(plane, str) or plane not in PLANES:
             raise InputError(f"plane = {plane!r}: must be one of {tuple(PLANES)}",
                              field="plane")
         h, v = PLANES[plane]

@@ -73,13 +73,13 @@ def panels(ax, count, kind):
 
 
 def check_kind(kind, kinds):
-    if kind not in kinds:
+    if not isinstance(kind, str) or kind not in kinds:
         raise InputError(f"kind = {kind!r}: must be one of {kinds}", field="kind")
 
 
 def time_axis(t, period, time):
     """(values, label) of the time axis."""
-    if time not in TIME_UNITS:
+    if not isinstance(time, str) or time not in TIME_UNITS:
         raise InputError(f"time = {time!r}: must be one of {TIME_UNITS}", field="time")
     if time == "orbits":
         return np.asarray(t) / period, f"time (orbits of {period:.0f} s)"
