@@ -417,6 +417,14 @@ def test_plots_of_edge_results(run, kind):                      # pins behaviour
         plt.close(fig)
 
 
+@pytest.mark.parametrize("settings", [{"kp": "high"}, {"inclination": "x"}, {"kp": []},
+                                      {"kd": [1.0, "a"]}])
+def test_plot_of_a_run_with_odd_settings_still_draws(run, settings):
+    import matplotlib.pyplot as plt
+    fig = dataclasses.replace(run, settings=settings).plot()
+    plt.close(fig)
+
+
 def test_plot_kind_that_is_an_array_is_refused(run, solution):
     with pytest.raises(InputError, match="kind"):
         run.plot(np.array(["alpha", "thrust"]))

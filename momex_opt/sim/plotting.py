@@ -97,15 +97,21 @@ def run_title(settings, n):
         g = settings.get(key)
         if g is None:
             continue
-        g = np.atleast_1d(np.asarray(g, dtype=float)) / n ** power
+        try:
+            g = np.atleast_1d(np.asarray(g, dtype=float)).ravel() / n ** power
+        except (TypeError, ValueError):      # a loaded file's settings: not numbers
+            continue
+        if g.size == 0:
+            continue
         text = f"{g[0]:.3g}" if np.all(g == g[0]) else \
             "(" + ", ".join(f"{v:.3g}" for v in g) + ")"
         sym = "K_p" if key == "kp" else "K_d"
         parts.append(f"${sym} = {text}\\,{unit}$")
     if "j2" in settings:
         parts.append("J2" if settings["j2"] else "no J2")
-    if settings.get("inclination") is not None:
-        parts.append(f"$i = {math.degrees(settings['inclination']):.4g}^\\circ$")
+    inc = settings.get("inclination")
+    if isinstance(inc, (int, float, np.integer, np.floating)) and not isinstance(inc, bool):
+        parts.append(f"$i = {math.degrees(inc):.4g}^\\circ$")
     return ", ".join(parts) if parts else None
 
 
