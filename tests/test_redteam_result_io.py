@@ -450,3 +450,14 @@ def test_repr_stays_short_on_edge_results(run, solution):      # pins behaviour
                 dataclasses.replace(solution, message="x" * 10 ** 5)):
         text = repr(obj)
         assert len(text) < 200 and "\n" not in text and "array" not in text
+
+
+# ================================================================ labels and consistency
+@pytest.mark.parametrize("dim, order", [("state", [3, 4, 5, 0, 1, 2]), ("axis", [1, 0, 2]),
+                                        ("eci_state", [1, 0, 2, 3, 4, 5])])
+def test_reordered_labelled_dimension_is_refused(good, tmp_path, dim, order):
+    # a user's ds.isel(state=[...]) written back: load reads by position, so velocities
+    # would come back as positions
+    refused(rewrite(good, tmp_path, lambda ds: ds.isel({dim: order})), dim)
+
+

@@ -110,6 +110,8 @@ def solution_fields(path):
         truncated file, a missing or mistyped variable or attribute (names the file).
     """
     r = simio.read_netcdf(path, OCP_FORMAT, OCP_VERSION)
+    r.labels("state", simio.STATE_NAMES)
+    r.labels("axis", simio.AXIS_NAMES)
     out = dict(t=r.array("t", ("node",)),
                hill=r.array("hill", ("node", "satellite", "state")),
                alpha=r.array("alpha", ("interval", "link")),

@@ -430,6 +430,14 @@ class FileReader:
             self.fail(f"variable {name!r} has dtype {var.dtype}, expected {want}")
         return np.array(var.values, dtype=want)
 
+    def labels(self, dim, names):
+        """Refuse unless coordinate ``dim`` holds exactly ``names`` in order (the
+        variables are read by position)."""
+        got = self.ds.variables[dim].values.tolist() if dim in self.ds.variables else None
+        if got != list(names):
+            self.fail(f"coordinate {dim!r} = {got} is not {list(names)} (the arrays are "
+                      f"read by position along it)")
+
     def attr(self, name, types, what):
         """Attribute ``name``; refused unless an instance of ``types`` (``what`` says which)."""
         if name not in self.ds.attrs:
@@ -608,6 +616,8 @@ def simulation_fields(path):
         inconsistent shape, or an invalid stored equilibrium.
     """
     r = read_netcdf(path, SIM_FORMAT, SIM_VERSION)
+    for dim, names in (("state", STATE_NAMES), ("axis", AXIS_NAMES), ("eci_state", ECI_NAMES)):
+        r.labels(dim, names)
     t = r.array("time", ("time",))
     if t.size == 0:
         r.fail("dimension 'time' is empty: a run has at least its initial sample")
