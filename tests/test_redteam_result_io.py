@@ -461,3 +461,7 @@ def test_reordered_labelled_dimension_is_refused(good, tmp_path, dim, order):
     refused(rewrite(good, tmp_path, lambda ds: ds.isel({dim: order})), dim)
 
 
+def test_success_flag_contradicting_the_status_is_refused(good, tmp_path):
+    refused(rewrite(good, tmp_path, set_attr("status", "collision")), "success")
+
+

@@ -264,6 +264,10 @@ class SimulationResult:
         except ValueError:
             raise InputError(f"{path}: status {fields['status']!r} is not one of "
                              f"{[s.value for s in SimStatus]}", field="path") from None
+        if fields["success"] != (fields["status"] is SimStatus.COMPLETED):
+            raise InputError(f"{path}: attribute 'success' = {int(fields['success'])} "
+                             f"contradicts status {fields['status'].value!r} (a run "
+                             f"succeeds exactly when it completes)", field="path")
         return cls(**fields)
 
 
