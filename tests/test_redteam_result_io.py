@@ -465,3 +465,9 @@ def test_success_flag_contradicting_the_status_is_refused(good, tmp_path):
     refused(rewrite(good, tmp_path, set_attr("status", "collision")), "success")
 
 
+def test_solution_without_intervals_is_refused(solution, tmp_path):
+    bare = dataclasses.replace(solution, problem=None)
+    path = bare.save(tmp_path / "sol.nc")
+    refused(rewrite(path, tmp_path, lambda ds: ds.isel(node=slice(0, 1),
+                                                       interval=slice(0, 0))),
+            "interval", ReconfigurationSolution)

@@ -119,6 +119,8 @@ def solution_fields(path):
                delta_v=r.array("delta_v", ("satellite",)))
     if out["hill"].shape[2] != 6 or out["thrust"].shape[2] != 3:
         r.fail("'hill' must have 6 states and 'thrust' 3 axes")
+    if out["alpha"].shape[0] == 0:
+        r.fail("dimension 'interval' is empty: a solution has at least one interval")
     if out["t"].size != out["alpha"].shape[0] + 1:
         r.fail(f"{out['t'].size} nodes for {out['alpha'].shape[0]} intervals (expected "
                f"one more node than intervals)")
