@@ -471,3 +471,43 @@ def test_solution_without_intervals_is_refused(solution, tmp_path):
     refused(rewrite(path, tmp_path, lambda ds: ds.isel(node=slice(0, 1),
                                                        interval=slice(0, 0))),
             "interval", ReconfigurationSolution)
+
+
+@pytest.mark.parametrize("settings", ['{"j2": "no"}', '{"j2": 1}', '{"inclination": "x"}',
+                                      '{"raan": [1.0]}'])
+def test_model_settings_of_the_wrong_type_are_refused(good, tmp_path, settings):
+    # settings["j2"] decides the J2 model of res.eci: a string "no" would mean J2 on
+    refused(rewrite(good, tmp_path, set_attr("settings", settings)), "settings")
+
+
+def test_two_concurrent_saves_to_one_path_one_wins(run, tmp_path):   # pins behaviour
+    path = tmp_path / "r.nc"
+    code = textwrap.dedent(f"""
+        import sys, momex_opt as mx
+        from momex_opt.sim import simulate
+        from momex_opt.exceptions import InputError
+        P = mx.chain_equilibrium([1000.0, 100.0], [110.0], mx.Orbit(radius=6800e3), y=10.0)
+        r = simulate(P, orbits=0.02 * (1 + int(sys.argv[1])))
+        import time; time.sleep(max(0.0, float(sys.argv[2]) - time.time()))
+        try:
+            r.save({str(path)!r}); print("SAVED", r.t.size)
+        except InputError as e:
+            print("REFUSED")
+    """)
+    import time
+    go = str(time.time() + 8.0)
+    procs = [subprocess.Popen([PY, "-c", code, str(k), go], stdout=subprocess.PIPE, text=True)
+             for k in range(2)]
+    outs = [p.communicate(timeout=120)[0].split() for p in procs]
+    assert sorted(o[0] for o in outs) == ["REFUSED", "SAVED"], outs
+    winner = next(int(o[1]) for o in outs if o[0] == "SAVED")
+    assert SimulationResult.load(path).t.size == winner
+    assert os.listdir(tmp_path) == ["r.nc"]
+
+
+def test_views_of_edge_results(run):                               # pins behaviour
+    one = one_sample(run)
+    assert one.to_xarray().sizes["time"] == 1
+    assert len(one.to_dataframe()) == 1 * (10 * 2 + 1)
+    nan = dataclasses.replace(run, alpha=run.alpha * np.nan)
+    assert nan.to_dataframe().query("quantity == 'alpha'").value.isna().all()

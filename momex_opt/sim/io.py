@@ -642,6 +642,14 @@ def simulation_fields(path):
         message=r.text("message"), solver=r.text("solver"), nfev=r.integer("nfev"),
         solve_time=r.real("solve_time"), t_events=r.json("t_events"),
         settings=r.json("settings"), controller_logs=r.json("controller_logs"))
+    settings = fields["settings"]
+    if "j2" in settings and not isinstance(settings["j2"], (bool, np.bool_)):
+        r.fail(f"attribute 'settings': j2 = {settings['j2']!r:.60} is not True or False")
+    for name in ("inclination", "raan"):
+        v = settings.get(name)
+        if v is not None and (isinstance(v, (bool, np.bool_)) or not isinstance(
+                v, (int, float, np.integer, np.floating))):
+            r.fail(f"attribute 'settings': {name} = {v!r:.60} is not a real number (rad)")
     if fields["nfev"] < 0:
         r.fail(f"attribute 'nfev' = {fields['nfev']} is negative")
     for name in ("t_events", "settings", "controller_logs"):
