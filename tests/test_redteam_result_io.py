@@ -511,3 +511,12 @@ def test_views_of_edge_results(run):                               # pins behavi
     assert len(one.to_dataframe()) == 1 * (10 * 2 + 1)
     nan = dataclasses.replace(run, alpha=run.alpha * np.nan)
     assert nan.to_dataframe().query("quantity == 'alpha'").value.isna().all()
+
+
+@pytest.mark.parametrize("value", [5e-324, 1e-310])
+def test_plot_of_subnormal_values_draws(run, value):
+    import matplotlib.pyplot as plt
+    fig = dataclasses.replace(run, alpha=np.full_like(run.alpha, value)).plot("alpha")
+    label = fig.axes[0].get_ylabel()
+    assert "10^{-300}" in label
+    plt.close(fig)

@@ -44,7 +44,8 @@ def si_scale(values):
     top = float(v.max()) if v.size else 0.0
     if top == 0.0:
         return 1.0, ""
-    e = 3 * math.floor(math.log10(top) / 3)
+    # clamped so that 10**-e stays a finite float for subnormal data (top < 1e-308)
+    e = max(3 * math.floor(math.log10(top) / 3), -300)
     return 10.0 ** -e, _PREFIX.get(e, f"$10^{{{e}}}$ ")
 
 
