@@ -520,3 +520,19 @@ def test_plot_of_subnormal_values_draws(run, value):
     label = fig.axes[0].get_ylabel()
     assert "10^{-300}" in label
     plt.close(fig)
+
+
+def test_nan_sign_and_payload_in_settings_and_logs_are_kept(run, tmp_path):
+    import struct
+    from momex_opt.mpc.log import MPCLog
+    neg = struct.unpack("<d", struct.pack("<Q", 0xfff8000000000000))[0]   # inf - inf on x86
+    pay = struct.unpack("<d", struct.pack("<Q", 0x7ff8000000000123))[0]
+    log = MPCLog(t=[0.0, 60.0], solve_time=[0.1, 0.1], status=["ok", "ok"],
+                 iterations=[1, 1], fallback=[False, False], objective=[neg, pay],
+                 action=["mpc", "mpc"])
+    res = dataclasses.replace(run, settings={**run.settings, "neg": neg, "pay": (pay,)},
+                              controller_logs={"mpc": log})
+    back = SimulationResult.load(res.save(tmp_path / "r.nc"))
+    assert_same(res, back)
+    with pytest.raises(ValueError):
+        simio.loads('{"__float__": "zz"}')

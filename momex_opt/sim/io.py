@@ -42,6 +42,7 @@ import json
 import os
 from pathlib import Path
 import stat
+import struct
 import tempfile
 
 import numpy as np
@@ -78,7 +79,14 @@ def register_log_type(cls):
     return cls
 
 
+_NAN_BITS = struct.pack("<d", float("nan"))
+
+
 def _encode(obj):
+    if type(obj) is float and obj != obj and struct.pack("<d", obj) != _NAN_BITS:
+        # a NaN with its sign bit or a payload set (inf - inf is -nan on x86): JSON's
+        # NaN would drop them
+        return {"__float__": struct.pack("<d", obj).hex()}
     if obj is None or isinstance(obj, str) or type(obj) in (bool, int, float):
         return obj
     if isinstance(obj, np.ndarray):
@@ -110,7 +118,8 @@ def _encode(obj):
 #: The keys of each tagged object, exactly.
 _TAG_KEYS = {"__ndarray__": {"__ndarray__", "shape", "b64"},
              "__npscalar__": {"__npscalar__", "b64"}, "__tuple__": {"__tuple__"},
-             "__items__": {"__items__"}, "__log__": {"__log__", "fields"}}
+             "__items__": {"__items__"}, "__log__": {"__log__", "fields"},
+             "__float__": {"__float__"}}
 
 
 def _b64(text):
@@ -149,6 +158,11 @@ def _decode(obj):
         if len(data) != dt.itemsize:
             raise ValueError(f"scalar of dtype {dt} with {len(data)} bytes")
         return np.frombuffer(data, dtype=dt)[0]
+    if "__float__" in obj:
+        bits = obj["__float__"]
+        if not (isinstance(bits, str) and len(bits) == 16):
+            raise ValueError(f"__float__ {bits!r} is not 16 hex digits")
+        return struct.unpack("<d", bytes.fromhex(bits))[0]
     if "__tuple__" in obj:
         if not isinstance(obj["__tuple__"], list):
             raise ValueError("__tuple__ is not a list")
