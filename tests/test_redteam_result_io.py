@@ -536,3 +536,18 @@ def test_nan_sign_and_payload_in_settings_and_logs_are_kept(run, tmp_path):
     assert_same(res, back)
     with pytest.raises(ValueError):
         simio.loads('{"__float__": "zz"}')
+
+
+def test_subclasses_are_refused_not_degraded(run, tmp_path):
+    import collections
+    import enum
+
+    class Mode(str, enum.Enum):
+        FAST = "fast"
+    Pair = collections.namedtuple("Pair", "a b")
+    for value in (Mode.FAST, Pair(1, 2), collections.OrderedDict(a=1),
+                  {Mode.FAST: 1}):
+        res = dataclasses.replace(run, settings={**run.settings, "x": value})
+        with pytest.raises(InputError, match="no file form"):
+            res.save(tmp_path / "r.nc")
+    assert os.listdir(tmp_path) == []

@@ -87,7 +87,9 @@ def _encode(obj):
         # a NaN with its sign bit or a payload set (inf - inf is -nan on x86): JSON's
         # NaN would drop them
         return {"__float__": struct.pack("<d", obj).hex()}
-    if obj is None or isinstance(obj, str) or type(obj) in (bool, int, float):
+    # exact types only: a subclass (a str enum, a namedtuple, an OrderedDict) would come
+    # back as its base class, so it has no file form
+    if obj is None or type(obj) in (str, bool, int, float):
         return obj
     if isinstance(obj, np.ndarray):
         if obj.dtype.kind not in "biuf":
@@ -99,12 +101,12 @@ def _encode(obj):
     if isinstance(obj, np.generic) and obj.dtype.kind in "biuf":
         return {"__npscalar__": obj.dtype.str,
                 "b64": base64.b64encode(obj.tobytes()).decode("ascii")}
-    if isinstance(obj, list):
+    if type(obj) is list:
         return [_encode(v) for v in obj]
-    if isinstance(obj, tuple):
+    if type(obj) is tuple:
         return {"__tuple__": [_encode(v) for v in obj]}
-    if isinstance(obj, dict):
-        if all(isinstance(k, str) and not k.startswith("__") for k in obj):
+    if type(obj) is dict:
+        if all(type(k) is str and not k.startswith("__") for k in obj):
             return {k: _encode(v) for k, v in obj.items()}
         return {"__items__": [[_encode(k), _encode(v)] for k, v in obj.items()]}
     if dataclasses.is_dataclass(obj) and type(obj).__name__ in LOG_TYPES \
