@@ -546,7 +546,7 @@ def test_subclasses_are_refused_not_degraded(run, tmp_path):
         FAST = "fast"
     Pair = collections.namedtuple("Pair", "a b")
     for value in (Mode.FAST, Pair(1, 2), collections.OrderedDict(a=1),
-                  {Mode.FAST: 1}):
+                  {Mode.FAST: 1}, np.ma.masked_array([1.0, 2.0], mask=[True, False])):
         res = dataclasses.replace(run, settings={**run.settings, "x": value})
         with pytest.raises(InputError, match="no file form"):
             res.save(tmp_path / "r.nc")

@@ -91,7 +91,7 @@ def _encode(obj):
     # back as its base class, so it has no file form
     if obj is None or type(obj) in (str, bool, int, float):
         return obj
-    if isinstance(obj, np.ndarray):
+    if type(obj) is np.ndarray:          # not a masked array (its mask would be lost)
         if obj.dtype.kind not in "biuf":
             raise TypeError(f"an array of dtype {obj.dtype} (only numbers and booleans)")
         # tobytes() is C order whatever the layout; not np.ascontiguousarray, which
