@@ -551,3 +551,13 @@ def test_subclasses_are_refused_not_degraded(run, tmp_path):
         with pytest.raises(InputError, match="no file form"):
             res.save(tmp_path / "r.nc")
     assert os.listdir(tmp_path) == []
+
+
+def test_registered_log_with_an_unstorable_field_is_refused_clearly(run, tmp_path):
+    from momex_opt.mpc.log import MPCLog
+    log = MPCLog(t=[0.0], solve_time=[0.1], status=[{"set"}], iterations=[1],
+                 fallback=[False], objective=[1.0], action=["mpc"])
+    res = dataclasses.replace(run, controller_logs={"mpc": log})
+    with pytest.raises(InputError, match="controller_logs.*set"):
+        res.save(tmp_path / "r.nc")
+    assert os.listdir(tmp_path) == []

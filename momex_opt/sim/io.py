@@ -548,7 +548,11 @@ def _logs_json(logs, strict):
                 field="controller_logs")
         else:
             skipped.append(name)
-    text = dumps(stored)
+    try:
+        text = dumps(stored)
+    except TypeError as e:
+        raise InputError(f"controller_logs hold {e}, which has no file form",
+                         field="controller_logs") from None
     return text, skipped
 
 
