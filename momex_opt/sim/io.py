@@ -12,9 +12,20 @@ Arrays are stored as they are (float64 and int64 HDF5 datasets, no fill values, 
 packing), so a load gives them back byte for byte, NaN and infinities included. Every
 other field (settings, event times, controller logs, history records) is stored as JSON
 in a typed form (:func:`dumps` / :func:`loads`): Python floats through their shortest
-round-trip ``repr``, numpy scalars and arrays as their raw bytes in base64 with the
-dtype, tuples and non-string keys tagged, so each value comes back with its type and
-bits.
+round-trip ``repr`` (a NaN with its sign or payload set as its 8 bytes in hex), numpy
+scalars and arrays as their raw bytes in base64 with the dtype, tuples and non-string
+keys tagged, so each value comes back with its type and bits. Only the exact built-in
+types (and plain ndarrays) are encoded: a subclass (str enum, namedtuple, masked
+array, ...) has no file form. The decoder refuses any tagged object with other keys,
+a bad shape or invalid base64.
+
+Loading
+-------
+The file is opened once and read into memory from that descriptor (a FIFO or device
+is refused without blocking). It is refused unless it holds only hard-linked datasets
+in its root group, none with external or virtual storage, declaring at most
+:data:`MAX_EXPANSION` times the file size; the labels of ``state``, ``axis`` and
+``eci_state`` must be in their saved order, and the decoded fields of their types.
 
 File layout, format ``momex_opt.SimulationResult`` version 1
 -------------------------------------------------------------
@@ -264,8 +275,11 @@ def write_netcdf(ds, path, overwrite=False):
     Raises
     ------
     InputError
-        ``path`` exists (and ``overwrite`` is False) or is a folder, or its folder does
-        not exist.
+        ``path`` exists (and ``overwrite`` is False), is a folder, pipe, socket or
+        device, is a dangling symbolic link (and ``overwrite`` is False), holds a NUL,
+        or its folder does not exist; or ``ds`` holds what a file cannot store (a
+        string with NUL or an unpaired surrogate, an integer beyond int64, a numeric
+        array other than native float64 / int64).
     """
     path = _as_path(path)
     if not isinstance(overwrite, (bool, np.bool_)):
@@ -385,9 +399,10 @@ def read_netcdf(path, fmt, version):
     Raises
     ------
     InputError
-        Not a file, not a readable NetCDF-4/HDF5 file (corrupt or truncated), not a
-        momex_opt result, a result of another kind, or a newer format version; the
-        message names the file.
+        Not a regular file, not a readable NetCDF-4/HDF5 file (corrupt or truncated),
+        laid out unlike a result (groups, links, external or virtual storage, far more
+        data declared than held), not a momex_opt result, a result of another kind, or
+        a newer format version; the message names the file.
     """
     import xarray as xr
 
