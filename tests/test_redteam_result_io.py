@@ -561,3 +561,21 @@ def test_registered_log_with_an_unstorable_field_is_refused_clearly(run, tmp_pat
     with pytest.raises(InputError, match="controller_logs.*set"):
         res.save(tmp_path / "r.nc")
     assert os.listdir(tmp_path) == []
+
+
+def test_huge_sparse_file_is_refused_without_reading_it(tmp_path):
+    path = tmp_path / "sparse.nc"
+    with open(path, "wb") as f:
+        f.truncate(50 * 2 ** 30)                     # 50 GiB of holes, no disk used
+    code = textwrap.dedent(f"""
+        import resource
+        from momex_opt.sim import SimulationResult
+        from momex_opt.exceptions import InputError
+        resource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, 3 * 2**30))
+        try:
+            SimulationResult.load({str(path)!r})
+        except InputError as e:
+            print("REFUSED", e)
+    """)
+    out = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=120)
+    assert "REFUSED" in out.stdout and "not a readable" in out.stdout, out.stderr[-2000:]

@@ -21,8 +21,8 @@ a bad shape or invalid base64.
 
 Loading
 -------
-The file is opened once and read into memory from that descriptor (a FIFO or device
-is refused without blocking). It is refused unless it holds only hard-linked datasets
+The file is opened once and read through that descriptor (a FIFO or device is
+refused without blocking). It is refused unless it holds only hard-linked datasets
 in its root group, none with external or virtual storage, declaring at most
 :data:`MAX_EXPANSION` times the file size; the labels of ``state``, ``axis`` and
 ``eci_state`` must be in their saved order, and the decoded fields of their types.
@@ -48,7 +48,6 @@ registers itself). Saving a result with any other log raises
 
 import base64
 import dataclasses
-import io
 import json
 import os
 from pathlib import Path
@@ -326,10 +325,10 @@ def write_netcdf(ds, path, overwrite=False):
     return path
 
 
-def _read_file(path):
-    """The bytes of the regular file ``path``, read through one descriptor: the file
-    checked is the file read (no race with a rename), and a FIFO or device swapped in
-    is refused instead of blocking ``open``."""
+def _open_file(path):
+    """``path`` opened once for binary reading, refused unless it is a regular file:
+    the file checked is the file read (no race with a rename), and a FIFO or device
+    swapped in is refused instead of blocking ``open``. Returns ``(file, size)``."""
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
     try:
         fd = os.open(path, flags)
@@ -337,15 +336,12 @@ def _read_file(path):
         raise InputError(f"{path}: no such file", field="path") from None
     except OSError as e:
         raise InputError(f"{path}: cannot be opened ({e.strerror})", field="path") from None
-    if not stat.S_ISREG(os.fstat(fd).st_mode):
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
         os.close(fd)
         raise InputError(f"{path}: not a regular file (a folder, device or pipe)",
                          field="path")
-    with os.fdopen(fd, "rb") as f:
-        try:
-            return f.read()
-        except OSError as e:
-            raise InputError(f"{path}: cannot be read ({e.strerror})", field="path") from None
+    return os.fdopen(fd, "rb"), st.st_size
 
 
 #: Largest ratio of declared data to file size accepted by a load (compressed copies
@@ -353,7 +349,7 @@ def _read_file(path):
 MAX_EXPANSION = 64
 
 
-def _check_layout(data, path):
+def _check_layout(fh, path, size):
     """Refuse an HDF5 file laid out unlike :func:`write_netcdf`'s: only datasets, hard
     linked in the root group; none with external or virtual storage (which would read
     other files); declared data at most :data:`MAX_EXPANSION` times the file size
@@ -365,7 +361,7 @@ def _check_layout(data, path):
         raise InputError(f"{path}: {what}: not a momex_opt result file", field="path")
 
     try:
-        f = h5py.File(io.BytesIO(data), "r")
+        f = h5py.File(fh, "r")
     except Exception:         # not HDF5: reported by the NetCDF reader below
         return
     declared = 0
@@ -384,8 +380,8 @@ def _check_layout(data, path):
             if obj.is_virtual:
                 fail(f"variable {name!r} is a virtual dataset (data in other files)")
             declared += obj.size * obj.dtype.itemsize
-        if declared > MAX_EXPANSION * len(data) + 2 ** 20:
-            fail(f"it declares {declared} bytes of data in a file of {len(data)} bytes")
+        if declared > MAX_EXPANSION * size + 2 ** 20:
+            fail(f"it declares {declared} bytes of data in a file of {size} bytes")
 
 
 def read_netcdf(path, fmt, version):
@@ -407,15 +403,18 @@ def read_netcdf(path, fmt, version):
     import xarray as xr
 
     path = _as_path(path)
-    data = _read_file(path)
-    _check_layout(data, path)
-    try:
-        with xr.open_dataset(io.BytesIO(data), engine="h5netcdf", mask_and_scale=False,
-                             decode_times=False, decode_timedelta=False, cache=False) as ds:
-            ds = ds.load()
-    except Exception as e:    # h5py/h5netcdf raise OSError, ValueError, KeyError, ...
-        raise InputError(f"{path}: not a readable NetCDF-4/HDF5 file, corrupt or truncated "
-                         f"({type(e).__name__}: {e})", field="path") from None
+    fh, size = _open_file(path)
+    with fh:
+        _check_layout(fh, path, size)
+        try:
+            fh.seek(0)
+            with xr.open_dataset(fh, engine="h5netcdf", mask_and_scale=False,
+                                 decode_times=False, decode_timedelta=False,
+                                 cache=False) as ds:
+                ds = ds.load()
+        except Exception as e:    # h5py/h5netcdf raise OSError, ValueError, KeyError, ...
+            raise InputError(f"{path}: not a readable NetCDF-4/HDF5 file, corrupt or "
+                             f"truncated ({type(e).__name__}: {e})", field="path") from None
     got = ds.attrs.get(FORMAT_ATTR)
     if got is None:
         raise InputError(f"{path}: not a momex_opt result file (no {FORMAT_ATTR!r} "
