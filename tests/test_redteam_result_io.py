@@ -579,3 +579,17 @@ def test_huge_sparse_file_is_refused_without_reading_it(tmp_path):
     """)
     out = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=120)
     assert "REFUSED" in out.stdout and "not a readable" in out.stdout, out.stderr[-2000:]
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs Linux /proc")
+def test_save_does_not_open_the_umask_to_other_threads(run, tmp_path, monkeypatch):
+    calls = []
+    real = os.umask
+    monkeypatch.setattr(os, "umask", lambda m: calls.append(m) or real(m))
+    old = real(0o027)
+    try:
+        path = run.save(tmp_path / "r.nc")
+    finally:
+        real(old)
+    assert 0 not in calls, calls           # never a moment with umask 0
+    assert os.stat(path).st_mode & 0o777 == 0o640

@@ -253,6 +253,22 @@ def _check_storable(ds):
                     check_text(name, v)
 
 
+def _umask():
+    """The process umask, read without changing it where the system tells it (Linux
+    /proc): os.umask(0) would leave every other thread creating files world-writable
+    until it is restored."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o077)                     # the safe value in the meantime
+    os.umask(mask)
+    return mask
+
+
 def write_netcdf(ds, path, overwrite=False):
     """Write ``ds`` to ``path`` as NetCDF-4 (engine h5netcdf), atomically.
 
@@ -308,9 +324,7 @@ def write_netcdf(ds, path, overwrite=False):
     try:
         encoding = {name: {"_FillValue": None} for name in ds.variables}
         ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)           # mkstemp makes it private (0600)
+        os.chmod(tmp, 0o666 & ~_umask())       # mkstemp makes it private (0600)
         if overwrite:
             os.replace(tmp, path)
         else:
