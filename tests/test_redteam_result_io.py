@@ -593,3 +593,13 @@ def test_save_does_not_open_the_umask_to_other_threads(run, tmp_path, monkeypatc
         real(old)
     assert 0 not in calls, calls           # never a moment with umask 0
     assert os.stat(path).st_mode & 0o777 == 0o640
+
+
+def test_compressed_copy_of_a_result_still_loads(run, good, tmp_path):   # pins behaviour
+    # what nccopy -d9 would make: the declared-size guard must let it through
+    ds = xr.open_dataset(good, engine="h5netcdf", mask_and_scale=False).load()
+    enc = {v: {"zlib": True, "complevel": 9, "_FillValue": None} for v in ds.data_vars
+           if ds[v].dtype.kind == "f"}
+    path = tmp_path / "gz.nc"
+    ds.to_netcdf(path, engine="h5netcdf", encoding=enc)
+    assert_same(run, SimulationResult.load(path))
