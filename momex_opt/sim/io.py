@@ -12,9 +12,20 @@ Arrays are stored as they are (float64 and int64 HDF5 datasets, no fill values, 
 packing), so a load gives them back byte for byte, NaN and infinities included. Every
 other field (settings, event times, controller logs, history records) is stored as JSON
 in a typed form (:func:`dumps` / :func:`loads`): Python floats through their shortest
-round-trip ``repr``, numpy scalars and arrays as their raw bytes in base64 with the
-dtype, tuples and non-string keys tagged, so each value comes back with its type and
-bits.
+round-trip ``repr`` (a NaN with its sign or payload set as its 8 bytes in hex), numpy
+scalars and arrays as their raw bytes in base64 with the dtype, tuples and non-string
+keys tagged, so each value comes back with its type and bits. Only the exact built-in
+types (and plain ndarrays) are encoded: a subclass (str enum, namedtuple, masked
+array, ...) has no file form. The decoder refuses any tagged object with other keys,
+a bad shape or invalid base64.
+
+Loading
+-------
+The file is opened once and read through that descriptor (a FIFO or device is
+refused without blocking). It is refused unless it holds only hard-linked datasets
+in its root group, none with external or virtual storage, declaring at most
+:data:`MAX_EXPANSION` times the file size; the labels of ``state``, ``axis`` and
+``eci_state`` must be in their saved order, and the decoded fields of their types.
 
 File layout, format ``momex_opt.SimulationResult`` version 1
 -------------------------------------------------------------
@@ -40,6 +51,8 @@ import dataclasses
 import json
 import os
 from pathlib import Path
+import stat
+import struct
 import tempfile
 
 import numpy as np
@@ -76,24 +89,34 @@ def register_log_type(cls):
     return cls
 
 
+_NAN_BITS = struct.pack("<d", float("nan"))
+
+
 def _encode(obj):
-    if obj is None or isinstance(obj, str) or type(obj) in (bool, int, float):
+    if type(obj) is float and obj != obj and struct.pack("<d", obj) != _NAN_BITS:
+        # a NaN with its sign bit or a payload set (inf - inf is -nan on x86): JSON's
+        # NaN would drop them
+        return {"__float__": struct.pack("<d", obj).hex()}
+    # exact types only: a subclass (a str enum, a namedtuple, an OrderedDict) would come
+    # back as its base class, so it has no file form
+    if obj is None or type(obj) in (str, bool, int, float):
         return obj
-    if isinstance(obj, np.ndarray):
+    if type(obj) is np.ndarray:          # not a masked array (its mask would be lost)
         if obj.dtype.kind not in "biuf":
             raise TypeError(f"an array of dtype {obj.dtype} (only numbers and booleans)")
-        a = np.ascontiguousarray(obj)
-        return {"__ndarray__": a.dtype.str, "shape": list(a.shape),
-                "b64": base64.b64encode(a.tobytes()).decode("ascii")}
+        # tobytes() is C order whatever the layout; not np.ascontiguousarray, which
+        # turns a 0-d array into shape (1,)
+        return {"__ndarray__": obj.dtype.str, "shape": list(obj.shape),
+                "b64": base64.b64encode(obj.tobytes()).decode("ascii")}
     if isinstance(obj, np.generic) and obj.dtype.kind in "biuf":
         return {"__npscalar__": obj.dtype.str,
                 "b64": base64.b64encode(obj.tobytes()).decode("ascii")}
-    if isinstance(obj, list):
+    if type(obj) is list:
         return [_encode(v) for v in obj]
-    if isinstance(obj, tuple):
+    if type(obj) is tuple:
         return {"__tuple__": [_encode(v) for v in obj]}
-    if isinstance(obj, dict):
-        if all(isinstance(k, str) and not k.startswith("__") for k in obj):
+    if type(obj) is dict:
+        if all(type(k) is str and not k.startswith("__") for k in obj):
             return {k: _encode(v) for k, v in obj.items()}
         return {"__items__": [[_encode(k), _encode(v)] for k, v in obj.items()]}
     if dataclasses.is_dataclass(obj) and type(obj).__name__ in LOG_TYPES \
@@ -104,23 +127,57 @@ def _encode(obj):
     raise TypeError(f"a {type(obj).__module__}.{type(obj).__qualname__}")
 
 
+#: The keys of each tagged object, exactly.
+_TAG_KEYS = {"__ndarray__": {"__ndarray__", "shape", "b64"},
+             "__npscalar__": {"__npscalar__", "b64"}, "__tuple__": {"__tuple__"},
+             "__items__": {"__items__"}, "__log__": {"__log__", "fields"},
+             "__float__": {"__float__"}}
+
+
+def _b64(text):
+    if not isinstance(text, str):
+        raise ValueError(f"b64 = {text!r} is not a string")
+    return base64.b64decode(text, validate=True)     # no silently skipped characters
+
+
+def _numeric_dtype(text, what):
+    if not isinstance(text, str):
+        raise ValueError(f"{what} dtype {text!r} is not a string")
+    dt = np.dtype(text)
+    if dt.kind not in "biuf":
+        raise ValueError(f"{what} dtype {dt}")
+    return dt
+
+
 def _decode(obj):
     if isinstance(obj, list):
         return [_decode(v) for v in obj]
     if not isinstance(obj, dict):
         return obj
+    tags = [k for k in _TAG_KEYS if k in obj]
+    if tags and (len(tags) > 1 or set(obj) != _TAG_KEYS[tags[0]]):
+        raise ValueError(f"tagged object with keys {sorted(obj)} (a {tags[0]!r} object "
+                         f"has exactly {sorted(_TAG_KEYS[tags[0]])})")
     if "__ndarray__" in obj:
-        dt = np.dtype(obj["__ndarray__"])
-        if dt.kind not in "biuf":
-            raise ValueError(f"array dtype {dt}")
-        shape = tuple(int(s) for s in obj["shape"])
-        return np.frombuffer(base64.b64decode(obj["b64"]), dtype=dt).reshape(shape).copy()
+        dt = _numeric_dtype(obj["__ndarray__"], "array")
+        shape = obj["shape"]
+        if not (isinstance(shape, list) and all(type(s) is int and s >= 0 for s in shape)):
+            raise ValueError(f"array shape {shape!r} is not a list of sizes >= 0")
+        return np.frombuffer(_b64(obj["b64"]), dtype=dt).reshape(tuple(shape)).copy()
     if "__npscalar__" in obj:
-        dt = np.dtype(obj["__npscalar__"])
-        if dt.kind not in "biuf":
-            raise ValueError(f"scalar dtype {dt}")
-        return np.frombuffer(base64.b64decode(obj["b64"]), dtype=dt)[0]
+        dt = _numeric_dtype(obj["__npscalar__"], "scalar")
+        data = _b64(obj["b64"])
+        if len(data) != dt.itemsize:
+            raise ValueError(f"scalar of dtype {dt} with {len(data)} bytes")
+        return np.frombuffer(data, dtype=dt)[0]
+    if "__float__" in obj:
+        bits = obj["__float__"]
+        if not (isinstance(bits, str) and len(bits) == 16):
+            raise ValueError(f"__float__ {bits!r} is not 16 hex digits")
+        return struct.unpack("<d", bytes.fromhex(bits))[0]
     if "__tuple__" in obj:
+        if not isinstance(obj["__tuple__"], list):
+            raise ValueError("__tuple__ is not a list")
         return tuple(_decode(v) for v in obj["__tuple__"])
     if "__items__" in obj:
         return {_decode(k): _decode(v) for k, v in obj["__items__"]}
@@ -149,6 +206,8 @@ def loads(text):
     """Inverse of :func:`dumps`; raises ``ValueError`` on malformed text."""
     try:
         return _decode(json.loads(text))
+    except RecursionError:
+        raise ValueError("malformed typed JSON (nested too deeply)") from None
     except (TypeError, KeyError, AttributeError, IndexError) as e:
         raise ValueError(f"malformed typed JSON ({type(e).__name__}: {e})") from None
 
@@ -157,7 +216,57 @@ def loads(text):
 def _as_path(path):
     if not isinstance(path, (str, os.PathLike)):
         raise InputError(f"path = {path!r}: must be a str or os.PathLike", field="path")
+    if "\x00" in os.fsdecode(os.fspath(path)):
+        raise InputError(f"path = {path!r}: holds a NUL character", field="path")
     return Path(path)
+
+
+def _check_storable(ds):
+    """Refuse, before anything is written, what the file cannot hold or the load would
+    refuse: a string with NUL or an unpaired surrogate (HDF5 strings are NUL-ended
+    UTF-8), an integer beyond int64, a numeric array that is not native float64 or int64."""
+    def check_text(where, v):
+        if "\x00" in v:
+            raise InputError(f"{where} = {v!r:.60} holds a NUL character, which a result "
+                             f"file cannot store", field=where)
+        try:
+            v.encode("utf-8")
+        except UnicodeEncodeError:
+            raise InputError(f"{where} = {v!r:.60} is not valid Unicode (an unpaired "
+                             f"surrogate)", field=where) from None
+
+    for name, v in ds.attrs.items():
+        if isinstance(v, str):
+            check_text(name, v)
+        elif isinstance(v, int) and not -2 ** 63 <= v < 2 ** 63:
+            raise InputError(f"{name} = {v}: beyond the int64 range of a result file",
+                             field=name)
+    for name, var in ds.variables.items():
+        if var.dtype.kind in "biufc" and var.dtype not in (np.dtype(np.float64),
+                                                           np.dtype(np.int64)):
+            raise InputError(f"{name} has dtype {var.dtype}: result files store float64 "
+                             f"(and int64 indices) arrays; convert it with "
+                             f"np.asarray(..., dtype=np.float64)", field=name)
+        if var.dtype.kind in "OUS":
+            for v in np.ravel(var.values):
+                if isinstance(v, str):
+                    check_text(name, v)
+
+
+def _umask():
+    """The process umask, read without changing it where the system tells it (Linux
+    /proc): os.umask(0) would leave every other thread creating files world-writable
+    until it is restored."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o077)                     # the safe value in the meantime
+    os.umask(mask)
+    return mask
 
 
 def write_netcdf(ds, path, overwrite=False):
@@ -181,8 +290,11 @@ def write_netcdf(ds, path, overwrite=False):
     Raises
     ------
     InputError
-        ``path`` exists (and ``overwrite`` is False) or is a folder, or its folder does
-        not exist.
+        ``path`` exists (and ``overwrite`` is False), is a folder, pipe, socket or
+        device, is a dangling symbolic link (and ``overwrite`` is False), holds a NUL,
+        or its folder does not exist; or ``ds`` holds what a file cannot store (a
+        string with NUL or an unpaired surrogate, an integer beyond int64, a numeric
+        array other than native float64 / int64).
     """
     path = _as_path(path)
     if not isinstance(overwrite, (bool, np.bool_)):
@@ -191,6 +303,13 @@ def write_netcdf(ds, path, overwrite=False):
     if path.is_dir():
         raise InputError(f"path = {str(path)!r} is a folder: give a file name (.nc)",
                          field="path")
+    if path.is_symlink() and not path.exists() and not overwrite:
+        raise InputError(f"path = {str(path)!r} is a symbolic link to a missing file "
+                         f"({os.readlink(path)!r}): results are written to new files only "
+                         f"(pass overwrite=True to replace the link)", field="path")
+    if path.exists() and not path.is_file():
+        raise InputError(f"path = {str(path)!r} exists and is not a regular file (a pipe, "
+                         f"socket or device): it is never replaced", field="path")
     if path.exists() and not overwrite:
         raise InputError(f"path = {str(path)!r} exists: results are written to new files "
                          f"only (pass overwrite=True to replace it)", field="path")
@@ -198,14 +317,14 @@ def write_netcdf(ds, path, overwrite=False):
     if not parent.is_dir():
         raise InputError(f"path = {str(path)!r}: its folder {str(parent)!r} does not exist",
                          field="path")
-    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+    _check_storable(ds)
+    # the temporary name stays within NAME_MAX (255 bytes) for any valid file name
+    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name[:40]}.", suffix=".tmp")
     os.close(fd)
     try:
         encoding = {name: {"_FillValue": None} for name in ds.variables}
         ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)           # mkstemp makes it private (0600)
+        os.chmod(tmp, 0o666 & ~_umask())       # mkstemp makes it private (0600)
         if overwrite:
             os.replace(tmp, path)
         else:
@@ -220,6 +339,65 @@ def write_netcdf(ds, path, overwrite=False):
     return path
 
 
+def _open_file(path):
+    """``path`` opened once for binary reading, refused unless it is a regular file:
+    the file checked is the file read (no race with a rename), and a FIFO or device
+    swapped in is refused instead of blocking ``open``. Returns ``(file, size)``."""
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except (FileNotFoundError, NotADirectoryError):
+        raise InputError(f"{path}: no such file", field="path") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot be opened ({e.strerror})", field="path") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise InputError(f"{path}: not a regular file (a folder, device or pipe)",
+                         field="path")
+    return os.fdopen(fd, "rb"), st.st_size
+
+
+#: Largest ratio of declared data to file size accepted by a load (compressed copies
+#: of a result, e.g. by nccopy -d, stay well below it).
+MAX_EXPANSION = 64
+
+
+def _check_layout(fh, path, size):
+    """Refuse an HDF5 file laid out unlike :func:`write_netcdf`'s: only datasets, hard
+    linked in the root group; none with external or virtual storage (which would read
+    other files); declared data at most :data:`MAX_EXPANSION` times the file size
+    (plus 1 MiB), so a small file cannot make load allocate gigabytes (save writes
+    uncompressed data: its files declare less than they hold)."""
+    import h5py
+
+    def fail(what):
+        raise InputError(f"{path}: {what}: not a momex_opt result file", field="path")
+
+    try:
+        f = h5py.File(fh, "r")
+    except Exception:         # not HDF5: reported by the NetCDF reader below
+        return
+    declared = 0
+    with f:
+        for name in f:
+            link = f.get(name, getlink=True)
+            if isinstance(link, h5py.ExternalLink):
+                fail(f"{name!r} is an external link (to {link.filename!r})")
+            if not isinstance(link, h5py.HardLink):
+                fail(f"{name!r} is a {type(link).__name__}")
+            obj = f.get(name)
+            if not isinstance(obj, h5py.Dataset):
+                fail(f"it holds a group {name!r}")
+            if obj.external:
+                fail(f"variable {name!r} has external storage (in {obj.external[0][0]!r})")
+            if obj.is_virtual:
+                fail(f"variable {name!r} is a virtual dataset (data in other files)")
+            declared += obj.size * obj.dtype.itemsize
+        if declared > MAX_EXPANSION * size + 2 ** 20:
+            fail(f"it declares {declared} bytes of data in a file of {size} bytes")
+
+
 def read_netcdf(path, fmt, version):
     """Open a result file written by :func:`write_netcdf` and check its format.
 
@@ -231,25 +409,26 @@ def read_netcdf(path, fmt, version):
     Raises
     ------
     InputError
-        Not a file, not a readable NetCDF-4/HDF5 file (corrupt or truncated), not a
-        momex_opt result, a result of another kind, or a newer format version; the
-        message names the file.
+        Not a regular file, not a readable NetCDF-4/HDF5 file (corrupt or truncated),
+        laid out unlike a result (groups, links, external or virtual storage, far more
+        data declared than held), not a momex_opt result, a result of another kind, or
+        a newer format version; the message names the file.
     """
     import xarray as xr
 
     path = _as_path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file", field="path")
-    if not path.is_file():
-        raise InputError(f"{path}: not a regular file (a folder, device or pipe)",
-                         field="path")
-    try:
-        with xr.open_dataset(path, engine="h5netcdf", mask_and_scale=False,
-                             decode_times=False, decode_timedelta=False, cache=False) as ds:
-            ds = ds.load()
-    except Exception as e:    # h5py/h5netcdf raise OSError, ValueError, KeyError, ...
-        raise InputError(f"{path}: not a readable NetCDF-4/HDF5 file, corrupt or truncated "
-                         f"({type(e).__name__}: {e})", field="path") from None
+    fh, size = _open_file(path)
+    with fh:
+        _check_layout(fh, path, size)
+        try:
+            fh.seek(0)
+            with xr.open_dataset(fh, engine="h5netcdf", mask_and_scale=False,
+                                 decode_times=False, decode_timedelta=False,
+                                 cache=False) as ds:
+                ds = ds.load()
+        except Exception as e:    # h5py/h5netcdf raise OSError, ValueError, KeyError, ...
+            raise InputError(f"{path}: not a readable NetCDF-4/HDF5 file, corrupt or "
+                             f"truncated ({type(e).__name__}: {e})", field="path") from None
     got = ds.attrs.get(FORMAT_ATTR)
     if got is None:
         raise InputError(f"{path}: not a momex_opt result file (no {FORMAT_ATTR!r} "
@@ -294,6 +473,14 @@ class FileReader:
         if var.dtype != want:
             self.fail(f"variable {name!r} has dtype {var.dtype}, expected {want}")
         return np.array(var.values, dtype=want)
+
+    def labels(self, dim, names):
+        """Refuse unless coordinate ``dim`` holds exactly ``names`` in order (the
+        variables are read by position)."""
+        got = self.ds.variables[dim].values.tolist() if dim in self.ds.variables else None
+        if got != list(names):
+            self.fail(f"coordinate {dim!r} = {got} is not {list(names)} (the arrays are "
+                      f"read by position along it)")
 
     def attr(self, name, types, what):
         """Attribute ``name``; refused unless an instance of ``types`` (``what`` says which)."""
@@ -389,7 +576,11 @@ def _logs_json(logs, strict):
                 field="controller_logs")
         else:
             skipped.append(name)
-    text = dumps(stored)
+    try:
+        text = dumps(stored)
+    except TypeError as e:
+        raise InputError(f"controller_logs hold {e}, which has no file form",
+                         field="controller_logs") from None
     return text, skipped
 
 
@@ -473,7 +664,11 @@ def simulation_fields(path):
         inconsistent shape, or an invalid stored equilibrium.
     """
     r = read_netcdf(path, SIM_FORMAT, SIM_VERSION)
+    for dim, names in (("state", STATE_NAMES), ("axis", AXIS_NAMES), ("eci_state", ECI_NAMES)):
+        r.labels(dim, names)
     t = r.array("time", ("time",))
+    if t.size == 0:
+        r.fail("dimension 'time' is empty: a run has at least its initial sample")
     hill = r.array("hill", ("time", "satellite", "state"))
     if hill.shape[2] != 6:
         r.fail(f"variable 'hill' has {hill.shape[2]} states, expected 6")
@@ -495,10 +690,48 @@ def simulation_fields(path):
         message=r.text("message"), solver=r.text("solver"), nfev=r.integer("nfev"),
         solve_time=r.real("solve_time"), t_events=r.json("t_events"),
         settings=r.json("settings"), controller_logs=r.json("controller_logs"))
+    settings = fields["settings"]
+    if "j2" in settings and not isinstance(settings["j2"], (bool, np.bool_)):
+        r.fail(f"attribute 'settings': j2 = {settings['j2']!r:.60} is not True or False")
+    for name in ("inclination", "raan"):
+        v = settings.get(name)
+        if v is not None and (isinstance(v, (bool, np.bool_)) or not isinstance(
+                v, (int, float, np.integer, np.floating))):
+            r.fail(f"attribute 'settings': {name} = {v!r:.60} is not a real number (rad)")
+    if fields["nfev"] < 0:
+        r.fail(f"attribute 'nfev' = {fields['nfev']} is negative")
     for name in ("t_events", "settings", "controller_logs"):
         if not isinstance(fields[name], dict):
             r.fail(f"attribute {name!r} is not a JSON object")
+    for name, v in fields["t_events"].items():
+        if not (isinstance(name, str) and isinstance(v, np.ndarray) and v.ndim == 1
+                and v.dtype == np.float64):
+            r.fail(f"attribute 't_events': entry {name!r} is not a 1-d float64 array of "
+                   f"event times")
+    for name, log in fields["controller_logs"].items():
+        if LOG_TYPES.get(type(log).__name__) is not type(log):
+            r.fail(f"attribute 'controller_logs': entry {name!r} is a "
+                   f"{type(log).__name__}, not a registered log type {sorted(LOG_TYPES)}")
+        bad = _mistyped_log_field(log)
+        if bad:
+            r.fail(f"attribute 'controller_logs': entry {name!r}: {bad}")
     return fields
+
+
+def _mistyped_log_field(log):
+    """Which field of a decoded log differs in type from its default (a list field that
+    is not a list, ...), or None."""
+    for f in dataclasses.fields(log):
+        if f.default_factory is not dataclasses.MISSING:
+            want = type(f.default_factory())
+        elif f.default is not dataclasses.MISSING and f.default is not None:
+            want = type(f.default)
+        else:
+            continue
+        v = getattr(log, f.name)
+        if not isinstance(v, want):
+            return f"field {f.name!r} = {v!r:.60} is not a {want.__name__}"
+    return None
 
 
 def simulation_to_dataframe(res):

@@ -44,7 +44,8 @@ def si_scale(values):
     top = float(v.max()) if v.size else 0.0
     if top == 0.0:
         return 1.0, ""
-    e = 3 * math.floor(math.log10(top) / 3)
+    # clamped so that 10**-e stays a finite float for subnormal data (top < 1e-308)
+    e = max(3 * math.floor(math.log10(top) / 3), -300)
     return 10.0 ** -e, _PREFIX.get(e, f"$10^{{{e}}}$ ")
 
 
@@ -73,13 +74,13 @@ def panels(ax, count, kind):
 
 
 def check_kind(kind, kinds):
-    if kind not in kinds:
+    if not isinstance(kind, str) or kind not in kinds:
         raise InputError(f"kind = {kind!r}: must be one of {kinds}", field="kind")
 
 
 def time_axis(t, period, time):
     """(values, label) of the time axis."""
-    if time not in TIME_UNITS:
+    if not isinstance(time, str) or time not in TIME_UNITS:
         raise InputError(f"time = {time!r}: must be one of {TIME_UNITS}", field="time")
     if time == "orbits":
         return np.asarray(t) / period, f"time (orbits of {period:.0f} s)"
@@ -97,15 +98,21 @@ def run_title(settings, n):
         g = settings.get(key)
         if g is None:
             continue
-        g = np.atleast_1d(np.asarray(g, dtype=float)) / n ** power
+        try:
+            g = np.atleast_1d(np.asarray(g, dtype=float)).ravel() / n ** power
+        except (TypeError, ValueError):      # a loaded file's settings: not numbers
+            continue
+        if g.size == 0:
+            continue
         text = f"{g[0]:.3g}" if np.all(g == g[0]) else \
             "(" + ", ".join(f"{v:.3g}" for v in g) + ")"
         sym = "K_p" if key == "kp" else "K_d"
         parts.append(f"${sym} = {text}\\,{unit}$")
     if "j2" in settings:
         parts.append("J2" if settings["j2"] else "no J2")
-    if settings.get("inclination") is not None:
-        parts.append(f"$i = {math.degrees(settings['inclination']):.4g}^\\circ$")
+    inc = settings.get("inclination")
+    if isinstance(inc, (int, float, np.integer, np.floating)) and not isinstance(inc, bool):
+        parts.append(f"$i = {math.degrees(inc):.4g}^\\circ$")
     return ", ".join(parts) if parts else None
 
 
