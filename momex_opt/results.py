@@ -56,7 +56,17 @@ def staged_run_dir(parent, prefix="run"):
 
 
 def _umask():
-    mask = os.umask(0)
+    """The process umask, read without changing it where the system tells it (Linux
+    /proc): os.umask(0) would leave every other thread creating files world-writable
+    until it is restored."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o077)                     # the safe value in the meantime
     os.umask(mask)
     return mask
 

@@ -58,6 +58,7 @@ import tempfile
 import numpy as np
 
 from ..exceptions import InputError
+from ..results import _umask
 from ..formation import Equilibrium
 from ..orbit import Orbit
 
@@ -251,22 +252,6 @@ def _check_storable(ds):
             for v in np.ravel(var.values):
                 if isinstance(v, str):
                     check_text(name, v)
-
-
-def _umask():
-    """The process umask, read without changing it where the system tells it (Linux
-    /proc): os.umask(0) would leave every other thread creating files world-writable
-    until it is restored."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    mask = os.umask(0o077)                     # the safe value in the meantime
-    os.umask(mask)
-    return mask
 
 
 def write_netcdf(ds, path, overwrite=False):
