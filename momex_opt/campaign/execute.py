@@ -1,0 +1,205 @@
+"""Running a campaign: serially, on a local Dask cluster, or on any Dask scheduler.
+
+Every run is one task (:func:`momex_opt.campaign.runner.run_one` on the campaign,
+scattered once to every worker). Rows come back as runs finish; a block of
+``block_size`` runs is written to the Parquet dataset as soon as all its runs are in
+(:mod:`momex_opt.campaign.store`). Resuming reads which blocks exist and flies only
+the runs of the others, so a killed campaign loses at most the runs of its unfinished
+blocks. The rows depend only on the spec (:mod:`momex_opt.campaign.draws`), never on
+the worker count, the order in which runs finish, or a restart.
+"""
+
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+from ..exceptions import InputError
+from ..progress import get_logger, progress as progress_bar
+from ..results import write_manifest
+from . import store
+from .runner import run_one
+
+_log = get_logger("campaign")
+
+
+def _task(campaign, index):
+    """The Dask task: one run (module-level, so workers import it by name)."""
+    return run_one(campaign, index)
+
+
+def _error_row(campaign, index, exc):
+    """The row of a run whose task itself failed (a worker lost, say)."""
+    from .runner import _input_values, draw_inputs, empty_row
+
+    point, sample = campaign.split(index)
+    row = empty_row(campaign)
+    row.update(run=int(index), point=int(point), sample=int(sample))
+    row.update(_input_values(campaign, point, draw_inputs(campaign, sample)))
+    row.update(status="error", message=f"task failed: {type(exc).__name__}: {exc}",
+               within_tolerance=None if campaign.tolerance is None else False)
+    return row
+
+
+class _Writer:
+    """Collects rows per block and writes each block once it is complete."""
+
+    def __init__(self, folder, campaign, bar):
+        self.folder, self.campaign, self.bar = folder, campaign, bar
+        self.pending = {}
+        self.failures = 0
+        self.done = 0
+        self.run_time = 0.0
+
+    def add(self, row):
+        c = self.campaign
+        b = row["run"] // c.block_size
+        rows = self.pending.setdefault(b, [])
+        rows.append(row)
+        self.done += 1
+        self.failures += not row["success"]
+        if row["wall_time_s"] == row["wall_time_s"]:      # NaN for a failed task
+            self.run_time += row["wall_time_s"]
+        if len(rows) == len(store.block_runs(c, b)):
+            store.write_block(self.folder, c, b, rows)
+            del self.pending[b]
+        self.bar.set_postfix(failed=self.failures, refresh=False)
+        self.bar.update(1)
+
+
+def _validate_workers(workers, scheduler):
+    if scheduler is not None and not (isinstance(scheduler, str) and scheduler):
+        raise InputError(f"scheduler = {scheduler!r}: must be a Dask scheduler address "
+                         f"('tcp://host:8786') or None (local)", field="scheduler")
+    if workers is None:
+        return None if scheduler else max(1, os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers = {workers!r}: must be an integer >= 1", field="workers")
+    if scheduler is not None:
+        raise InputError(f"workers = {workers}: the workers of an external scheduler are "
+                         f"its own; give workers only for the local cluster",
+                         field="workers")
+    return workers
+
+
+def run_campaign(campaign, out, scheduler=None, workers=None, resume=True, progress=None,
+                 call=None):
+    """Fly ``campaign`` into the folder ``out`` (:mod:`~momex_opt.campaign.store` layout).
+
+    Parameters
+    ----------
+    campaign : Campaign
+    out : str or pathlib.Path
+        The campaign folder: new (or empty), or one holding this campaign (same
+        :attr:`~Campaign.spec_hash`) to resume or to read back if it is finished.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``); its workers must
+        have momex_opt installed. None: local.
+    workers : int, optional
+        Local worker processes (a ``LocalCluster(processes=True, threads_per_worker=1)``);
+        1 runs serially in this process, without Dask. Default: the CPU count.
+    resume : bool
+        Continue an unfinished campaign found in ``out`` (False: refuse it).
+    progress : bool, optional
+        Show the progress bar (runs done, failures, ETA); default automatic
+        (:func:`momex_opt.progress.progress`).
+    call : str or list of str, optional
+        The command recorded in the manifest (default: a description of this call).
+
+    Returns
+    -------
+    CampaignResult
+        Read back from ``out`` (``already_finished`` is True when nothing was run
+        because the folder held the finished campaign).
+
+    Raises
+    ------
+    InputError
+        A bad ``workers``/``scheduler``, or a folder that holds another campaign, an
+        unfinished one with ``resume=False``, or foreign files; before any run.
+    """
+    from .result import CampaignResult
+
+    workers = _validate_workers(workers, scheduler)
+    folder = Path(out)
+    started = time.time()
+    state = store.prepare(folder, campaign, resume)
+    if state == "finished":
+        _log.info("campaign %s in %s is finished: nothing to do", campaign.name, folder)
+        return CampaignResult(folder, already_finished=True)
+    store.remove_temporaries(folder)
+    done = store.completed_blocks(folder, campaign)
+    todo = [i for b in range(store.nblocks(campaign)) if b not in done
+            for i in store.block_runs(campaign, b)]
+    resumed = campaign.total_runs - len(todo)
+    if resumed:
+        _log.info("resuming %s: %d of %d runs already done", campaign.name, resumed,
+                  campaign.total_runs)
+    if campaign.kind == "trajectory" and todo:
+        campaign.plan()                    # solved once here, shipped to every worker
+    bar = progress_bar(total=len(todo), desc=f"campaign {campaign.name}", unit="run",
+                       enabled=progress)
+    writer = _Writer(folder, campaign, bar)
+    with bar:
+        if not todo:
+            pass
+        elif scheduler is None and workers == 1:
+            for i in todo:
+                writer.add(run_one(campaign, i))
+        else:
+            workers = _run_dask(campaign, todo, writer, scheduler, workers)
+    if writer.pending:                      # every block is complete once all runs are in
+        raise RuntimeError(f"blocks {sorted(writer.pending)} were left incomplete")
+    mode = "serial" if scheduler is None and workers == 1 else (
+        scheduler or "LocalCluster(processes=True, threads_per_worker=1)")
+    files = [p for p in (campaign.path, campaign.problem.path) if p is not None]
+    write_manifest(folder, call or [f"Campaign({campaign.name!r}).run(out={str(folder)!r}, "
+                                    f"scheduler={scheduler!r}, workers={workers!r})"],
+                   problem_files=files, seeds={"root": campaign.seed}, started=started,
+                   extra={"spec_hash": campaign.spec_hash, "scheduler": mode,
+                          "workers": workers, "runs_total": campaign.total_runs,
+                          "runs_this_session": len(todo), "runs_resumed": resumed,
+                          "failures_this_session": writer.failures,
+                          "run_wall_time_sum_s": writer.run_time,
+                          "block_size": campaign.block_size})
+    return CampaignResult(folder)
+
+
+def dask_client(scheduler=None, workers=None):
+    """``(client, cluster)``: a client of ``scheduler``, or of a new quiet local cluster
+    of ``workers`` processes (one thread each); ``cluster`` is None for a scheduler."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        return Client(scheduler), None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           silence_logs=logging.ERROR, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def _run_dask(campaign, todo, writer, scheduler, workers):
+    """Fly ``todo`` on Dask; returns the number of workers used."""
+    from distributed import as_completed
+
+    client, cluster = dask_client(scheduler, workers)
+    try:
+        nworkers = len(client.scheduler_info().get("workers", {})) or workers
+        shared = client.scatter(campaign, broadcast=True, hash=False)
+        tag = campaign.spec_hash[:10]
+        futures = {client.submit(_task, shared, i, key=f"momex-run-{tag}-{i}", pure=False): i
+                   for i in todo}
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as e:          # a lost worker, a pickling error: a row too
+                _log.warning("run %d: task failed: %s", i, e)
+                row = _error_row(campaign, i, e)
+            fut.release()
+            writer.add(row)
+        return nworkers
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,181 @@
+"""The campaign folder: the spec, a partitioned Parquet dataset, the manifest.
+
+Layout
+------
+::
+
+    OUT/
+      campaign.json                 the spec, its hash and the columns (written first)
+      data/block-000000.parquet     runs 0 .. B-1, sorted by run (B = block_size)
+      data/block-000001.parquet     runs B .. 2B-1, ...
+      manifest.json                 written last: the campaign is finished
+
+A block file is written only when all its runs are done, to a hidden temporary name and
+then linked into place (:func:`momex_opt.results.write_atomic`): a kill never leaves a
+half file under a block's name, so every block file present is complete and trusted by
+a resume (and readers of the dataset skip the hidden temporaries). A block file never
+replaces another.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InputError
+from ..results import write_atomic, write_json
+from .runner import columns
+
+SPEC_NAME = "campaign.json"
+DATA_DIR = "data"
+MANIFEST_NAME = "manifest.json"
+
+_ARROW = {"int": "int64", "float": "float64", "bool": "bool_", "str": "string"}
+
+
+def schema(campaign):
+    """The pyarrow schema of the campaign's rows."""
+    import pyarrow as pa
+
+    return pa.schema([(name, getattr(pa, _ARROW[kind])()) for name, kind in columns(campaign)])
+
+
+def block_name(block):
+    """File name of block ``block``."""
+    return f"block-{block:06d}.parquet"
+
+
+def block_runs(campaign, block):
+    """``range`` of the run indices in ``block``."""
+    B = campaign.block_size
+    return range(block * B, min((block + 1) * B, campaign.total_runs))
+
+
+def nblocks(campaign):
+    """Number of blocks of the campaign."""
+    return -(-campaign.total_runs // campaign.block_size)
+
+
+def write_block(folder, campaign, block, rows):
+    """Write a complete block (its rows, any order) atomically as a new file; returns the path."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = sorted(rows, key=lambda r: r["run"])
+    want = list(block_runs(campaign, block))
+    if [r["run"] for r in rows] != want:
+        raise ValueError(f"block {block}: rows {[r['run'] for r in rows]} are not runs {want}")
+    table = pa.Table.from_pylist(rows, schema=schema(campaign))
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    return write_atomic(Path(folder) / DATA_DIR / block_name(block), sink.getvalue().to_pybytes())
+
+
+def completed_blocks(folder, campaign):
+    """Blocks already written in ``folder``, checked: ``{block: path}``.
+
+    Raises
+    ------
+    InputError
+        A block file that is not one of this campaign's (a wrong name, wrong runs or
+        columns): the folder was changed by hand and is not resumed.
+    """
+    import pyarrow.parquet as pq
+
+    data = Path(folder) / DATA_DIR
+    out = {}
+    if not data.is_dir():
+        return out
+    names = {block_name(b): b for b in range(nblocks(campaign))}
+    want_schema = schema(campaign)
+    for path in sorted(data.iterdir()):
+        if path.name.startswith("."):
+            continue                     # a temporary of a write that was killed
+        if path.name not in names:
+            raise InputError(f"{path}: not a block file of this campaign (expected "
+                             f"block-NNNNNN.parquet, 0..{nblocks(campaign) - 1})", field="out")
+        b = names[path.name]
+        try:
+            meta = pq.read_schema(path)
+            runs = pq.read_table(path, columns=["run"]).column("run").to_pylist()
+        except Exception as e:
+            raise InputError(f"{path}: unreadable block file ({e}); remove it to recompute "
+                             f"its runs", field="out") from None
+        if not meta.equals(want_schema) or runs != list(block_runs(campaign, b)):
+            raise InputError(f"{path}: holds other runs or columns than block {b} of this "
+                             f"campaign", field="out")
+        out[b] = path
+    return out
+
+
+def remove_temporaries(folder):
+    """Delete the hidden temporaries that killed block writes left in ``data/``."""
+    data = Path(folder) / DATA_DIR
+    if data.is_dir():
+        for path in data.glob(".block-*.tmp"):
+            path.unlink(missing_ok=True)
+
+
+def read_spec(folder):
+    """The stored ``campaign.json`` of ``folder`` (dict)."""
+    return json.loads((Path(folder) / SPEC_NAME).read_text(encoding="utf-8"))
+
+
+def prepare(folder, campaign, resume):
+    """Check ``folder`` for ``campaign`` and create what is missing.
+
+    Returns
+    -------
+    str
+        ``"new"``, ``"resume"`` (an unfinished campaign with the same spec hash) or
+        ``"finished"`` (the same campaign, already complete: nothing is written).
+
+    Raises
+    ------
+    InputError
+        The folder holds a different campaign (another spec hash), an unfinished one and
+        ``resume`` is False, or files that are not a campaign's.
+    """
+    folder = Path(folder)
+    spec = folder / SPEC_NAME
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"out = {str(folder)!r}: a file, not a folder", field="out")
+    if spec.is_file():
+        stored = read_spec(folder)
+        if stored.get("spec_hash") != campaign.spec_hash:
+            raise InputError(f"out = {str(folder)!r} holds another campaign (spec hash "
+                             f"{str(stored.get('spec_hash'))[:12]}..., this one "
+                             f"{campaign.spec_hash[:12]}...): choose a new folder; a "
+                             f"campaign folder is never overwritten", field="out")
+        if (folder / MANIFEST_NAME).is_file():
+            return "finished"
+        if not resume:
+            raise InputError(f"out = {str(folder)!r} holds this campaign, unfinished: resume "
+                             f"it (resume=True, --resume) or choose a new folder",
+                             field="out")
+        (folder / DATA_DIR).mkdir(exist_ok=True)
+        return "resume"
+    if folder.is_dir() and any(folder.iterdir()):
+        raise InputError(f"out = {str(folder)!r} exists and is not a campaign folder (no "
+                         f"{SPEC_NAME}): choose a new or empty folder", field="out")
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / DATA_DIR).mkdir(exist_ok=True)
+    write_json(spec, {"spec_hash": campaign.spec_hash, "name": campaign.name,
+                      "title": campaign.title, "spec": campaign.to_dict(),
+                      "points": [{k: float(v) for k, v in p.items()} for p in campaign.points],
+                      "columns": [[n, k] for n, k in columns(campaign)]})
+    return "new"
+
+
+def read_table(folder):
+    """Every block file of ``folder`` as one pyarrow Table sorted by run."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    data = Path(folder) / DATA_DIR
+    paths = sorted(p for p in data.glob("block-*.parquet")) if data.is_dir() else []
+    if not paths:
+        return None
+    table = pa.concat_tables([pq.read_table(p) for p in paths])
+    order = np.argsort(np.asarray(table.column("run").to_pylist()), kind="stable")
+    return table.take(order)
