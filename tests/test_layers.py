@@ -25,8 +25,9 @@ LAYERS = {
     "reconfiguration": 4,
     "sim": 5,
     "ocp": 6, "mpc": 6,
-    "campaign": 7,
-    "problems": 8, "plots": 8, "section5": 8, "reproduce": 8, "cli": 8,
+    # campaign reads campaign files that name problem files: it needs the problem
+    # loaders, so it sits beside them (layer 8), below nothing but cli
+    "problems": 8, "campaign": 8, "plots": 8, "section5": 8, "reproduce": 8, "cli": 8,
 }
 
 
