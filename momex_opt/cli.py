@@ -12,6 +12,7 @@
     momex simulate FILE [--controller {pd,none,mpc}] [--kp-n2 X] [--kd-n Y] [--orbits T]
                    [--j2 | --no-j2] [--inclination-deg I] [--out DIR]
     momex reconfigure FILE [--intervals K] [--out DIR] [--quiet]
+    momex campaign FILE [--workers W] [--scheduler ADDRESS] [--out DIR] [--resume] [--quiet]
 
 ``certify`` writes one verified certificate (a new file; never overwrites) for the
 problem file's formation under uniform (one value) or per-satellite (N values) PD
@@ -386,6 +387,7 @@ def build_parser():
     _add_certify_parsers(sub)
     _add_simulate_parser(sub)
     _add_reconfigure_parser(sub)
+    _add_campaign_parser(sub)
     return ap
 
 
@@ -536,6 +538,78 @@ def _add_simulate_parser(subparsers):
     m.add_argument("--out", default="results",
                    help="parent folder of the new results folder (default: results)")
     m.set_defaults(func=cmd_simulate)
+    return m
+
+
+# ------------------------------------------------------------------ campaign
+def cmd_campaign(args):
+    """Run (or resume, or read back) a Monte Carlo campaign file; print its summary."""
+    from .campaign import Campaign
+    from .progress import set_progress
+    from .results import write_json
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: must be >= 1 (1 = serial, no Dask)",
+                         field="workers")
+    if args.workers is not None and args.scheduler is not None:
+        raise InputError("--workers with --scheduler: an external scheduler brings its own "
+                         "workers", field="workers")
+    c = Campaign.from_toml(args.file)
+    out = Path(args.out) if args.out else Path("results") / f"campaign-{c.name}"
+    if args.quiet:
+        set_progress(False)
+    print(f"{c.title}: {c.kind}, {c.npoints} point(s) x {c.runs} runs, {c.orbits:g} orbits, "
+          f"seed {c.seed} -> {out}")
+    try:
+        res = c.run(out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
+                    call=sys.argv)
+    except Interrupted:
+        print(f"momex: campaign interrupted; every finished block is kept in {out}: "
+              f"continue with --resume", file=sys.stderr)
+        raise
+    if res.already_finished:
+        print(f"{out}: this campaign is finished already; nothing was run")
+    tol = c.tolerance
+    summary = res.summary()
+    rows = []
+    for e in summary:
+        dev = e["max_inplane_dev_m"] or {}
+        cells = [", ".join(f"{k}={e[k]:g}" for k in c.sweep) or "-", e["runs"],
+                 "{:.3f} [{:.3f}, {:.3f}]".format(*e["p_success"])]
+        if tol is not None:
+            cells.append("{:.3f} [{:.3f}, {:.3f}]".format(*e["p_within_tolerance"]))
+        cells += [_g(dev.get("median", math.nan), ".4g"), _g(dev.get("p95", math.nan), ".4g")]
+        rows.append(cells)
+    head = ["point", "runs", "P(completed) 95%"]
+    if tol is not None:
+        head.append(f"P(max in-plane dev <= {tol:g} m) 95%")
+    head += ["median dev m", "p95 dev m"]
+    print(_table(head, rows))
+    if not res.already_finished:
+        write_json(out / "summary.json", {"campaign": c.name, "spec_hash": c.spec_hash,
+                                          "confidence": 0.95, "points": summary})
+        res.save_plots(threshold=tol)
+    print(f"wrote {out}")
+    return 0
+
+
+def _add_campaign_parser(subparsers):
+    """Add ``campaign`` to an argparse subparsers object (``func`` set)."""
+    m = subparsers.add_parser(
+        "campaign", help="run a Monte Carlo campaign file (local Dask cluster, serial, or a "
+        "Dask scheduler) into a resumable Parquet dataset")
+    m.add_argument("file", help="campaign file (.toml, problems/campaigns/)")
+    m.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: the CPU count; 1 = serial)")
+    m.add_argument("--scheduler", default=None,
+                   help="address of a running Dask scheduler, e.g. tcp://host:8786")
+    m.add_argument("--out", default=None,
+                   help="campaign folder (default: results/campaign-FILESTEM)")
+    m.add_argument("--resume", action="store_true",
+                   help="continue an unfinished campaign in --out (never recomputes "
+                   "finished runs)")
+    m.add_argument("--quiet", action="store_true", help="no progress bar")
+    m.set_defaults(func=cmd_campaign)
     return m
 
 

@@ -596,7 +596,7 @@ class Campaign:
                 f"j2={self.j2})")
 
     # ------------------------------------------------------------- delegates
-    def run(self, out, scheduler=None, workers=None, resume=True, progress=None):
+    def run(self, out, scheduler=None, workers=None, resume=True, progress=None, call=None):
         """Fly every run, streaming rows to a Parquet dataset in ``out``.
 
         See :func:`momex_opt.campaign.execute.run_campaign` (parameters, folder layout,
@@ -604,7 +604,7 @@ class Campaign:
         """
         from .execute import run_campaign
         return run_campaign(self, out, scheduler=scheduler, workers=workers, resume=resume,
-                            progress=progress)
+                            progress=progress, call=call)
 
     def run_one(self, index):
         """One run alone, as its row (dict): equal to the campaign's row ``index``
