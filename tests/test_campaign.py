@@ -538,3 +538,30 @@ def test_cli_campaign_runs_then_says_finished(tmp_path, capsys):
     assert main(["campaign", str(f), "--workers", "0", "--out", str(tmp_path / "x")]) == 2
     assert "--workers 0" in capsys.readouterr().err
     assert main(["campaign", str(tmp_path / "none.toml")]) == 2
+
+
+def test_trajectory_campaign_tracks_the_nominal_optimum(tmp_path):
+    # the undispersed run is replay() of the same optimum (same default gains and
+    # control period: the plan's interval); 40 intervals keep the solve short
+    src = (ROOT / "problems" / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
+    f = tmp_path / "reconf.toml"
+    f.write_text(src.replace("intervals = 200", "intervals = 40"))
+    c = Campaign(problem=f, runs=2, seed=5, orbits=1.0, j2=True,
+                 controller={"kind": "trajectory"},
+                 dispersions={"initial_sigma": [0.0] * 6})
+    row = c.run_one(0)
+    sol = mx.solve_reconfiguration(c.problem.problem)
+    flown = mx.replay(sol, j2=True)
+    sim = flown.simulation
+    ctrl = mx.TrajectoryController(sol.t, sol.hill, sol.alpha, sol.thrust)
+    ctrl.setup(mx.SimContext(equilibrium=c.nominal_equilibrium, n=c.nominal_equilibrium.n))
+    ref = np.array([ctrl.reference(t)[0] for t in sim.t])
+    dev = sim.hill[:, :, :3] - ref
+    assert row["status"] == "completed"
+    assert row["max_inplane_dev_m"] == pytest.approx(
+        np.hypot(dev[..., 0], dev[..., 1]).max(), rel=1e-6)
+    assert row["final_dev_z_m_1"] == pytest.approx(dev[-1, 1, 2], rel=1e-6, abs=1e-9)
+    assert row["delta_v_m_s_0"] == pytest.approx(sim.delta_v[0], rel=1e-6)
+    # a reconfiguration campaign needs a reconfiguration file
+    with pytest.raises(InputError, match="reconfiguration file"):
+        Campaign(problem=EQ45, runs=1, seed=0, orbits=1, controller={"kind": "trajectory"})

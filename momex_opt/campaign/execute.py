@@ -174,7 +174,7 @@ def dask_client(scheduler=None, workers=None):
     if scheduler is not None:
         return Client(scheduler), None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           silence_logs=logging.ERROR, dashboard_address=None)
+                           silence_logs=logging.ERROR, dashboard_address=":0")
     return Client(cluster), cluster
 
 

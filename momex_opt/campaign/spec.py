@@ -429,7 +429,9 @@ class Campaign:
                 problem = (load_reconfiguration(p) if want is ReconfigurationFile
                            else load_problem(p))
             except ProblemFileError as e:
-                raise InputError(f"{cw}problem: {e}", field=f"{cw}problem") from None
+                need = ("; kind = 'trajectory' reads a reconfiguration file (start, target, "
+                        "maneuver)" if want is ReconfigurationFile else "")
+                raise InputError(f"{cw}problem: {e}{need}", field=f"{cw}problem") from None
         if not isinstance(problem, want):
             what = ("a reconfiguration file (start, target, maneuver)"
                     if want is ReconfigurationFile else "a problem file")
