@@ -202,9 +202,12 @@ class CampaignResult:
         return out
 
     # --------------------------------------------------------------------- plots
-    def plot_ecdf(self, column="max_inplane_dev_m", threshold=None, ax=None):
+    def plot_ecdf(self, column="max_inplane_dev_m", threshold=None, ax=None, log=None):
         """Empirical CDF of a figure of merit over the completed runs, one curve per
-        sweep point (threshold as a vertical line). Returns the Figure."""
+        sweep point: the height at x is the share of all the point's runs that
+        completed with ``column <= x`` (threshold as a vertical line). ``log``: a
+        logarithmic x axis (default: when the positive values span more than 20x).
+        Returns the Figure."""
         import matplotlib.pyplot as plt
 
         df = self.to_pandas()
@@ -216,6 +219,12 @@ class CampaignResult:
                         label=self._label(point))
         if threshold is not None:
             ax.axvline(threshold, color="k", ls="--", lw=1)
+        v = df.loc[df["success"], column].to_numpy(float)
+        v = v[np.isfinite(v)]
+        if log is None:
+            log = bool(v.size and v.min() > 0 and v.max() > 20 * v.min())
+        if log:
+            ax.set_xscale("log")
         ax.set_xlabel(column)
         ax.set_ylabel("fraction of runs (completed, <= x)")
         ax.legend(fontsize=7)
@@ -240,7 +249,8 @@ class CampaignResult:
 
     def plot_scatter(self, column="max_inplane_dev_m", inputs=None, point=None):
         """A figure of merit against each dispersed input (one panel per input column
-        that varies), completed runs as dots, failed runs as crosses at the bottom."""
+        that varies), one colour per sweep point (or only ``point``), completed runs as
+        dots, failed runs as crosses at the bottom."""
         import matplotlib.pyplot as plt
 
         df = self.to_pandas()
@@ -258,19 +268,26 @@ class CampaignResult:
         ncol = min(4, len(inputs))
         nrow = -(-len(inputs) // ncol)
         fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.6 * nrow), squeeze=False)
-        ok = df["success"].to_numpy(bool)
-        y = df[column].to_numpy(float)
-        bottom = np.nanmin(y[ok]) if ok.any() else 0.0
+        y_all = df[column].to_numpy(float)
+        ok_all = df["success"].to_numpy(bool)
+        bottom = np.nanmin(y_all[ok_all]) if ok_all.any() else 0.0
         for ax, c in zip(axes.ravel(), inputs):
-            x = df[c].to_numpy(float)
-            ax.plot(x[ok], y[ok], ".", ms=3)
-            if (~ok).any():
-                ax.plot(x[~ok], np.full((~ok).sum(), bottom), "rx", ms=4)
+            for p, g in df.groupby("point"):
+                ok = g["success"].to_numpy(bool)
+                x, y = g[c].to_numpy(float), g[column].to_numpy(float)
+                line, = ax.plot(x[ok], y[ok], ".", ms=3, label=self._label(p))
+                if (~ok).any():
+                    ax.plot(x[~ok], np.full((~ok).sum(), bottom), "x", ms=4,
+                            color=line.get_color())
             ax.set_xlabel(c, fontsize=7)
             ax.tick_params(labelsize=6)
+            if bottom > 0 and np.nanmax(y_all) > 20 * bottom:
+                ax.set_yscale("log")
         for ax in axes.ravel()[len(inputs):]:
             ax.axis("off")
         axes[0, 0].set_ylabel(column, fontsize=7)
+        if df["point"].nunique() > 1:
+            axes[0, 0].legend(fontsize=6)
         fig.tight_layout()
         return fig
 
