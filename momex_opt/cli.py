@@ -564,8 +564,8 @@ def cmd_campaign(args):
         res = c.run(out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
                     call=sys.argv)
     except Interrupted:
-        print(f"momex: campaign interrupted; every finished block is kept in {out}: "
-              f"continue with --resume", file=sys.stderr)
+        print(f"momex: campaign interrupted; its finished blocks are kept in {out} (whole "
+              f"files only): continue with --resume", file=sys.stderr)
         raise
     if res.already_finished:
         print(f"{out}: this campaign is finished already; nothing was run")
