@@ -565,3 +565,45 @@ def test_trajectory_campaign_tracks_the_nominal_optimum(tmp_path):
     # a reconfiguration campaign needs a reconfiguration file
     with pytest.raises(InputError, match="reconfiguration file"):
         Campaign(problem=EQ45, runs=1, seed=0, orbits=1, controller={"kind": "trajectory"})
+
+
+def test_cli_sigint_then_resume(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text(f"""
+[campaign]
+problem = "{EQ45}"
+runs = 30
+seed = 4
+orbits = 0.3
+j2 = true
+control_period = 20.0
+block_size = 2
+
+[controller]
+kind = "pd"
+kp_n2 = 6.0
+kd_n = 1.0
+
+[dispersions]
+initial_sigma = [0.01, 0.01, 0.01, 1e-5, 1e-5, 1e-5]
+alpha_noise_rel = 0.01
+""")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "momex_opt.cli", "campaign", str(f), "--workers", "1",
+           "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "data").glob("block-*")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGINT
+    assert "--resume" in err and not (out / "manifest.json").exists()
+    kept = len(list((out / "data").glob("block-*")))
+    assert 1 <= kept < 15
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 2 and "unfinished" in again.stderr      # no --resume
+    done = subprocess.run(cmd + ["--resume"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    res = CampaignResult(out)
+    assert res.finished and res.nrows == 30 and res.manifest["runs_resumed"] == 2 * kept
