@@ -16,7 +16,7 @@ Rows
 
 ``runs_per_s`` counts the runs over the wall time of ``run`` (draws, simulations, the
 Parquet writes, the manifest). The check: ``dask_2`` at least ``MIN_SPEEDUP`` = 1.7 x
-``dask_1``. The campaign folders are temporary. Run: ``python -m benchmarks.run
+``dask_1`` (the same machinery on one worker; ``speedup_vs_serial`` is shown too). The campaign folders are temporary. Run: ``python -m benchmarks.run
 campaign``. On a machine shared with other jobs the rates, and the speedup, are lower
 than on an idle one: the output states the load average.
 """
@@ -35,7 +35,7 @@ RUNS = 48
 N_EMPTY = 400
 MIN_SPEEDUP = 1.7
 COLUMNS = ("name", "workers", "runs", "wall_s", "runs_per_s", "s_per_run",
-           "speedup_vs_dask_1", "cluster_start_s")
+           "speedup_vs_dask_1", "speedup_vs_serial", "cluster_start_s")
 
 
 def campaign(runs=RUNS):
@@ -101,6 +101,7 @@ def rows():
         r["runs_per_s"] = r["runs"] / r["wall_s"]
         r["s_per_run"] = r["wall_s"] / r["runs"]
         r["speedup_vs_dask_1"] = base / r["wall_s"]
+        r["speedup_vs_serial"] = out[0]["wall_s"] / r["wall_s"]
     out.append({"name": "dask_task_overhead", "workers": 1, "runs": N_EMPTY,
                 "wall_s": overhead * N_EMPTY, "s_per_run": overhead,
                 "runs_per_s": 1 / overhead})
