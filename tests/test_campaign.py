@@ -607,3 +607,17 @@ alpha_noise_rel = 0.01
     assert done.returncode == 0, done.stderr
     res = CampaignResult(out)
     assert res.finished and res.nrows == 30 and res.manifest["runs_resumed"] == 2 * kept
+
+
+def test_public_campaign_names_are_documented():
+    import inspect
+
+    import momex_opt.campaign as mc
+    for name in mc.__all__:
+        if name.isupper():
+            continue
+        obj = getattr(mc, name)
+        doc = inspect.getdoc(obj)
+        assert doc and len(doc) > 20, name
+        if inspect.isfunction(obj) and len(inspect.signature(obj).parameters) > 2:
+            assert "Parameters" in doc, name
