@@ -545,7 +545,6 @@ def _add_simulate_parser(subparsers):
 def cmd_campaign(args):
     """Run (or resume, or read back) a Monte Carlo campaign file; print its summary."""
     from .campaign import Campaign
-    from .progress import set_progress
     from .results import write_json
 
     if args.workers is not None and args.workers < 1:
@@ -556,13 +555,11 @@ def cmd_campaign(args):
                          "workers", field="workers")
     c = Campaign.from_toml(args.file)
     out = Path(args.out) if args.out else Path("results") / f"campaign-{c.name}"
-    if args.quiet:
-        set_progress(False)
     print(f"{c.title}: {c.kind}, {c.npoints} point(s) x {c.runs} runs, {c.orbits:g} orbits, "
           f"seed {c.seed} -> {out}")
     try:
         res = c.run(out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
-                    call=sys.argv)
+                    progress=False if args.quiet else None, call=sys.argv)
     except Interrupted:
         print(f"momex: campaign interrupted; its finished blocks are kept in {out} (whole "
               f"files only): continue with --resume", file=sys.stderr)

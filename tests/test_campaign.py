@@ -530,6 +530,8 @@ def test_cli_campaign_runs_then_says_finished(tmp_path, capsys):
     f.write_text(src.replace('"../eq45_two_craft.toml"', f'"{EQ45}"')
                  .replace("runs = 8", "runs = 2").replace("orbits = 1.0", "orbits = 0.1"))
     assert main(["campaign", str(f), "--workers", "1", "--out", str(out), "--quiet"]) == 0
+    from momex_opt import progress as pg
+    assert pg._OVERRIDE is None           # --quiet is this call's, not the process's
     text = capsys.readouterr().out
     assert "P(max in-plane dev <= 1 m)" in text and f"wrote {out}" in text
     assert (out / "summary.json").is_file() and (out / "ecdf.png").is_file()
