@@ -53,6 +53,7 @@ momex_api_modules = [
     "momex_opt",
     "momex_opt.orbit", "momex_opt.formation", "momex_opt.linear", "momex_opt.stability",
     "momex_opt.certify", "momex_opt.sim", "momex_opt.ocp", "momex_opt.mpc",
+    "momex_opt.campaign",
     "momex_opt.problems", "momex_opt.plots", "momex_opt.results", "momex_opt.progress",
 ]
 autosummary_generate = True   # set to the api/*.rst pages by momex_docs.write_api_pages

@@ -5,7 +5,8 @@ modules and from the layers below it (``tests/test_layers.py`` reads every impor
 and fails on one that points up):
 
 0. :mod:`~momex_opt.constants`, :mod:`~momex_opt.exceptions`, ``_validate``,
-   :mod:`~momex_opt.results` -- used by every layer;
+   :mod:`~momex_opt.results`, :mod:`~momex_opt.status`, :mod:`~momex_opt.progress`
+   -- used by every layer;
 1. :mod:`~momex_opt.orbit`, :mod:`~momex_opt.formation` -- reference orbit,
    formations and their equilibria (Sec. II of the paper);
 2. :mod:`~momex_opt.linear` -- linearized Hill-frame models, python-control
@@ -19,10 +20,11 @@ and fails on one that points up):
 6. :mod:`~momex_opt.ocp` -- minimum-propellant reconfiguration (sequential convex
    programming on the exact model, evidence recomputed with scipy);
    :mod:`~momex_opt.mpc` -- model-predictive control flown in the simulator;
-7. (reserved for Monte Carlo campaigns);
-8. :mod:`~momex_opt.problems`, :mod:`~momex_opt.plots`, :mod:`~momex_opt.section5`,
-   :mod:`~momex_opt.reproduce`, :mod:`~momex_opt.cli` -- problem files, figures, the
-   paper's Sec. V cases and the whole paper end to end, and ``momex``.
+7. (empty: campaigns sit in layer 8, beside the problem-file loaders they need);
+8. :mod:`~momex_opt.problems`, :mod:`~momex_opt.campaign`, :mod:`~momex_opt.plots`,
+   :mod:`~momex_opt.section5`, :mod:`~momex_opt.reproduce`, :mod:`~momex_opt.cli` --
+   problem files, Monte Carlo campaigns on Dask, figures, the paper's Sec. V cases and
+   the whole paper end to end, and ``momex``.
 
 All quantities are SI: m, s, kg, N; gains kp in 1/s^2 and kd in 1/s.
 """

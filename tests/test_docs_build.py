@@ -117,12 +117,14 @@ def contains_run(haystack, needle):
 
 
 def markdown_table_rows(text):
-    """Body and header rows of the pipe tables of a Markdown text (code fences skipped)."""
+    """Body and header rows of the pipe tables of a Markdown text (code fences skipped;
+    tables indented inside list items counted)."""
     rows, fenced = 0, False
     for line in text.splitlines():
         if line.lstrip().startswith(("```", "~~~")):
             fenced = not fenced
-        elif not fenced and line.startswith("|") and not re.fullmatch(r"\|[\s:|-]+\|?", line):
+        elif (not fenced and line.lstrip().startswith("|")        # a table in a list item too
+              and not re.fullmatch(r"\|[\s:|-]+\|?", line.strip())):
             rows += 1
     return rows
 

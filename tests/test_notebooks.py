@@ -28,6 +28,8 @@ MARKER = "MOMEX_NOTEBOOK_PROBE "
 ENV = {
     "mpc_closed_loop": {"MOMEX_MPC_NOTEBOOK_ORBITS": "1"},         # 10 orbits: ~70 s
     "reconfiguration": {"MOMEX_OCP_NOTEBOOK_INTERVALS": "40"},     # 200: ~1 min
+    "campaign_study": {"MOMEX_CAMPAIGN_NOTEBOOK_ORBITS": "1",      # 2 orbits x 6 runs
+                       "MOMEX_CAMPAIGN_NOTEBOOK_RUNS": "3"},       # x gains: ~1 min
 }
 
 _PRELUDE = """
@@ -42,6 +44,16 @@ def _plain(o):
 
 #: per notebook: the expression (in the notebook's namespace) of the dict to check
 PROBES = {
+    "campaign_study": """{
+    "orbits": ORBITS, "runs": RUNS, "same": bool(same), "rows": len(df),
+    "gains": sorted(set(df["sweep_kp_n2"].tolist())),
+    "within": [[float(g), int(((df["sweep_kp_n2"] == g) & (df["status"] == "completed")
+                             & (df["max_inplane_dev_m"] <= tol)).sum())]
+               for g in sorted(set(df["sweep_kp_n2"].tolist()))],
+    "summary": [[e["kp_n2"], e["runs"], list(e["p_within_tolerance"])]
+                for e in result.summary()],
+    "study_sweep": study.sweep,
+}""",
     "mpc_closed_loop": """{
     "orbits": ORBITS,
     "table": {f"{case}|{law}": row for (case, law), row in table.items()},
@@ -252,6 +264,23 @@ def check_certificate_five_craft(ns, tmp_path, path):
     assert len(rates) == 60 and np.all(rates < -abscissas) and np.all(rates > 0)
     assert np.all(np.array(ns["v_ratio"]) <= np.array(ns["envelope"]) * (1 + 1e-9))
     assert (tmp_path / ns["figure_path"]).stat().st_size > 10_000
+
+
+def check_campaign_study(ns, tmp_path, path):
+    # the shortened campaign: every gain of the study's sweep flown RUNS times; a run
+    # recomputed alone equals its row; the printed probabilities are the fraction of
+    # runs within the tolerance with the Wilson 95 % interval (scipy's binomtest)
+    from scipy.stats import binomtest
+    assert ns["orbits"] == 1.0 and ns["runs"] == 3 and ns["same"] is True
+    gains = ns["gains"]
+    assert len(gains) == len(next(iter(ns["study_sweep"].values())))
+    assert ns["rows"] == ns["runs"] * len(gains)
+    within = dict((g, k) for g, k in ns["within"])
+    for kp, runs, (p, lo, hi) in ns["summary"]:
+        k = within[kp]
+        assert runs == ns["runs"] and p == pytest.approx(k / runs, abs=1e-15)
+        ci = binomtest(k, runs).proportion_ci(confidence_level=0.95, method="wilson")
+        assert (lo, hi) == pytest.approx((ci.low, ci.high), abs=1e-12)
 
 
 CHECKS = {name[len("check_"):]: f for name, f in dict(globals()).items()
