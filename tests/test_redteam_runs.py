@@ -1,0 +1,366 @@
+"""Red-team attacks on the run-safety code (results.py, the CLI's output handling, run
+manifests, the shipped problem files).
+
+Each test states the correct behaviour; references are computed here (hashlib, git,
+tomllib, os calls), never by the code under test.
+"""
+
+import hashlib
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from momex_opt import results
+from momex_opt.cli import main
+from momex_opt.results import (MANIFEST_NAME, next_free_path, save_figure, staged_run_dir,
+                               write_atomic, write_json)
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEMS = ROOT / "problems"
+EQ45 = PROBLEMS / "eq45_two_craft.toml"
+RECONF = PROBLEMS / "reconfiguration" / "reconf_eq45_pair.toml"
+
+
+def sha(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def one_line_error(err, *words):
+    """stderr is one ``momex: error:`` line (no traceback) holding every word."""
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("momex: error:"), err
+    assert "Traceback" not in err
+    for w in words:
+        assert w in lines[0], (w, err)
+
+
+def listing(folder):
+    return sorted(p.name for p in Path(folder).iterdir())
+
+
+# ================================================================== attacks that hold
+# --- write_atomic / write_json / save_figure
+def test_no_write_replaces_an_existing_file_or_link(tmp_path):
+    f = tmp_path / "a.json"
+    f.write_text("user")
+    link = tmp_path / "dangling.json"
+    link.symlink_to(tmp_path / "nowhere")
+    for target in (f, link):
+        with pytest.raises(FileExistsError):
+            write_atomic(target, "new")
+        with pytest.raises(FileExistsError):
+            write_json(target, {"a": 1})
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    with pytest.raises(FileExistsError):
+        save_figure(plt.figure(), f)
+    assert f.read_text() == "user" and not (tmp_path / "nowhere").exists()
+    assert listing(tmp_path) == ["a.json", "dangling.json"]        # no temporary left
+
+
+def test_overwrite_refuses_folders_and_never_writes_through_a_link(tmp_path):
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "keep").write_text("k")
+    with pytest.raises(IsADirectoryError):
+        write_atomic(d, "x", overwrite=True)
+    assert listing(d) == ["keep"]
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    link = tmp_path / "link.txt"
+    link.symlink_to(victim)
+    write_atomic(link, "new", overwrite=True)      # replaces the link, not its target
+    assert victim.read_text() == "precious" and not link.is_symlink()
+    assert link.read_text() == "new"
+
+
+def test_overwrite_is_atomic_for_a_concurrent_reader(tmp_path):
+    f = tmp_path / "f.bin"
+    a, b = b"A" * 400_000, b"B" * 400_000
+    write_atomic(f, a)
+    seen, stop = set(), threading.Event()
+
+    def reader():
+        while not stop.is_set():
+            try:
+                data = f.read_bytes()
+            except FileNotFoundError:
+                data = b"gone"
+            seen.add(data[:1] + data[-1:] + bytes([len(data) == 400_000]))
+
+    t = threading.Thread(target=reader)
+    t.start()
+    for k in range(40):
+        write_atomic(f, a if k % 2 else b, overwrite=True)
+    stop.set()
+    t.join()
+    assert seen <= {b"AA\x01", b"BB\x01"}        # never missing, never partial, never mixed
+
+
+# --- next_free_path
+@pytest.mark.parametrize("name, first", [("a.certificate.json", "a.certificate-1.json"),
+                                         ("noext", "noext-1"), (".hidden", ".hidden-1"),
+                                         ("fig.png", "fig-2.png")])
+def test_next_free_path_odd_names(tmp_path, name, first):
+    (tmp_path / name).write_text("u")
+    (tmp_path / "fig-1.png").write_text("u")          # a numbered name already taken
+    for reserve in (False, True):
+        got = next_free_path(tmp_path / name, reserve=reserve)
+        assert got.name == first
+        assert got.read_text() == "" if reserve else not got.exists()
+        if reserve:
+            got.unlink()
+
+
+def test_next_free_path_skips_dangling_links_and_folders(tmp_path):
+    (tmp_path / "x.png").write_text("1")
+    (tmp_path / "x-1.png").symlink_to(tmp_path / "nowhere")
+    (tmp_path / "x-2.png").mkdir()
+    for reserve in (False, True):
+        assert next_free_path(tmp_path / "x.png", reserve=reserve).name == "x-3.png"
+    assert not (tmp_path / "nowhere").exists()
+
+
+def test_next_free_path_race_many_threads(tmp_path):
+    got, barrier = [], threading.Barrier(16)
+
+    def take():
+        barrier.wait()
+        for _ in range(10):
+            got.append(next_free_path(tmp_path / "r.json"))
+
+    ts = [threading.Thread(target=take) for _ in range(16)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert len(got) == 160 == len(set(got)) == len(listing(tmp_path))
+
+
+def test_next_free_path_missing_parent_raises(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        next_free_path(tmp_path / "no" / "f.png")
+
+
+# --- staged_run_dir
+@pytest.mark.parametrize("exc", [RuntimeError, KeyboardInterrupt])
+def test_staged_run_dir_removes_partial_on_error(tmp_path, exc):
+    with pytest.raises(exc):
+        with staged_run_dir(tmp_path, "run") as (tmp, holder):
+            (tmp / "half.json").write_text("{")
+            raise exc()
+    assert listing(tmp_path) == [] and holder["path"] is None
+
+
+def test_staged_run_dir_never_reuses_a_folder(tmp_path, monkeypatch):
+    import datetime as dt
+
+    class Frozen(dt.datetime):
+        @classmethod
+        def now(cls, tz=None):
+            return dt.datetime(2026, 1, 2, 3, 4, 5)
+
+    monkeypatch.setattr(results._dt, "datetime", Frozen)
+    taken = tmp_path / "run-20260102-030405"
+    taken.mkdir()
+    (taken / "user.txt").write_text("mine")
+    (tmp_path / "run-20260102-030405-1").symlink_to(tmp_path / "nowhere")   # a dangling link
+    paths = []
+    for _ in range(3):
+        with staged_run_dir(tmp_path, "run") as (tmp, holder):
+            (tmp / "out.txt").write_text("x")
+        paths.append(holder["path"].name)
+    assert paths == ["run-20260102-030405-2", "run-20260102-030405-3",
+                     "run-20260102-030405-4"]
+    assert listing(taken) == ["user.txt"]
+    assert not any(n.endswith(".partial") for n in listing(tmp_path))
+
+
+# --- certify --out
+def test_certify_out_refusals(tmp_path, capsys):
+    base = ["certify", str(EQ45), "--kp-n2", "4.5", "--kd", "0.001", "--out"]
+    existing = tmp_path / "c.json"
+    existing.write_text("user")
+    assert main(base + [str(existing)]) == 2
+    one_line_error(capsys.readouterr().err, "--out", "exists")
+    target = tmp_path / "t.json"
+    target.write_text("user")
+    link = tmp_path / "l.json"
+    link.symlink_to(target)
+    dangling = tmp_path / "d.json"
+    dangling.symlink_to(tmp_path / "nowhere.json")
+    folder = tmp_path / "f.json"
+    folder.mkdir()
+    for bad in (link, dangling, folder, Path(os.devnull)):
+        assert main(base + [str(bad), "--force"]) == 2
+        one_line_error(capsys.readouterr().err, "--out", "regular files only")
+    assert target.read_text() == "user" and existing.read_text() == "user"
+    assert not (tmp_path / "nowhere.json").exists()
+    assert main(base + [str(tmp_path / "no" / "c.json")]) == 2
+    one_line_error(capsys.readouterr().err, "--out", "does not exist")
+
+
+SETPRIV = shutil.which("setpriv")
+
+
+def as_nobody(args, cwd):
+    env = {**os.environ, "MPLCONFIGDIR": str(cwd / "mpl"), "MPLBACKEND": "Agg"}
+    (cwd / "mpl").mkdir(exist_ok=True)
+    os.chmod(cwd / "mpl", 0o777)
+    return subprocess.run([SETPRIV, "--reuid=65534", "--regid=65534", "--clear-groups",
+                           sys.executable, "-m", "momex_opt.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture
+def readonly():
+    """``base/ro``, a folder an unprivileged user cannot write into (base under /tmp:
+    pytest's own folders are private to root)."""
+    import tempfile
+    if os.geteuid() != 0 or SETPRIV is None:
+        pytest.skip("needs root and setpriv to run as an unprivileged user")
+    base = Path(tempfile.mkdtemp(prefix="momex-rt-"))
+    os.chmod(base, 0o755)
+    ro = base / "ro"
+    ro.mkdir()
+    os.chmod(ro, 0o555)
+    yield ro
+    shutil.rmtree(base)
+
+
+def test_out_in_a_read_only_folder_certify_simulate_reproduce(readonly):
+    cwd = readonly.parent
+    for args in (["certify", str(EQ45), "--kp-n2", "4.5", "--out", "ro/c.json"],
+                 ["simulate", str(EQ45), "--orbits", "0.01", "--out", "ro/sub"],
+                 ["reproduce", "--no-simulation", "--no-optimization", "--out", "ro"]):
+        r = as_nobody(args, cwd)
+        assert r.returncode == 2, r.stderr
+        one_line_error(r.stderr, "--out", "not writable")
+    assert listing(readonly) == []
+
+
+# --- CLI bad input
+@pytest.fixture
+def bad_files(tmp_path):
+    (tmp_path / "latin1.toml").write_bytes(b"source = \"caf\xe9\"\n")
+    (tmp_path / "syntax.toml").write_text("source = \n[orbit\n")
+    (tmp_path / "folder.toml").mkdir()
+    unknown = EQ45.read_text().replace("[orbit]\n", "[orbit]\nsemimajor = 1.0\n")
+    (tmp_path / "unknown.toml").write_text(unknown)
+    negkd = EQ45.read_text().replace("kd = 0.0", "kd = -0.5")
+    (tmp_path / "negkd.toml").write_text(negkd)
+    return tmp_path
+
+
+@pytest.mark.parametrize("verb", ["equilibrium", "stability", "certify", "simulate",
+                                  "reconfigure"])
+@pytest.mark.parametrize("which, words", [("missing.toml", ["no such"]),
+                                          ("folder.toml", ["folder"]),
+                                          ("latin1.toml", ["UTF-8"]),
+                                          ("syntax.toml", ["TOML"]),
+                                          ("unknown.toml", ["semimajor"]),
+                                          ("negkd.toml", ["control.kd"])])
+def test_every_verb_bad_file_is_one_line(bad_files, verb, which, words, capsys):
+    if verb == "reconfigure" and which in ("unknown.toml", "negkd.toml"):
+        words = ["formation"]          # a problem file is not a reconfiguration file
+    extra = ["--kp-n2", "4"] if verb == "certify" else []
+    assert main([verb, str(bad_files / which), *extra]) == 2
+    one_line_error(capsys.readouterr().err, *words)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["stability", str(EQ45), "--kd", "-1"], ["--kd"]),
+    (["stability", str(EQ45), "--kd", "nan"], ["--kd"]),
+    (["certify", str(EQ45), "--kp-n2", "4.5", "--kd", "-1"], ["--kd"]),
+    (["certify", str(EQ45), "--kp-n2", "nan"], ["kp"]),
+    (["certify", str(EQ45), "--kp-n2", "inf"], ["kp"]),
+    (["simulate", str(EQ45), "--kp-n2", "nan"], ["--kp-n2"]),
+    (["simulate", str(EQ45), "--kp-n2", "inf"], ["--kp-n2"]),
+    (["simulate", str(EQ45), "--kd-n", "-1"], ["--kd-n"]),
+    (["simulate", str(EQ45), "--orbits", "0"], ["--orbits"]),
+    (["simulate", str(EQ45), "--orbits", "-1"], ["--orbits"]),
+    (["simulate", str(EQ45), "--orbits", "1e9"], ["--orbits"]),
+    (["simulate", str(EQ45), "--orbits", "nan"], ["--orbits"]),
+    (["simulate", str(EQ45), "--inclination-deg", "1000"], ["--inclination-deg"]),
+    (["reconfigure", str(RECONF), "--intervals", "0"], ["--intervals"]),
+    (["reconfigure", str(RECONF), "--intervals", "-1"], ["--intervals"]),
+    (["reconfigure", str(RECONF), "--intervals", "1000000000"], ["--intervals"]),
+])
+def test_bad_numbers_are_one_line(argv, words, capsys, tmp_path):
+    assert main([*argv, "--out", str(tmp_path / "o")] if argv[0] != "stability" else argv) == 2
+    one_line_error(capsys.readouterr().err, *words)
+    assert not (tmp_path / "o").exists()
+
+
+def test_verbose_and_quiet_refused_and_help_works(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["-v", "-q", "equilibrium", str(EQ45)])
+    assert e.value.code == 2
+    for verb in ([], ["equilibrium"], ["stability"], ["reproduce"], ["certify"], ["verify"],
+                 ["simulate"], ["reconfigure"]):
+        with pytest.raises(SystemExit) as e:
+            main([*verb, "--help"])
+        assert e.value.code == 0
+        assert "usage: momex" in capsys.readouterr().out
+
+
+# --- manifests
+def git_head():
+    r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
+def check_manifest(m, argv, files, t0, t1):
+    assert m["call"] == ["momex", *argv]
+    assert [(f["path"], f["sha256"]) for f in m["problem_files"]] == \
+        [(str(Path(f).resolve()), sha(f)) for f in files]
+    assert 0 < m["wall_time_s"] <= t1 - t0
+    head = git_head()
+    assert (m["git"] or {}).get("commit") == head
+
+
+def test_simulate_manifest_through_a_symlinked_problem(tmp_path, capsys):
+    link = tmp_path / "linked.toml"
+    link.symlink_to(EQ45)
+    argv = ["simulate", str(link), "--orbits", "0.01", "--no-j2", "--controller", "none",
+            "--out", str(tmp_path / "res")]
+    t0 = time.time()
+    assert main(argv) == 0
+    t1 = time.time()
+    (run,) = (tmp_path / "res").iterdir()
+    check_manifest(json.loads((run / MANIFEST_NAME).read_text()), argv, [EQ45], t0, t1)
+
+
+def test_reconfigure_manifest(tmp_path, capsys):
+    argv = ["reconfigure", str(RECONF), "--intervals", "20", "--out", str(tmp_path / "res")]
+    t0 = time.time()
+    main(argv)
+    t1 = time.time()
+    (run,) = (tmp_path / "res").iterdir()
+    m = json.loads((run / MANIFEST_NAME).read_text())
+    check_manifest(m, argv, [RECONF], t0, t1)
+    assert m["intervals"] == 20 and m["seeds"] is None
+
+
+# --- problem files
+def test_problems_dir_with_a_bad_file_is_one_line(tmp_path, capsys):
+    d = tmp_path / "p"
+    d.mkdir()
+    shutil.copy(EQ45, d)
+    (d / "zz.toml").write_text(EQ45.read_text().replace("[control]", "[control]\nkpp = 1"))
+    assert main(["-q", "reproduce", "--no-simulation", "--no-optimization", "--problems",
+                 str(d), "--out", str(tmp_path / "res")]) == 2
+    one_line_error(capsys.readouterr().err, "zz.toml", "control.kpp")
+    assert not (tmp_path / "res").exists() or listing(tmp_path / "res") == []
+
+
+# ================================================================== findings
