@@ -358,6 +358,7 @@ def cmd_reconfigure(args):
     from .results import write_manifest
     started = time.time()
     r = load_reconfiguration(args.file)
+    check_out_dir(args.out)         # before the solve, as simulate and reproduce do
     problem = r.problem
     if args.intervals is not None:
         try:
@@ -378,21 +379,24 @@ def cmd_reconfigure(args):
 
     sol = solve_reconfiguration(problem, progress=progress)
     print(sol.headline())
-    with staged_run_dir(args.out, r.name) as (tmp, holder):
-        write_json(tmp / "solution.json", {
-            "file": str(r.path), "name": r.name, "source": r.source, "title": r.title,
-            "duration_orbits": problem.duration * problem.n / (2 * math.pi),
-            "problem": problem.summary(), "solution": sol.summary(),
-            "masses_kg": problem.start.masses.tolist(),
-            "links": problem.start.links.tolist(), "history": sol.history})
-        buf = io.BytesIO()
-        np.savez(buf, t=sol.t, hill=sol.hill, alpha=sol.alpha, thrust=sol.thrust,
-                 masses=problem.start.masses, links=problem.start.links)
-        write_atomic(tmp / "trajectory.npz", buf.getvalue())
-        save_figure(plots.plot_reconfiguration(sol, title=r.title), tmp / "trajectory.png")
-        write_manifest(tmp, args.argv, problem_files=[r.path], seeds=problem_seeds(r.path),
-                       started=started, extra={"intervals": problem.intervals,
-                                               "status": sol.status.value})
+    try:
+        with staged_run_dir(args.out, r.name) as (tmp, holder):
+            write_json(tmp / "solution.json", {
+                "file": str(r.path), "name": r.name, "source": r.source, "title": r.title,
+                "duration_orbits": problem.duration * problem.n / (2 * math.pi),
+                "problem": problem.summary(), "solution": sol.summary(),
+                "masses_kg": problem.start.masses.tolist(),
+                "links": problem.start.links.tolist(), "history": sol.history})
+            buf = io.BytesIO()
+            np.savez(buf, t=sol.t, hill=sol.hill, alpha=sol.alpha, thrust=sol.thrust,
+                     masses=problem.start.masses, links=problem.start.links)
+            write_atomic(tmp / "trajectory.npz", buf.getvalue())
+            save_figure(plots.plot_reconfiguration(sol, title=r.title), tmp / "trajectory.png")
+            write_manifest(tmp, args.argv, problem_files=[r.path], seeds=problem_seeds(r.path),
+                           started=started, extra={"intervals": problem.intervals,
+                                                   "status": sol.status.value})
+    except OSError as e:      # the results folder could not be made or filled
+        raise _out_error("--out", args.out, e) from None
     print(f"wrote {holder['path']}")
     if not sol.success:
         print(f"momex: failed: {r.name}: {sol.status.value}: {sol.message}", file=sys.stderr)

@@ -364,3 +364,20 @@ def test_problems_dir_with_a_bad_file_is_one_line(tmp_path, capsys):
 
 
 # ================================================================== findings
+# F1: reconfigure did not check --out before the solve, nor turn an OSError into a line
+def test_reconfigure_out_is_a_file(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("user")
+    assert main(["reconfigure", str(RECONF), "--intervals", "20", "--out", str(f)]) == 2
+    one_line_error(capsys.readouterr().err, "--out")
+    assert f.read_text() == "user"
+
+
+def test_reconfigure_out_in_a_read_only_folder(readonly):
+    for out in ("ro", "ro/sub"):
+        r = as_nobody(["reconfigure", str(RECONF), "--intervals", "20", "--out", out],
+                      readonly.parent)
+        assert r.returncode == 2, r.stderr
+        one_line_error(r.stderr, "--out", "not writable")
+        assert r.stdout == ""          # refused before the solve
+    assert listing(readonly) == []
