@@ -96,7 +96,9 @@ def write_atomic(path, data, overwrite=False):
     if overwrite and path.is_dir() and not path.is_symlink():
         raise IsADirectoryError(f"{path} is a folder; overwrite=True replaces files only")
     mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # the temporary name must fit the file system's name limit whatever the final name's
+    # length: at most 32 characters of it are kept (".NAME." + 8 random + ".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:32]}.", suffix=".tmp")
     try:
         with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as f:
             f.write(data)

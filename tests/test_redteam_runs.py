@@ -381,3 +381,26 @@ def test_reconfigure_out_in_a_read_only_folder(readonly):
         one_line_error(r.stderr, "--out", "not writable")
         assert r.stdout == ""          # refused before the solve
     assert listing(readonly) == []
+
+
+# F2: the temporary name (".NAME.XXXXXXXX.tmp") overflowed NAME_MAX for a long valid name
+def name_max(folder):
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
+
+
+def test_write_atomic_takes_any_name_the_file_system_takes(tmp_path):
+    name = "a" * (name_max(tmp_path) - 5) + ".json"
+    for overwrite in (False, True):
+        write_atomic(tmp_path / name, f"{overwrite}", overwrite=overwrite)
+        assert (tmp_path / name).read_text() == f"{overwrite}"
+    assert listing(tmp_path) == [name]
+
+
+def test_certify_out_with_a_long_name(tmp_path, capsys):
+    out = tmp_path / ("c" * (name_max(tmp_path) - 5) + ".json")
+    assert main(["certify", str(EQ45), "--kp-n2", "4.5", "--kd", "0.001", "--out",
+                 str(out)]) == 0
+    assert json.loads(out.read_text())["kind"]
