@@ -21,7 +21,8 @@ from .orbit import Orbit
 from .problems import default_problems_dir, load_problem, problem_seeds
 from .progress import get_logger, progress as progress_bar
 from .reconfiguration import reconfiguration_response
-from .results import save_figure, staged_run_dir, write_json, write_manifest
+from .results import (next_free_path, save_figure, staged_run_dir, write_json,
+                      write_manifest)
 from .section5 import QUICK_ORBITS, QUICK_RTOL, reproduce_section5, section5_case
 from .stability import critical_gain, paper_gain_bound, stability_report, stable_gains
 
@@ -80,9 +81,11 @@ def gain_certificates(problem, folder=None):
             row.update(certified=bool(cert.verify()), kind=cert.kind,
                        decay_rate_per_s=cert.decay_rate, model_hash=cert.model_hash)
             if folder is not None:
-                name = f"{problem.name}_kp{kp / n2:g}n2.certificate.json"
-                cert.save(Path(folder) / name)
-                row["file"] = name
+                # gains that print alike (4.01, 4.0100001) or repeat get numbered names
+                path = next_free_path(Path(folder) / f"{problem.name}_kp{kp / n2:g}n2"
+                                      f".certificate.json")
+                cert.save(path, overwrite=True)     # fills the reserved, empty name
+                row["file"] = path.name
         out.append(row)
     return out
 

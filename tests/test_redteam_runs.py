@@ -404,3 +404,22 @@ def test_certify_out_with_a_long_name(tmp_path, capsys):
     assert main(["certify", str(EQ45), "--kp-n2", "4.5", "--kd", "0.001", "--out",
                  str(out)]) == 0
     assert json.loads(out.read_text())["kind"]
+
+
+# F3: two gains printing alike with :g (or a gain listed twice) gave the same certificate
+# file name, and reproduce died on FileExistsError with a traceback
+def test_reproduce_gains_that_print_alike(tmp_path, capsys):
+    d = tmp_path / "p"
+    d.mkdir()
+    (d / "eq45.toml").write_text(EQ45.read_text().replace(
+        "kp_n2 = [4.01, 3.99, 8.0]", "kp_n2 = [4.01, 4.0100001, 8.0, 8.0]"))
+    assert main(["-q", "reproduce", "--no-simulation", "--no-optimization", "--problems",
+                 str(d), "--out", str(tmp_path / "res")]) == 0
+    (run,) = (tmp_path / "res").iterdir()
+    s = json.loads((run / "summary.json").read_text())
+    files = [c["file"] for c in s["problems"]["eq45"]["certificates"]]
+    assert len(files) == 4 == len(set(files))
+    for c, f in zip(s["problems"]["eq45"]["certificates"], files):
+        d = json.loads((run / "certificates" / f).read_text())
+        n2 = d["problem"]["mean_motion_rad_s"] ** 2
+        assert d["gains"]["kp"][0] / n2 == pytest.approx(c["kp_n2"], rel=1e-12)
