@@ -41,17 +41,26 @@ def staged_run_dir(parent, prefix="run"):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    k = 0
-    while True:
-        final = parent / (f"{prefix}-{stamp}" + (f"-{k}" if k else ""))
-        try:
-            os.mkdir(final)
-            break
-        except FileExistsError:
-            k += 1
-    os.chmod(tmp, 0o777 & ~_umask())    # mkdtemp makes it private (0700)
-    os.rename(tmp, final)
+    final = None
+    try:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        k = 0
+        while True:
+            cand = parent / (f"{prefix}-{stamp}" + (f"-{k}" if k else ""))
+            try:
+                os.mkdir(cand)
+                final = cand
+                break
+            except FileExistsError:
+                k += 1
+        os.chmod(tmp, 0o777 & ~_umask())    # mkdtemp makes it private (0700)
+        os.rename(tmp, final)
+    except BaseException:     # an error or Ctrl-C while moving into place: leave nothing
+        shutil.rmtree(tmp, ignore_errors=True)
+        if final is not None:
+            with contextlib.suppress(OSError):
+                os.rmdir(final)             # only the empty folder reserved above
+        raise
     holder["path"] = final
 
 

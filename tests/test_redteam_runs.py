@@ -423,3 +423,24 @@ def test_reproduce_gains_that_print_alike(tmp_path, capsys):
         d = json.loads((run / "certificates" / f).read_text())
         n2 = d["problem"]["mean_motion_rad_s"] ** 2
         assert d["gains"]["kp"][0] / n2 == pytest.approx(c["kp_n2"], rel=1e-12)
+
+
+# F4: a Ctrl-C (or an error) while the finished folder was moved into place left the
+# whole ".run-*.partial" folder and an empty reserved run folder behind
+@pytest.mark.parametrize("where, exc", [("rename", KeyboardInterrupt),
+                                        ("rename", OSError), ("chmod", KeyboardInterrupt)])
+def test_staged_run_dir_interrupted_while_moving_into_place(tmp_path, monkeypatch, where,
+                                                            exc):
+    real = getattr(os, where)
+
+    def boom(*a, **k):
+        if str(a[0]).endswith(".partial"):
+            raise exc()
+        return real(*a, **k)
+
+    monkeypatch.setattr(results.os, where, boom)
+    with pytest.raises(exc):
+        with staged_run_dir(tmp_path, "run") as (tmp, holder):
+            (tmp / "out.txt").write_text("x")
+    monkeypatch.undo()
+    assert listing(tmp_path) == [] and holder["path"] is None
