@@ -242,13 +242,14 @@ def cmd_certify(args):
     import time
 
     from .certify import certify     # cvxpy only for the LMI routes, imported there
-    from .results import build_manifest
+    from .results import build_manifest, file_record
     started = time.time()
     if args.method == "modal" and args.solver is not None:
         raise InputError(f"--solver {args.solver} with --method modal: the modal route is "
                          f"closed form (numpy, 4 x 4 blocks per mode) and uses no solver; "
                          f"leave --solver out, or give --method lmi", field="solver")
     p = load_problem(args.file)
+    inputs, seeds = [file_record(p.path)], problem_seeds(p.path)   # as read, for the manifest
     kp = _gains(args, p)
     kd = p.kd if args.kd is None else args.kd
     if not (math.isfinite(kd) and kd >= 0):
@@ -263,7 +264,7 @@ def cmd_certify(args):
         why = (" (auto: uniform kp and kd with absolute along-track control)" if
                route == "modal" else " (auto: per-satellite gains or relative along-track "
                "control need the full LMI)")
-    provenance = build_manifest(args.argv, problem_files=[p.path], seeds=problem_seeds(p.path),
+    provenance = build_manifest(args.argv, problem_files=inputs, seeds=seeds,
                                 started=started, extra={"method": route})
     cert = dataclasses.replace(cert, stats={**cert.stats, "provenance": provenance})
     cert.save(out, overwrite=args.force)
@@ -355,9 +356,10 @@ def cmd_reconfigure(args):
 
     import time
 
-    from .results import write_manifest
+    from .results import file_record, write_manifest
     started = time.time()
     r = load_reconfiguration(args.file)
+    inputs, seeds = [file_record(r.path)], problem_seeds(r.path)   # as read, for the manifest
     check_out_dir(args.out)         # before the solve, as simulate and reproduce do
     problem = r.problem
     if args.intervals is not None:
@@ -392,7 +394,7 @@ def cmd_reconfigure(args):
                      masses=problem.start.masses, links=problem.start.links)
             write_atomic(tmp / "trajectory.npz", buf.getvalue())
             save_figure(plots.plot_reconfiguration(sol, title=r.title), tmp / "trajectory.png")
-            write_manifest(tmp, args.argv, problem_files=[r.path], seeds=problem_seeds(r.path),
+            write_manifest(tmp, args.argv, problem_files=inputs, seeds=seeds,
                            started=started, extra={"intervals": problem.intervals,
                                                    "status": sol.status.value})
     except OSError as e:      # the results folder could not be made or filled
@@ -545,12 +547,13 @@ def cmd_simulate(args):
     import io
 
     from .plots import plot_simulation
-    from .results import save_figure, staged_run_dir, write_atomic, write_json
+    from .results import file_record, save_figure, staged_run_dir, write_atomic, write_json
     from .sim import simulate
     import time
     started = time.time()
     _simulate_flags(args)
     p = load_problem(args.file)
+    inputs, seeds = [file_record(p.path)], problem_seeds(p.path)   # as read, for the manifest
     ctrl, run_kw, ctrl_settings = _simulate_controller(args, p)
     inclination = math.radians(args.inclination_deg)
     check_out_dir(args.out)
@@ -581,8 +584,7 @@ def cmd_simulate(args):
             _simulate_figures(res, p.name, tmp)
             write_json(tmp / "summary.json", summary)
             from .results import write_manifest
-            write_manifest(tmp, args.argv, problem_files=[p.path], seeds=problem_seeds(p.path),
-                           started=started)
+            write_manifest(tmp, args.argv, problem_files=inputs, seeds=seeds, started=started)
     except OSError as e:      # the results folder could not be made or filled
         raise _out_error("--out", args.out, e) from None
     s = summary["result"]

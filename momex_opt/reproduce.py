@@ -21,7 +21,7 @@ from .orbit import Orbit
 from .problems import default_problems_dir, load_problem, problem_seeds
 from .progress import get_logger, progress as progress_bar
 from .reconfiguration import reconfiguration_response
-from .results import (next_free_path, save_figure, staged_run_dir, write_json,
+from .results import (file_record, next_free_path, save_figure, staged_run_dir, write_json,
                       write_manifest)
 from .section5 import QUICK_ORBITS, QUICK_RTOL, reproduce_section5, section5_case
 from .stability import critical_gain, paper_gain_bound, stability_report, stable_gains
@@ -227,8 +227,10 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     Returns
     -------
     dict
-        JSON-ready results, the list of figure names written into ``folder`` and the
-        reconfiguration files read (``files``).
+        JSON-ready results, the list of figure names written into ``folder``, the
+        reconfiguration files read (``files``), their
+        :func:`~momex_opt.results.file_record` taken as read (``inputs``) and their
+        random seeds (``seeds``, ``{"<name>.<table>.seed": value}``).
     """
     import dataclasses
 
@@ -239,7 +241,8 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     from .sim import PDController, ReconfigurationController, simulate
 
     say = progress or log.info
-    out = {"quick": bool(quick), "cases": {}, "figures": [], "files": [],
+    out = {"quick": bool(quick), "cases": {}, "figures": [], "files": [], "inputs": [],
+           "seeds": {},
            "skipped": ["reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)"]
            + (["the trade curve", "file intervals (40, five craft 20)"] if quick else [])}
     sols = {}
@@ -252,6 +255,8 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
             continue
         f = load_reconfiguration(path)
         out["files"].append(str(path))
+        out["inputs"].append(file_record(path))     # as read, for the manifest
+        out["seeds"].update({f"{name}.{k}": v for k, v in (problem_seeds(path) or {}).items()})
         k = short if quick else full
         prob = f.problem if k is None else dataclasses.replace(f.problem, intervals=k)
         sol = solve_reconfiguration(prob)
@@ -437,9 +442,10 @@ def reproduce(out="results", problems_dir=None, progress=None, simulation=True,
               f"stops holding)")
         bar.update()
         step("problem files")
-        seeds = {}
+        seeds, inputs = {}, []
         for f in progress_bar(files, desc="problem files", unit="file"):
             p = load_problem(f)
+            inputs.append(file_record(f))        # as read, not as it is when the run ends
             for k, v in (problem_seeds(f) or {}).items():
                 seeds[f"{p.name}.{k}"] = v
             eq = p.equilibrium
@@ -511,15 +517,13 @@ def reproduce(out="results", problems_dir=None, progress=None, simulation=True,
             summary["reconfiguration"] = reconfiguration_cases(
                 tmp, pdir / "reconfiguration", quick=quick, progress=say)
             summary["figures"] += summary["reconfiguration"]["figures"]
-            reconf_files = summary["reconfiguration"]["files"]
-            for f in reconf_files:
-                for k, v in (problem_seeds(f) or {}).items():
-                    seeds[f"{Path(f).stem}.{k}"] = v
+            reconf_files = summary["reconfiguration"].pop("inputs")
+            seeds.update(summary["reconfiguration"].pop("seeds"))
             bar.update()
         # --- end of the reconfiguration cases ---
         summary["elapsed_s"] = time.perf_counter() - t0
         write_json(tmp / "summary.json", summary)
-        write_manifest(tmp, call, problem_files=[*files, *reconf_files], seeds=seeds or None,
+        write_manifest(tmp, call, problem_files=[*inputs, *reconf_files], seeds=seeds or None,
                        started=started, extra={"quick": bool(quick), "skipped": skipped,
                                                "switches": switches,
                                                "problems_dir": str(pdir)})

@@ -287,6 +287,13 @@ def file_sha256(path):
     return h.hexdigest()
 
 
+def file_record(path):
+    """``{"path": absolute path, "sha256": hex}`` of an input file, taken when it is read
+    (so a file edited later in a run is recorded as the run used it); pass these to
+    :func:`build_manifest` as ``problem_files``."""
+    return {"path": str(Path(path).resolve()), "sha256": file_sha256(path)}
+
+
 def build_manifest(call, *, problem_files=(), seeds=None, started=None, finished=None,
                    extra=None):
     """The provenance record of a run (see :func:`write_manifest`).
@@ -296,8 +303,9 @@ def build_manifest(call, *, problem_files=(), seeds=None, started=None, finished
     call : str or sequence of str
         The exact command line (``sys.argv``) or a Python call written out, e.g.
         ``"simulate(eq, orbit, 3 * T, j2=True)"``.
-    problem_files : sequence of path-like
-        Input files; each is recorded with its absolute path and SHA-256.
+    problem_files : sequence of path-like or dict
+        Input files; each is recorded with its absolute path and SHA-256 (a path is
+        hashed now; a :func:`file_record` taken when the file was read is used as is).
     seeds : dict or int or None
         Every random seed the run used (``{"root": 1234}``), None if it used none.
     started, finished : float, optional
@@ -321,8 +329,7 @@ def build_manifest(call, *, problem_files=(), seeds=None, started=None, finished
     ver = versions()
     files = []
     for p in problem_files:
-        p = Path(p)
-        files.append({"path": str(p.resolve()), "sha256": file_sha256(p)})
+        files.append(dict(p) if isinstance(p, dict) else file_record(p))
 
     def utc(stamp):
         if stamp is None:

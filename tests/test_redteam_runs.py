@@ -444,3 +444,59 @@ def test_staged_run_dir_interrupted_while_moving_into_place(tmp_path, monkeypatc
             (tmp / "out.txt").write_text("x")
     monkeypatch.undo()
     assert listing(tmp_path) == [] and holder["path"] is None
+
+
+# F5: manifests hashed (and read the seeds of) the problem files when the run ENDED, so a
+# file edited during a run was recorded with the edited bytes, not the ones the run used
+def edit_during(monkeypatch, module, name, victim):
+    real = getattr(module, name)
+
+    def wrapped(*a, **k):
+        with open(victim, "a", encoding="utf-8") as f:
+            f.write("# edited while the run was going\n")
+        return real(*a, **k)
+
+    monkeypatch.setattr(module, name, wrapped)
+
+
+def test_simulate_manifest_hashes_the_bytes_it_read(tmp_path, monkeypatch, capsys):
+    import momex_opt.sim
+    f = tmp_path / "eq45.toml"
+    shutil.copy(EQ45, f)
+    before = sha(f)
+    edit_during(monkeypatch, momex_opt.sim, "simulate", f)
+    assert main(["simulate", str(f), "--orbits", "0.01", "--no-j2", "--controller", "none",
+                 "--out", str(tmp_path / "res")]) == 0
+    (run,) = (tmp_path / "res").iterdir()
+    m = json.loads((run / MANIFEST_NAME).read_text())
+    assert sha(f) != before
+    assert m["problem_files"] == [{"path": str(f.resolve()), "sha256": before}]
+
+
+def test_reconfigure_manifest_hashes_the_bytes_it_read(tmp_path, monkeypatch, capsys):
+    import momex_opt.ocp
+    f = tmp_path / "r.toml"
+    shutil.copy(RECONF, f)
+    before = sha(f)
+    edit_during(monkeypatch, momex_opt.ocp, "solve_reconfiguration", f)
+    main(["reconfigure", str(f), "--intervals", "20", "--out", str(tmp_path / "res")])
+    (run,) = (tmp_path / "res").iterdir()
+    m = json.loads((run / MANIFEST_NAME).read_text())
+    assert sha(f) != before
+    assert m["problem_files"] == [{"path": str(f.resolve()), "sha256": before}]
+
+
+def test_reproduce_manifest_hashes_the_bytes_it_read(tmp_path, monkeypatch, capsys):
+    from momex_opt import reproduce as rp
+    d = tmp_path / "p"
+    d.mkdir()
+    shutil.copy(EQ45, d)
+    f = d / EQ45.name
+    before = sha(f)
+    edit_during(monkeypatch, rp.plots, "plot_stable_gain_sets", f)     # after the loads
+    assert main(["-q", "reproduce", "--no-simulation", "--no-optimization", "--problems",
+                 str(d), "--out", str(tmp_path / "res")]) == 0
+    (run,) = (tmp_path / "res").iterdir()
+    m = json.loads((run / MANIFEST_NAME).read_text())
+    assert sha(f) != before
+    assert m["problem_files"] == [{"path": str(f.resolve()), "sha256": before}]
