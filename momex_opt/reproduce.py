@@ -228,7 +228,8 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     -------
     dict
         JSON-ready results, the list of figure names written into ``folder``, the
-        reconfiguration files read (``files``), their
+        reconfiguration files read (``files``) and those not found (``missing``, also
+        logged as a warning and listed in ``skipped``), the read files
         :func:`~momex_opt.results.file_record` taken as read (``inputs``) and their
         random seeds (``seeds``, ``{"<name>.<table>.seed": value}``).
     """
@@ -242,7 +243,7 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
 
     say = progress or log.info
     out = {"quick": bool(quick), "cases": {}, "figures": [], "files": [], "inputs": [],
-           "seeds": {},
+           "seeds": {}, "missing": [],
            "skipped": ["reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)"]
            + (["the trade curve", "file intervals (40, five craft 20)"] if quick else [])}
     sols = {}
@@ -252,6 +253,7 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
         path = Path(rdir) / f"{name}.toml"
         if not path.exists():
             out["cases"][name] = {"missing": str(path)}
+            out["missing"].append(name)
             continue
         f = load_reconfiguration(path)
         out["files"].append(str(path))
@@ -267,6 +269,11 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
         save_figure(plots.plot_reconfiguration(sol, title=f.title), Path(folder) / fig)
         out["figures"].append(fig)
         say(f"  {name}: {sol.headline()}")
+    if out["missing"]:      # a --problems folder without them: said, and recorded as skipped
+        text = (f"reconfiguration files not in {rdir}, not solved: "
+                + ", ".join(f"{n}.toml" for n in out["missing"]))
+        log.warning(text)
+        out["skipped"].append(text)
     sol = sols.get("reconf_eq45_pair_offset")
     if sol is not None and sol.success:
         p = sol.problem
@@ -517,6 +524,8 @@ def reproduce(out="results", problems_dir=None, progress=None, simulation=True,
             summary["reconfiguration"] = reconfiguration_cases(
                 tmp, pdir / "reconfiguration", quick=quick, progress=say)
             summary["figures"] += summary["reconfiguration"]["figures"]
+            skipped += [x for x in summary["reconfiguration"]["skipped"]
+                        if x.startswith("reconfiguration files not in")]
             reconf_files = summary["reconfiguration"].pop("inputs")
             seeds.update(summary["reconfiguration"].pop("seeds"))
             bar.update()

@@ -500,3 +500,28 @@ def test_reproduce_manifest_hashes_the_bytes_it_read(tmp_path, monkeypatch, caps
     m = json.loads((run / MANIFEST_NAME).read_text())
     assert sha(f) != before
     assert m["problem_files"] == [{"path": str(f.resolve()), "sha256": before}]
+
+
+# F6: --problems DIR without the reconfiguration files the run solves: exit 0 and not a
+# word (not even a warning with -q); manifest and summary "skipped" did not name them
+def test_problems_dir_missing_reconfiguration_files_says_so(tmp_path, capsys):
+    from momex_opt.reproduce import RECONFIGURATION_CASES
+    d = tmp_path / "p"
+    (d / "reconfiguration").mkdir(parents=True)
+    shutil.copy(EQ45, d)
+    shutil.copy(RECONF, d / "reconfiguration")        # one of the four only
+    from momex_opt import reproduce as rp
+    rp_cases = dict(RECONFIGURATION_CASES)
+    code = main(["-q", "reproduce", "--no-simulation", "--quick", "--problems", str(d),
+                 "--out", str(tmp_path / "res")])
+    err = capsys.readouterr().err
+    assert code == 0
+    missing = sorted(n for n in rp_cases if n != RECONF.stem)
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1 and lines[0].startswith("momex: warning:"), err
+    assert all(f"{n}.toml" in lines[0] for n in missing)
+    assert f"{RECONF.stem}.toml" not in lines[0]
+    (run,) = (tmp_path / "res").iterdir()
+    for doc in ("manifest.json", "summary.json"):
+        skipped = " ".join(json.loads((run / doc).read_text())["skipped"])
+        assert all(n in skipped for n in missing), (doc, skipped)
