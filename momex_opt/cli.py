@@ -267,7 +267,11 @@ def cmd_certify(args):
     provenance = build_manifest(args.argv, problem_files=inputs, seeds=seeds,
                                 started=started, extra={"method": route})
     cert = dataclasses.replace(cert, stats={**cert.stats, "provenance": provenance})
-    cert.save(out, overwrite=args.force)
+    try:
+        cert.save(out, overwrite=args.force)
+    except OSError as e:    # --out taken while certifying (a new file, a folder), or unwritable
+        raise InputError(f"--out {out}: {e.strerror or e}; nothing was written (give "
+                         f"another --out, or --force to replace a file)", field="out") from None
     print(cert.summary())
     print(f"method {route}{why}; solver {cert.solver}")
     if args.solver is not None and route == "modal":

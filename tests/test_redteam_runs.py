@@ -525,3 +525,28 @@ def test_problems_dir_missing_reconfiguration_files_says_so(tmp_path, capsys):
     for doc in ("manifest.json", "summary.json"):
         skipped = " ".join(json.loads((run / doc).read_text())["skipped"])
         assert all(n in skipped for n in missing), (doc, skipped)
+
+
+# F7: a file (or folder) appearing at --out while certify works (another run, a user):
+# write_atomic rightly refused to replace it, but the CLI died with a traceback
+@pytest.mark.parametrize("force", [False, True])
+def test_certify_out_taken_while_certifying(tmp_path, monkeypatch, capsys, force):
+    import importlib
+    mc = importlib.import_module("momex_opt.certify")   # the package, not the function
+    out = tmp_path / "c.json"
+    real = mc.certify
+
+    def slow(*a, **k):
+        if force:
+            out.mkdir()
+        else:
+            out.write_text("user")
+        return real(*a, **k)
+
+    monkeypatch.setattr(mc, "certify", slow)
+    code = main(["certify", str(EQ45), "--kp-n2", "4.5", "--kd", "0.001", "--out", str(out)]
+                + (["--force"] if force else []))
+    assert code == 2
+    one_line_error(capsys.readouterr().err, "--out", str(out))
+    assert (out.is_dir() and listing(out) == []) if force else out.read_text() == "user"
+    assert listing(tmp_path) == ["c.json"]
