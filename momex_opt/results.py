@@ -177,13 +177,20 @@ def next_free_path(path, reserve=True):
     Raises
     ------
     FileExistsError
-        All of :data:`MAX_FREE_NAME_TRIES` numbered names are taken.
+        All of :data:`MAX_FREE_NAME_TRIES` numbered names are taken. (A numbered name
+        longer than the file system allows has its stem shortened to fit.)
     FileNotFoundError
         The folder does not exist.
     """
     path = Path(path)
+    try:
+        limit = os.pathconf(path.parent, "PC_NAME_MAX")
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: the folder {path.parent} does not exist") from None
+    except (OSError, ValueError):
+        limit = 255
     for k in range(MAX_FREE_NAME_TRIES + 1):
-        cand = path if k == 0 else path.with_name(f"{path.stem}-{k}{path.suffix}")
+        cand = path if k == 0 else path.with_name(_numbered(path.stem, k, path.suffix, limit))
         if not reserve:
             if not (cand.exists() or cand.is_symlink()):
                 return cand
@@ -196,6 +203,14 @@ def next_free_path(path, reserve=True):
         return cand
     raise FileExistsError(f"{path}: it and {MAX_FREE_NAME_TRIES} numbered names "
                           f"({path.stem}-1{path.suffix}, ...) exist")
+
+
+def _numbered(stem, k, suffix, limit):
+    """``stem-k.suffix``, the stem shortened (whole characters) to fit ``limit`` bytes."""
+    tail = f"-{k}{suffix}"
+    while stem and len(os.fsencode(stem + tail)) > limit:
+        stem = stem[:-1]
+    return stem + tail
 
 
 def _clean(obj):

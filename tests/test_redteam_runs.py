@@ -550,3 +550,26 @@ def test_certify_out_taken_while_certifying(tmp_path, monkeypatch, capsys, force
     one_line_error(capsys.readouterr().err, "--out", str(out))
     assert (out.is_dir() and listing(out) == []) if force else out.read_text() == "user"
     assert listing(tmp_path) == ["c.json"]
+
+
+# F8: next_free_path with a long name: once "-k" made it longer than the file system's
+# limit it raised a bare ENAMETOOLONG OSError (not a free name, not its documented
+# errors); with reserve=False it handed out a name in a folder that does not exist
+def test_next_free_path_long_names_get_a_shortened_free_name(tmp_path):
+    limit = name_max(tmp_path)
+    name = "é" * ((limit - 4) // 2) + ".png"           # multi-byte, at the limit
+    assert len(os.fsencode(name)) <= limit
+    (tmp_path / name).write_text("user")
+    got = []
+    for reserve in (True, True, True, False):
+        p = next_free_path(tmp_path / name, reserve=reserve)
+        assert len(os.fsencode(p.name)) <= limit and p.suffix == ".png"
+        assert p.name != name and p not in got
+        got.append(p)
+    assert (tmp_path / name).read_text() == "user"
+    assert len(set(listing(tmp_path))) == 4           # the user's file and three reserved
+
+
+def test_next_free_path_look_only_missing_parent_raises(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        next_free_path(tmp_path / "no" / "f.png", reserve=False)
