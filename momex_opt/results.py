@@ -34,6 +34,14 @@ def staged_run_dir(parent, prefix="run"):
     """
     parent = Path(parent)
     parent.mkdir(parents=True, exist_ok=True)
+    try:
+        limit = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    # both ".PREFIX-XXXXXXXX.partial" and "PREFIX-YYYYmmdd-HHMMSS-kkkkk" must fit the file
+    # system's name limit (a long problem file name makes a long prefix)
+    while prefix and len(os.fsencode(prefix)) > limit - 24:
+        prefix = prefix[:-1]
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{prefix}-", suffix=".partial"))
     holder = {"path": None}
     try:

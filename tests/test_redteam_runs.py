@@ -573,3 +573,18 @@ def test_next_free_path_long_names_get_a_shortened_free_name(tmp_path):
 def test_next_free_path_look_only_missing_parent_raises(tmp_path):
     with pytest.raises(FileNotFoundError):
         next_free_path(tmp_path / "no" / "f.png", reserve=False)
+
+
+# F9: a problem file with a long (valid) name: the results folder "simulate-NAME-stamp"
+# (and its ".partial") overflowed NAME_MAX; simulate blamed --out, reconfigure too
+def test_long_problem_file_name_still_gets_a_results_folder(tmp_path, capsys):
+    limit = name_max(tmp_path)
+    f = tmp_path / ("p" * (limit - 5) + ".toml")
+    shutil.copy(EQ45, f)
+    assert main(["simulate", str(f), "--orbits", "0.01", "--no-j2", "--controller", "none",
+                 "--out", str(tmp_path / "res")]) == 0
+    (run,) = (tmp_path / "res").iterdir()
+    assert run.name.startswith("simulate-ppp") and (run / MANIFEST_NAME).is_file()
+    with staged_run_dir(tmp_path / "res2", "x" * limit) as (tmp, holder):
+        (tmp / "a").write_text("a")
+    assert len(os.fsencode(holder["path"].name)) <= limit and (holder["path"] / "a").exists()
