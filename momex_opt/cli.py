@@ -81,6 +81,12 @@ def _table(headers, rows):
     return "\n".join(lines)
 
 
+def _shown(text):
+    """``text`` fit for a figure or a terminal: a file name that is not UTF-8 (lone
+    surrogates in Python) gets U+FFFD in place of its undecodable bytes."""
+    return text.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+
+
 def _g(v, fmt=".6g"):
     return "inf" if isinstance(v, float) and math.isinf(v) else format(v, fmt)
 
@@ -272,13 +278,13 @@ def cmd_certify(args):
     except OSError as e:    # --out taken while certifying (a new file, a folder), or unwritable
         raise InputError(f"--out {out}: {e.strerror or e}; nothing was written (give "
                          f"another --out, or --force to replace a file)", field="out") from None
-    print(cert.summary())
+    print(_shown(cert.summary()))
     print(f"method {route}{why}; solver {cert.solver}")
     if args.solver is not None and route == "modal":
         print(f"momex: note: --solver {args.solver} was not used: the modal route needs no "
               f"solver; give --method lmi to solve the LMI with {args.solver}",
               file=sys.stderr)
-    print(f"wrote {out}")
+    print(_shown(f"wrote {out}"))
     return 0
 
 
@@ -372,7 +378,7 @@ def cmd_reconfigure(args):
         except InputError as e:
             raise InputError(f"--intervals {args.intervals}: {e}", field="intervals") from None
     say = (lambda *_: None) if args.quiet or args.verbosity < 0 else print
-    say(f"{r.title}  ({r.source})")
+    say(_shown(f"{r.title}  ({r.source})"))
     say(f"N = {problem.nsats}, L = {problem.nlinks}, duration {problem.duration:.6g} s "
         f"({r.duration_orbits:.4g} orbits), {problem.intervals} intervals, "
         f"dynamics {problem.dynamics}")
@@ -384,7 +390,7 @@ def cmd_reconfigure(args):
                 f"{'accepted' if h.get('accepted', True) else 'rejected'}")
 
     sol = solve_reconfiguration(problem, progress=progress)
-    print(sol.headline())
+    print(_shown(sol.headline()))
     try:
         with staged_run_dir(args.out, r.name) as (tmp, holder):
             write_json(tmp / "solution.json", {
@@ -397,13 +403,14 @@ def cmd_reconfigure(args):
             np.savez(buf, t=sol.t, hill=sol.hill, alpha=sol.alpha, thrust=sol.thrust,
                      masses=problem.start.masses, links=problem.start.links)
             write_atomic(tmp / "trajectory.npz", buf.getvalue())
-            save_figure(plots.plot_reconfiguration(sol, title=r.title), tmp / "trajectory.png")
+            save_figure(plots.plot_reconfiguration(sol, title=_shown(r.title)),
+                        tmp / "trajectory.png")
             write_manifest(tmp, args.argv, problem_files=inputs, seeds=seeds,
                            started=started, extra={"intervals": problem.intervals,
                                                    "status": sol.status.value})
     except OSError as e:      # the results folder could not be made or filled
         raise _out_error("--out", args.out, e) from None
-    print(f"wrote {holder['path']}")
+    print(_shown(f"wrote {holder['path']}"))
     if not sol.success:
         print(f"momex: failed: {r.name}: {sol.status.value}: {sol.message}", file=sys.stderr)
         return 1
@@ -581,8 +588,8 @@ def cmd_simulate(args):
                      nominal_positions=res.equilibrium.positions)
             write_atomic(tmp / "trajectory.npz", buf.getvalue())
             j2 = "J2" if args.j2 else "no J2"
-            save_figure(plot_simulation(res, title=f"{p.name}: {ctrl_settings['kind']}, {j2}, "
-                                        f"i = {args.inclination_deg:g} deg"),
+            save_figure(plot_simulation(res, title=f"{_shown(p.name)}: {ctrl_settings['kind']}, "
+                                        f"{j2}, i = {args.inclination_deg:g} deg"),
                         tmp / "simulation.png")
             res.save(tmp / "result.nc")
             _simulate_figures(res, p.name, tmp)
@@ -592,10 +599,11 @@ def cmd_simulate(args):
     except OSError as e:      # the results folder could not be made or filled
         raise _out_error("--out", args.out, e) from None
     s = summary["result"]
-    print(f"{p.name}: {ctrl_settings['kind']}, {args.orbits:g} orbits, {j2}: {s['status']}; "
-          f"max in-plane deviation {max(s['max_inplane_deviation_m']):.4g} m, delta-v "
+    print(f"{_shown(p.name)}: {ctrl_settings['kind']}, {args.orbits:g} orbits, {j2}: "
+          f"{s['status']}; max in-plane deviation {max(s['max_inplane_deviation_m']):.4g} m, "
+          f"delta-v "
           f"{sum(s['delta_v_m_s']):.4g} m/s")
-    print(f"wrote {holder['path']}")
+    print(_shown(f"wrote {holder['path']}"))
     if not res.success:
         print(f"momex: failed: the simulation ended early ({res.status.value}: {res.message}); "
               f"the partial run is in {holder['path']}", file=sys.stderr)
@@ -615,7 +623,7 @@ def _simulate_figures(res, name, folder):
     from .sim.plotting import KINDS, run_title
     title = f"{name}: {run_title(res.settings, res.equilibrium.n)}"
     for kind, fname in zip(KINDS, _simulate_figure_names()):
-        save_figure(res.plot(kind, title=title), folder / fname)
+        save_figure(res.plot(kind, title=_shown(title)), folder / fname)
 
 
 def _add_simulate_parser(subparsers):

@@ -588,3 +588,27 @@ def test_long_problem_file_name_still_gets_a_results_folder(tmp_path, capsys):
     with staged_run_dir(tmp_path / "res2", "x" * limit) as (tmp, holder):
         (tmp / "a").write_text("a")
     assert len(os.fsencode(holder["path"].name)) <= limit and (holder["path"] / "a").exists()
+
+
+# F10: a problem file whose name is not UTF-8 (bytes on Linux, surrogates in Python): the
+# figure titles made of its name crashed matplotlib with a TypeError traceback
+# (and the lines printed about it failed on a strict UTF-8 standard output, the usual one
+# in an en_US.UTF-8 locale, as pytest's capture is)
+@pytest.mark.parametrize("verb", ["simulate", "reconfigure", "certify"])
+def test_non_utf8_problem_file_name(tmp_path, capsys, verb):
+    f = Path(os.fsdecode(os.path.join(os.fsencode(tmp_path), b"caf\xe9.toml")))
+    shutil.copy(RECONF if verb == "reconfigure" else EQ45, f)
+    extra = {"simulate": ["--orbits", "0.01", "--no-j2", "--controller", "none"],
+             "reconfigure": ["--intervals", "20"], "certify": ["--kp-n2", "4.5"]}[verb]
+    out = tmp_path / "res"
+    if verb == "certify":
+        out.mkdir()
+        out = out / os.fsdecode(b"caf\xe9.json")
+    assert main([verb, str(f), *extra, "--out", str(out)]) in (0, 1)
+    (run,) = (tmp_path / "res").iterdir()
+    if verb == "certify":
+        m = json.loads(run.read_text())["stats"]["provenance"]
+    else:
+        m = json.loads((run / MANIFEST_NAME).read_text())
+    assert m["problem_files"][0]["sha256"] == sha(f)
+    assert "caf\ufffd" in capsys.readouterr().out
