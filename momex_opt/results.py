@@ -281,18 +281,22 @@ def git_commit(path=None):
     where = Path(path) if path is not None else Path(__file__).resolve().parent
     if where.is_file():
         where = where.parent
+    # the checkout is found from ``where`` alone: GIT_DIR, GIT_WORK_TREE, ... of the caller
+    # (git hooks, rebase -x, CI) would name another repository
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GIT_")}
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True,
-                             text=True, timeout=10)
+                             text=True, timeout=10, env=env)
         if sha.returncode != 0:
             return None
         if path is None:    # an installed copy inside some checkout (a venv) is not its commit
             tracked = subprocess.run(["git", "ls-files", "--error-unmatch", "__init__.py"],
-                                     cwd=where, capture_output=True, text=True, timeout=10)
+                                     cwd=where, capture_output=True, text=True, timeout=10,
+                                     env=env)
             if tracked.returncode != 0:
                 return None
         st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
-                            capture_output=True, text=True, timeout=10)
+                            capture_output=True, text=True, timeout=10, env=env)
     except (OSError, subprocess.SubprocessError):
         return None
     return {"commit": sha.stdout.strip(), "dirty": bool(st.stdout.strip()) if st.returncode == 0

@@ -612,3 +612,26 @@ def test_non_utf8_problem_file_name(tmp_path, capsys, verb):
         m = json.loads((run / MANIFEST_NAME).read_text())
     assert m["problem_files"][0]["sha256"] == sha(f)
     assert "caf\ufffd" in capsys.readouterr().out
+
+
+# F11: git_commit() honoured GIT_DIR / GIT_WORK_TREE from the caller's environment (set in
+# git hooks, "git rebase -x", some CI), so a run from this checkout could be recorded with
+# another repository's commit, or with none
+def test_git_commit_ignores_the_callers_git_environment(tmp_path, monkeypatch):
+    head = git_head()
+    if head is None:
+        pytest.skip("not a git checkout")
+    other = tmp_path / "other"
+    other.mkdir()
+    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t",
+           "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
+    for cmd in (["git", "init", "-q"], ["git", "commit", "-q", "--allow-empty", "-m", "x"]):
+        subprocess.run(cmd, cwd=other, check=True, env=env, capture_output=True)
+    (other / "__init__.py").write_text("")
+    subprocess.run(["git", "add", "__init__.py"], cwd=other, check=True, capture_output=True)
+    subprocess.run(["git", "commit", "-q", "-m", "y"], cwd=other, check=True, env=env,
+                   capture_output=True)
+    monkeypatch.setenv("GIT_DIR", str(other / ".git"))
+    monkeypatch.setenv("GIT_WORK_TREE", str(other))
+    got = results.git_commit()
+    assert got is not None and got["commit"] == head
