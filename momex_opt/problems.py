@@ -625,10 +625,38 @@ class ReconfigurationFile:
     duration_orbits: float
 
 
+#: Largest problem or reconfiguration file read, bytes (the paper's are about 1 kB).
+MAX_PROBLEM_FILE_BYTES = 16 * 1024 * 1024
+
+
+def _read_bytes(path):
+    """The bytes of a regular file of at most :data:`MAX_PROBLEM_FILE_BYTES`: a pipe is
+    not waited on (opened non-blocking), a device not read without end."""
+    import os
+    import stat
+
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise ProblemFileError(f"{path}: not a regular file (a device or pipe); problem "
+                                   f"files are UTF-8 TOML files", field="path")
+        data = f.read(MAX_PROBLEM_FILE_BYTES + 1)
+    if len(data) > MAX_PROBLEM_FILE_BYTES:
+        raise ProblemFileError(f"{path}: larger than MAX_PROBLEM_FILE_BYTES = "
+                               f"{MAX_PROBLEM_FILE_BYTES} bytes; not a problem file",
+                               field="path")
+    return data
+
+
 def _read_toml(path):
     """The parsed TOML of ``path``; unreadable or malformed files as ProblemFileError."""
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        text = _read_bytes(path).decode("utf-8")
+        # as read_text did: universal newlines
+        return tomllib.loads(text.replace("\r\n", "\n").replace("\r", "\n"))
     except FileNotFoundError:
         raise ProblemFileError(f"{path}: no such problem file", field="path") from None
     except IsADirectoryError:

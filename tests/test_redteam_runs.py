@@ -635,3 +635,31 @@ def test_git_commit_ignores_the_callers_git_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("GIT_WORK_TREE", str(other))
     got = results.git_commit()
     assert got is not None and got["commit"] == head
+
+
+# F12: a problem "file" that is a pipe hung every verb (open() waits for a writer); a
+# device like /dev/zero was read until memory ran out (MemoryError traceback, or the OOM
+# killer on a machine without limits)
+def run_cli(args, timeout=60):
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([sys.executable, "-m", "momex_opt.cli", *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_problem_file_that_is_a_pipe_or_device(tmp_path):
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    for target in (fifo, Path("/dev/zero")):
+        for verb in (["equilibrium"], ["reconfigure"]):
+            r = run_cli([*verb, str(target)], timeout=60)
+            assert r.returncode == 2, r.stderr
+            one_line_error(r.stderr, str(target), "not a regular file")
+
+
+def test_huge_problem_file_is_refused_unread(tmp_path, capsys):
+    from momex_opt.problems import MAX_PROBLEM_FILE_BYTES
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as f:
+        f.truncate(MAX_PROBLEM_FILE_BYTES + 1)          # sparse: no disk used
+    assert main(["equilibrium", str(big)]) == 2
+    one_line_error(capsys.readouterr().err, "big.toml", "larger than")
