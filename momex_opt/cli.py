@@ -740,12 +740,21 @@ def main(argv=None):
     previous = ({s: signal.signal(s, _raise_interrupted) for s in handled}
                 if threading.current_thread() is threading.main_thread() else {})
     _received.clear()
+    saved_stdout = sys.stdout
+    if sys.stdout is None:      # started with standard output closed (momex ... >&-)
+        sys.stdout = open(os.devnull, "w", encoding="utf-8")
+    sys.stdout = _GuardedStream(sys.stdout)
     try:
         code = _run(args)
         sys.stdout.flush()      # a closed pipe shows here, not at interpreter exit
         return _interrupted(_received[0]) if _received else code
     except BrokenPipeError:
         return _stdout_gone()
+    except _OutputError as e:   # a full disk, an I/O error: said once, on standard error
+        print(f"momex: failed: standard output: {e.error.strerror or e.error}",
+              file=sys.stderr)
+        _stdout_gone()          # the interpreter's last flush would fail again
+        return 1
     except Exception:
         if not _received:
             raise
@@ -753,9 +762,46 @@ def main(argv=None):
     except Interrupted as e:
         return _interrupted(e.signum)
     finally:
+        if isinstance(sys.stdout, _GuardedStream):
+            sys.stdout = saved_stdout if saved_stdout is not None else sys.stdout.stream
         for s, h in previous.items():
             signal.signal(s, h)
         restore_logging()
+
+
+class _OutputError(Exception):
+    """Writing standard output failed with an OSError other than a closed pipe."""
+
+    def __init__(self, error):
+        super().__init__(str(error))
+        self.error = error
+
+
+class _GuardedStream:
+    """Standard output whose write errors (ENOSPC, EIO, ...) raise :class:`_OutputError`,
+    so they are told apart from the OSErrors of the command; BrokenPipeError as is."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text):
+        try:
+            return self.stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise _OutputError(e) from None
+
+    def flush(self):
+        try:
+            return self.stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise _OutputError(e) from None
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
 
 
 def _interrupted(signum):

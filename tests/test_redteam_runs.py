@@ -663,3 +663,24 @@ def test_huge_problem_file_is_refused_unread(tmp_path, capsys):
         f.truncate(MAX_PROBLEM_FILE_BYTES + 1)          # sparse: no disk used
     assert main(["equilibrium", str(big)]) == 2
     one_line_error(capsys.readouterr().err, "big.toml", "larger than")
+
+
+# F13: standard output closed (momex ... >&-) or on a full disk (> /dev/full): an
+# AttributeError / OSError traceback instead of a line on standard error
+@pytest.mark.parametrize("how", ["closed", "full"])
+def test_stdout_closed_or_full(tmp_path, how):
+    if how == "full" and not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    redirect = ">&-" if how == "closed" else ">/dev/full"
+    r = subprocess.run(["bash", "-c", f'"$@" {redirect}', "_", sys.executable, "-m",
+                        "momex_opt.cli", "equilibrium", str(EQ45)], env=env,
+                       stderr=subprocess.PIPE, text=True, timeout=120)
+    assert "Traceback" not in r.stderr, r.stderr
+    if how == "full":
+        assert r.returncode == 1
+        lines = r.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("momex: failed: standard output"), \
+            r.stderr
+    else:                    # nowhere to write: like > /dev/null
+        assert r.returncode == 0 and r.stderr == ""
