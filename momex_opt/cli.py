@@ -154,10 +154,13 @@ def cmd_stability(args):
 def cmd_reproduce(args):
     from .reproduce import reproduce
     check_out_dir(args.out)
-    path = reproduce(out=args.out, problems_dir=args.problems,
-                     simulation=not args.no_simulation, quick=args.quick,
-                     inclination_study=args.inclination_study, gain_study=args.gain_study,
-                     optimization=not args.no_optimization, call=args.argv)
+    try:
+        path = reproduce(out=args.out, problems_dir=args.problems,
+                         simulation=not args.no_simulation, quick=args.quick,
+                         inclination_study=args.inclination_study, gain_study=args.gain_study,
+                         optimization=not args.no_optimization, call=args.argv)
+    except OSError as e:      # the results folder could not be made or filled
+        raise _out_error("--out", args.out, e) from None
     print(f"wrote {path}")
     return 0
 

@@ -684,3 +684,25 @@ def test_stdout_closed_or_full(tmp_path, how):
             r.stderr
     else:                    # nowhere to write: like > /dev/null
         assert r.returncode == 0 and r.stderr == ""
+
+
+# F14: the disk filling up (or any OSError) while reproduce writes its folder: a traceback,
+# where simulate and reconfigure say "--out DIR: No space left on device"
+@pytest.mark.parametrize("verb", ["reproduce", "simulate", "reconfigure"])
+def test_disk_full_while_writing_results(tmp_path, monkeypatch, capsys, verb):
+    import errno
+    real = results.write_atomic
+
+    def full(path, data, overwrite=False):
+        if Path(path).name in ("summary.json", "solution.json"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real(path, data, overwrite=overwrite)
+
+    monkeypatch.setattr(results, "write_atomic", full)
+    argv = {"reproduce": ["-q", "reproduce", "--no-simulation", "--no-optimization"],
+            "simulate": ["simulate", str(EQ45), "--orbits", "0.01", "--no-j2",
+                         "--controller", "none"],
+            "reconfigure": ["reconfigure", str(RECONF), "--intervals", "20"]}[verb]
+    assert main([*argv, "--out", str(tmp_path / "res")]) == 2
+    one_line_error(capsys.readouterr().err, "--out", "No space left on device")
+    assert listing(tmp_path / "res") == []
