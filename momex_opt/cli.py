@@ -82,6 +82,12 @@ def _table(headers, rows):
     return "\n".join(lines)
 
 
+def _shown(text):
+    """``text`` fit for a figure or a terminal: a file name that is not UTF-8 (lone
+    surrogates in Python) gets U+FFFD in place of its undecodable bytes."""
+    return text.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+
+
 def _g(v, fmt=".6g"):
     return "inf" if isinstance(v, float) and math.isinf(v) else format(v, fmt)
 
@@ -162,10 +168,13 @@ def cmd_stability(args):
 def cmd_reproduce(args):
     from .reproduce import reproduce
     check_out_dir(args.out)
-    path = reproduce(out=args.out, problems_dir=args.problems,
-                     simulation=not args.no_simulation, quick=args.quick,
-                     inclination_study=args.inclination_study, gain_study=args.gain_study,
-                     optimization=not args.no_optimization, call=args.argv)
+    try:
+        path = reproduce(out=args.out, problems_dir=args.problems,
+                         simulation=not args.no_simulation, quick=args.quick,
+                         inclination_study=args.inclination_study, gain_study=args.gain_study,
+                         optimization=not args.no_optimization, call=args.argv)
+    except OSError as e:      # the results folder could not be made or filled
+        raise _out_error("--out", args.out, e) from None
     print(f"wrote {path}")
     return 0
 
@@ -256,13 +265,14 @@ def cmd_certify(args):
     import time
 
     from .certify import certify     # cvxpy only for the LMI routes, imported there
-    from .results import build_manifest
+    from .results import build_manifest, file_record
     started = time.time()
     if args.method == "modal" and args.solver is not None:
         raise InputError(f"--solver {args.solver} with --method modal: the modal route is "
                          f"closed form (numpy, 4 x 4 blocks per mode) and uses no solver; "
                          f"leave --solver out, or give --method lmi", field="solver")
     p = load_problem(args.file)
+    inputs, seeds = [file_record(p.path)], problem_seeds(p.path)   # as read, for the manifest
     kp = _gains(args, p)
     kd = _kd(args, p)
     if not (math.isfinite(kd) and kd >= 0):
@@ -279,17 +289,21 @@ def cmd_certify(args):
         why = (" (auto: uniform kp and kd with absolute along-track control)" if
                route == "modal" else " (auto: per-satellite gains or relative along-track "
                "control need the full LMI)")
-    provenance = build_manifest(args.argv, problem_files=[p.path], seeds=problem_seeds(p.path),
+    provenance = build_manifest(args.argv, problem_files=inputs, seeds=seeds,
                                 started=started, extra={"method": route})
     cert = dataclasses.replace(cert, stats={**cert.stats, "provenance": provenance})
-    cert.save(out, overwrite=args.force)
-    print(cert.summary())
+    try:
+        cert.save(out, overwrite=args.force)
+    except OSError as e:    # --out taken while certifying (a new file, a folder), or unwritable
+        raise InputError(f"--out {out}: {e.strerror or e}; nothing was written (give "
+                         f"another --out, or --force to replace a file)", field="out") from None
+    print(_shown(cert.summary()))
     print(f"method {route}{why}; solver {cert.solver}")
     if args.solver is not None and route == "modal":
         print(f"momex: note: --solver {args.solver} was not used: the modal route needs no "
               f"solver; give --method lmi to solve the LMI with {args.solver}",
               file=sys.stderr)
-    print(f"wrote {out}")
+    print(_shown(f"wrote {out}"))
     return 0
 
 
@@ -374,9 +388,11 @@ def cmd_reconfigure(args):
 
     import time
 
-    from .results import write_manifest
+    from .results import file_record, write_manifest
     started = time.time()
     r = load_reconfiguration(args.file)
+    inputs, seeds = [file_record(r.path)], problem_seeds(r.path)   # as read, for the manifest
+    check_out_dir(args.out)         # before the solve, as simulate and reproduce do
     problem = r.problem
     if args.intervals is not None:
         try:
@@ -384,7 +400,7 @@ def cmd_reconfigure(args):
         except InputError as e:
             raise InputError(f"--intervals {args.intervals}: {e}", field="intervals") from None
     say = (lambda *_: None) if args.quiet or args.verbosity < 0 else print
-    say(f"{r.title}  ({r.source})")
+    say(_shown(f"{r.title}  ({r.source})"))
     say(f"N = {problem.nsats}, L = {problem.nlinks}, duration {problem.duration:.6g} s "
         f"({r.duration_orbits:.4g} orbits), {problem.intervals} intervals, "
         f"dynamics {problem.dynamics}")
@@ -396,23 +412,27 @@ def cmd_reconfigure(args):
                 f"{'accepted' if h.get('accepted', True) else 'rejected'}")
 
     sol = solve_reconfiguration(problem, progress=progress)
-    print(sol.headline())
-    with staged_run_dir(args.out, r.name) as (tmp, holder):
-        write_json(tmp / "solution.json", {
-            "file": str(r.path), "name": r.name, "source": r.source, "title": r.title,
-            "duration_orbits": problem.duration * problem.n / (2 * math.pi),
-            "problem": problem.summary(), "solution": sol.summary(),
-            "masses_kg": problem.start.masses.tolist(),
-            "links": problem.start.links.tolist(), "history": sol.history})
-        buf = io.BytesIO()
-        np.savez(buf, t=sol.t, hill=sol.hill, alpha=sol.alpha, thrust=sol.thrust,
-                 masses=problem.start.masses, links=problem.start.links)
-        write_atomic(tmp / "trajectory.npz", buf.getvalue())
-        save_figure(plots.plot_reconfiguration(sol, title=r.title), tmp / "trajectory.png")
-        write_manifest(tmp, args.argv, problem_files=[r.path], seeds=problem_seeds(r.path),
-                       started=started, extra={"intervals": problem.intervals,
-                                               "status": sol.status.value})
-    print(f"wrote {holder['path']}")
+    print(_shown(sol.headline()))
+    try:
+        with staged_run_dir(args.out, r.name) as (tmp, holder):
+            write_json(tmp / "solution.json", {
+                "file": str(r.path), "name": r.name, "source": r.source, "title": r.title,
+                "duration_orbits": problem.duration * problem.n / (2 * math.pi),
+                "problem": problem.summary(), "solution": sol.summary(),
+                "masses_kg": problem.start.masses.tolist(),
+                "links": problem.start.links.tolist(), "history": sol.history})
+            buf = io.BytesIO()
+            np.savez(buf, t=sol.t, hill=sol.hill, alpha=sol.alpha, thrust=sol.thrust,
+                     masses=problem.start.masses, links=problem.start.links)
+            write_atomic(tmp / "trajectory.npz", buf.getvalue())
+            save_figure(plots.plot_reconfiguration(sol, title=_shown(r.title)),
+                        tmp / "trajectory.png")
+            write_manifest(tmp, args.argv, problem_files=inputs, seeds=seeds,
+                           started=started, extra={"intervals": problem.intervals,
+                                                   "status": sol.status.value})
+    except OSError as e:      # the results folder could not be made or filled
+        raise _out_error("--out", args.out, e) from None
+    print(_shown(f"wrote {holder['path']}"))
     if not sol.success:
         print(f"momex: failed: {r.name}: {sol.status.value}: {sol.message}", file=sys.stderr)
         return 1
@@ -564,12 +584,13 @@ def cmd_simulate(args):
     import io
 
     from .plots import plot_simulation
-    from .results import save_figure, staged_run_dir, write_atomic, write_json
+    from .results import file_record, save_figure, staged_run_dir, write_atomic, write_json
     from .sim import simulate
     import time
     started = time.time()
     _simulate_flags(args)
     p = load_problem(args.file)
+    inputs, seeds = [file_record(p.path)], problem_seeds(p.path)   # as read, for the manifest
     ctrl, run_kw, ctrl_settings = _simulate_controller(args, p)
     inclination = math.radians(args.inclination_deg)
     check_out_dir(args.out)
@@ -593,22 +614,22 @@ def cmd_simulate(args):
                      nominal_positions=res.equilibrium.positions)
             write_atomic(tmp / "trajectory.npz", buf.getvalue())
             j2 = "J2" if args.j2 else "no J2"
-            save_figure(plot_simulation(res, title=f"{p.name}: {ctrl_settings['kind']}, {j2}, "
-                                        f"i = {args.inclination_deg:g} deg"),
+            save_figure(plot_simulation(res, title=f"{_shown(p.name)}: {ctrl_settings['kind']}, "
+                                        f"{j2}, i = {args.inclination_deg:g} deg"),
                         tmp / "simulation.png")
             res.save(tmp / "result.nc")
             _simulate_figures(res, p.name, tmp)
             write_json(tmp / "summary.json", summary)
             from .results import write_manifest
-            write_manifest(tmp, args.argv, problem_files=[p.path], seeds=problem_seeds(p.path),
-                           started=started)
+            write_manifest(tmp, args.argv, problem_files=inputs, seeds=seeds, started=started)
     except OSError as e:      # the results folder could not be made or filled
         raise _out_error("--out", args.out, e) from None
     s = summary["result"]
-    print(f"{p.name}: {ctrl_settings['kind']}, {args.orbits:g} orbits, {j2}: {s['status']}; "
-          f"max in-plane deviation {max(s['max_inplane_deviation_m']):.4g} m, delta-v "
+    print(f"{_shown(p.name)}: {ctrl_settings['kind']}, {args.orbits:g} orbits, {j2}: "
+          f"{s['status']}; max in-plane deviation {max(s['max_inplane_deviation_m']):.4g} m, "
+          f"delta-v "
           f"{sum(s['delta_v_m_s']):.4g} m/s")
-    print(f"wrote {holder['path']}")
+    print(_shown(f"wrote {holder['path']}"))
     if not res.success:
         print(f"momex: failed: the simulation ended early ({res.status.value}: {res.message}); "
               f"the partial run is in {holder['path']}", file=sys.stderr)
@@ -628,7 +649,7 @@ def _simulate_figures(res, name, folder):
     from .sim.plotting import KINDS, run_title
     title = f"{name}: {run_title(res.settings, res.equilibrium.n)}"
     for kind, fname in zip(KINDS, _simulate_figure_names()):
-        save_figure(res.plot(kind, title=title), folder / fname)
+        save_figure(res.plot(kind, title=_shown(title)), folder / fname)
 
 
 def _add_simulate_parser(subparsers):
@@ -814,12 +835,21 @@ def main(argv=None):
     previous = ({s: signal.signal(s, _raise_interrupted) for s in handled}
                 if threading.current_thread() is threading.main_thread() else {})
     _received.clear()
+    saved_stdout = sys.stdout
+    if sys.stdout is None:      # started with standard output closed (momex ... >&-)
+        sys.stdout = open(os.devnull, "w", encoding="utf-8")
+    sys.stdout = _GuardedStream(sys.stdout)
     try:
         code = _run(args)
         sys.stdout.flush()      # a closed pipe shows here, not at interpreter exit
         return _interrupted(_received[0]) if _received else code
     except BrokenPipeError:
         return _stdout_gone()
+    except _OutputError as e:   # a full disk, an I/O error: said once, on standard error
+        print(f"momex: failed: standard output: {e.error.strerror or e.error}",
+              file=sys.stderr)
+        _stdout_gone()          # the interpreter's last flush would fail again
+        return 1
     except Exception:
         if not _received:
             raise
@@ -827,9 +857,46 @@ def main(argv=None):
     except Interrupted as e:
         return _interrupted(e.signum)
     finally:
+        if isinstance(sys.stdout, _GuardedStream):
+            sys.stdout = saved_stdout if saved_stdout is not None else sys.stdout.stream
         for s, h in previous.items():
             signal.signal(s, h)
         restore_logging()
+
+
+class _OutputError(Exception):
+    """Writing standard output failed with an OSError other than a closed pipe."""
+
+    def __init__(self, error):
+        super().__init__(str(error))
+        self.error = error
+
+
+class _GuardedStream:
+    """Standard output whose write errors (ENOSPC, EIO, ...) raise :class:`_OutputError`,
+    so they are told apart from the OSErrors of the command; BrokenPipeError as is."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text):
+        try:
+            return self.stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise _OutputError(e) from None
+
+    def flush(self):
+        try:
+            return self.stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise _OutputError(e) from None
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
 
 
 def _interrupted(signum):

@@ -21,7 +21,8 @@ from .orbit import Orbit
 from .problems import default_problems_dir, load_problem, problem_seeds
 from .progress import get_logger, progress as progress_bar
 from .reconfiguration import reconfiguration_response
-from .results import save_figure, staged_run_dir, write_json, write_manifest
+from .results import (file_record, next_free_path, save_figure, staged_run_dir, write_json,
+                      write_manifest)
 from .section5 import QUICK_ORBITS, QUICK_RTOL, reproduce_section5, section5_case
 from .stability import critical_gain, paper_gain_bound, stability_report, stable_gains
 
@@ -80,9 +81,11 @@ def gain_certificates(problem, folder=None):
             row.update(certified=bool(cert.verify()), kind=cert.kind,
                        decay_rate_per_s=cert.decay_rate, model_hash=cert.model_hash)
             if folder is not None:
-                name = f"{problem.name}_kp{kp / n2:g}n2.certificate.json"
-                cert.save(Path(folder) / name)
-                row["file"] = name
+                # gains that print alike (4.01, 4.0100001) or repeat get numbered names
+                path = next_free_path(Path(folder) / f"{problem.name}_kp{kp / n2:g}n2"
+                                      f".certificate.json")
+                cert.save(path, overwrite=True)     # fills the reserved, empty name
+                row["file"] = path.name
         out.append(row)
     return out
 
@@ -224,8 +227,11 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     Returns
     -------
     dict
-        JSON-ready results, the list of figure names written into ``folder`` and the
-        reconfiguration files read (``files``).
+        JSON-ready results, the list of figure names written into ``folder``, the
+        reconfiguration files read (``files``) and those not found (``missing``, also
+        logged as a warning and listed in ``skipped``), the read files
+        :func:`~momex_opt.results.file_record` taken as read (``inputs``) and their
+        random seeds (``seeds``, ``{"<name>.<table>.seed": value}``).
     """
     import dataclasses
 
@@ -236,7 +242,8 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     from .sim import PDController, ReconfigurationController, simulate
 
     say = progress or log.info
-    out = {"quick": bool(quick), "cases": {}, "figures": [], "files": [],
+    out = {"quick": bool(quick), "cases": {}, "figures": [], "files": [], "inputs": [],
+           "seeds": {}, "missing": [],
            "skipped": ["reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)"]
            + (["the trade curve", "file intervals (40, five craft 20)"] if quick else [])}
     sols = {}
@@ -246,9 +253,12 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
         path = Path(rdir) / f"{name}.toml"
         if not path.exists():
             out["cases"][name] = {"missing": str(path)}
+            out["missing"].append(name)
             continue
         f = load_reconfiguration(path)
         out["files"].append(str(path))
+        out["inputs"].append(file_record(path))     # as read, for the manifest
+        out["seeds"].update({f"{name}.{k}": v for k, v in (problem_seeds(path) or {}).items()})
         k = short if quick else full
         prob = f.problem if k is None else dataclasses.replace(f.problem, intervals=k)
         sol = solve_reconfiguration(prob)
@@ -259,6 +269,11 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
         save_figure(plots.plot_reconfiguration(sol, title=f.title), Path(folder) / fig)
         out["figures"].append(fig)
         say(f"  {name}: {sol.headline()}")
+    if out["missing"]:      # a --problems folder without them: said, and recorded as skipped
+        text = (f"reconfiguration files not in {rdir}, not solved: "
+                + ", ".join(f"{n}.toml" for n in out["missing"]))
+        log.warning(text)
+        out["skipped"].append(text)
     sol = sols.get("reconf_eq45_pair_offset")
     if sol is not None and sol.success:
         p = sol.problem
@@ -434,9 +449,10 @@ def reproduce(out="results", problems_dir=None, progress=None, simulation=True,
               f"stops holding)")
         bar.update()
         step("problem files")
-        seeds = {}
+        seeds, inputs = {}, []
         for f in progress_bar(files, desc="problem files", unit="file"):
             p = load_problem(f)
+            inputs.append(file_record(f))        # as read, not as it is when the run ends
             for k, v in (problem_seeds(f) or {}).items():
                 seeds[f"{p.name}.{k}"] = v
             eq = p.equilibrium
@@ -508,15 +524,15 @@ def reproduce(out="results", problems_dir=None, progress=None, simulation=True,
             summary["reconfiguration"] = reconfiguration_cases(
                 tmp, pdir / "reconfiguration", quick=quick, progress=say)
             summary["figures"] += summary["reconfiguration"]["figures"]
-            reconf_files = summary["reconfiguration"]["files"]
-            for f in reconf_files:
-                for k, v in (problem_seeds(f) or {}).items():
-                    seeds[f"{Path(f).stem}.{k}"] = v
+            skipped += [x for x in summary["reconfiguration"]["skipped"]
+                        if x.startswith("reconfiguration files not in")]
+            reconf_files = summary["reconfiguration"].pop("inputs")
+            seeds.update(summary["reconfiguration"].pop("seeds"))
             bar.update()
         # --- end of the reconfiguration cases ---
         summary["elapsed_s"] = time.perf_counter() - t0
         write_json(tmp / "summary.json", summary)
-        write_manifest(tmp, call, problem_files=[*files, *reconf_files], seeds=seeds or None,
+        write_manifest(tmp, call, problem_files=[*inputs, *reconf_files], seeds=seeds or None,
                        started=started, extra={"quick": bool(quick), "skipped": skipped,
                                                "switches": switches,
                                                "problems_dir": str(pdir)})

@@ -34,6 +34,14 @@ def staged_run_dir(parent, prefix="run"):
     """
     parent = Path(parent)
     parent.mkdir(parents=True, exist_ok=True)
+    try:
+        limit = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    # both ".PREFIX-XXXXXXXX.partial" and "PREFIX-YYYYmmdd-HHMMSS-kkkkk" must fit the file
+    # system's name limit (a long problem file name makes a long prefix)
+    while prefix and len(os.fsencode(prefix)) > limit - 24:
+        prefix = prefix[:-1]
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{prefix}-", suffix=".partial"))
     holder = {"path": None}
     try:
@@ -41,17 +49,26 @@ def staged_run_dir(parent, prefix="run"):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    k = 0
-    while True:
-        final = parent / (f"{prefix}-{stamp}" + (f"-{k}" if k else ""))
-        try:
-            os.mkdir(final)
-            break
-        except FileExistsError:
-            k += 1
-    os.chmod(tmp, 0o777 & ~_umask())    # mkdtemp makes it private (0700)
-    os.rename(tmp, final)
+    final = None
+    try:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        k = 0
+        while True:
+            cand = parent / (f"{prefix}-{stamp}" + (f"-{k}" if k else ""))
+            try:
+                os.mkdir(cand)
+                final = cand
+                break
+            except FileExistsError:
+                k += 1
+        os.chmod(tmp, 0o777 & ~_umask())    # mkdtemp makes it private (0700)
+        os.rename(tmp, final)
+    except BaseException:     # an error or Ctrl-C while moving into place: leave nothing
+        shutil.rmtree(tmp, ignore_errors=True)
+        if final is not None:
+            with contextlib.suppress(OSError):
+                os.rmdir(final)             # only the empty folder reserved above
+        raise
     holder["path"] = final
 
 
@@ -106,7 +123,9 @@ def write_atomic(path, data, overwrite=False):
     if overwrite and path.is_dir() and not path.is_symlink():
         raise IsADirectoryError(f"{path} is a folder; overwrite=True replaces files only")
     mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # the temporary name must fit the file system's name limit whatever the final name's
+    # length: at most 32 characters of it are kept (".NAME." + 8 random + ".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:32]}.", suffix=".tmp")
     try:
         with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8"})) as f:
             f.write(data)
@@ -176,13 +195,20 @@ def next_free_path(path, reserve=True):
     Raises
     ------
     FileExistsError
-        All of :data:`MAX_FREE_NAME_TRIES` numbered names are taken.
+        All of :data:`MAX_FREE_NAME_TRIES` numbered names are taken. (A numbered name
+        longer than the file system allows has its stem shortened to fit.)
     FileNotFoundError
         The folder does not exist.
     """
     path = Path(path)
+    try:
+        limit = os.pathconf(path.parent, "PC_NAME_MAX")
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: the folder {path.parent} does not exist") from None
+    except (OSError, ValueError):
+        limit = 255
     for k in range(MAX_FREE_NAME_TRIES + 1):
-        cand = path if k == 0 else path.with_name(f"{path.stem}-{k}{path.suffix}")
+        cand = path if k == 0 else path.with_name(_numbered(path.stem, k, path.suffix, limit))
         if not reserve:
             if not (cand.exists() or cand.is_symlink()):
                 return cand
@@ -195,6 +221,14 @@ def next_free_path(path, reserve=True):
         return cand
     raise FileExistsError(f"{path}: it and {MAX_FREE_NAME_TRIES} numbered names "
                           f"({path.stem}-1{path.suffix}, ...) exist")
+
+
+def _numbered(stem, k, suffix, limit):
+    """``stem-k.suffix``, the stem shortened (whole characters) to fit ``limit`` bytes."""
+    tail = f"-{k}{suffix}"
+    while stem and len(os.fsencode(stem + tail)) > limit:
+        stem = stem[:-1]
+    return stem + tail
 
 
 def _clean(obj):
@@ -257,18 +291,22 @@ def git_commit(path=None):
     where = Path(path) if path is not None else Path(__file__).resolve().parent
     if where.is_file():
         where = where.parent
+    # the checkout is found from ``where`` alone: GIT_DIR, GIT_WORK_TREE, ... of the caller
+    # (git hooks, rebase -x, CI) would name another repository
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GIT_")}
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True,
-                             text=True, timeout=10)
+                             text=True, timeout=10, env=env)
         if sha.returncode != 0:
             return None
         if path is None:    # an installed copy inside some checkout (a venv) is not its commit
             tracked = subprocess.run(["git", "ls-files", "--error-unmatch", "__init__.py"],
-                                     cwd=where, capture_output=True, text=True, timeout=10)
+                                     cwd=where, capture_output=True, text=True, timeout=10,
+                                     env=env)
             if tracked.returncode != 0:
                 return None
         st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
-                            capture_output=True, text=True, timeout=10)
+                            capture_output=True, text=True, timeout=10, env=env)
     except (OSError, subprocess.SubprocessError):
         return None
     return {"commit": sha.stdout.strip(), "dirty": bool(st.stdout.strip()) if st.returncode == 0
@@ -286,6 +324,13 @@ def file_sha256(path):
     return h.hexdigest()
 
 
+def file_record(path):
+    """``{"path": absolute path, "sha256": hex}`` of an input file, taken when it is read
+    (so a file edited later in a run is recorded as the run used it); pass these to
+    :func:`build_manifest` as ``problem_files``."""
+    return {"path": str(Path(path).resolve()), "sha256": file_sha256(path)}
+
+
 def build_manifest(call, *, problem_files=(), seeds=None, started=None, finished=None,
                    extra=None):
     """The provenance record of a run (see :func:`write_manifest`).
@@ -295,8 +340,9 @@ def build_manifest(call, *, problem_files=(), seeds=None, started=None, finished
     call : str or sequence of str
         The exact command line (``sys.argv``) or a Python call written out, e.g.
         ``"simulate(eq, orbit, 3 * T, j2=True)"``.
-    problem_files : sequence of path-like
-        Input files; each is recorded with its absolute path and SHA-256.
+    problem_files : sequence of path-like or dict
+        Input files; each is recorded with its absolute path and SHA-256 (a path is
+        hashed now; a :func:`file_record` taken when the file was read is used as is).
     seeds : dict or int or None
         Every random seed the run used (``{"root": 1234}``), None if it used none.
     started, finished : float, optional
@@ -320,8 +366,7 @@ def build_manifest(call, *, problem_files=(), seeds=None, started=None, finished
     ver = versions()
     files = []
     for p in problem_files:
-        p = Path(p)
-        files.append({"path": str(p.resolve()), "sha256": file_sha256(p)})
+        files.append(dict(p) if isinstance(p, dict) else file_record(p))
 
     def utc(stamp):
         if stamp is None:
