@@ -257,7 +257,6 @@ def finished(tmp_path):
     return c, tmp_path / "a"
 
 
-@pytest.mark.xfail(strict=True, reason="F1: fixed in a later commit")
 def test_finished_folder_with_a_missing_block_is_not_read_as_results(finished):
     c, out = finished
     (out / "data" / store.block_name(1)).unlink()
@@ -267,7 +266,6 @@ def test_finished_folder_with_a_missing_block_is_not_read_as_results(finished):
         c.run(out, workers=1, progress=False)
 
 
-@pytest.mark.xfail(strict=True, reason="F1: fixed in a later commit")
 def test_hand_edited_campaign_json_is_detected(finished):
     c, out = finished
     spec = json.loads((out / "campaign.json").read_text())
@@ -279,7 +277,6 @@ def test_hand_edited_campaign_json_is_detected(finished):
         c.run(out, workers=1, progress=False)
 
 
-@pytest.mark.xfail(strict=True, reason="F1: fixed in a later commit")
 @pytest.mark.parametrize("name, text", [("campaign.json", "not json {"),
                                         ("campaign.json", "[1, 2]"),
                                         ("manifest.json", "not json {")])
@@ -290,7 +287,6 @@ def test_garbage_json_is_a_clear_error(finished, name, text):
         c.run(out, workers=1, progress=False)
 
 
-@pytest.mark.xfail(strict=True, reason="F1: fixed in a later commit")
 def test_hand_edited_manifest_is_detected(finished):
     c, out = finished
     m = json.loads((out / "manifest.json").read_text())

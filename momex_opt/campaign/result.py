@@ -82,16 +82,16 @@ class CampaignResult:
     """
 
     def __init__(self, folder, already_finished=False):
-        import json
-
         self.folder = Path(folder)
         if not (self.folder / store.SPEC_NAME).is_file():
             raise InputError(f"folder = {str(folder)!r}: not a campaign folder (no "
                              f"{store.SPEC_NAME})", field="folder")
         self.spec = store.read_spec(self.folder)
-        m = self.folder / store.MANIFEST_NAME
-        self.manifest = json.loads(m.read_text(encoding="utf-8")) if m.is_file() else None
+        self.manifest = store.read_manifest(self.folder, self.spec)
         self.table = store.read_table(self.folder)
+        if self.manifest is not None:
+            runs = [] if self.table is None else self.table.column("run").to_pylist()
+            store.check_complete(self.folder, runs, self.manifest["runs_total"])
         self.already_finished = bool(already_finished)
 
     @property

@@ -56,9 +56,7 @@ campaigns. The campaign modules therefore sit beside ``problems`` and below noth
 ``cli`` (which imports them, in the same layer and without a cycle).
 """
 
-import hashlib
 import itertools
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -587,10 +585,8 @@ class Campaign:
     def spec_hash(self):
         """SHA-256 of the canonical spec (:meth:`to_dict` without the problem's path,
         with its content hash): equal specs of equal problem files hash equal."""
-        d = self.to_dict()
-        d["problem"] = {"sha256": d["problem"]["sha256"]}
-        text = json.dumps(d, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()
+        from .store import hash_spec
+        return hash_spec(self.to_dict())
 
     def __repr__(self):
         return (f"Campaign({self.name!r}, kind={self.kind!r}, runs={self.runs}, "

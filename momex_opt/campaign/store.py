@@ -17,6 +17,7 @@ a resume (and readers of the dataset skip the hidden temporaries). A block file 
 replaces another.
 """
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -116,9 +117,84 @@ def remove_temporaries(folder):
             path.unlink(missing_ok=True)
 
 
+def hash_spec(spec):
+    """The :attr:`Campaign.spec_hash` of a :meth:`Campaign.to_dict` (or of the ``spec``
+    stored in a folder's ``campaign.json``, to check it was not edited): SHA-256 of its
+    canonical JSON with the problem reduced to its content hash."""
+    d = dict(spec)
+    d["problem"] = {"sha256": (d.get("problem") or {}).get("sha256")}
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _read_json(path):
+    """A JSON object (dict) file of a campaign folder; InputError naming it otherwise."""
+    try:
+        obj = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise InputError(f"{path}: unreadable ({type(e).__name__}: {e}); the campaign folder "
+                         f"was changed by hand", field="out") from None
+    if not isinstance(obj, dict):
+        raise InputError(f"{path}: not a JSON object; the campaign folder was changed by "
+                         f"hand", field="out")
+    return obj
+
+
 def read_spec(folder):
-    """The stored ``campaign.json`` of ``folder`` (dict)."""
-    return json.loads((Path(folder) / SPEC_NAME).read_text(encoding="utf-8"))
+    """The stored ``campaign.json`` of ``folder`` (dict), checked: its ``spec`` hashes to
+    its ``spec_hash`` and its ``points`` are the grid of its sweep.
+
+    Raises
+    ------
+    InputError
+        Unreadable, or edited by hand (the message names the file).
+    """
+    import itertools
+
+    path = Path(folder) / SPEC_NAME
+    stored = _read_json(path)
+    spec = stored.get("spec")
+    try:
+        ok = isinstance(spec, dict) and hash_spec(spec) == stored.get("spec_hash")
+        sweep = spec["sweep"] if ok else {}
+        points = [{k: float(v) for k, v in zip(sweep, values)}
+                  for values in itertools.product(*sweep.values())]
+        ok = ok and stored.get("points") == points and isinstance(stored.get("columns"), list)
+    except (TypeError, ValueError, KeyError, AttributeError):
+        ok = False
+    if not ok:
+        raise InputError(f"{path}: its spec does not match its spec_hash (or its points "
+                         f"their sweep): the file was edited by hand and is not trusted",
+                         field="out")
+    return stored
+
+
+def read_manifest(folder, stored):
+    """The ``manifest.json`` of ``folder`` (None if absent), checked against the stored
+    spec: same spec hash and run count (InputError naming the file otherwise)."""
+    path = Path(folder) / MANIFEST_NAME
+    if not path.is_file():
+        return None
+    m = _read_json(path)
+    spec = stored["spec"]
+    total = spec["runs"] * len(stored["points"])
+    if m.get("spec_hash") != stored["spec_hash"] or m.get("runs_total") != total:
+        raise InputError(f"{path}: spec hash {str(m.get('spec_hash'))[:12]}... / "
+                         f"{m.get('runs_total')} runs, but {SPEC_NAME} holds "
+                         f"{stored['spec_hash'][:12]}... / {total} runs: edited by hand, not "
+                         f"trusted", field="out")
+    return m
+
+
+def check_complete(folder, runs, total):
+    """Raise InputError unless the block files of a finished folder hold runs 0..total-1."""
+    want = list(range(total))
+    if runs != want:
+        missing = sorted(set(want) - set(runs))
+        raise InputError(f"{folder}: finished (manifest.json) but its block files hold "
+                         f"{len(runs)} of {total} runs (missing {missing[:10]}"
+                         f"{'...' if len(missing) > 10 else ''}): a block was removed or "
+                         f"changed by hand; the folder is not trusted", field="out")
 
 
 def prepare(folder, campaign, resume):
@@ -147,7 +223,10 @@ def prepare(folder, campaign, resume):
                              f"{str(stored.get('spec_hash'))[:12]}..., this one "
                              f"{campaign.spec_hash[:12]}...): choose a new folder; a "
                              f"campaign folder is never overwritten", field="out")
-        if (folder / MANIFEST_NAME).is_file():
+        if read_manifest(folder, stored) is not None:
+            blocks = completed_blocks(folder, campaign)
+            check_complete(folder, [i for b in sorted(blocks) for i in block_runs(campaign, b)],
+                           campaign.total_runs)
             return "finished"
         if not resume:
             raise InputError(f"out = {str(folder)!r} holds this campaign, unfinished: resume "
