@@ -305,7 +305,6 @@ def _unfinished(finished, tmp_path):
     return c, out, cut
 
 
-@pytest.mark.xfail(strict=True, reason="F2: fixed in a later commit")
 def test_resume_refuses_a_block_from_another_campaign(finished, tmp_path):
     c, out, cut = _unfinished(finished, tmp_path)
     other = tiny(runs=4, seed=99).run(tmp_path / "b", workers=1, progress=False)
@@ -314,7 +313,6 @@ def test_resume_refuses_a_block_from_another_campaign(finished, tmp_path):
         c.run(cut, workers=1, progress=False)
 
 
-@pytest.mark.xfail(strict=True, reason="F2: fixed in a later commit")
 def test_resume_refuses_a_bit_flipped_block(finished, tmp_path):
     c, out, cut = _unfinished(finished, tmp_path)
     p = cut / "data" / store.block_name(0)

@@ -12,9 +12,11 @@ Layout
 
 A block file is written only when all its runs are done, to a hidden temporary name and
 then linked into place (:func:`momex_opt.results.write_atomic`): a kill never leaves a
-half file under a block's name, so every block file present is complete and trusted by
-a resume (and readers of the dataset skip the hidden temporaries). A block file never
-replaces another.
+half file under a block's name (readers of the dataset skip the hidden temporaries).
+A block file never replaces another. Every block carries Parquet page checksums and, in
+its metadata, the spec hash of its campaign and its block number: a resume (and
+:func:`read_table`) reads each block whole, verifying them, so a damaged block or one
+copied from another campaign is refused, naming the file, never read as results.
 """
 
 import hashlib
@@ -30,6 +32,11 @@ from .runner import columns
 SPEC_NAME = "campaign.json"
 DATA_DIR = "data"
 MANIFEST_NAME = "manifest.json"
+
+#: Parquet key-value metadata of a block file: the spec hash of its campaign and its
+#: block number (a block copied from another campaign is not trusted).
+BLOCK_HASH_KEY = "momex_opt.campaign.spec_hash"
+BLOCK_KEY = "momex_opt.campaign.block"
 
 _ARROW = {"int": "int64", "float": "float64", "bool": "bool_", "str": "string"}
 
@@ -66,9 +73,10 @@ def write_block(folder, campaign, block, rows):
     want = list(block_runs(campaign, block))
     if [r["run"] for r in rows] != want:
         raise ValueError(f"block {block}: rows {[r['run'] for r in rows]} are not runs {want}")
-    table = pa.Table.from_pylist(rows, schema=schema(campaign))
+    table = pa.Table.from_pylist(rows, schema=schema(campaign).with_metadata(
+        {BLOCK_HASH_KEY: campaign.spec_hash, BLOCK_KEY: str(block)}))
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink)
+    pq.write_table(table, sink, write_page_checksum=True)
     return write_atomic(Path(folder) / DATA_DIR / block_name(block), sink.getvalue().to_pybytes())
 
 
@@ -81,8 +89,6 @@ def completed_blocks(folder, campaign):
         A block file that is not one of this campaign's (a wrong name, wrong runs or
         columns): the folder was changed by hand and is not resumed.
     """
-    import pyarrow.parquet as pq
-
     data = Path(folder) / DATA_DIR
     out = {}
     if not data.is_dir():
@@ -96,17 +102,31 @@ def completed_blocks(folder, campaign):
             raise InputError(f"{path}: not a block file of this campaign (expected "
                              f"block-NNNNNN.parquet, 0..{nblocks(campaign) - 1})", field="out")
         b = names[path.name]
-        try:
-            meta = pq.read_schema(path)
-            runs = pq.read_table(path, columns=["run"]).column("run").to_pylist()
-        except Exception as e:
-            raise InputError(f"{path}: unreadable block file ({e}); remove it to recompute "
-                             f"its runs", field="out") from None
-        if not meta.equals(want_schema) or runs != list(block_runs(campaign, b)):
+        table = _read_block(path)
+        runs = table.column("run").to_pylist()
+        if not table.schema.equals(want_schema) or runs != list(block_runs(campaign, b)):
             raise InputError(f"{path}: holds other runs or columns than block {b} of this "
                              f"campaign", field="out")
+        meta = table.schema.metadata or {}
+        if meta.get(BLOCK_HASH_KEY.encode()) != campaign.spec_hash.encode() \
+                or meta.get(BLOCK_KEY.encode()) != str(b).encode():
+            raise InputError(f"{path}: not written by this campaign (its spec hash "
+                             f"{meta.get(BLOCK_HASH_KEY.encode(), b'none').decode()[:12]}... "
+                             f"is not {campaign.spec_hash[:12]}...); remove it to recompute "
+                             f"its runs", field="out")
         out[b] = path
     return out
+
+
+def _read_block(path):
+    """A block file read whole with its page checksums verified (InputError if not)."""
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path, page_checksum_verification=True)
+    except Exception as e:
+        raise InputError(f"{path}: unreadable or corrupted block file ({type(e).__name__}: "
+                         f"{e}); remove it to recompute its runs", field="out") from None
 
 
 def remove_temporaries(folder):
@@ -255,6 +275,6 @@ def read_table(folder):
     paths = sorted(p for p in data.glob("block-*.parquet")) if data.is_dir() else []
     if not paths:
         return None
-    table = pa.concat_tables([pq.read_table(p) for p in paths])
+    table = pa.concat_tables([_read_block(p).replace_schema_metadata(None) for p in paths])
     order = np.argsort(np.asarray(table.column("run").to_pylist()), kind="stable")
     return table.take(order)
