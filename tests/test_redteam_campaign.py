@@ -392,7 +392,6 @@ def test_cli_out_is_a_file(tmp_path):
     assert f.read_text() == "keep"
 
 
-@pytest.mark.xfail(strict=True, reason="F3: fixed in a later commit")
 @pytest.mark.parametrize("address", ["garbage", "tcp://127.0.0.1:1"])
 def test_cli_bad_scheduler_fails_fast_and_clearly(tmp_path, address):
     p, dt = _momex("campaign", SMOKE, "--scheduler", address, "--quiet", "--out",

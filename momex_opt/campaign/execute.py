@@ -117,13 +117,26 @@ def run_campaign(campaign, out, scheduler=None, workers=None, resume=True, progr
     ------
     InputError
         A bad ``workers``/``scheduler``, or a folder that holds another campaign, an
-        unfinished one with ``resume=False``, or foreign files; before any run.
+        unfinished one with ``resume=False``, or foreign files, or a scheduler that does
+        not answer within :data:`SCHEDULER_TIMEOUT` s; before any run or file is written.
     """
-    from .result import CampaignResult
-
     workers = _validate_workers(workers, scheduler)
     folder = Path(out)
     started = time.time()
+    client = None
+    if scheduler is not None and not (folder / store.MANIFEST_NAME).is_file():
+        client = connect(scheduler)         # before anything is written: fail fast
+    try:
+        return _run(campaign, folder, scheduler, workers, resume, progress, call, started,
+                    client)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(campaign, folder, scheduler, workers, resume, progress, call, started, client):
+    from .result import CampaignResult
+
     state = store.prepare(folder, campaign, resume)
     if state == "finished":
         _log.info("campaign %s in %s is finished: nothing to do", campaign.name, folder)
@@ -148,7 +161,7 @@ def run_campaign(campaign, out, scheduler=None, workers=None, resume=True, progr
             for i in todo:
                 writer.add(run_one(campaign, i))
         else:
-            workers = _run_dask(campaign, todo, writer, scheduler, workers)
+            workers = _run_dask(campaign, todo, writer, scheduler, workers, client)
     if writer.pending:                      # every block is complete once all runs are in
         raise RuntimeError(f"blocks {sorted(writer.pending)} were left incomplete")
     mode = "serial" if scheduler is None and workers == 1 else (
@@ -166,23 +179,49 @@ def run_campaign(campaign, out, scheduler=None, workers=None, resume=True, progr
     return CampaignResult(folder)
 
 
+#: Seconds to wait for an external Dask scheduler before giving up.
+SCHEDULER_TIMEOUT = 10.0
+
+
+def connect(scheduler, timeout=SCHEDULER_TIMEOUT):
+    """A client of the Dask scheduler at ``scheduler``.
+
+    Raises
+    ------
+    InputError
+        A malformed address, or no scheduler answering within ``timeout`` seconds.
+    """
+    from distributed import Client
+
+    try:
+        return Client(scheduler, timeout=timeout)
+    except Exception as e:
+        raise InputError(f"scheduler = {scheduler!r}: cannot connect ({type(e).__name__}: "
+                         f"{e})", field="scheduler") from None
+
+
 def dask_client(scheduler=None, workers=None):
     """``(client, cluster)``: a client of ``scheduler``, or of a new quiet local cluster
     of ``workers`` processes (one thread each); ``cluster`` is None for a scheduler."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        return Client(scheduler), None
+        return connect(scheduler), None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                            silence_logs=logging.ERROR, dashboard_address=":0")
     return Client(cluster), cluster
 
 
-def _run_dask(campaign, todo, writer, scheduler, workers):
-    """Fly ``todo`` on Dask; returns the number of workers used."""
+def _run_dask(campaign, todo, writer, scheduler, workers, client=None):
+    """Fly ``todo`` on Dask (on ``client`` if given: the caller closes it); returns the
+    number of workers used."""
     from distributed import as_completed
 
-    client, cluster = dask_client(scheduler, workers)
+    own = client is None
+    if own:
+        client, cluster = dask_client(scheduler, workers)
+    else:
+        cluster = None
     try:
         nworkers = len(client.scheduler_info().get("workers", {})) or workers
         shared = client.scatter(campaign, broadcast=True, hash=False)
@@ -200,6 +239,7 @@ def _run_dask(campaign, todo, writer, scheduler, workers):
             writer.add(row)
         return nworkers
     finally:
-        client.close()
+        if own:
+            client.close()
         if cluster is not None:
             cluster.close()
