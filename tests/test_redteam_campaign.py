@@ -154,7 +154,6 @@ def test_different_seeds_draw_differently():
     assert draw_inputs(a, 0).inclination != draw_inputs(b, 0).inclination
 
 
-@pytest.mark.xfail(strict=True, reason="F4: fixed in a later commit")
 def test_sweep_key_order_is_part_of_the_spec_hash():
     """Two grids in another key order number their points differently (run i is another
     flight), so they are different specs: equal hashes would let a resume mix them."""

@@ -70,7 +70,7 @@ from ..problems import (CONTROLLER_FIELDS, Problem, ReconfigurationFile, load_co
 from ..linear import ALONG_TRACK_VARIANTS
 
 #: Version of the spec layout hashed into :attr:`Campaign.spec_hash`.
-SPEC_FORMAT = "momex_opt.campaign/1"
+SPEC_FORMAT = "momex_opt.campaign/2"   # 2: sweep as ordered [key, values] pairs
 #: Controller kinds of a campaign.
 KINDS = ("pd", "state_feedback", "mpc", "trajectory")
 #: Keys of ``[controller]`` per kind, besides ``kind`` (pd and mpc: those of
@@ -578,7 +578,9 @@ class Campaign:
             "isp": self.isp, "block_size": self.block_size,
             "controller": _plain(self.controller),
             "dispersions": self.dispersions.to_dict(),
-            "sweep": {k: list(v) for k, v in self.sweep.items()},
+            # [key, values] pairs, in order: the key order numbers the grid's points
+            # (a dict would be key-sorted by the hash and lose it)
+            "sweep": [[k, list(v)] for k, v in self.sweep.items()],
         }
 
     @property

@@ -176,9 +176,10 @@ def read_spec(folder):
     spec = stored.get("spec")
     try:
         ok = isinstance(spec, dict) and hash_spec(spec) == stored.get("spec_hash")
-        sweep = spec["sweep"] if ok else {}
-        points = [{k: float(v) for k, v in zip(sweep, values)}
-                  for values in itertools.product(*sweep.values())]
+        sweep = spec["sweep"] if ok else []
+        keys = [k for k, _ in sweep]
+        points = [{k: float(v) for k, v in zip(keys, values)}
+                  for values in itertools.product(*(v for _, v in sweep))]
         ok = ok and stored.get("points") == points and isinstance(stored.get("columns"), list)
     except (TypeError, ValueError, KeyError, AttributeError):
         ok = False
