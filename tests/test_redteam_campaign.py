@@ -84,7 +84,6 @@ def test_python_spec_errors_hold(kw, field):
     assert e.value.field == field
 
 
-@pytest.mark.xfail(strict=True, reason="F5: fixed in a later commit")
 def test_state_feedback_gain_refuses_strings_and_booleans():
     K = [[0.0] * 8 for _ in range(4)]
     for bad in ("1e-6", True):
@@ -92,7 +91,7 @@ def test_state_feedback_gain_refuses_strings_and_booleans():
         K2[0][0] = bad
         with pytest.raises(InputError) as e:
             tiny(controller={"kind": "state_feedback", "K": K2})
-        assert e.value.field == "K" and repr(bad) in str(e.value)
+        assert e.value.field == "K[0][0]" and repr(bad) in str(e.value)
 
 
 @pytest.mark.xfail(strict=True, reason="F6: fixed in a later commit")

@@ -493,10 +493,21 @@ class Campaign:
                 raise InputError(f"{kw}K: missing; the state-feedback gain (2N x 4N, SI, "
                                  f"u = K x of momex_opt.linear)", field=f"{kw}K")
             N = eq.nsats
+            rows = table["K"]
+            if isinstance(rows, np.ndarray):
+                rows = rows.tolist()
+            if not isinstance(rows, (list, tuple)) or not all(
+                    isinstance(r, (list, tuple)) for r in rows):
+                raise InputError(f"{kw}K: must be a matrix (a list of rows) of numbers",
+                                 field=f"{kw}K")
+            # every entry a real number: np.array(dtype=float) would take "1e-6" or True
+            vals = [[_number(f"{kw}K[{i}][{j}]", v) for j, v in enumerate(r)]
+                    for i, r in enumerate(rows)]
             try:
-                K = np.array(table["K"], dtype=float)
+                K = np.array(vals, dtype=float)
             except (TypeError, ValueError):
-                raise InputError(f"{kw}K: must be a matrix of numbers", field=f"{kw}K") from None
+                raise InputError(f"{kw}K: must be a matrix of numbers (rows of equal length)",
+                                 field=f"{kw}K") from None
             if K.shape != (2 * N, 4 * N) or not np.isfinite(K).all():
                 raise InputError(f"{kw}K has shape {K.shape}: expected ({2 * N}, {4 * N}), "
                                  f"finite", field=f"{kw}K")
