@@ -94,7 +94,6 @@ def test_state_feedback_gain_refuses_strings_and_booleans():
         assert e.value.field == "K[0][0]" and repr(bad) in str(e.value)
 
 
-@pytest.mark.xfail(strict=True, reason="F6: fixed in a later commit")
 def test_title_must_be_a_string(tmp_path):
     path = write(tmp_path, GOOD.replace("j2 = true", "j2 = true\ntitle = 5"))
     with pytest.raises(ProblemFileError) as e:

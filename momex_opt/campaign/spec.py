@@ -286,6 +286,10 @@ class Campaign:
         cw, kw, dw, sw = (w.get(k, "") for k in ("campaign", "controller", "dispersions",
                                                   "sweep"))
         self.path = None if path is None else Path(path)
+        for key, value, where in (("name", name, ""), ("title", title, cw)):
+            if value is not None and not (isinstance(value, str) and value.strip()):
+                raise InputError(f"{where}{key} = {value!r}: must be a non-empty string",
+                                 field=f"{where}{key}")
         self.runs = _number(f"{cw}runs", runs, integer=True)
         if self.runs < 1:
             raise InputError(f"{cw}runs = {self.runs}: must be >= 1", field=f"{cw}runs")
