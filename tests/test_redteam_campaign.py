@@ -105,11 +105,14 @@ def test_title_must_be_a_string(tmp_path):
         tiny(name=5)
 
 
-@pytest.mark.xfail(strict=True, reason="F7: fixed in a later commit")
 def test_initial_sigma_must_be_ordered():
     with pytest.raises(InputError) as e:
         Dispersions(initial_sigma={0.01, 0.02, 0.03, 0.04, 0.05, 0.06})
     assert e.value.field == "initial_sigma"
+    with pytest.raises(InputError) as e:
+        Dispersions(inclination_deg={60.0, 30.0})
+    assert e.value.field == "inclination_deg"
+    assert Dispersions(initial_sigma=np.full(6, 0.01)).initial_sigma == (0.01,) * 6
 
 
 @pytest.mark.xfail(strict=True, reason="F8: fixed in a later commit")

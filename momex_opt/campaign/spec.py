@@ -130,6 +130,14 @@ def _number(field, value, *, positive=False, nonnegative=False, integer=False):
     return value
 
 
+def _sequence(value):
+    """An ordered 1-D sequence (list, tuple, 1-D array): not a set, dict or string, whose
+    order (which axis, which bound) would be arbitrary or meaningless."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 1
+    return isinstance(value, (list, tuple))
+
+
 @dataclass(frozen=True)
 class Dispersions:
     """What is drawn for every run (all default to none).
@@ -182,7 +190,7 @@ class Dispersions:
     def validate(self, where):
         """Check every field; errors name ``where + field`` (``"dispersions."`` in files)."""
         sig = self.initial_sigma
-        if isinstance(sig, (str, bytes)) or not hasattr(sig, "__len__") or len(sig) != 6:
+        if not _sequence(sig) or len(sig) != 6:
             raise InputError(f"{where}initial_sigma = {sig!r}: must be 6 standard deviations "
                              f"[x, y, z (m), x', y', z' (m/s)]", field=f"{where}initial_sigma")
         sig = tuple(_number(f"{where}initial_sigma[{k}]", v, nonnegative=True)
@@ -196,7 +204,7 @@ class Dispersions:
                                  f"relative standard deviation)", field=f"{where}{name}")
             object.__setattr__(self, name, v)
         inc = self.inclination_deg
-        if isinstance(inc, (str, bytes)) or not hasattr(inc, "__len__") or len(inc) != 2:
+        if not _sequence(inc) or len(inc) != 2:
             raise InputError(f"{where}inclination_deg = {inc!r}: must be [low, high] in "
                              f"degrees", field=f"{where}inclination_deg")
         lo, hi = (_number(f"{where}inclination_deg[{k}]", v) for k, v in enumerate(inc))
