@@ -115,7 +115,6 @@ def test_initial_sigma_must_be_ordered():
     assert Dispersions(initial_sigma=np.full(6, 0.01)).initial_sigma == (0.01,) * 6
 
 
-@pytest.mark.xfail(strict=True, reason="F8: fixed in a later commit")
 def test_campaign_file_symlink_loop_is_a_problem_file_error(tmp_path):
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
     a.symlink_to(b)

@@ -386,7 +386,7 @@ class Campaign:
             raw = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise ProblemFileError(f"{path}: no such campaign file", field="path") from None
-        except (IsADirectoryError, UnicodeDecodeError, PermissionError) as e:
+        except (OSError, UnicodeDecodeError) as e:     # a folder, no permission, a loop
             raise ProblemFileError(f"{path}: cannot be read as a UTF-8 TOML file ({e})",
                                    field="path") from None
         except tomllib.TOMLDecodeError as e:
