@@ -348,7 +348,6 @@ def test_changed_spec_into_the_same_folder_is_refused(finished):
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
-@pytest.mark.xfail(strict=False, reason="F9: fixed in a later commit")
 # ----------------------------------------------------------------- 5. statistics
 @pytest.mark.parametrize("k, n", [(0, 1), (1, 1), (0, 40), (40, 40), (0, 10**9),
                                   (10**9, 10**9), (1, 10**12), (3, 7)])

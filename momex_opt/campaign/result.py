@@ -58,7 +58,11 @@ def wilson_interval(k, n, confidence=0.95):
     den = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # the edges are exact: at k = 0 the interval starts at 0, at k = n it ends at 1
+    # (centre -+ half loses a few ulps there: 0.9999999999999998 at k = n = 1e9)
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
 
 
 class CampaignResult:
