@@ -218,6 +218,23 @@ def test_failing_controller_is_a_row_and_not_a_success(tmp_path, monkeypatch, cl
     assert res.probability(below=1e9)[0]["k"] == 0
 
 
+class _NaNThrust(PDController):
+    def command(self, t, hill):
+        c = super().command(t, hill)
+        if t > 30.0:
+            return type(c)(thrust=np.full((2, 3), np.nan), alpha=c.alpha)
+        return c
+
+
+def test_controller_gone_non_finite_mid_run_is_not_a_bad_dispersion(monkeypatch):
+    """docs: bad_dispersion is 'a start the simulator refuses'; a law that returns NaN
+    40 s into the run is the controller's failure (error, the message names it)."""
+    monkeypatch.setattr(runner_mod, "PDController", _NaNThrust)
+    row = tiny(runs=1).run_one(0)
+    assert row["status"] == "error" and not row["success"]
+    assert "non-finite thrust" in row["message"]
+
+
 def test_runaway_is_a_hill_limit_row():
     c = tiny(runs=2, controller={"kind": "pd", "kp_n2": 0.0}, orbits=0.2, control_period=None,
              dispersions={"initial_sigma": [0, 0, 0, 3000.0, 3000.0, 0]})

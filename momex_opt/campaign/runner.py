@@ -13,7 +13,8 @@ simulator's :class:`~momex_opt.sim.SimStatus`), ``no_equilibrium`` (the disperse
 formation has no equilibrium: a mass or link length drawn <= 0, or forces that would
 have to pull), ``bad_dispersion`` (the simulator refused the drawn start, e.g. two
 satellites closer than the collision distance), ``solver_failed`` (an MPC with
-``fallback = "raise"``), ``error`` (anything else; the message names the exception).
+``fallback = "raise"``), ``error`` (anything else, including a command the simulator
+refuses mid-run, e.g. a non-finite thrust; the message names the exception).
 """
 
 import math
@@ -36,6 +37,9 @@ _log = get_logger("campaign")
 TIMING_COLUMNS = ("wall_time_s", "mpc_solve_time_median_s", "mpc_solve_time_max_s")
 #: Statuses of a run that never reached the simulator.
 PRE_STATUSES = ("no_equilibrium", "bad_dispersion", "solver_failed", "error")
+
+#: ``field`` of the simulator's InputErrors about a controller's command.
+_COMMAND_FIELDS = ("thrust", "alpha", "controller")
 
 _AXES = ("x", "y", "z", "vx", "vy", "vz")
 _AXIS_UNITS = ("m", "m", "m", "m_s", "m_s", "m_s")
@@ -234,7 +238,10 @@ def _fly(campaign, point, inputs):
     except SolveFailed as e:
         return {"status": "solver_failed", "message": str(e)}
     except InputError as e:
-        return {"status": "bad_dispersion", "message": f"{type(e).__name__}: {e}"}
+        # a command the simulator refuses mid-run (non-finite, wrong shape) is the
+        # controller's failure, not a start the simulator refused
+        status = "error" if e.field in _COMMAND_FIELDS else "bad_dispersion"
+        return {"status": status, "message": f"{type(e).__name__}: {e}"}
     out = {"status": res.status.value, "message": res.message}
     out.update(_figures(campaign, res, ctrl))
     return out
