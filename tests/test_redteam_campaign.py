@@ -417,3 +417,35 @@ def test_cli_bad_scheduler_fails_fast_and_clearly(tmp_path, address):
     assert len(lines) == 1 and address in lines[0] and "scheduler" in lines[0]
     assert dt < 25, dt
     assert not (tmp_path / "o").exists()      # nothing written for a run that never started
+
+
+class _CrashingCampaign(Campaign):
+    """Kills the worker process that flies run 1 (as an OOM kill or a preempted node
+    would); harmless in the client process."""
+
+    def split(self, index):
+        if index == 1 and os.getpid() != self._client_pid:
+            os._exit(17)
+        return super().split(index)
+
+
+def test_lost_worker_is_not_frozen_into_the_results(tmp_path):
+    """A worker lost under a run is an accident of the cluster, not a result of the
+    spec: the run must not be stored as a final 'error' row that no resume retries
+    (rows depend only on the spec)."""
+    import dask
+
+    c = tiny(runs=2, orbits=0.05, block_size=2)
+    ref = c.run(tmp_path / "ref", workers=1, progress=False)
+    c.__class__ = _CrashingCampaign
+    c._client_pid = os.getpid()
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        try:
+            res = c.run(tmp_path / "o", workers=2, progress=False)
+            rows = res.to_pandas()["status"].tolist()
+        except Exception as e:        # refusing to finish (to be resumed) is fine too
+            rows = [type(e).__name__]
+    assert "error" not in rows, rows
+    c.__class__ = Campaign
+    done = c.run(tmp_path / "o", workers=1, progress=False)
+    assert compared(done.table).equals(compared(ref.table))

@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..exceptions import InputError
+from ..exceptions import InputError, MomexError
 from ..progress import get_logger, progress as progress_bar
 from ..results import write_manifest
 from . import store
@@ -27,19 +27,6 @@ _log = get_logger("campaign")
 def _task(campaign, index):
     """The Dask task: one run (module-level, so workers import it by name)."""
     return run_one(campaign, index)
-
-
-def _error_row(campaign, index, exc):
-    """The row of a run whose task itself failed (a worker lost, say)."""
-    from .runner import _input_values, draw_inputs, empty_row
-
-    point, sample = campaign.split(index)
-    row = empty_row(campaign)
-    row.update(run=int(index), point=int(point), sample=int(sample))
-    row.update(_input_values(campaign, point, draw_inputs(campaign, sample)))
-    row.update(status="error", message=f"task failed: {type(exc).__name__}: {exc}",
-               within_tolerance=None if campaign.tolerance is None else False)
-    return row
 
 
 class _Writer:
@@ -228,15 +215,26 @@ def _run_dask(campaign, todo, writer, scheduler, workers, client=None):
         tag = campaign.spec_hash[:10]
         futures = {client.submit(_task, shared, i, key=f"momex-run-{tag}-{i}", pure=False): i
                    for i in todo}
+        lost = []
         for fut in as_completed(futures):
             i = futures[fut]
             try:
                 row = fut.result()
-            except Exception as e:          # a lost worker, a pickling error: a row too
+            except Exception as e:
+                # a lost worker, a pickling error: an accident of the cluster, not a
+                # result of the spec; its block is not written, so a resume retries it
                 _log.warning("run %d: task failed: %s", i, e)
-                row = _error_row(campaign, i, e)
-            fut.release()
+                lost.append((i, e))
+                continue
+            finally:
+                fut.release()
             writer.add(row)
+        if lost:
+            i, e = min(lost, key=lambda x: x[0])
+            raise MomexError(f"{len(lost)} run(s) of campaign {campaign.name} failed as Dask "
+                             f"tasks, not as simulations (first: run {i}: "
+                             f"{type(e).__name__}: {e}); their blocks were not written, the "
+                             f"others are kept: resume to retry them")
         return nworkers
     finally:
         if own:
