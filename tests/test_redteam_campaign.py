@@ -365,6 +365,28 @@ def test_changed_spec_into_the_same_folder_is_refused(finished):
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
+def test_problem_file_edited_during_a_run_does_not_split_the_campaign(tmp_path, monkeypatch):
+    """The spec hash is that of the problem that was loaded: an edit of the file on disk
+    while the campaign runs must not give the blocks, campaign.json and the manifest
+    different hashes (the finished folder would then not read back)."""
+    prob = tmp_path / "p.toml"
+    prob.write_text(EQ45.read_text())
+    c = tiny(runs=4, problem=prob)
+    h = c.spec_hash
+    real, calls = store.write_block, []
+
+    def edit_after_first(*a, **kw):
+        out = real(*a, **kw)
+        if not calls:
+            prob.write_text(EQ45.read_text() + "\n# edited while running\n")
+        calls.append(1)
+        return out
+
+    monkeypatch.setattr(store, "write_block", edit_after_first)
+    res = c.run(tmp_path / "o", workers=1, progress=False)
+    assert c.spec_hash == h and res.manifest["spec_hash"] == h and res.nrows == 4
+
+
 # ----------------------------------------------------------------- 5. statistics
 @pytest.mark.parametrize("k, n", [(0, 1), (1, 1), (0, 40), (40, 40), (0, 10**9),
                                   (10**9, 10**9), (1, 10**12), (3, 7)])

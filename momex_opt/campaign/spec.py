@@ -350,6 +350,11 @@ class Campaign:
                                  field=f"{kw}{key}")
         self.controller = dict(controller)
         self.problem = self._load_problem(problem, cw)
+        # the problem file's hash when it was loaded: an edit of the file afterwards (during
+        # a long run, say) must not change this campaign's spec hash half-way
+        from ..results import file_sha256
+        ppath = Path(self.problem.path)
+        self.problem_sha256 = file_sha256(ppath) if ppath.is_file() else None
         self.sweep = self._check_sweep(sweep or {}, kw, sw)
         self.points = tuple(dict(zip(self.sweep, values))
                             for values in itertools.product(*self.sweep.values()))
@@ -589,13 +594,10 @@ class Campaign:
     def to_dict(self):
         """The spec, JSON-ready: what :attr:`spec_hash` hashes (besides the problem's
         SHA-256)."""
-        from ..results import file_sha256
-
-        ppath = Path(self.problem.path)
         return {
             "format": SPEC_FORMAT,
-            "problem": {"name": self.problem.name, "path": str(ppath),
-                        "sha256": file_sha256(ppath) if ppath.is_file() else None},
+            "problem": {"name": self.problem.name, "path": str(Path(self.problem.path)),
+                        "sha256": self.problem_sha256},
             "runs": self.runs, "seed": self.seed, "orbits": self.orbits, "j2": self.j2,
             "control_period": self.control_period, "tolerance": self.tolerance,
             "isp": self.isp, "block_size": self.block_size,
