@@ -402,6 +402,15 @@ def test_wilson_against_scipy(k, n):
         assert hi == 1.0
 
 
+@pytest.mark.parametrize("below", [math.nan, "1", True])
+def test_probability_refuses_a_bad_threshold(finished, below):
+    """below = NaN silently gave P = 0 (every comparison false); "1" a numpy TypeError."""
+    c, out = finished
+    with pytest.raises(InputError) as e:
+        CampaignResult(out).probability(below=below)
+    assert e.value.field == "below"
+
+
 # ----------------------------------------------------------------- 6. CLI
 def _momex(*args, timeout=60):
     t0 = time.time()

@@ -148,6 +148,10 @@ class CampaignResult:
         if column not in df.columns:
             raise InputError(f"column = {column!r}: not a column of this campaign",
                              field="column")
+        if below is not None and (isinstance(below, (bool, np.bool_)) or not isinstance(
+                below, (int, float, np.integer, np.floating)) or math.isnan(below)):
+            raise InputError(f"below = {below!r}: must be a number (the threshold, in the "
+                             f"column's unit) or None", field="below")
         groups = df.groupby("point") if by_point else [(None, df)]
         out = []
         for point, g in groups:
