@@ -438,6 +438,16 @@ def test_cli_out_is_a_file(tmp_path):
     assert f.read_text() == "keep"
 
 
+def test_cli_out_that_cannot_be_created(tmp_path):
+    blocker = tmp_path / "f"
+    blocker.write_text("keep")
+    for out in (blocker / "sub", Path("/proc/momex-redteam/out")):
+        p, _ = _momex("campaign", SMOKE, "--workers", "1", "--quiet", "--out", str(out))
+        assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr[-300:]
+        assert "cannot create" in p.stderr and str(out) in p.stderr
+    assert blocker.read_text() == "keep"
+
+
 @pytest.mark.parametrize("address", ["garbage", "tcp://127.0.0.1:1"])
 def test_cli_bad_scheduler_fails_fast_and_clearly(tmp_path, address):
     p, dt = _momex("campaign", SMOKE, "--scheduler", address, "--quiet", "--out",

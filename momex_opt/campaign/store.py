@@ -258,8 +258,12 @@ def prepare(folder, campaign, resume):
     if folder.is_dir() and any(folder.iterdir()):
         raise InputError(f"out = {str(folder)!r} exists and is not a campaign folder (no "
                          f"{SPEC_NAME}): choose a new or empty folder", field="out")
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / DATA_DIR).mkdir(exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / DATA_DIR).mkdir(exist_ok=True)
+    except OSError as e:
+        raise InputError(f"out = {str(folder)!r}: cannot create the campaign folder "
+                         f"({type(e).__name__}: {e.strerror or e})", field="out") from None
     write_json(spec, {"spec_hash": campaign.spec_hash, "name": campaign.name,
                       "title": campaign.title, "spec": campaign.to_dict(),
                       "points": [{k: float(v) for k, v in p.items()} for p in campaign.points],
