@@ -11,7 +11,6 @@ the worker count, the order in which runs finish, or a restart.
 
 import logging
 import os
-import sys
 import time
 from pathlib import Path
 

@@ -274,7 +274,6 @@ def prepare(folder, campaign, resume):
 def read_table(folder):
     """Every block file of ``folder`` as one pyarrow Table sorted by run."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     data = Path(folder) / DATA_DIR
     paths = sorted(p for p in data.glob("block-*.parquet")) if data.is_dir() else []

@@ -246,7 +246,6 @@ class CasadiBackend:
                                 "verbose": False, "print_time": False})
 
     def solve(self, q, l, u, w0=None, y0=None, eps_abs=None):
-        ca = self.ca
         t0 = time.perf_counter()
         why = check_data(q, l, u, w0, y0)
         if why is not None:
