@@ -264,3 +264,37 @@ def test_beam_check_covers_links_beyond_the_first_batch(leo):
     assert err.value.reason == "beam_blocked" and err.value.field == "links[1000]"
     assert str(err.value).startswith("links[1000] = [2000, 2001]: the beam passes within 0 m of "
                                      "satellite 2002")
+
+
+@pytest.mark.parametrize("order", ["forward", "reversed", "shuffled"])
+def test_solve_equilibrium_on_a_chain_is_the_eq18_recursion(leo, order):
+    # a five-craft z-axis chain solved as a general forest (leaf peeling in
+    # _solve_forest, both ends of links visited) equals Eq. (18) worked by hand:
+    # alpha_k = n^2 sum_{i <= k} m_i z_i for the link between satellites k and k+1,
+    # ordered from the top; the link list is given in several orders and orientations
+    m = np.array([1000.0, 250.0, 400.0, 250.0, 600.0])
+    z = np.array([30.0, 18.0, 2.0, -14.0, -29.0])
+    z -= m @ z / m.sum()                         # centre of mass at the origin, Eq. (4)
+    pos = np.column_stack([np.zeros(5), np.full(5, 3.0), z])
+    links = np.array([[0, 1], [1, 2], [2, 3], [3, 4]])
+    if order == "reversed":
+        links = links[::-1, ::-1].copy()
+    elif order == "shuffled":
+        links = np.array([[2, 1], [3, 4], [1, 0], [2, 3]])
+    eq = mx.solve_equilibrium(m, pos, links, leo)
+    n2 = mean_motion(leo.radius) ** 2
+    expected = {tuple(sorted((k, k + 1))): n2 * np.sum(m[:k + 1] * z[:k + 1])
+                for k in range(4)}
+    got = {tuple(sorted(map(int, l))): a for l, a in zip(eq.links, eq.alpha)}
+    assert got.keys() == expected.keys()
+    for key, value in expected.items():
+        assert got[key] == pytest.approx(value, rel=1e-12), key
+
+
+def test_to_dict_reports_the_largest_eq3_residual(leo):
+    # the reported residual is the largest |Eq. (3) residual| itself (~1e-17 N here),
+    # not a floor: recomputed from the residual vector
+    eq = mx.chain_equilibrium([1000.0, 100.0], [110.0], leo, y=10.0)
+    r = np.abs(eq.residual()).max()
+    assert eq.to_dict()["max_residual_N"] == float(r)
+    assert eq.to_dict()["max_residual_N"] < 1e-9 * eq.alpha.max()
