@@ -64,6 +64,7 @@ import tomllib
 
 import numpy as np
 
+from .._validate import real_scalar
 from ..exceptions import InputError, ProblemFileError
 from ..problems import (CONTROLLER_FIELDS, Problem, ReconfigurationFile, load_controller,
                         load_problem, load_reconfiguration)
@@ -113,16 +114,13 @@ def _number(field, value, *, positive=False, nonnegative=False, integer=False):
     """A finite real (or integer) from a TOML/Python value; InputError naming ``field``."""
     if isinstance(value, (bool, np.bool_)):
         raise InputError(f"{field} = {value!r}: must be a number, not a boolean", field=field)
-    if integer:
-        if not isinstance(value, (int, np.integer)):
-            raise InputError(f"{field} = {value!r}: must be an integer", field=field)
-        value = int(value)
-    else:
+    if not integer:    # the package's one real-number check (finite, sign rules)
         if not isinstance(value, (int, float, np.integer, np.floating)):
             raise InputError(f"{field} = {value!r}: must be a number", field=field)
-        value = float(value)
-        if not math.isfinite(value):
-            raise InputError(f"{field} = {value}: must be finite", field=field)
+        return real_scalar(field, value, positive=positive, nonnegative=nonnegative)
+    if not isinstance(value, (int, np.integer)):
+        raise InputError(f"{field} = {value!r}: must be an integer", field=field)
+    value = int(value)
     if positive and not value > 0:
         raise InputError(f"{field} = {value}: must be > 0", field=field)
     if nonnegative and not value >= 0:
