@@ -17,6 +17,7 @@ from scipy.integrate import solve_ivp
 import momex_opt as mx
 from momex_opt.exceptions import InputError, SolveFailed
 from momex_opt.ocp import ReconfigurationProblem, ReconfigurationSolution, solve_reconfiguration
+from momex_opt.ocp.scp import ScpOptions
 from momex_opt.status import SolveStatus, from_solver
 
 MU = 3.986004418e14
@@ -238,7 +239,12 @@ def test_offset_optimum_is_locally_optimal(offset):
     k = offset.kkt
     assert k["stationarity"] <= 1e-6 * k["scale"]
     assert k["primal"] <= 1e-8
-    assert k["certificate_gain"] <= 1e-7 * (1 + offset.objective)
+    # the documented criterion (ScpOptions.tol, nondimensional objective J of the
+    # history): the linearized problem within the certificate radius offers no
+    # decrease above tol (1 + |J|)
+    J = offset.history[-1]["objective"]
+    assert 0.0 < J < 1.0                     # nondimensional, not the SI objective
+    assert k["certificate_gain"] <= ScpOptions().tol * (1 + J)
     assert offset.history and offset.history[-1]["accepted"]
 
 

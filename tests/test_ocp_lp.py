@@ -110,11 +110,26 @@ def test_scp_on_the_frozen_model_reaches_the_lp_optimum(pair):
     # the LP optimum have defects ~1e-11 (nondimensional) against the exact ZOH
     assert rel(tight.objective, lp) < 5e-8
     assert rel(tight.objective, pair["highs"].objective) < 5e-8
-    # default feas_tol 1e-8: measured 7.1e-6 below the LP optimum; the defects allowed by
-    # the feasibility tolerance are what buys it, so it is below, never far above
-    assert rel(default.objective, lp) < 3e-5
-    assert default.objective < lp * (1 + 1e-7)
-    assert default.violations["dynamics_position_m"] > 10 * tight.violations["dynamics_position_m"]
+    # default feas_tol 1e-8, default subsolver (warm-started simplex, defect rows met
+    # exactly): measured 2.7e-9 below the LP optimum, its node defects (6.4e-9 m) those
+    # of the RK4 transcription itself, as with feas_tol 1e-10
+    assert rel(default.objective, lp) < 5e-8
+    assert default.violations["dynamics_position_m"] <= 2 * tight.violations["dynamics_position_m"]
+
+
+def test_interior_point_subsolver_reaches_the_lp_optimum_too(pair):
+    # Clarabel's equality rows get a free slack |e| <= feas_tol / 10 (its residuals are
+    # ~1e-10): measured 7.1e-6 below the LP optimum at feas_tol 1e-8, bought by those
+    # defects (so it is below, never far above), and 1.2e-10 at feas_tol 1e-10
+    lp = pair["clarabel"].objective
+    p = pair["problem"]
+    loose = solve_reconfiguration(p, solver_options={"subsolver": "clarabel"})
+    tight = solve_reconfiguration(p, solver_options={"subsolver": "clarabel", "feas_tol": 1e-10})
+    assert loose.success and tight.success
+    assert rel(loose.objective, lp) < 3e-5
+    assert loose.objective < lp * (1 + 1e-7)
+    assert rel(tight.objective, lp) < 5e-8
+    assert loose.violations["dynamics_position_m"] > 10 * tight.violations["dynamics_position_m"]
 
 
 def test_crude_transcription_is_seen(pair):

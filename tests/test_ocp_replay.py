@@ -78,12 +78,19 @@ def test_unperturbed_open_loop_without_j2(unperturbed):
     np.testing.assert_array_equal(r.kp, 0.0)
     # open loop flies the plan's thrust (1e-12 m/s of solver noise) and nothing more
     assert np.abs(r.tracking_delta_v).max() < 1e-10
-    # measured [0.119, 1.13] m: the "hill" optimum obeys Eq. (1)-(2), the simulator
-    # two-body gravity; the quadratic terms Eq. (1) drops, amplified by the in-plane
-    # instability, move even the held start equilibrium 0.81 m in an orbit
-    # (tests/test_trajectory_controller.py), so this is model error, not transcription
+    # The "hill" optimum obeys Eq. (1)-(2), the simulator two-body gravity; the
+    # quadratic terms Eq. (1) drops, amplified by the in-plane instability, move even
+    # the held start equilibrium 0.81 m in an orbit (tests/test_trajectory_controller.py).
+    # So the replay misses by model error, not transcription: the same controls flown
+    # open loop on Eq. (1)-(2) themselves (scipy, the evidence) land on the target.
+    # Measured: 7.7e-11 m on Eq. (1)-(2); [1.42, 14.2] m in the simulator (the zero-
+    # propellant optimum is not unique: another one, found with Clarabel subproblems,
+    # missed by [0.119, 1.13] m)
     err = r.terminal_position_error_m
-    assert 0.05 < err[0] < 0.3 and 0.5 < err[1] < 2.0
+    on_model = unperturbed.extra["open_loop_terminal_position_m"]
+    assert on_model < 1e-6
+    assert err.min() > 0.05 and err.max() > 1e5 * on_model
+    assert err.max() < 30.0
 
 
 def test_unperturbed_tracked_with_j2_and_open_loop_drift(unperturbed):

@@ -28,6 +28,8 @@ from .scp import ScpOptions, ScpResult, _Transcription, run_scp
 METHODS = ("auto", "scp")
 #: Warm starts by name.
 WARM_STARTS = ("frozen", "straight")
+#: Feasibility and objective tolerance of the frozen-stiffness warm start (nondimensional).
+WARM_TOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -267,6 +269,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
     sc = Scaling.of(problem)
     proof = feasibility.infeasibility(problem)     # None unless thrust_max is proven short
     history, iters = [], 0
+    trf = None
     if warm_start is None:
         warm_start = "straight" if problem.dynamics == "frozen" else "frozen"
     if isinstance(warm_start, ReconfigurationSolution):
@@ -278,8 +281,13 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         frozen = dataclasses.replace(problem, dynamics="frozen")
         trf = _Transcription(frozen, sc, options)
         Xs, Us = straight_guess(frozen, sc)
-        res0, _ = run_scp(trf, Xs, Us, dataclasses.replace(options, trust_radius=10.0),
-                          progress)
+        # a warm start needs no 1e-8 feasibility: the exact stage starts from defects
+        # ~1e-1 anyway, and the frozen stage's last digits of the distance margins
+        # took ~15 of its ~20 subproblems (issue 9, measured)
+        o0 = dataclasses.replace(options, trust_radius=10.0,
+                                 feas_tol=max(options.feas_tol, WARM_TOL),
+                                 tol=max(options.tol, WARM_TOL))
+        res0, trf = run_scp(trf, Xs, Us, o0, progress)
         for h in res0.history:
             h["stage"] = "frozen"
         history += res0.history
@@ -288,6 +296,8 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
     else:
         X0, U0 = straight_guess(problem, sc)
     tr = _Transcription(problem, sc, options)
+    if trf is not None:       # same variables and rows: the simplex basis carries over
+        tr._highs, tr._basis = getattr(trf, "_highs", None), getattr(trf, "_basis", None)
     if proof is not None:       # proven infeasible: no SCP run, the guess is returned as is
         res = ScpResult(X=np.array(X0, float), U=np.array(U0, float),
                         status=SolveStatus.INFEASIBLE, message=proof, iterations=0,

@@ -12,14 +12,17 @@ method here solves a sequence of convex subproblems instead, each an LP (thrust 
 * **virtual controls** ``v_k = v+ - v-`` on every defect make each subproblem feasible;
   they carry an exact L1 penalty ``lambda``, so a converged point with ``v = 0`` is a
   point of the true problem (lambda is raised tenfold if a converged point still has
-  ``v != 0``, up to a limit past which the problem is reported infeasible);
+  ``v != 0``, up to a limit past which the run ends ``NOT_CONVERGED``, "locally
+  infeasible": a stationary point of the infeasibility is not a proof);
 * **distance constraints** are convex *restrictions*: ``e . (r_i - r_j) >= d`` with
   ``e`` the unit vector between the pair at the iterate (which implies
   ``|r_i - r_j| >= d``), and a satellite kept ``c`` behind the plane through the
   closest point of a beam with normal ``e`` (both beam ends behind the plane, which
   implies the distance to the whole segment is >= c). Each is exact at the iterate.
-  They are imposed at the start of every RK4 substep of every interval (the path is
-  subdivided, not only the nodes), with an exact L1 penalty slack;
+  They are imposed at both nodes of every interval with margins that bound the path
+  between them (see ``_margins``: the constraint is *bounded* between nodes, not
+  sampled), with an exact L1 penalty slack; the rows ask for 1.5 times the iterate's
+  margin and the merit for 1 times the new point's (``_path_rows`` says why);
 * an infinity-norm **trust region** on the (nondimensional) states and controls;
 * **accept/reject** on the true merit ``J + lambda (sum |defects| + sum violations)``
   evaluated by integrating the exact model, with the ratio of actual to predicted
@@ -35,7 +38,22 @@ Subproblem matrices
 -------------------
 The sparsity of the dynamics rows comes from the CasADi Jacobians and is fixed; the
 matrix is assembled once in CSC form and only its values are replaced each iteration.
-Distance rows (whose active set changes) are appended per iteration.
+The distance rows have a fixed sparsity too (every interval and pair, near activity
+or not), so every subproblem of a run has the same shape.
+
+Subproblem solver
+-----------------
+By default the LPs go to HiGHS's dual simplex through highspy, warm-started from the
+basis of the previous subproblem (the frozen-stiffness warm start hands its basis to
+the exact stage: same variables, same rows). Consecutive subproblems differ little,
+so most re-solves take tens of simplex iterations instead of thousands; on the
+two-craft case at 200 intervals this was 2.4x faster than Clarabel per run, and on the
+Fig. 2 case 8x per subproblem (issue 9, measured). ``"clarabel"`` (interior point) and
+``"highs"`` (HiGHS's interior point through scipy) remain available, and the ``"l2"``
+thrust norm always uses Clarabel (second-order cones). An interior-point solution is
+clipped to its bounds before use: it sits up to ~1e-9 outside them, which on the
+thousands of penalty variables (weight lambda) misstated the model decrease by 100x
+the convergence tolerance.
 """
 
 import time
@@ -49,13 +67,17 @@ from scipy.optimize import linprog
 from ..status import SolveStatus, from_solver
 from .models import Scaling, interval_function, rhs_function, substeps_for
 
-#: Subproblem solvers: HiGHS through scipy (LPs) and Clarabel (LPs and SOCPs).
-SUBSOLVERS = ("highs", "clarabel", "highs-simplex")
+#: Subproblem solvers: HiGHS dual simplex through highspy (LPs, warm-started; the
+#: default), HiGHS interior point through scipy (LPs), Clarabel (LPs and SOCPs).
+SUBSOLVERS = ("highs-simplex", "highs", "clarabel")
 _HIGHS_METHOD = "highs-ipm"
 #: Largest number of RK4 substeps per interval chosen automatically (memory, time).
 MAX_SUBSTEPS = 200
 #: Trust radius of the final optimality check (nondimensional: 0.1 % of the length scale).
 CERTIFICATE_RADIUS = 1e-3
+#: The distance rows ask for this multiple of the iterate's curvature margin (the merit
+#: for 1x that of the new point; see ``_Transcription._path_rows``).
+MARGIN_FACTOR = 1.5
 _HIGHS_OPTIONS = {"presolve": True, "small_matrix_value": 1e-12}   # default 1e-9 drops real entries
 
 
@@ -74,13 +96,16 @@ class ScpOptions:
     penalty : float
         Initial exact-penalty weight lambda on virtual controls and violations.
     penalty_max : float
-        Largest lambda; a point still infeasible there is reported ``INFEASIBLE``.
+        Largest lambda; a point still infeasible there ends ``NOT_CONVERGED`` ("locally
+        infeasible": not a proof).
     trust_radius : float
         Initial trust radius (infinity norm).
     trust_min : float
         Smallest trust radius before giving up (``NOT_CONVERGED``).
-    subsolver : {"highs", "clarabel"}
-        Solver of the LP subproblems ("l2" thrust always uses Clarabel: SOC cones).
+    subsolver : {"highs-simplex", "highs", "clarabel"}
+        Solver of the LP subproblems: HiGHS dual simplex, warm-started (default),
+        HiGHS interior point (scipy), or Clarabel ("l2" thrust always uses Clarabel:
+        SOC cones).
     substeps : int or None
         RK4 substeps per interval (None: :func:`~momex_opt.ocp.models.substeps_for`).
     """
@@ -92,7 +117,7 @@ class ScpOptions:
     penalty_max: float = 1e9
     trust_radius: float = 1.0
     trust_min: float = 1e-10
-    subsolver: str = "clarabel"
+    subsolver: str = "highs-simplex"
     substeps: object = None
 
     @classmethod
@@ -225,6 +250,8 @@ class _Transcription:
             self.pi, self.pj = np.triu_indices(self.N, 1)
         if problem.beam_clearance is not None and self.L:
             self.bk, self.bl = self._beam_pairs()
+        self._pstruct = self._path_structure() if self.paths else None
+        self._simplex = options.subsolver == "highs-simplex" and self.axis
 
     def _beam_pairs(self):
         N, L = self.N, self.L
@@ -236,7 +263,7 @@ class _Transcription:
     # ------------------------------------------------------------ structure
     def _build_fixed(self):
         """Dynamics equality rows and thrust-slack rows, structure fixed."""
-        K, nx, nu, ns, N, L = self.K, self.nx, self.nu, self.ns, self.N, self.L
+        K, nx, nu, ns, L = self.K, self.nx, self.nu, self.ns, self.L
         rows, cols = [], []
         # dynamics: X_{k+1} - A_k X_k - B_k U_k - Vp_k + Vm_k = c_k; with "axis" thrust
         # the thrust columns of B_k act on p (U block) and, negated, on q (S block)
@@ -397,60 +424,135 @@ class _Transcription:
         return (J + lam * (np.maximum(np.abs(defect) - eps, 0.0).sum() + ptot), J,
                 float(np.abs(defect).max(initial=0.0)), pmax)
 
-    def _path_rows(self, X, U, radius):
-        """Linearized distance restrictions near activity, ``G z <= h`` (sparse rows).
+    def _path_structure(self):
+        """Fixed sparsity of the distance rows (built once; only values change).
 
-        Each (interval, pair) gets one penalty slack w >= 0 and the rows
-        ``e . p_n + w >= lim + delta`` at its two nodes n, with e the unit vector from 0
-        to the closest chord point (pairs) or from the closest beam point to the
-        satellite at node n (beams): separating planes, exact at the iterate, that
-        imply the distance bound.
+        Every (interval, pair) and every (interval, satellite, beam) gets its rows
+        whether or not it is near activity, so the subproblems keep one shape (a warm
+        simplex basis stays valid) and a row that cannot bind is simply slack.
+        Returns (rows, cols, nrows, nslack) in the order :meth:`_path_rows` fills.
         """
-        P, dp, db = self._margins(X, U)
-        nx = self.nx
-        col = lambda k, sat: self.iX + k * nx + 6 * sat + np.arange(3)
-        ri, ci, vals, h = [], [], [], []
-        nslack = 0
+        K, nx = self.K, self.nx
+        rows, cols = [], []
+        nrow = nslack = 0
+        xcol = lambda node, sat: self.iX + node[..., None] * nx + 6 * sat[..., None] + np.arange(3)
+        if self.dmin is not None and self.N > 1:
+            P = self.pi.size
+            k, m = np.meshgrid(np.arange(K), np.arange(P), indexing="ij")
+            k, m = k.ravel(), m.ravel()
+            sl = nslack + np.arange(k.size)
+            for off in (0, 1):                       # rows at node k and at node k+1
+                r = nrow + 2 * np.arange(k.size) + off
+                cols.append(np.concatenate([xcol(k + off, self.pi[m]), xcol(k + off, self.pj[m]),
+                                            self.nvar + sl[:, None]], axis=1))
+                rows.append(np.repeat(r[:, None], 7, axis=1))
+            nrow += 2 * k.size
+            nslack += k.size
+        if self.clear is not None and self.L and self.bk.size:
+            Pb = self.bk.size
+            k, m = np.meshgrid(np.arange(K), np.arange(Pb), indexing="ij")
+            k, m = k.ravel(), m.ravel()
+            sl = nslack + np.arange(k.size)
+            sat = self.bk[m]
+            ends = (self.links[self.bl[m], 0], self.links[self.bl[m], 1])
+            q = 0
+            for off in (0, 1):
+                for end in ends:
+                    r = nrow + 4 * np.arange(k.size) + q
+                    cols.append(np.concatenate([xcol(k + off, sat), xcol(k + off, end),
+                                                self.nvar + sl[:, None]], axis=1))
+                    rows.append(np.repeat(r[:, None], 7, axis=1))
+                    q += 1
+            nrow += 4 * k.size
+            nslack += k.size
+        if not rows:
+            return None
+        return np.concatenate([r.ravel() for r in rows]), np.concatenate(
+            [c.ravel() for c in cols]), nrow, nslack
 
-        def add(terms, rhs, slack):
-            r = len(h)
-            for k, sat, e in terms:
-                ri.extend([r] * 3)
-                ci.extend(col(k, sat))
-                vals.extend(-e)
-            ri.append(r)
-            ci.append(self.nvar + slack)
-            vals.append(-1.0)
-            h.append(-rhs)
+    def _inflated(self, bound, delta, per):
+        """Right-hand sides ``-(bound + MARGIN_FACTOR delta)`` of the distance rows,
+        ``per`` rows per (interval, pair), the first half at node k, the second at
+        node k+1. At the fixed end nodes (0 and K) the row is a constant: it keeps the
+        plain margin, or a bound just below the target's own distance (problem files
+        set them so, to make them active) would be unreachable there."""
+        rhs = np.repeat(-(bound + MARGIN_FACTOR * delta), per, axis=-1)   # (K, P*per)
+        plain = np.repeat(-(bound + delta), per, axis=-1)
+        K, P = delta.shape
+        rhs = rhs.reshape(K, P, per)
+        plain = plain.reshape(K, P, per)
+        half = per // 2
+        rhs[0, :, :half] = plain[0, :, :half]
+        rhs[-1, :, half:] = plain[-1, :, half:]
+        return rhs.ravel()
 
+    def _path_rows(self, X, U, radius):
+        """Linearized distance restrictions, ``G z <= h`` (fixed sparsity, new values).
+
+        Each (interval, pair) has one penalty slack w >= 0 and the rows
+        ``e . p_n + w >= lim + MARGIN_FACTOR delta`` at its two nodes n, with e the unit
+        vector from 0 to the closest chord point (pairs), or from the closest beam point
+        to the satellite at the node nearer the beam (beams, one row per beam end):
+        separating planes, exact at the iterate, that imply the distance bound.
+
+        The merit asks for ``lim + delta`` with ``delta`` the curvature margin of the
+        *new* point, which the rows cannot see (it moves with the accelerations, hence
+        with the controls). Rows that ask for exactly that are met on their boundary by
+        a simplex vertex, and the margin's change then undoes the step: the iteration
+        chased the margin for tens of subproblems (issue 9, measured). The rows
+        therefore ask for ``MARGIN_FACTOR`` (1.5) times the iterate's margin, so a step
+        that changes the accelerations by up to 50 % stays feasible, while the model
+        decrease is measured against ``lim + delta`` like the merit (``model`` below).
+
+        Returns
+        -------
+        G, h, nslack, model
+            ``model(z)``: the linearized violation of ``lim + delta`` summed over the
+            slack groups (each group's largest row shortfall), for the predicted
+            decrease.
+        """
+        if self._pstruct is None:
+            return None, None, 0, None
+        rows, cols, nrow, nslack = self._pstruct
+        P_, dp, db = self._margins(X, U)
+        vals, h, hm = [], [], []
+        group = []
         if dp is not None:
-            q, dist = self._pair_geometry(P)
-            for k, m in np.argwhere(dist < 2 * self.dmin + 2 * radius + dp):
-                e = q[k, m] / max(dist[k, m], 1e-300)
-                i, j = self.pi[m], self.pj[m]
-                lim = self.dmin + dp[k, m]
-                for n in (k, k + 1):
-                    add([(n, i, e), (n, j, -e)], lim, nslack)
-                nslack += 1
+            q, dist = self._pair_geometry(P_)                      # (K, P, 3), (K, P)
+            e = (q / np.maximum(dist, 1e-300)[..., None]).reshape(-1, 3)
+            one = -np.ones((e.shape[0], 1))
+            blk = np.concatenate([-e, e, one], axis=1)
+            vals += [blk, blk]
+            h.append(self._inflated(self.dmin, dp, 2))
+            hm.append(np.repeat(-(self.dmin + dp).ravel(), 2))
+            group.append(np.repeat(np.arange(e.shape[0]), 2))
         if db is not None:
-            planes, margin = self._beam_planes(P)
-            for k, m in np.argwhere(margin < 2 * self.clear + 2 * radius + db):
-                sat = self.bk[m]
-                ia, ib = self.links[self.bl[m]]
-                lim = self.clear + db[k, m]
-                e = planes[k, m]
-                for n in (k, k + 1):
-                    add([(n, sat, e), (n, ia, -e)], lim, nslack)
-                    add([(n, sat, e), (n, ib, -e)], lim, nslack)
-                nslack += 1
-        if not h:
-            return None, None, 0
-        G = sp.csc_matrix((vals, (ri, ci)), shape=(len(h), self.nvar + nslack))
-        return G, np.array(h), nslack
+            planes, margin = self._beam_planes(P_)
+            e = planes.reshape(-1, 3)
+            one = -np.ones((e.shape[0], 1))
+            blk = np.concatenate([-e, e, one], axis=1)
+            vals += [blk] * 4
+            h.append(self._inflated(self.clear, db, 4))
+            hm.append(np.repeat(-(self.clear + db).ravel(), 4))
+            off = sum(g.size for g in group) // 2 if group else 0
+            group.append(off + np.repeat(np.arange(e.shape[0]), 4))
+        G = sp.csc_matrix((np.concatenate([v.ravel() for v in vals]), (rows, cols)),
+                          shape=(nrow, self.nvar + nslack))
+        Gx = G[:, :self.nvar].tocsr()
+        hm = np.concatenate(hm)
+        group = np.concatenate(group)
+
+        def model(z):
+            short = np.maximum(Gx @ z[:self.nvar] - hm, 0.0)    # (lim + delta) - e.p
+            worst = np.zeros(nslack)
+            np.maximum.at(worst, group, short)
+            return float(worst.sum())
+
+        return G, np.concatenate(h), nslack, model
 
     def subproblem(self, X, U, lam, radius):
         """Solve the convex subproblem about (X, U). Returns (status, z, model, info)."""
-        K, nx, nu, N, L = self.K, self.nx, self.nu, self.N, self.L
+        K, nx, nu, L = self.K, self.nx, self.nu, self.L
         xn, A, B = self.linearize(X, U)
         # dynamics values in COO order, block by block
         vals = np.empty(self._coo_len)
@@ -501,7 +603,11 @@ class _Transcription:
         lb[self.iU:self.iS] = lu.ravel()
         ub[self.iU:self.iS] = uu.ravel()
         lb[self.iS:] = 0.0
-        eps = 0.1 * self.opt.feas_tol
+        # free defect slack for interior-point solvers (their equality residuals are
+        # ~1e-10); a simplex vertex meets the rows exactly and would park every free
+        # slack at a bound, a systematic defect (the centre of mass drifted 2.6e-6 m
+        # over 40 intervals with no thrust), so there it is fixed at zero
+        eps = 0.0 if self._simplex else 0.1 * self.opt.feas_tol
         lb[self.iE:self.nvar] = -eps
         ub[self.iE:self.nvar] = eps
         if self.axis:
@@ -517,9 +623,9 @@ class _Transcription:
         if self.Arate is not None:
             blocks.append(self.Arate)
             rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2))
-        npath = 0
+        npath, pmodel = 0, None
         if self.paths:
-            G, h, npath = self._path_rows(X, U, radius)
+            G, h, npath, pmodel = self._path_rows(X, U, radius)
         nv = self.nvar + npath
         if npath:
             c = np.concatenate([c, np.full(npath, lam)])
@@ -537,6 +643,12 @@ class _Transcription:
         res = _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, self.opt.subsolver
                            if socs is None else "clarabel", self.tmax, self)
         res["c"] = c
+        res["path_model"] = pmodel
+        if res.get("z") is not None and res["status"].ok:
+            # interior-point solutions sit up to ~1e-9 outside their bounds; on the
+            # thousands of penalty variables (weight lam) that is enough to misstate the
+            # model decrease by far more than the convergence tolerance
+            res["z"] = np.clip(res["z"], lb, ub)
         return res, npath
 
     def _soc_blocks(self, nv):
@@ -553,7 +665,18 @@ def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
     """min c'z, Aeq z = beq, Aub z <= bub, lb <= z <= ub (+ SOC) -> dict."""
     t0 = time.perf_counter()
     if solver == "highs-simplex":
-        return _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0)
+        out = _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0)
+        if out["status"].ok or out["status"] is SolveStatus.INFEASIBLE:
+            return out
+        # numerical trouble from the warm start (HiGHS "unknown"): again from scratch,
+        # then by the interior-point solver; the first status is kept in "retried"
+        first = out["raw"]
+        tr._highs, tr._basis = None, None
+        out = _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0)
+        if not out["status"].ok:
+            out = _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0)
+        out["retried"] = first
+        return out
     if solver == "highs":
         bounds = np.column_stack([lb, ub])
         r = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds,
@@ -588,6 +711,65 @@ def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
     return _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0)
 
 
+_HIGHS_BANNER = [True]
+
+
+def _new_highs():
+    """A ``highspy.Highs`` without the banner its first construction in a process
+    prints on the C-level stdout (``output_flag`` can only be set afterwards)."""
+    import os
+    import sys
+    import highspy
+    if not _HIGHS_BANNER[0]:
+        return highspy.Highs()
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            h = highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _HIGHS_BANNER[0] = False
+    return h
+
+
+def _refine_basic(A, rl, ru, z, basis):
+    """The basic solution of ``basis`` recomputed with a sparse LU (scipy).
+
+    HiGHS's reported column values can miss its own equality rows by ~1e-8 on these
+    subproblems (matrix entries from 1e-13 to 1) while it reports no infeasibility;
+    with the nonbasic columns and rows held at their bounds, the square system of the
+    active rows gives the basic columns to ~1e-14. Returns None if the basis matrix is
+    singular to working precision (the caller keeps HiGHS's values).
+    """
+    import highspy
+    from scipy.sparse.linalg import splu
+    B_ = highspy.HighsBasisStatus.kBasic
+    lower, upper = highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kUpper
+    cs = np.array([s == B_ for s in basis.col_status])
+    rs = basis.row_status
+    active = np.array([s != B_ for s in rs])
+    if cs.sum() != active.sum():
+        return None
+    target = np.array([rl[i] if s == lower else ru[i] if s == upper else
+                       (rl[i] if np.isfinite(rl[i]) else ru[i]) for i, s in enumerate(rs)])
+    Ar = A[np.flatnonzero(active)]
+    rhs = target[active] - Ar[:, ~cs] @ z[~cs]
+    if not cs.any():
+        return z
+    try:
+        xb = splu(Ar[:, cs].tocsc()).solve(rhs)
+    except RuntimeError:
+        return None
+    if not np.all(np.isfinite(xb)):
+        return None
+    out = z.copy()
+    out[cs] = xb
+    return out
+
+
 def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
     """Dual simplex (highspy), warm-started from the previous subproblem's basis."""
     import highspy
@@ -596,11 +778,12 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
     ru = np.concatenate([beq, np.zeros(0) if Aub is None else bub])
     h = getattr(tr, "_highs", None)
     if h is None:
-        h = highspy.Highs()
+        h = _new_highs()
         h.setOptionValue("output_flag", False)
         h.setOptionValue("solver", "simplex")
         h.setOptionValue("primal_feasibility_tolerance", 1e-10)
         h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+        h.setOptionValue("small_matrix_value", 1e-12)   # default 1e-9 drops real entries
         tr._highs = h
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = c.size, A.shape[0]
@@ -626,14 +809,25 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
            "time": time.perf_counter() - t0,
            "iterations": int(h.getInfo().simplex_iteration_count)}
     if st.ok:
-        tr._basis = ((c.size, A.shape[0]), h.getBasis())
+        basis = h.getBasis()
+        tr._basis = ((c.size, A.shape[0]), basis)
+        zr = _refine_basic(A, rl, ru, z, basis)
+        if zr is not None and (np.abs(A @ zr - np.clip(A @ zr, rl, ru)).max(initial=0)
+                               <= np.abs(A @ z - np.clip(A @ z, rl, ru)).max(initial=0)):
+            z = out["z"] = zr
         y = np.array(sol.row_dual)
         cd = np.array(sol.col_dual)
         g = c - A.T @ y - cd
         r = A @ z
         prim = float(max(np.maximum(rl - r, 0).max(initial=0), np.maximum(r - ru, 0).max(initial=0)))
+        # complementarity: each dual times the slack of the bound it belongs to (HiGHS
+        # signs: a positive dual sits on the lower bound, a negative one on the upper)
+        lo_c, up_c = np.where(np.isfinite(lb), lb, 0.0), np.where(np.isfinite(ub), ub, 0.0)
+        lo_r, up_r = np.where(np.isfinite(rl), rl, 0.0), np.where(np.isfinite(ru), ru, 0.0)
+        comp = max(float(np.abs(np.where(cd > 0, cd * (z - lo_c), cd * (z - up_c))).max(initial=0)),
+                   float(np.abs(np.where(y > 0, y * (r - lo_r), y * (r - up_r))).max(initial=0)))
         out["kkt"] = {"stationarity": float(np.abs(g).max(initial=0)),
-                      "complementarity": float(abs(cd @ z - np.where(cd > 0, np.where(np.isfinite(lb), lb, 0), np.where(np.isfinite(ub), ub, 0)) @ cd)),
+                      "complementarity": comp,
                       "primal": prim, "scale": float(np.abs(c).max(initial=1.0)),
                       "eq_dual_max": float(np.abs(y[:Aeq.shape[0]]).max(initial=0))}
     return out
@@ -734,6 +928,7 @@ def run_scp(tr, X0, U0, options, progress=None):
     message = f"not converged in {options.max_iter} subproblems (max_iter)"
     it = 0
     cert_failed = False
+    rejected_at = None
     while it < options.max_iter:
         it += 1
         res, npath = tr.subproblem(X, U, lam, radius)
@@ -752,7 +947,10 @@ def run_scp(tr, X0, U0, options, progress=None):
         Un = z[tr.iU:tr.iS].reshape(tr.K, tr.nu).copy()
         if tr.axis:
             Un[:, tr.L:] -= z[tr.iS:tr.iVp].reshape(tr.K, tr.ns)
-        model = float(res["c"] @ z)   # objective + lam (sum |v| + sum path slacks)
+        # model merit: objective + lam (sum |v| + linearized distance shortfalls)
+        model = float(res["c"][:tr.nvar] @ z[:tr.nvar])
+        if res.get("path_model") is not None:
+            model += lam * res["path_model"](z)
         J_lin = float(tr.c @ z[:tr.nvar])      # the objective alone (no penalty terms)
         pred = phi - model
         scale = 1 + abs(J)
@@ -802,15 +1000,25 @@ def run_scp(tr, X0, U0, options, progress=None):
                 lam *= 10.0
                 phi, J, dmax, pmax = tr.merit(X, U, lam)
                 continue
-            status, message = SolveStatus.INFEASIBLE, (
-                f"no feasible trajectory found: at the largest penalty the defects "
-                f"({dmax:.2e}) or distance violations ({pmax:.2e}) stay")
+            # a stationary point of the infeasibility, not a proof that none exists
+            # (a proof is made only for the centre of mass, ocp/feasibility.py): on the
+            # Fig. 2 case the same problem was found feasible from another start
+            status, message = SolveStatus.NOT_CONVERGED, (
+                f"locally infeasible: at the largest penalty the defects ({dmax:.2e}) or "
+                f"distance violations ({pmax:.2e}) stay and the linearization offers no "
+                f"decrease (not a proof of infeasibility; try another warm_start or more "
+                f"intervals)")
             break
+        # a radius that was just cut after a rejection is not doubled again at once
+        # (that re-tried the rejected step size every other subproblem: ~1/4 of the
+        # exact stage's subproblems on the two-craft case, issue 9)
         if not accepted:
             radius *= 0.25
+            rejected_at = radius
         elif rho < 0.25:
             radius *= 0.5
-        elif rho > 0.75 and step >= 0.9 * radius:
+        elif (rho > 0.75 and step >= 0.9 * radius
+              and not (rejected_at is not None and radius <= rejected_at)):
             radius = min(radius * 2.0, 1e3)
         if radius < options.trust_min:
             status, message = SolveStatus.NOT_CONVERGED, (

@@ -1,0 +1,193 @@
+"""The SCP's default subproblem solver: HiGHS dual simplex, warm-started (issue 9).
+
+References, none of them the solver under test:
+* the vertex of a small LP solved by hand (numpy) from its active set, for the basic
+  solution that ``_refine_basic`` recomputes from HiGHS's basis;
+* scipy's ``linprog`` (HiGHS bundled with scipy, a separate build) and Clarabel on the
+  same subproblems, for the warm-started re-solves;
+* the exact node defects of the frozen-stiffness model (the RK4 transcription against
+  the exact ZOH), which a simplex vertex must not exceed.
+"""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+import momex_opt as mx
+from momex_opt.ocp import ReconfigurationProblem, solve_reconfiguration
+from momex_opt.ocp import scp
+from momex_opt.status import SolveStatus
+
+R = 6800e3
+
+
+def _pair(intervals=20, **kw):
+    orb = mx.Orbit(R)
+    s = mx.chain_equilibrium_from_positions([1000.0, 100.0], [10.0, -100.0], orb)
+    t = mx.chain_equilibrium_from_positions([1000.0, 100.0], [20.0, -200.0], orb)
+    dev = np.zeros((2, 6))
+    dev[0, 0] = 1.0
+    kw.setdefault("min_distance", 5.0)
+    return ReconfigurationProblem(s, t, orb.period, intervals=intervals,
+                                  initial_deviation=dev, **kw)
+
+
+class _Tr:
+    """Stands in for a transcription: carries the HiGHS object and basis."""
+
+
+def _small_lp():
+    # min -x - 2y  s.t.  x + y <= 4 (row 0), x - y = 1 (row 1), 0 <= x, y <= 3
+    c = np.array([-1.0, -2.0])
+    Aeq = sp.csc_matrix(np.array([[1.0, -1.0]]))
+    Aub = sp.csc_matrix(np.array([[1.0, 1.0]]))
+    return c, Aeq, np.array([1.0]), Aub, np.array([4.0]), np.zeros(2), np.full(2, 3.0)
+
+
+def test_small_lp_vertex_by_hand():
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    out = scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, _Tr(), 0.0)
+    assert out["status"] is SolveStatus.SOLVED
+    # by hand: both rows active, x + y = 4 and x - y = 1 -> (2.5, 1.5), inside the box
+    vertex = np.linalg.solve(np.array([[1.0, 1.0], [1.0, -1.0]]), np.array([4.0, 1.0]))
+    np.testing.assert_allclose(out["z"], vertex, rtol=0, atol=1e-14)
+    assert out["kkt"]["stationarity"] < 1e-12 and out["kkt"]["primal"] < 1e-12
+
+
+def test_refine_basic_recomputes_the_basic_solution():
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    tr = _Tr()
+    scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, 0.0)
+    basis = tr._basis[1]
+    A = sp.vstack([Aeq, Aub]).tocsc()
+    rl, ru = np.array([1.0, -np.inf]), np.array([1.0, 4.0])
+    # from a perturbed point, the refinement returns the vertex of the same basis
+    z = np.array([2.5 + 3e-9, 1.5 - 2e-9])
+    zr = scp._refine_basic(A, rl, ru, z, basis)
+    np.testing.assert_allclose(zr, [2.5, 1.5], rtol=0, atol=1e-15)
+
+
+def test_refine_basic_declines_an_inconsistent_basis():
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    tr = _Tr()
+    scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, 0.0)
+    import highspy
+    basis = tr._basis[1]
+    basis.row_status = [highspy.HighsBasisStatus.kBasic] * 2   # 2 basic cols + 2 rows
+    A = sp.vstack([Aeq, Aub]).tocsc()
+    assert scp._refine_basic(A, np.array([1.0, -np.inf]), np.array([1.0, 4.0]),
+                             np.array([2.5, 1.5]), basis) is None
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    """The subproblems of one exact solve, as handed to the conic layer."""
+    calls = []
+    orig = scp._solve_conic
+
+    def spy(*a):
+        out = orig(*a)
+        calls.append((a, out))
+        return out
+
+    scp._solve_conic = spy
+    try:
+        sol = solve_reconfiguration(_pair(dynamics="hill"))
+    finally:
+        scp._solve_conic = orig
+    return sol, calls
+
+
+def test_warm_started_resolves_agree_with_two_other_solvers(recorded):
+    sol, calls = recorded
+    assert sol.success
+    assert len(calls) >= 4
+    # every subproblem has the same shape: one basis serves the whole run
+    shapes = {(a[1].shape, None if a[3] is None else a[3].shape) for a, _ in calls}
+    assert len(shapes) == 1
+    warm = [out["iterations"] for _, out in calls[1:]]
+    assert min(warm) < calls[0][1]["iterations"] / 5     # re-solves are cheap
+    for a, out in calls[1::3]:
+        c, Aeq, beq, Aub, bub, lb, ub = a[:7]
+        ref = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq,
+                      bounds=np.column_stack([lb, ub]), method="highs-ipm")
+        assert ref.status == 0
+        cl = scp._solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, None, None, 0.0)
+        assert cl["status"].ok
+        obj = float(c @ out["z"])
+        scale = 1.0 + abs(ref.fun)
+        assert abs(obj - ref.fun) <= 1e-7 * scale, (obj, ref.fun)
+        # Clarabel (interior point) is looser: its point sits ~1e-10 outside the bounds
+        # of ~1000 penalty variables of weight 100 (measured up to 1.9e-6 once clipped)
+        assert abs(obj - float(c @ np.clip(cl["z"], lb, ub))) <= 1e-5 * scale
+        # the simplex point meets its equality rows to rounding (refined basic solution)
+        assert np.abs(Aeq @ out["z"] - beq).max() < 1e-11
+
+
+def test_a_failed_warm_start_is_retried_cold_then_by_clarabel(monkeypatch):
+    p = _pair(intervals=10)
+    orig = scp._solve_highspy
+    seen = []
+
+    def flaky(*a):
+        seen.append(a[7].__dict__.get("_basis") is not None)
+        if len(seen) == 3:            # the third call: pretend numerical trouble
+            return {"status": SolveStatus.UNKNOWN, "raw": "HighsModelStatus.kUnknown",
+                    "z": None, "time": 0.0, "iterations": 0}
+        return orig(*a)
+
+    monkeypatch.setattr(scp, "_solve_highspy", flaky)
+    sol = solve_reconfiguration(p)
+    assert sol.success
+    # after the failure the basis was dropped: the retry started cold
+    assert seen[2] is True and seen[3] is False
+    # and a retry that fails too goes to Clarabel
+    calls = []
+
+    def always(*a):
+        calls.append(1)
+        return {"status": SolveStatus.UNKNOWN, "raw": "HighsModelStatus.kUnknown",
+                "z": None, "time": 0.0, "iterations": 0}
+
+    monkeypatch.setattr(scp, "_solve_highspy", always)
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    out = scp._solve_conic(c, Aeq, beq, Aub, bub, lb, ub, None, "highs-simplex", None, _Tr())
+    assert len(calls) == 2 and out["retried"] == "HighsModelStatus.kUnknown"
+    assert out["status"].ok
+    np.testing.assert_allclose(out["z"], [2.5, 1.5], atol=1e-7)
+
+
+def test_frozen_model_defects_are_the_transcription_s_own():
+    # on the frozen (linear) model a converged SCP point's node defects come only from
+    # RK4 against the exact ZOH: the simplex meets its rows exactly, so tightening
+    # feas_tol does not move them
+    p = _pair(intervals=20, dynamics="frozen", min_distance=None)
+    a = solve_reconfiguration(p)
+    b = solve_reconfiguration(p, solver_options={"feas_tol": 1e-11})
+    assert a.success and b.success
+    da, db = (s.violations["dynamics_position_m"] for s in (a, b))
+    assert da <= 1.5 * db + 1e-15
+    assert abs(a.objective - b.objective) <= 1e-9 * b.objective
+
+
+def test_no_solver_banner_on_stdout():
+    # HiGHS prints a banner on the C-level stdout at its first construction in a
+    # process; `momex reconfigure ... | jq` must not see it
+    code = ("import numpy as np, momex_opt as mx\n"
+            "from momex_opt.ocp import ReconfigurationProblem, solve_reconfiguration\n"
+            "o = mx.Orbit(6800e3)\n"
+            "s = mx.chain_equilibrium_from_positions([1000.0, 100.0], [10.0, -100.0], o)\n"
+            "t = mx.chain_equilibrium_from_positions([1000.0, 100.0], [20.0, -200.0], o)\n"
+            "d = np.zeros((2, 6)); d[0, 0] = 1.0\n"
+            "p = ReconfigurationProblem(s, t, o.period, intervals=8, initial_deviation=d,"
+            " min_distance=5.0)\n"
+            "print('status', solve_reconfiguration(p).status.value)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines() == ["status solved"], r.stdout
