@@ -14,7 +14,11 @@ Cases (all on the 6800 km orbit, one orbit, thrust norm "axis", objective propel
 Methods (one row each)
 ----------------------
 * ``scp``: :func:`momex_opt.ocp.solve_reconfiguration` with its defaults (warm start
-  from the frozen-stiffness SCP, Clarabel subproblems);
+  from the frozen-stiffness SCP, HiGHS dual simplex subproblems warm-started from the
+  last basis);
+* ``scp_clarabel``: the same with ``subsolver="clarabel"`` (interior point, no warm
+  start: the subproblem solver before the simplex became the default), for the ratio
+  ``clarabel/scp time``;
 * ``frozen_lp``: :func:`momex_opt.ocp.lp.frozen_lp` (HiGHS), which optimizes the
   *frozen* model without the distance constraints (nonconvex): a different problem,
   listed for its time and its objective, never as a solution of the exact one;
@@ -34,7 +38,8 @@ interval by interval); ``viol/tol`` is the worst ratio of violation to tolerance
 is feasible). ``status`` is the one vocabulary of :mod:`momex_opt.status`.
 
 ``MOMEX_BENCH_OCP=quick`` runs only the pair at 100 and 200 intervals (~3 minutes with
-``MOMEX_BENCH_ROCKIT_LIMIT_S=60``). Run: ``python -m benchmarks.run ocp``. Rows are
+``MOMEX_BENCH_ROCKIT_LIMIT_S=60``). rockit is run only up to
+``MOMEX_BENCH_ROCKIT_MAX_K`` intervals (default 200; its row above says so). Run: ``python -m benchmarks.run ocp``. Rows are
 printed as they come: the one full run tried on the shared 2-core machine was killed
 by the OOM killer at 24 GB resident before its table (which row is not known; the
 400-interval rockit transcription with its exact Hessian is the likely one).
@@ -57,7 +62,7 @@ from momex_opt.status import SolveStatus, from_solver
 
 ORBIT = Orbit(radius=6800e3)
 COLUMNS = ("case", "K", "method", "status", "success", "iters", "objective", "solve_s",
-           "viol/tol", "rockit/scp time", "note")
+           "viol/tol", "rockit/scp time", "clarabel/scp time", "note")
 ROCKIT_MAX_ITER = 500
 
 
@@ -210,13 +215,14 @@ class _Rows(list):
             self.progress(row)
 
 
-def rows(progress=None):
+def rows(report=None):
     limit = float(os.environ.get("MOMEX_BENCH_ROCKIT_LIMIT_S", "120"))
+    max_k = int(os.environ.get("MOMEX_BENCH_ROCKIT_MAX_K", "200"))
     have_rockit = _have_rockit()
     # untimed warm-up: imports, CasADi code paths, cvxpy
     solve_reconfiguration(pair_case(10))
     frozen_lp(pair_case(10), ignore_distance=True)
-    out = _Rows(progress)
+    out = _Rows(report)
     for name, problem in progress(cases(), desc="ocp cases", unit="case"):
         K = problem.intervals
         sol = solve_reconfiguration(problem)
@@ -227,6 +233,14 @@ def rows(progress=None):
                         **{"viol/tol": _fmt(worst, ".2g"), "rockit/scp time": "",
                            "note": f"{problem.objective_unit()}; subproblems incl. warm start"}))
         scp_time = sol.solve_time
+        cl = solve_reconfiguration(problem, solver_options={"subsolver": "clarabel"})
+        worst = max(cl.violations[k] / cl.tolerances[k] for k in cl.tolerances)
+        out.append(dict(case=name, K=K, method="scp_clarabel", status=cl.status.value,
+                        success=cl.success, iters=cl.iterations,
+                        objective=_fmt(cl.objective), solve_s=round(cl.solve_time, 2),
+                        **{"viol/tol": _fmt(worst, ".2g"), "rockit/scp time": "",
+                           "clarabel/scp time": f"{cl.solve_time / scp_time:.2f}",
+                           "note": "interior-point subproblems, no warm start"}))
         lp = frozen_lp(problem, solver="HIGHS", ignore_distance=True)
         fz = dataclasses.replace(problem, dynamics="frozen", min_distance=None,
                                  beam_clearance=None)
@@ -239,6 +253,10 @@ def rows(progress=None):
         if not have_rockit:
             out.append(dict(case=name, K=K, method="rockit", status="skipped",
                             note="rockit not installed: pip install -e '.[bench]'"))
+            continue
+        if K > max_k:
+            out.append(dict(case=name, K=K, method="rockit", status="skipped",
+                            note=f"K > MOMEX_BENCH_ROCKIT_MAX_K = {max_k} (memory)"))
             continue
         try:
             rk = rockit_solve(problem, wall_limit=limit)
@@ -281,7 +299,7 @@ def goals(table):
 
 def main():
     from benchmarks.run import format_table
-    table = rows(progress=lambda r: print("row:", {k: r.get(k) for k in COLUMNS}, flush=True))
+    table = rows(report=lambda r: print("row:", {k: r.get(k) for k in COLUMNS}, flush=True))
     print(format_table(table, COLUMNS))
     print()
     for line in goals(table):

@@ -206,10 +206,16 @@ def paper_checks():
 
 
 #: Reconfiguration files :func:`reproduce` solves, with the intervals of a full and of a
-#: ``quick`` run (None: the file's). The Fig. 2 reshaping is left out: its distance
-#: constraints make the solve take minutes (docs/reconfiguration.md).
+#: ``quick`` run (None: the file's; False: not in a quick run). The Fig. 2 reshaping
+#: needs its file's 120 intervals (its bounds sit 4 cm below the target's distances,
+#: and the curvature margin between nodes grows as the interval squared) and ~1 min,
+#: so a quick run leaves it out (docs/reconfiguration.md).
 RECONFIGURATION_CASES = {"reconf_eq45_pair": (None, 40), "reconf_eq45_pair_offset": (None, 40),
-                         "reconf_eq45_fast": (None, 40), "reconf_eq47_five": (40, 20)}
+                         "reconf_eq45_fast": (None, 40), "reconf_eq47_five": (40, 20),
+                         "reconf_fig2_pairs": (None, False)}
+#: What a quick run says it left out of the reconfiguration cases.
+QUICK_SKIPS = ["reconf_fig2_pairs (quick; ~1 min per solve)", "the trade curve",
+               "file intervals (40, five craft 20)"]
 #: Durations (orbits) of the propellant-versus-duration trade of the fast case.
 TRADE_DURATIONS = (0.22, 0.25, 0.3, 0.4, 0.5)
 
@@ -244,12 +250,13 @@ def reconfiguration_cases(folder, rdir, quick=False, progress=None):
     say = progress or log.info
     out = {"quick": bool(quick), "cases": {}, "figures": [], "files": [], "inputs": [],
            "seeds": {}, "missing": [],
-           "skipped": ["reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)"]
-           + (["the trade curve", "file intervals (40, five craft 20)"] if quick else [])}
+           "skipped": list(QUICK_SKIPS) if quick else []}
     sols = {}
     for name, (full, short) in progress_bar(RECONFIGURATION_CASES.items(),
                                             total=len(RECONFIGURATION_CASES),
                                             desc="reconfiguration", unit="case"):
+        if quick and short is False:
+            continue
         path = Path(rdir) / f"{name}.toml"
         if not path.exists():
             out["cases"][name] = {"missing": str(path)}
@@ -362,11 +369,9 @@ def skipped_parts(simulation=True, quick=False, inclination_study=False, gain_st
         out.append("J2 gain study (--gain-study)")
     if not optimization:
         out.append("minimum-propellant reconfiguration (--no-optimization)")
-    else:
-        out.append("reconf_fig2_pairs (minutes per solve; docs/reconfiguration.md)")
-        if quick:
-            out.append("reconfiguration trade curve and file intervals (quick: 40, five "
-                       "craft 20)")
+    elif quick:
+        out.append("reconf_fig2_pairs, the reconfiguration trade curve and the file "
+                   "intervals (quick: 40, five craft 20)")
     return out
 
 

@@ -119,6 +119,32 @@ sol5 = solve_reconfiguration(ReconfigurationProblem(five0, five1, orbit.period,
 print(sol5)
 
 # %% [markdown]
+# ## Reshaping a Fig. 2 multi-pair formation, collision and beam bounds active
+#
+# Three independent z-axis pairs spread along-track (`problems/reconfiguration/
+# reconf_fig2_pairs.toml`) are moved to other heights and half the along-track spacing.
+# The file's `min_distance` and `beam_clearance` sit just below the target's own
+# distances, so both bind. Between nodes they are bounded, not sampled: the margin grows
+# as the interval squared, which is why the file uses 120 intervals (~1 min here).
+# Set `MOMEX_OCP_NOTEBOOK_FIG2=0` to skip this cell (the tests do; the same solve is in
+# `tests/test_ocp_problems.py`).
+
+# %%
+from momex_opt.problems import default_problems_dir, load_reconfiguration
+
+fig2_file = load_reconfiguration(default_problems_dir() / "reconfiguration" /
+                                 "reconf_fig2_pairs.toml")
+sol_fig2 = None
+if os.environ.get("MOMEX_OCP_NOTEBOOK_FIG2", "1") != "0":
+    sol_fig2 = solve_reconfiguration(fig2_file.problem)
+    print(sol_fig2.headline())
+    print("closest pair", sol_fig2.extra["min_pair_distance_m"], "m, bound",
+          fig2_file.problem.min_distance, "m; closest beam",
+          sol_fig2.extra["min_beam_distance_m"], "m, bound", fig2_file.problem.beam_clearance)
+    sol_fig2.plot("trajectory", plane="yz")
+    plt.show()
+
+# %% [markdown]
 # ## Flying the optimum in the nonlinear simulation with J2
 #
 # The in-plane motion is unstable, so an optimum flown open loop drifts (and J2, which

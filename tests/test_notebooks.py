@@ -27,7 +27,8 @@ MARKER = "MOMEX_NOTEBOOK_PROBE "
 #: environment switches that shorten the long notebooks
 ENV = {
     "mpc_closed_loop": {"MOMEX_MPC_NOTEBOOK_ORBITS": "1"},         # 10 orbits: ~70 s
-    "reconfiguration": {"MOMEX_OCP_NOTEBOOK_INTERVALS": "40"},     # 200: ~1 min
+    "reconfiguration": {"MOMEX_OCP_NOTEBOOK_INTERVALS": "40",      # 200: ~1 min
+                        "MOMEX_OCP_NOTEBOOK_FIG2": "0"},   # ~1 min; test_ocp_problems.py
     "campaign_study": {"MOMEX_CAMPAIGN_NOTEBOOK_ORBITS": "1",      # 2 orbits x 6 runs
                        "MOMEX_CAMPAIGN_NOTEBOOK_RUNS": "3"},       # x gains: ~1 min
 }
@@ -66,6 +67,8 @@ PROBES = {
     "tracked": tracked.terminal_position_error_m,
     "open_loop": open_loop.terminal_position_error_m,
     "intervals": K,
+    "fig2_skipped": sol_fig2 is None,
+    "fig2_file_intervals": fig2_file.problem.intervals,
 }""",
     "stability_walkthrough": """{
     "n": orbit.n, "n2": n2,
@@ -197,6 +200,9 @@ def check_reconfiguration(ns, tmp_path, path):
         assert r["propellant_kg_m_s"] > s1["objective"]
         assert r["terminal_error_m"] > 100 * s1["terminal_position_m"]
     assert max(ns["tracked"]) < max(ns["open_loop"])
+    # the Fig. 2 cell loads the shipped file and, as asked by the test env, skips the
+    # ~1 min solve (tests/test_ocp_problems.py solves it)
+    assert ns["fig2_skipped"] is True and ns["fig2_file_intervals"] == 120
 
 
 def check_stability_walkthrough(ns, tmp_path, path):

@@ -321,7 +321,12 @@ def test_reproduce_reconfiguration_cases(tmp_path):
     from momex_opt.reproduce import RECONFIGURATION_CASES, reconfiguration_cases
     rdir = Path(__file__).resolve().parents[1] / "problems" / "reconfiguration"
     out = reconfiguration_cases(tmp_path, rdir, quick=True)
-    assert out["quick"] and set(out["cases"]) == set(RECONFIGURATION_CASES)
+    # a quick run solves every case but those marked False for it (the ~1 min Fig. 2
+    # reshaping), and says so in "skipped"
+    quick_cases = {n for n, (_, q) in RECONFIGURATION_CASES.items() if q is not False}
+    assert quick_cases and quick_cases != set(RECONFIGURATION_CASES)
+    assert out["quick"] and set(out["cases"]) == quick_cases
+    assert any("reconf_fig2_pairs" in text for text in out["skipped"])
     for name, case in out["cases"].items():
         assert case["success"], (name, case["message"])
         assert (tmp_path / f"{name}.png").stat().st_size > 0

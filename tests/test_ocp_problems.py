@@ -281,3 +281,38 @@ def test_documented_maneuver_defaults_are_the_problems_defaults():
             assert cell == f'`"{default}"`', key
         else:
             assert cell == str(default), key
+
+
+# ------------------------------------------------------------------ the Fig. 2 solve
+@pytest.mark.slow
+def test_fig2_reshaping_solves_with_both_distance_bounds_active():
+    """The Fig. 2 file solved at its own intervals (~1 min): converged, the recomputed
+    evidence within tolerance, and both bounds active, checked here from the returned
+    nodes against hand-written geometry (not the optimizer's or the evidence's)."""
+    from momex_opt.ocp import solve_reconfiguration
+    p = load_reconfiguration(RECONF / "reconf_fig2_pairs.toml").problem
+    sol = solve_reconfiguration(p)
+    assert sol.success, sol.message
+    assert all(v <= sol.tolerances[k] for k, v in sol.violations.items())
+    pos = sol.hill[:, :, :3]
+    # pairs: the closest approach at the nodes is at least the bound and near it (the
+    # target itself sits 4.2 cm above it)
+    d = min(np.linalg.norm(pos[:, i] - pos[:, j], axis=1).min()
+            for i in range(6) for j in range(i + 1, 6))
+    assert p.min_distance - 1e-6 <= d < math.sqrt(200.0) + 1e-9
+    # beams: each satellite's distance from the segments of the other two links
+    links = np.asarray(p.start.links)
+    worst = np.inf
+    for k in range(6):
+        for a, b in links:
+            if k in (a, b):
+                continue
+            ab = pos[:, b] - pos[:, a]
+            t = np.clip(np.sum((pos[:, k] - pos[:, a]) * ab, axis=1)
+                        / np.sum(ab * ab, axis=1), 0.0, 1.0)
+            worst = min(worst, np.linalg.norm(pos[:, k] - pos[:, a] - t[:, None] * ab,
+                                              axis=1).min())
+    assert p.beam_clearance - 1e-6 <= worst <= 10.0 + 1e-9
+    # some propellant is spent: the exchange forces alone cannot move the pairs apart
+    # along-track (they act along z); the centre of each pair must travel 10 m in y
+    assert sol.propellant > 0.01

@@ -516,7 +516,8 @@ def test_problems_dir_missing_reconfiguration_files_says_so(tmp_path, capsys):
                  "--out", str(tmp_path / "res")])
     err = capsys.readouterr().err
     assert code == 0
-    missing = sorted(n for n in rp_cases if n != RECONF.stem)
+    missing = sorted(n for n, (_, q) in rp_cases.items()     # those a quick run solves
+                     if n != RECONF.stem and q is not False)
     lines = [x for x in err.splitlines() if x.strip()]
     assert len(lines) == 1 and lines[0].startswith("momex: warning:"), err
     assert all(f"{n}.toml" in lines[0] for n in missing)
