@@ -39,10 +39,12 @@ is feasible). ``status`` is the one vocabulary of :mod:`momex_opt.status`.
 
 ``MOMEX_BENCH_OCP=quick`` runs only the pair at 100 and 200 intervals (~3 minutes with
 ``MOMEX_BENCH_ROCKIT_LIMIT_S=60``). rockit is run only up to
-``MOMEX_BENCH_ROCKIT_MAX_K`` intervals (default 200; its row above says so). Run: ``python -m benchmarks.run ocp``. Rows are
-printed as they come: the one full run tried on the shared 2-core machine was killed
-by the OOM killer at 24 GB resident before its table (which row is not known; the
-400-interval rockit transcription with its exact Hessian is the likely one).
+``MOMEX_BENCH_ROCKIT_MAX_K`` intervals (default 200) and not for the cases in
+``MOMEX_BENCH_ROCKIT_SKIP`` (default ``pairs3``: six craft with distance rows at every
+RK4 substep; its transcription with the exact Hessian was OOM-killed at 24 GB); the
+rows say so. Run: ``python -m benchmarks.run ocp``. Rows are printed as they come, so
+a run killed midway keeps what it measured (the full run of 2026-12-16 was killed at
+the pairs3 rockit row, the last one, before its table).
 """
 
 import dataclasses
@@ -218,6 +220,7 @@ class _Rows(list):
 def rows(report=None):
     limit = float(os.environ.get("MOMEX_BENCH_ROCKIT_LIMIT_S", "120"))
     max_k = int(os.environ.get("MOMEX_BENCH_ROCKIT_MAX_K", "200"))
+    skip_rockit = set(os.environ.get("MOMEX_BENCH_ROCKIT_SKIP", "pairs3").split(","))
     have_rockit = _have_rockit()
     # untimed warm-up: imports, CasADi code paths, cvxpy
     solve_reconfiguration(pair_case(10))
@@ -257,6 +260,11 @@ def rows(report=None):
         if K > max_k:
             out.append(dict(case=name, K=K, method="rockit", status="skipped",
                             note=f"K > MOMEX_BENCH_ROCKIT_MAX_K = {max_k} (memory)"))
+            continue
+        if name in skip_rockit:
+            out.append(dict(case=name, K=K, method="rockit", status="skipped",
+                            note="in MOMEX_BENCH_ROCKIT_SKIP (pairs3: its transcription was "
+                                 "OOM-killed at 24 GB, 2026-12-16)"))
             continue
         try:
             rk = rockit_solve(problem, wall_limit=limit)
