@@ -920,6 +920,28 @@ def run_scp(tr, X0, U0, options, progress=None):
     if tr.amax is not None:
         U[:, :tr.L] = np.minimum(U[:, :tr.L], tr.amax)
     U[-1, :tr.L] = tr.alpha_target
+    if tr.tmax is not None:
+        # a start above thrust_max (a warm start from a less bounded problem) is
+        # projected onto the bound: the trust box keeps an iterate's thrust within its
+        # radius, so the subproblems could not bring it back, and the merit does not
+        # see the bound (the run "converged" at 3.3 x thrust_max, tests/test_redteam_scp)
+        thr = U[:, tr.L:].reshape(tr.K, tr.N, 3)
+        if tr.axis:
+            thr = np.clip(thr, -tr.tmax, tr.tmax)
+        else:
+            nrm = np.linalg.norm(thr, axis=2, keepdims=True)
+            thr = thr * np.minimum(1.0, tr.tmax / np.maximum(nrm, 1e-300))
+        U[:, tr.L:] = thr.reshape(tr.K, -1)
+    if tr.rate is not None and tr.L and tr.K > 1:
+        # likewise onto alpha_rate_max, backwards from the fixed target alpha: a start
+        # outside the rate rows left every subproblem's trust box infeasible, and each
+        # cut of the radius made it more so (the run ended "subproblem infeasible")
+        for k in range(tr.K - 2, -1, -1):
+            U[k, :tr.L] = np.clip(U[k, :tr.L], U[k + 1, :tr.L] - tr.rate,
+                                  U[k + 1, :tr.L] + tr.rate)
+        U[:, :tr.L] = np.maximum(U[:, :tr.L], 0.0)
+        if tr.amax is not None:
+            U[:, :tr.L] = np.minimum(U[:, :tr.L], tr.amax)
     lam = options.penalty
     radius = options.trust_radius
     phi, J, dmax, pmax = tr.merit(X, U, lam)
