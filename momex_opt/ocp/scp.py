@@ -156,6 +156,13 @@ class ScpOptions:
                     or v != v or v == float("inf"):
                 raise InputError(f"solver_options['{name}'] = {v!r}: must be a finite number > 0",
                                  field="solver_options")
+        if out.penalty_max < out.penalty:
+            raise InputError(f"solver_options['penalty_max'] = {out.penalty_max!r} is below "
+                             f"penalty = {out.penalty!r}: must be >= penalty",
+                             field="solver_options")
+        if out.trust_min >= out.trust_radius:
+            raise InputError(f"solver_options['trust_min'] = {out.trust_min!r}: must be below "
+                             f"trust_radius = {out.trust_radius!r}", field="solver_options")
         if out.substeps is not None and (isinstance(out.substeps, bool) or not isinstance(
                 out.substeps, int) or not 1 <= out.substeps <= 1000):
             raise InputError(f"solver_options['substeps'] = {out.substeps!r}: must be None or an "
