@@ -18,6 +18,7 @@ import momex_opt as mx
 from momex_opt.exceptions import InputError
 from momex_opt.ocp import ReconfigurationProblem, solve_reconfiguration
 from momex_opt.ocp.scp import ScpOptions
+from momex_opt.status import SolveStatus
 
 R = 6800e3
 
@@ -118,3 +119,4 @@ def test_max_iter_bounds_the_subproblems_solved():
     cut = solve_reconfiguration(_pair(12), warm_start="straight",
                                 solver_options={"max_iter": n - 1})
     assert cut.iterations <= n - 1
+    assert cut.status is SolveStatus.MAX_ITER and not cut.success

@@ -988,7 +988,9 @@ def run_scp(tr, X0, U0, options, progress=None):
                "predicted": pred, "trust_radius": radius, "penalty": lam,
                "path_rows": npath, "subproblem_time": res["time"],
                "subproblem_iterations": res["iterations"], "objective_model": J_lin}
-        if feasible and J - J_lin <= options.tol * scale and not cert_failed:
+        # the certificate is a subproblem too: only while max_iter allows one more
+        if (feasible and J - J_lin <= options.tol * scale and not cert_failed
+                and it < options.max_iter):
             cert, _ = tr.subproblem(X, U, lam, CERTIFICATE_RADIUS)
             it += 1
             rec["certificate"] = cert["status"].value
