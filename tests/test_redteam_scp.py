@@ -120,3 +120,63 @@ def test_max_iter_bounds_the_subproblems_solved():
                                 solver_options={"max_iter": n - 1})
     assert cut.iterations <= n - 1
     assert cut.status is SolveStatus.MAX_ITER and not cut.success
+
+
+class _Highs:
+    """A highspy.Highs that misreports: a warm-started solve says kUnknown ("warm"), or
+    every solve returns NaN column values with kOptimal ("nan")."""
+
+    def __init__(self, make, mode):
+        self._h, self._mode, self._warm = make(), mode, False
+
+    def __getattr__(self, name):
+        return getattr(self._h, name)
+
+    def passModel(self, lp):
+        self._warm = False
+        return self._h.passModel(lp)
+
+    def setBasis(self, basis):
+        self._warm = True
+        return self._h.setBasis(basis)
+
+    def getModelStatus(self):
+        import highspy
+        if self._mode == "warm" and self._warm:
+            return highspy.HighsModelStatus.kUnknown
+        return self._h.getModelStatus()
+
+    def getSolution(self):
+        s = self._h.getSolution()
+        if self._mode == "nan":
+            s.col_value = [float("nan")] * len(s.col_value)
+        return s
+
+
+@pytest.fixture(scope="module")
+def reference12():
+    sol = solve_reconfiguration(_pair(12), warm_start="straight")
+    assert sol.success
+    return sol
+
+
+def test_retry_chain_keeps_the_solution_when_every_warm_solve_fails(monkeypatch, reference12):
+    # each warm-started solve "fails": the cold re-solve must give the same iterates,
+    # so the same optimum as the unpatched run (a vertex: equal to rounding)
+    from momex_opt.ocp import scp
+    make = scp._new_highs
+    monkeypatch.setattr(scp, "_new_highs", lambda: _Highs(make, "warm"))
+    sol = solve_reconfiguration(_pair(12), warm_start="straight")
+    assert sol.success
+    assert abs(sol.objective - reference12.objective) <= 1e-9 * reference12.objective
+    assert _worst_defect(sol) <= sol.tolerances["dynamics_position_m"]
+
+
+def test_nan_solutions_reported_optimal_are_never_solved(monkeypatch):
+    from momex_opt.ocp import scp
+    make = scp._new_highs
+    monkeypatch.setattr(scp, "_new_highs", lambda: _Highs(make, "nan"))
+    sol = solve_reconfiguration(_pair(12), warm_start="straight",
+                                solver_options={"max_iter": 20})
+    assert not sol.success and sol.status is not SolveStatus.SOLVED
+    assert np.all(np.isfinite(sol.hill)) and np.all(np.isfinite(sol.thrust))
