@@ -180,3 +180,22 @@ def test_nan_solutions_reported_optimal_are_never_solved(monkeypatch):
                                 solver_options={"max_iter": 20})
     assert not sol.success and sol.status is not SolveStatus.SOLVED
     assert np.all(np.isfinite(sol.hill)) and np.all(np.isfinite(sol.thrust))
+
+
+@pytest.mark.xfail(strict=True, reason="open finding: with the simplex the exact stage "
+                   "creeps at defects 1.1e-8..1.6e-8 (just above feas_tol 1e-8), trust "
+                   "radius fixed at 7.8e-3 (ratio 0.5-0.65), and ends MAX_ITER; Clarabel "
+                   "subproblems converge on the same problem")
+def test_three_craft_beam_clearance_converges_with_the_simplex():
+    orb = mx.Orbit(R)
+    s = mx.chain_equilibrium_from_positions([100.0] * 3, [30.0, 0.0, -30.0], orb)
+    t = mx.chain_equilibrium_from_positions([100.0] * 3, [60.0, 0.0, -60.0], orb)
+    dev = np.zeros((3, 6))
+    dev[0, 1] = 3.0
+    p = ReconfigurationProblem(s, t, 0.5 * orb.period, intervals=16, initial_deviation=dev,
+                               beam_clearance=2.0, min_distance=5.0)
+    ref = solve_reconfiguration(p, solver_options={"subsolver": "clarabel"})
+    assert ref.success and _worst_defect(ref) <= ref.tolerances["dynamics_position_m"]
+    sol = solve_reconfiguration(p)
+    assert sol.success, sol.message
+    assert abs(sol.objective - ref.objective) <= 1e-3 * ref.objective
