@@ -88,7 +88,7 @@ class ScpOptions:
     Attributes
     ----------
     max_iter : int
-        Largest number of subproblems solved.
+        Largest number of subproblems solved (the final certificate solve included).
     tol : float
         Convergence: predicted decrease of the merit below ``tol * (1 + |J|)``.
     feas_tol : float
@@ -96,12 +96,13 @@ class ScpOptions:
     penalty : float
         Initial exact-penalty weight lambda on virtual controls and violations.
     penalty_max : float
-        Largest lambda; a point still infeasible there ends ``NOT_CONVERGED`` ("locally
-        infeasible": not a proof).
+        Largest lambda, at least ``penalty``; a point still infeasible there ends
+        ``NOT_CONVERGED`` ("locally infeasible": not a proof).
     trust_radius : float
         Initial trust radius (infinity norm).
     trust_min : float
-        Smallest trust radius before giving up (``NOT_CONVERGED``).
+        Smallest trust radius before giving up (``NOT_CONVERGED``); below
+        ``trust_radius``.
     subsolver : {"highs-simplex", "highs", "clarabel"}
         Solver of the LP subproblems: HiGHS dual simplex, warm-started (default),
         HiGHS interior point (scipy), or Clarabel ("l2" thrust always uses Clarabel:
