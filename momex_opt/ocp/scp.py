@@ -551,9 +551,10 @@ class _Transcription:
         group = np.concatenate(group)
 
         def model(z):
-            short = np.maximum(Gx @ z[:self.nvar] - hm, 0.0)    # (lim + delta) - e.p
-            worst = np.zeros(nslack)
-            np.maximum.at(worst, group, short)
+            with np.errstate(invalid="ignore"):   # a NaN point gives a NaN model: rejected
+                short = np.maximum(Gx @ z[:self.nvar] - hm, 0.0)    # (lim + delta) - e.p
+                worst = np.zeros(nslack)
+                np.maximum.at(worst, group, short)
             return float(worst.sum())
 
         return G, np.concatenate(h), nslack, model
