@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from momex_opt.certify import Certificate, CertificateError
-from momex_opt.certify.certificate import _check_lmi_scaled, check_lmi
+from momex_opt.certify.certificate import _check_lmi_normwise, _check_lmi_scaled, check_lmi
 
 
 def _bare(kind="exponential", form="dense", **kw):
@@ -178,12 +178,19 @@ def _multiscale():
     return P, [A1, A2], s, Aerr
 
 
-def test_componentwise_test_margins_are_the_documented_ones():
+@pytest.mark.parametrize("worse_first", [False, True])
+def test_componentwise_test_margins_are_the_documented_ones(worse_first):
     P, As, s, Aerr = _multiscale()
+    if worse_first:
+        As, Aerr = As[::-1], Aerr[::-1]
     got = _check_lmi_scaled(P, As, s, Aerr)
     want, per = _ref_scaled(P, As, s, Aerr)
-    # the second vertex has the smaller margin and is the one reported
-    assert -per[1][0] - per[1][1] < -per[0][0] - per[0][1] and per[1][0] < -per[1][1]
+    # the vertex with the smaller margin is the one reported, wherever it stands
+    w, b = (0, 1) if worse_first else (1, 0)
+    assert -per[w][0] - per[w][1] < -per[b][0] - per[b][1] and per[w][0] < -per[w][1]
+    assert got["max_eig_residual"] == pytest.approx(per[w][0], rel=1e-9)
+    # residual_margin = -max_eig_residual - tol_residual, as stated
+    assert got["residual_margin"] == -got["max_eig_residual"] - got["tol_residual"]
     assert set(got) == set(want)
     assert got.pop("test") == want.pop("test")
     for key, v in want.items():
@@ -316,3 +323,171 @@ def test_verify_file_passes_each_limit_to_load_and_verify(tmp_path):
         verify_file(fm, max_modal_sats=1)
     assert str(err.value) == ("modal.masses has 2 satellites: above the limit of 1 (raise "
                               "max_modal_sats to check it)")
+
+
+def test_componentwise_test_refuses_a_tiny_entry_of_the_scaled_P():
+    # P = [[1, t], [t, 1]], t = 2^-950: normalized to P / 2, unit-order diagonal (g = 1),
+    # so the scaled P keeps the entry 2^-951, below 2^-900
+    t = 2.0 ** -950
+    P = np.array([[1.0, t], [t, 1.0]])
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_scaled(P, [-np.eye(2)], 0.1, [np.zeros((2, 2))])
+    assert str(err.value) == ("P (diagonally scaled) has entries below 2^-900 in magnitude "
+                              "(after normalization): rounding there is not relative, refused")
+
+
+def test_componentwise_test_refuses_a_zero_residual_diagonal():
+    # A = 0, s = 0: R = 0 and E = 0, so -diag R - diag E = 0 exactly: not > 0
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_scaled(np.eye(2), [np.zeros((2, 2))], 0.0, [np.zeros((2, 2))])
+    assert str(err.value) == ("vertex 0: the residual has a diagonal entry >= 0 (within its "
+                              "rounding bound)")
+
+
+def test_componentwise_test_refuses_a_residual_inside_its_bound():
+    # A = -I, P = I (-> I / 2), s = 0, Aerr = 0.8 I: R = -I, E = (1 + g) 0.8 I + g I, h = 1;
+    # max eig -1 while the bound ||E||_F = sqrt(2) (0.8 + ...) > 1: -1 < -tr fails
+    Ae = 0.8 * np.eye(2)
+    _, ((lam, tr),) = _ref_scaled(np.eye(2), [-np.eye(2)], 0.0, [Ae])
+    assert lam == -1.0 and 1.0 < tr < 1.2
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_scaled(np.eye(2), [-np.eye(2)], 0.0, [Ae])
+    assert str(err.value) == (f"vertex 0: diagonally scaled residual max eig {lam:.3e} >= "
+                              f"-{tr:.3e} (componentwise rounding bound)")
+
+
+def test_componentwise_test_refuses_a_bound_that_overflows():
+    # an entrywise bound Aerr of 1.5e308 off the diagonal (P = I: it stays off the
+    # diagonal of E, which is 0) and A = -I / 1000: h = 2^-round(0.5 log2 1e-3) = 32
+    # multiplies it by 1024, to inf. (verify() runs under errstate(over="ignore"))
+    Ae = np.array([[0.0, 1.5e308], [0.0, 0.0]])
+    with np.errstate(over="ignore", invalid="ignore"):
+        with pytest.raises(CertificateError) as err:
+            _check_lmi_scaled(np.eye(2), [-1e-3 * np.eye(2)], 0.0, [Ae])
+    assert str(err.value) == ("vertex 0: the scaled residual or its bound is not finite "
+                              "(overflow), refused")
+
+
+# ------------------------------------------------------------ the normwise test
+#: LYAPUNOV_RTOL of the module docstring, typed here
+LYAP_RTOL = 1e-7
+
+
+def _ref_normwise(P, As, s, kind, Abounds=None):
+    """The normwise test as the module docstring states it (plain numpy): margins."""
+    m = P.shape[0]
+    Pn = P * _p2(np.linalg.norm(P))
+    evp = np.linalg.eigvalsh(Pn)
+    nP = np.linalg.norm(Pn)
+    tol_p = 16 * m * EPS * nP
+    rows = []
+    for k, A in enumerate(As):
+        R = A.T @ Pn + Pn @ A + 2 * s * Pn
+        lam = np.linalg.eigvalsh(0.5 * (R + R.T))[-1]
+        tr = 16 * m * EPS * (2 * np.linalg.norm(A) + 2 * abs(s)) * nP
+        if Abounds is not None:
+            tr += 2 * evp[-1] * Abounds[k]
+        tl = LYAP_RTOL * np.linalg.norm(A, 2) * evp[-1]
+        rows.append((lam, tr, tl))
+    k = int(np.argmax([lam + tr for lam, tr, _ in rows]))
+    lam, tr, tl = rows[k]
+    expo = kind == "exponential"
+    return {"min_eig_P": evp[0], "max_eig_P": evp[-1], "cond_P": evp[-1] / evp[0],
+            "max_eig_residual": lam, "tol_P": tol_p, "tol_residual": tr if expo else tl,
+            "residual_margin": -lam - tr if expo else tl - lam,
+            "growth_bound_nd": 0.0 if expo else max(lam + tr, 0.0) / (evp[0] - tol_p)}, rows
+
+
+def _check_margins(got, want):
+    assert set(got) == set(want)
+    for key, v in want.items():
+        assert got[key] == pytest.approx(v, rel=1e-9, abs=1e-300), key
+
+
+J2 = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+
+@pytest.mark.parametrize("worse_first", [False, True])
+@pytest.mark.parametrize("bounds", [None, [1e-3, 2e-3]])
+def test_normwise_exponential_margins_are_the_documented_ones(worse_first, bounds):
+    # P = diag(1, 2) (-> / 2: ||P||_F = sqrt 5), A1 = -I + J, A2 = -0.5 I: the second
+    # vertex has the larger residual eigenvalue at s = 0.25
+    P = np.diag([1.0, 2.0])
+    As = [-np.eye(2) + J2, -0.5 * np.eye(2)]
+    if worse_first:
+        As = As[::-1]
+    got = _check_lmi_normwise(P, As, 0.25, "exponential", bounds)
+    want, rows = _ref_normwise(P, As, 0.25, "exponential", bounds)
+    w = 0 if worse_first else 1
+    assert want["max_eig_residual"] == rows[w][0]
+    _check_margins(got, want)
+    assert got["residual_margin"] == -got["max_eig_residual"] - got["tol_residual"]
+    assert check_lmi(P, As, 0.25, "exponential", bounds) == got
+
+
+def test_normwise_lyapunov_margins_and_growth_bound():
+    # A = J, P = I + d diag(1, -1): residual eigenvalues +-d (on P / 2), tolerance
+    # 1e-7 ||J||_2 ||P / 2||_2 = 1e-7 (1 + d) / 2
+    d = 0.4 * LYAP_RTOL
+    P = np.eye(2) + d * np.diag([1.0, -1.0])
+    got = _check_lmi_normwise(P, [J2], 0.0, "lyapunov", None)
+    want, ((lam, tr, tl),) = _ref_normwise(P, [J2], 0.0, "lyapunov")
+    assert lam == pytest.approx(d, rel=1e-6) and tl == pytest.approx(LYAP_RTOL * (1 + d) / 2)
+    _check_margins(got, want)
+    assert got["residual_margin"] == got["tol_residual"] - got["max_eig_residual"]
+    # V(t) <= V(0) exp(g t), g = (d + tr) / (min eig P - tol_P), here ~ 2 d / (1 - d)
+    assert got["growth_bound_nd"] == pytest.approx(2 * d / (1 - d), rel=1e-6)
+    # a zero residual gives g = the rounding bound only
+    z = _check_lmi_normwise(np.eye(2), [J2], 0.0, "lyapunov", None)
+    assert z["max_eig_residual"] == 0.0
+    assert z["growth_bound_nd"] == pytest.approx(
+        32 * EPS * 2 * np.sqrt(2) * (np.sqrt(2) / 2) / (0.5 - 32 * EPS * np.sqrt(2) / 2),
+        rel=1e-12)
+
+
+def test_normwise_refusals_by_their_own_messages():
+    # P indefinite: P = diag(1, -1) (-> / 2), min eig -0.5
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_normwise(np.diag([1.0, -1.0]), [-np.eye(2)], 0.1, "exponential", None)
+    tol = 32 * EPS * (np.sqrt(2) / 2)
+    assert str(err.value) == (f"P is not positive definite: min eig {-0.5:.3e} <= {tol:.3e} "
+                              f"(16 m eps ||P||_F, nondimensional)")
+    # exponential, vertex 1 not decaying at s: A = -0.1 I, s = 0.25 -> R = 0.15 I / ...
+    As = [-np.eye(2), -0.1 * np.eye(2)]
+    _, rows = _ref_normwise(np.eye(2), As, 0.25, "exponential")
+    lam, tr, _ = rows[1]
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_normwise(np.eye(2), As, 0.25, "exponential", None)
+    assert str(err.value) == (f"vertex 1: LMI residual A^T P + P A + 2 sigma P is not negative "
+                              f"definite: max eig {lam:.3e} >= -{tr:.3e} (rounding bound, "
+                              f"nondimensional)")
+    # Lyapunov, vertex 1 above the tolerance: A = J, P = I + 3e-7 diag(1, -1)
+    P = np.eye(2) + 3 * LYAP_RTOL * np.diag([1.0, -1.0])
+    _, rows = _ref_normwise(P, [-np.eye(2), J2], 0.0, "lyapunov")
+    lam, _, tl = rows[1]
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_normwise(P, [-np.eye(2), J2], 0.0, "lyapunov", None)
+    assert str(err.value) == (f"vertex 1: Lyapunov residual A^T P + P A has max eig {lam:.3e} "
+                              f"> {tl:.3e} (= 1e-07 ||A||_2 ||P||_2, nondimensional)")
+    # an exponential claim is not held to the Lyapunov tolerance, nor the reverse:
+    # -0.1 I at s = 0 is a fine Lyapunov vertex
+    assert _check_lmi_normwise(np.eye(2), As, 0.0, "lyapunov", None)["max_eig_residual"] < 0
+
+
+def test_normwise_refuses_tiny_and_overflowing_entries():
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_normwise(np.diag([1.0, 2.0 ** -950]), [-np.eye(2)], 0.1, "exponential",
+                            None)
+    assert str(err.value) == ("P has entries below 2^-900 in magnitude (after normalization): "
+                              "rounding there is not relative, refused")
+    A = -np.eye(2)
+    A[0, 1] = 2.0 ** -950
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_normwise(np.eye(2), [-np.eye(2), A], 0.1, "exponential", None)
+    assert str(err.value) == ("closed loop 1 has entries below 2^-900 in magnitude (after "
+                              "normalization): rounding there is not relative, refused")
+    with pytest.raises(CertificateError) as err:
+        _check_lmi_normwise(np.eye(2), [-np.eye(2), -3e300 * np.eye(2)], 0.1, "exponential",
+                            None)
+    assert str(err.value).startswith("closed loop 1: entries too large: m (max|A| + |sigma "
+                                     f"t0|) max|P| = {2 * (3e300 + 0.1) * 0.5:.3e} > 1e+300")
