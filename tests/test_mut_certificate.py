@@ -491,3 +491,114 @@ def test_normwise_refuses_tiny_and_overflowing_entries():
                             None)
     assert str(err.value).startswith("closed loop 1: entries too large: m (max|A| + |sigma "
                                      f"t0|) max|P| = {2 * (3e300 + 0.1) * 0.5:.3e} > 1e+300")
+
+
+# ------------------------------------------------------------ header and spectrum rules
+def _claim(**kw):
+    from types import SimpleNamespace
+    base = dict(kind="exponential", decay_rate=0.5, status="optimal", success=True,
+                spectral_abscissa=None)
+    base.update(kw)
+    return SimpleNamespace(**base)
+
+
+def test_header_rules_one_at_a_time():
+    from momex_opt.certify.certificate import _check_header
+    _check_header(_claim())
+    _check_header(_claim(decay_rate=1e-300))                 # any positive rate
+    _check_header(_claim(kind="lyapunov", decay_rate=0.0))
+    _check_header(_claim(kind="lyapunov", decay_rate=-0.0))
+    for kw, msg in (
+            ({"success": False},
+             "status = 'optimal' (success=False): only an 'optimal' solve can be a certificate"),
+            ({"status": "optimal_inaccurate"},
+             "status = 'optimal_inaccurate' (success=True): only an 'optimal' solve can be a "
+             "certificate"),
+            ({"decay_rate": 0.0},
+             "kind 'exponential' needs decay_rate > 0; a zero rate is a 'lyapunov' "
+             "certificate"),
+            ({"decay_rate": -1.0},
+             "kind 'exponential' needs decay_rate > 0; a zero rate is a 'lyapunov' "
+             "certificate"),
+            ({"kind": "lyapunov", "decay_rate": 1e-3},
+             "kind 'lyapunov' certifies no decay rate: decay_rate must be 0"),
+            ({"kind": "lyapunov", "decay_rate": -1e-3},
+             "kind 'lyapunov' certifies no decay rate: decay_rate must be 0")):
+        with pytest.raises(CertificateError) as err:
+            _check_header(_claim(**kw))
+        assert str(err.value) == msg, kw
+
+
+RHO = 2.0                      # spectral radius, 1/s
+TOL = 1e-9 * RHO               # SPECTRUM_RTOL x spectral radius (module docstring)
+GROWTH = 1e-3 * RHO            # GROWTH_RTOL x spectral radius
+
+
+@pytest.mark.parametrize("f, ok", [(0.5, True), (0.9, True), (1.1, False), (2.0, False)])
+def test_recorded_abscissa_within_tolerance_both_sides(f, ok):
+    from momex_opt.certify.certificate import _check_spectrum
+    alpha = -1.0
+    for sign in (1.0, -1.0):
+        sa = alpha + sign * f * TOL
+        c = _claim(decay_rate=0.5, spectral_abscissa=sa)
+        if ok:
+            _check_spectrum(c, {"growth_bound": 0.0}, alpha, RHO)
+        else:
+            with pytest.raises(CertificateError) as err:
+                _check_spectrum(c, {"growth_bound": 0.0}, alpha, RHO)
+            assert str(err.value) == (f"spectral_abscissa = {sa!r} 1/s: the closed loop's is "
+                                      f"{alpha!r} 1/s (rule: within 1e-09 x spectral radius "
+                                      f"{RHO:.3e} 1/s)")
+
+
+@pytest.mark.parametrize("f, ok", [(-1.0, True), (0.9, True), (1.1, False), (2.0, False)])
+def test_exponential_rate_against_the_abscissa_both_sides(f, ok):
+    # alpha = -sigma + f tol: the rate may exceed -alpha by at most the tolerance
+    from momex_opt.certify.certificate import _check_spectrum
+    sigma = 1.0
+    alpha = -sigma + f * TOL
+    c = _claim(decay_rate=sigma)
+    if ok:
+        # an exponential claim is not held to the Lyapunov growth cap
+        _check_spectrum(c, {"growth_bound": 10 * GROWTH}, alpha, RHO)
+    else:
+        with pytest.raises(CertificateError) as err:
+            _check_spectrum(c, {"growth_bound": 0.0}, alpha, RHO)
+        assert str(err.value) == (f"decay_rate = {sigma!r} 1/s exceeds -spectral abscissa "
+                                  f"{-alpha!r} 1/s: no certificate can hold")
+
+
+@pytest.mark.parametrize("f, ok", [(-1.0, True), (0.9, True), (1.1, False), (2.0, False)])
+def test_lyapunov_abscissa_and_growth_bound_both_sides(f, ok):
+    from momex_opt.certify.certificate import _check_spectrum
+    c = _claim(kind="lyapunov", decay_rate=0.0)
+    alpha = f * TOL
+    g = abs(f) * GROWTH
+    if ok:
+        _check_spectrum(c, {"growth_bound": g}, alpha, RHO)
+    else:
+        with pytest.raises(CertificateError) as err:
+            _check_spectrum(c, {"growth_bound": 0.0}, alpha, RHO)
+        assert str(err.value) == (f"Lyapunov certificate, but the closed loop has an eigenvalue "
+                                  f"with real part {alpha!r} 1/s > 1e-09 x spectral radius "
+                                  f"{RHO:.3e} 1/s: it is not marginally stable")
+        with pytest.raises(CertificateError) as err:
+            _check_spectrum(c, {"growth_bound": g}, -1.0, RHO)
+        assert str(err.value) == (f"Lyapunov certificate with growth bound g = {g:.3e} 1/s: "
+                                  f"above 0.001 x spectral radius {RHO:.3e} 1/s, so it does "
+                                  f"not show marginal stability (refused)")
+
+
+def test_spectrum_refuses_non_finite_eigenvalues_and_margins():
+    from momex_opt.certify.certificate import _check_spectrum
+    c = _claim()
+    for alpha, rho in ((np.inf, 1.0), (-1.0, np.inf), (np.nan, 1.0), (-1.0, np.nan)):
+        with pytest.raises(CertificateError) as err:
+            _check_spectrum(c, {"growth_bound": 0.0}, alpha, rho)
+        assert str(err.value) == (f"the closed loop's eigenvalues overflow (spectral abscissa "
+                                  f"{alpha!r}, spectral radius {rho!r} 1/s), refused")
+    with pytest.raises(CertificateError) as err:
+        _check_spectrum(c, {"growth_bound": 0.0, "tol_P": np.inf, "cond_P": np.nan,
+                            "test": "x"}, -1.0, RHO)
+    assert str(err.value) == ("non-finite margins ['cond_P', 'tol_P']: the numbers of the "
+                              "certificate overflow the check, refused")

@@ -181,3 +181,24 @@ def test_pair_lyapunov_certificate_and_a_matrix_gain(leo):
     lm = modal_certificate(eq, pd_block_gain(kp, n), lyapunov=True)
     assert lm.kind == "lyapunov" and lm.decay_rate == 0.0 and lm.verify()
     np.testing.assert_array_equal(np.abs(np.asarray(lm.P)).max(axis=(1, 2)), [1.0, 1.0])
+
+
+@pytest.mark.parametrize("kx_n2, ky_n2", [(40.0, 5.0), (5.0, 40.0)])
+def test_pair_balance_follows_the_stiffer_axis(leo, kx_n2, ky_n2):
+    # a matrix gain with different x and y stiffness: a_k = 2^-round(0.5 log2 max(|A_k[2,0]|,
+    # |A_k[3,1]|, 1)) is set by the stiffer axis, 1/8 for 37..40 here (1 for the softer)
+    from momex_opt.certify.modal import modal_certificate
+    eq = _pair(leo)
+    n = eq.n
+    K1 = np.array([[-kx_n2 * n**2, 0.0, -n, 0.0], [0.0, -ky_n2 * n**2, 0.0, -n]])
+    cert = modal_certificate(eq, K1)
+    assert cert.kind == "exponential" and cert.verify()
+    s = cert.decay_rate / n
+    for lam, Pk in zip((0.0, 1.0), np.asarray(cert.P)):
+        Ak = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [3 + lam - kx_n2, 0, -1, 2],
+                       [0, lam - ky_n2, -2, -1]])
+        a = 2.0 ** -np.round(0.5 * np.log2(max(abs(Ak[2, 0]), abs(Ak[3, 1]), 1.0)))
+        assert a == 0.125
+        Ah = Ak + s * np.eye(4)
+        np.testing.assert_allclose(Ah.T @ Pk + Pk @ Ah, -np.diag([64.0, 64.0, 1.0, 1.0]),
+                                   rtol=0, atol=1e-9 * 64)
