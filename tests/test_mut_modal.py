@@ -202,3 +202,82 @@ def test_pair_balance_follows_the_stiffer_axis(leo, kx_n2, ky_n2):
         Ah = Ak + s * np.eye(4)
         np.testing.assert_allclose(Ah.T @ Pk + Pk @ Ah, -np.diag([64.0, 64.0, 1.0, 1.0]),
                                    rtol=0, atol=1e-9 * 64)
+
+
+def test_solve_time_is_the_time_of_the_call(leo):
+    # solve_time (s) is measured from the call's start: between 0 and the wall time around it
+    import time
+    from momex_opt import NotCertifiable
+    eq = _pair(leo)
+    n = eq.n
+    for kp_n2, kd_n in ((6.0, 1.0), (6.0, 0.0), (3.9, 1.0)):
+        t0 = time.perf_counter()
+        try:
+            cert = pd_modal_certificate(eq, kp_n2 * n**2, kd_n * n)
+        except NotCertifiable as e:
+            cert = e.result
+        t1 = time.perf_counter()
+        assert 0 < cert.solve_time <= t1 - t0, (kp_n2, kd_n)
+
+
+def test_integer_gain_is_stored_as_floats(leo):
+    # K1 = [[-1, 0, -1, 0], [0, -1, 0, -1]] (1/s^2, 1/s): far above the critical gain
+    from momex_opt.certify.modal import modal_certificate
+    cert = modal_certificate(_pair(leo), [[-1, 0, -1, 0], [0, -1, 0, -1]])
+    assert cert.K.dtype == np.float64 and cert.verify()
+    np.testing.assert_array_equal(cert.K, [[-1.0, 0, -1, 0], [0, -1, 0, -1]])
+
+
+def test_lyapunov_abscissa_tolerance_is_relative_to_the_spectral_radius(leo):
+    # negative damping kd = -3e-9 n: the blocks' eigenvalues move right by ~1.5e-9 n, below
+    # the documented 1e-9 x spectral radius (~2.4 n here, nondimensional radius ~2.4) but
+    # above 1e-9 n itself: still certified (marginal, with its growth bound), not refused
+    from momex_opt.certify.modal import modal_certificate
+    from momex_opt.certify.models import pd_block_gain
+    eq = _pair(leo)
+    n = eq.n
+    kp, kd = 6.0 * n**2, -3e-9 * n
+    alpha, rho = _abscissa(eq, kp, kd)
+    assert 1e-9 * n < alpha < 1e-9 * rho
+    cert = modal_certificate(eq, pd_block_gain(kp, kd), lyapunov=True)
+    assert cert.kind == "lyapunov" and cert.verify()
+    assert cert.spectral_abscissa == pytest.approx(alpha, abs=1e-12 * rho)
+    assert 0 < cert.margins["growth_bound"] <= 1e-3 * rho
+
+
+def test_double_integrator_blocks_are_refused_both_ways(leo):
+    # u = [-3 n^2 x - 2 n y', 2 n x'] cancels Hill's terms: a lone satellite becomes two
+    # double integrators (all eigenvalues exactly 0, defective)
+    from momex_opt import NotCertifiable
+    from momex_opt.certify.modal import modal_certificate
+    lone = mx.solve_equilibrium([5.0], [[0.0, 0.0, 0.0]], np.zeros((0, 2), int), leo)
+    n = lone.n
+    K1 = np.array([[-3 * n**2, 0.0, 0.0, -2 * n], [0.0, 0.0, 2 * n, 0.0]])
+    with pytest.raises(NotCertifiable) as err:
+        modal_certificate(lone, K1)
+    assert str(err.value) == ("closed loop not asymptotically stable: spectral abscissa "
+                              "0.000e+00 1/s >= 0, so no decay rate sigma > 0 exists")
+    import warnings
+    with warnings.catch_warnings():
+        # V^-1 of the defective block overflows in numpy (a RuntimeWarning from
+        # invariant_blocks, left alone here) before verify() refuses the non-finite P
+        warnings.simplefilter("ignore", RuntimeWarning)
+        with pytest.raises(NotCertifiable) as err:
+            modal_certificate(lone, K1, lyapunov=True)
+    assert str(err.value).startswith("no Lyapunov certificate: ")
+    assert str(err.value).endswith(" (repeated or defective modes?)")
+    assert err.value.result.kind == "lyapunov" and err.value.result.message == str(err.value)
+
+
+def test_no_candidate_rate_verifies(leo):
+    # a rate within 1e-12 of -spectral abscissa leaves no margin above rounding: refused
+    # with the reason of the last failed check
+    from momex_opt import NotCertifiable
+    eq = _pair(leo)
+    n = eq.n
+    top = -pd_modal_certificate(eq, 6.0 * n**2, n).spectral_abscissa
+    with pytest.raises(NotCertifiable) as err:
+        pd_modal_certificate(eq, 6.0 * n**2, n, decay_rate=(1 - 1e-12) * top)
+    assert str(err.value).startswith("no modal certificate verified: modal: LMI residual not "
+                                     "negative definite: block ")
+    assert err.value.result.status == "not_certifiable"
