@@ -280,10 +280,13 @@ def compile_qp(spec):
     Hf, grad = ca.hessian(f, w)
     Cg = ca.jacobian(g, w)
     zero_w = ca.DM.zeros(w.shape[0])
+    # g = C w + g(0, p) (the L1 and deadband rows hold the references): its p-part
+    # moves to the bounds, lbg - g(0, p) <= C w <= ubg - g(0, p)
+    lo, hi = lbg - ca.substitute(g, w, zero_w), ubg - ca.substitute(g, w, zero_w)
     # every expression is at most quadratic in w and affine in p, so these are exact
     fun = ca.Function("qp_data", [w, p],
                       [Hf, ca.jacobian(grad, p), grad, Cg,
-                       ca.jacobian(lbg, p), lbg, ca.jacobian(ubg, p), ubg])
+                       ca.jacobian(lo, p), lo, ca.jacobian(hi, p), hi])
     zero_p = ca.DM.zeros(p.shape[0])
     Hd, Mq, q0, Cd, Ml, l0, Mu, u0 = fun(zero_w, zero_p)
     return CompiledQP(P=_to_scipy(Hd), C=_to_scipy(Cd), q0=np.array(q0).ravel(),
