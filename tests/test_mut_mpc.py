@@ -205,3 +205,20 @@ def test_deadband_box_is_centred_on_the_reference():
     u = ctrl.first_input(res)
     # a 0.4 m error over H = 10 steps of 60 s would ask ~1e-7 m/s^2; held: ~0
     assert np.abs(u).max() < 1e-11, u
+
+
+def test_compiled_qp_slices_follow_the_documented_layout():
+    """w = (x_0..x_H, u_0..u_{H-1}, slacks): states, inputs and their slices."""
+    from momex_opt.mpc import compile_qp
+    qp = compile_qp(_spec(l1_weight=np.array([0.5, 2.0, 4.0])))
+    w = np.arange(qp.nw, dtype=float)
+    nx, nu, H = 4, 3, 3
+    assert qp.nw == nx * (H + 1) + nu * H + 3 * H
+    X, U = qp.states(w), qp.inputs(w)
+    np.testing.assert_array_equal(X, np.arange(nx * (H + 1)).reshape(H + 1, nx))
+    np.testing.assert_array_equal(U, nx * (H + 1) + np.arange(nu * H).reshape(H, nu))
+    for k in range(H + 1):
+        np.testing.assert_array_equal(w[qp.x_slice(k)], X[k])
+    for k in range(H):
+        np.testing.assert_array_equal(w[qp.u_slice(k)], U[k])
+    assert qp.x_slice(2) == slice(8, 12) and qp.u_slice(1) == slice(19, 22)

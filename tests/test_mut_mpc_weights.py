@@ -1,0 +1,107 @@
+"""MPCController's weight checks and the alpha_control refusal, both sides of each
+tolerance (mutation survivors of issue 13, momex_opt.mpc.controller).
+
+The rules (MPCController docstring, _weight): Q, R symmetric within 1e-12 of their
+largest |entry|; R positive definite (smallest eigenvalue > 1e-12 of the largest
+|entry|); Q positive semidefinite (>= -1e-12 of it). The values are typed here;
+diagonal matrices have their entries as exact eigenvalues.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt.mpc import MPCController
+
+ORBIT = mx.Orbit(radius=6800e3)
+PAIR = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+DT = 60.0
+ELL, N = PAIR.length_scale, PAIR.n
+SX = np.array([ELL] * 4 + [ELL * N] * 4 + [ELL] * 2 + [ELL * N] * 2)
+
+
+def _asym(scale, d):
+    """scale * identity-like SPD matrix (12, 12) with Q[0, 1] - Q[1, 0] = d."""
+    Q = scale * (np.eye(12) + 0.1 * np.eye(12, k=1) + 0.1 * np.eye(12, k=-1))
+    Q[0, 1] += d
+    return Q
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e4])
+def test_symmetry_tolerance_is_relative_to_the_largest_entry(scale):
+    # largest |entry| = scale: 0.5e-12 scale accepted, 2e-12 scale refused
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, Q=_asym(scale, 2e-12 * scale))
+    assert e.value.field == "Q"
+    assert str(e.value) == (f"Q is not symmetric (largest |Q - Q'| = {2e-12 * scale:.3g}): "
+                            f"a weight must be symmetric")
+    ctrl = MPCController(PAIR, DT, horizon=2, Q=_asym(scale, 0.5e-12 * scale))
+    Q = _asym(scale, 0.5e-12 * scale)
+    np.testing.assert_array_equal(ctrl.Q, 0.5 * (Q + Q.T))      # the symmetric part is used
+
+
+def test_symmetry_is_not_judged_relative_to_each_entry():
+    # an asymmetry of 1e-8 of the entry itself (numpy's default rtol would pass it)
+    Q = np.eye(12)
+    Q[0, 1], Q[1, 0] = 0.5, 0.5 * (1 + 1e-8)
+    with pytest.raises(mx.InputError, match="not symmetric") as e:
+        MPCController(PAIR, DT, horizon=2, Q=Q)
+    assert e.value.field == "Q"
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e4])
+def test_R_definiteness_threshold_both_sides(scale):
+    # smallest eigenvalue exactly 1e-12 of the largest entry: refused (must be >)
+    R = np.diag([scale] * 5 + [1e-12 * scale])
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, R=R)
+    assert e.value.field == "R"
+    assert str(e.value) == (f"R is not positive definite (smallest eigenvalue "
+                            f"{1e-12 * scale:.3g}): the input weight must be > 0")
+    assert MPCController(PAIR, DT, horizon=2,
+                         R=np.diag([scale] * 5 + [1e-9 * scale])).R[5, 5] == 1e-9 * scale
+
+
+def test_R_refusal_names_the_smallest_eigenvalue():
+    R = np.diag([3.0, 2.0, -0.5, 4.0, 5.0, -0.25])
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, R=R)
+    assert "(smallest eigenvalue -0.5)" in str(e.value)
+
+
+def test_Q_semidefinite_threshold_both_sides():
+    Q = np.diag(1.0 / SX**2)
+    Q[5, 5] = 0.0                                     # PSD with a zero eigenvalue: accepted
+    assert MPCController(PAIR, DT, horizon=2, Q=Q).Q[5, 5] == 0.0
+    scale = float(np.abs(Q).max())
+    Q[5, 5] = -2e-12 * scale
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, Q=Q)
+    assert e.value.field == "Q"
+    assert str(e.value) == (f"Q is not positive semidefinite (smallest eigenvalue "
+                            f"{-2e-12 * scale:.3g}): the state weight must be >= 0")
+    Q[5, 5], Q[6, 6] = -0.5e-12 * scale, -3.0
+    with pytest.raises(mx.InputError, match=r"smallest eigenvalue -3\)"):
+        MPCController(PAIR, DT, horizon=2, Q=Q)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_non_finite_weight_names_its_field(bad):
+    for name in ("Q", "R"):
+        w = np.ones(12 if name == "Q" else 6)
+        w[0] = bad
+        with pytest.raises(mx.InputError) as e:
+            MPCController(PAIR, DT, horizon=2, **{name: w})
+        assert e.value.field == name and str(e.value).startswith(name)
+
+
+def test_alpha_control_at_n_dt_pi_is_accepted():
+    """At n dt = pi the z-rate rows of the held force's B vanish (sin(n dt) = 0) but the
+    z-position rows do not (1 - cos = 2): the forces still move z."""
+    dt = math.pi / N
+    ctrl = MPCController(PAIR, dt, horizon=2, alpha_control=True)
+    Bz = ctrl.model.B[8:, 4:]
+    assert np.abs(Bz[:2]).max() > 1e-3 * np.abs(ctrl.model.B).max()
+    assert np.abs(Bz[2:]).max() < 1e-12 * np.abs(ctrl.model.B).max()
