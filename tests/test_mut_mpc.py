@@ -115,10 +115,11 @@ def _numpy_qp(spec, w, p):
         g.append(U[k]), lo.append(ulo), hi.append(uhi)
     if spec.thrust_norm == "euclidean":
         ang = np.pi * np.arange(8) / 8                 # 16-gon: 8 double-sided rows
+        side = math.cos(math.pi / 16) * radius         # inscribed: vertices on the circle
         for k in range(H):
             for i in range(spec.nsats):
                 g.append(np.cos(ang) * U[k, 2 * i] + np.sin(ang) * U[k, 2 * i + 1])
-                lo.append(np.full(8, -radius)), hi.append(np.full(8, radius))
+                lo.append(np.full(8, -side)), hi.append(np.full(8, side))
     one_s, one_e = np.ones(ns), np.ones(ne)
     if l1:
         for k in range(H):
@@ -222,3 +223,26 @@ def test_compiled_qp_slices_follow_the_documented_layout():
     for k in range(H):
         np.testing.assert_array_equal(w[qp.u_slice(k)], U[k])
     assert qp.x_slice(2) == slice(8, 12) and qp.u_slice(1) == slice(19, 22)
+
+
+def test_euclidean_plan_stays_inside_the_circle():
+    """The thrust polygon is inscribed in the circle of the bound (QPSpec, POLYGON_SIDES):
+    every planned in-plane thrust has norm <= T/sqrt(2) (its vertices are on the circle,
+    its sides at the apothem cos(pi/16) T/sqrt(2)), so none exceeds the bound before the
+    projection in first_input. (A polygon whose sides touch the circle from outside would
+    plan up to 1/cos(pi/16) = 1.02 times it.)"""
+    from momex_opt.mpc import MPCController, state_vector
+    T = 1e-6
+    ctrl = MPCController(PAIR, DT, horizon=5, thrust_max=T, thrust_norm="euclidean",
+                         solver_options={"eps_abs": 1e-12, "eps_rel": 1e-10,
+                                         "max_iter": 100000})
+    hill = np.zeros((2, 6))
+    hill[:, :3] = PAIR.positions
+    hill[:, :2] += [[30.0, -20.0], [-10.0, 25.0]]           # far: the bound is active
+    res = ctrl.solve(state_vector(PAIR, hill))
+    assert res.status == "solved"
+    U = ctrl.qp.inputs(res.w) * ctrl.model.Su                # SI plan, (H, 6)
+    mag = np.linalg.norm(U[:, :4].reshape(-1, 2, 2), axis=2)
+    r = T / math.sqrt(2)
+    assert mag.max() <= r * (1 + 1e-9)
+    assert mag.max() >= 0.99 * math.cos(math.pi / 16) * r    # the bound is reached

@@ -235,15 +235,15 @@ def formulate(spec):
         lbg.append(ulo)
         ubg.append(uhi)
     if spec.thrust_norm == "euclidean":                  # in-plane thrust polygon
-        normals, _ = _polygon()
+        normals, apothem = _polygon()      # vertices on the circle: sides at apothem
         N = spec.nsats
         for k in range(H):
             for i in range(N):
                 uxy = U[2 * i:2 * i + 2, k]
                 for c in normals:
                     g.append(c[0] * uxy[0] + c[1] * uxy[1])
-                    lbg.append(-radius)
-                    ubg.append(radius)
+                    lbg.append(-apothem * radius)
+                    ubg.append(apothem * radius)
     if l1:                                               # s >= |u - u_ref|
         w1 = ca.DM(np.asarray(spec.l1_weight, dtype=float))
         for k in range(H):
