@@ -24,3 +24,31 @@ def test_quick_note_is_small_print_and_the_figure_draws_without_warnings():
     assert fig._suptitle.get_text() == "quick run: the 10-orbit runs"
     assert fig._suptitle.get_fontsize() == 8
     matplotlib.pyplot.close(fig)
+
+
+def test_osqp_update_code_zero_is_success_any_other_is_refused(monkeypatch):
+    """osqp's update() returns None (osqp 1.x) or an error code, 0 meaning success."""
+    import numpy as np
+
+    from momex_opt.mpc import QPSpec, compile_qp
+    from momex_opt.mpc.solvers import OSQPBackend
+
+    qp = compile_qp(QPSpec(A=np.eye(2), B=np.eye(2), horizon=2, Q=np.eye(2), R=np.eye(2),
+                           P=None, thrust=np.arange(2), nsats=1))
+    b = OSQPBackend(qp, None)
+    p = np.zeros(qp.nparam)
+    p[:2] = [1.0, -1.0]
+    p[-5:-1] = [-1e30, -1e30, 1e30, 1e30]
+    l, u = qp.bounds(p)
+    real = b.solver.update
+    for code, refused in ((0, False), (np.int32(0), False), (1, True), (-2, True)):
+        def update(real=real, code=code, **kw):
+            real(**kw)
+            return code
+        monkeypatch.setattr(b.solver, "update", update)
+        r = b.solve(qp.q(p), l, u)
+        if refused:
+            assert r.status == "numerical_error"
+            assert r.message == f"osqp update() returned error code {int(code)}"
+        else:
+            assert r.status == "solved"
