@@ -182,10 +182,6 @@ def test_nan_solutions_reported_optimal_are_never_solved(monkeypatch):
     assert np.all(np.isfinite(sol.hill)) and np.all(np.isfinite(sol.thrust))
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: with the simplex the exact stage "
-                   "creeps at defects 1.1e-8..1.6e-8 (just above feas_tol 1e-8), trust "
-                   "radius fixed at 7.8e-3 (ratio 0.5-0.65), and ends MAX_ITER; Clarabel "
-                   "subproblems converge on the same problem")
 def test_three_craft_beam_clearance_converges_with_the_simplex():
     orb = mx.Orbit(R)
     s = mx.chain_equilibrium_from_positions([100.0] * 3, [30.0, 0.0, -30.0], orb)
