@@ -3,7 +3,10 @@
 Nothing here reads what a solver reported. Given the problem, the node states and the
 piecewise-constant controls, :func:`evaluate` integrates each interval with scipy
 (DOP853, tight tolerances) from its node with the independent numpy right-hand side
-:func:`~momex_opt.ocp.models.rhs_numpy`, and measures:
+:func:`~momex_opt.ocp.models.rhs_numpy` (up to :data:`BATCH` intervals in one scipy
+system, tolerances tightened so that each is held as if integrated alone, see
+:func:`integrate_batch`; one at a time if a right-hand side is not finite), and
+measures:
 
 * ``dynamics_position_m``, ``dynamics_velocity_m_s``: the worst mismatch between the
   integrated end of an interval and the next node;
@@ -91,6 +94,62 @@ def integrate_interval(g, y0, dt, alpha, thrust, samples, rtol=1e-12):
         ts = np.linspace(0.0, dt, samples + 1)
         pts = sol.sol(ts).T.reshape(samples + 1, -1, 6)
     return sol.y[:, -1], pts
+
+
+#: Intervals integrated together by :func:`integrate_batch`.
+BATCH = 100
+
+
+def integrate_batch(problem, nodes, dt, alpha, thrust, samples, rtol=1e-12):
+    """Integrate C held intervals at once, each from its own node (scipy, DOP853).
+
+    scipy's error norm is the RMS over all components, so with C intervals in one
+    system one interval's error could reach sqrt(C) times the tolerance; both
+    tolerances are therefore divided by sqrt(C) (C <= :data:`BATCH`), which keeps every
+    interval at least as tight as integrating it alone with ``rtol``.
+
+    Parameters
+    ----------
+    nodes : ndarray, shape (C, N, 6)
+        Initial states, m and m/s.
+    alpha : ndarray, shape (C, L)
+    thrust : ndarray, shape (C, N, 3)
+
+    Returns
+    -------
+    ends : ndarray, shape (C, N, 6)
+    pts : ndarray, shape (C, samples + 1, N, 6)
+        States at ``samples + 1`` equally spaced times of each interval.
+    acc : ndarray, shape (C, samples + 1, N, 3)
+        Accelerations at those points.
+
+    Raises ``_NonFinite`` if the right-hand side is not finite or the integration fails.
+    """
+    C, N = nodes.shape[0], nodes.shape[1]
+    g = rhs_numpy(problem, copies=C)
+    a, th = np.ascontiguousarray(alpha).ravel(), np.ascontiguousarray(thrust).reshape(-1, 3)
+    scale = np.maximum(np.abs(nodes).reshape(C, -1).max(axis=1), 1e-9)
+    shrink = np.sqrt(C)
+    atol = np.repeat(1e-13 * scale / shrink, 6 * N)
+
+    def rhs(t, y):
+        with np.errstate(all="ignore"):
+            out = g(t, y, a, th)
+        if not np.all(np.isfinite(out)):
+            raise _NonFinite("non-finite right-hand side")
+        return out
+
+    sol = solve_ivp(rhs, (0.0, dt), nodes.ravel(), method="DOP853",
+                    rtol=max(rtol / shrink, 3e-14), atol=atol, dense_output=True)
+    if not sol.success:
+        raise _NonFinite(sol.message)
+    ts = np.linspace(0.0, dt, samples + 1)
+    Y = sol.sol(ts).T                                     # (samples + 1, 6NC)
+    pts = Y.reshape(samples + 1, C, N, 6).transpose(1, 0, 2, 3)
+    with np.errstate(all="ignore"):
+        acc = np.array([g(0.0, y_, a, th) for y_ in Y]).reshape(samples + 1, C, N, 6)
+    acc = acc[..., 3:].transpose(1, 0, 2, 3)
+    return sol.y[:, -1].reshape(C, N, 6), pts, acc
 
 
 def _curvature(amax, h):
@@ -192,35 +251,53 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
     bmin = np.inf
     lmin = np.inf
     h = dt / samples_per_interval
+    for k0 in range(0, K, BATCH):
+        k1 = min(K, k0 + BATCH)
+        try:
+            ends, pts, acc = integrate_batch(problem, hill[k0:k1], dt, alpha[k0:k1],
+                                             thrust[k0:k1], samples_per_interval)
+        except _NonFinite:
+            # one interval's right-hand side is not finite: each on its own, so the
+            # others are still measured
+            ends, pts, acc = [], [], []
+            for k in range(k0, k1):
+                try:
+                    e, q = integrate_interval(g, hill[k].ravel(), dt, alpha[k], thrust[k],
+                                              samples_per_interval)
+                except _NonFinite:
+                    ends.append(None)
+                    pts.append(None)
+                    acc.append(None)
+                    continue
+                ends.append(e.reshape(N, 6))
+                pts.append(q)
+                acc.append(np.array([g(0.0, y_, alpha[k], thrust[k]).reshape(N, 6)[:, 3:]
+                                     for y_ in q.reshape(q.shape[0], -1)]))
+        for j, k in enumerate(range(k0, k1)):
+            if ends[j] is None:
+                worst_pos = worst_vel = float("inf")
+                lmin = 0.0
+                continue
+            d = ends[j] - hill[k + 1]
+            worst_pos = max(worst_pos, float(np.abs(d[:, :3]).max()))
+            worst_vel = max(worst_vel, float(np.abs(d[:, 3:]).max()))
+            pos = pts[j][:, :, :3]
+            amax = float(np.linalg.norm(acc[j], axis=2).max())       # relative <= 2 amax
+            if N > 1:
+                if problem.min_distance is not None:
+                    dmin = min(dmin, _pair_lower(pos, np.triu_indices(N, 1), amax, h))
+                if len(links) and problem.dynamics != "frozen":   # frozen: fixed directions
+                    lmin = min(lmin, _pair_lower(pos, (links[:, 0], links[:, 1]), amax, h))
+            if problem.beam_clearance is not None and len(links):
+                bmin = min(bmin, _beam_lower(pos, links, amax, h))
     y = problem.initial_state().ravel()
     open_loop_ok = True
     for k in range(K):
         try:
-            end, pts = integrate_interval(g, hill[k].ravel(), dt, alpha[k], thrust[k],
-                                          samples_per_interval)
+            y, _ = integrate_interval(g, y, dt, alpha[k], thrust[k], 0)
         except _NonFinite:
-            worst_pos = worst_vel = float("inf")
-            lmin = 0.0
-            continue
-        d = end.reshape(N, 6) - hill[k + 1]
-        worst_pos = max(worst_pos, float(np.abs(d[:, :3]).max()))
-        worst_vel = max(worst_vel, float(np.abs(d[:, 3:]).max()))
-        pos = pts[:, :, :3]
-        acc = np.array([g(0.0, y_, alpha[k], thrust[k]).reshape(N, 6)[:, 3:]
-                        for y_ in pts.reshape(pts.shape[0], -1)])
-        amax = float(np.linalg.norm(acc, axis=2).max())       # relative <= 2 amax
-        if N > 1:
-            if problem.min_distance is not None:
-                dmin = min(dmin, _pair_lower(pos, np.triu_indices(N, 1), amax, h))
-            if len(links) and problem.dynamics != "frozen":   # frozen: fixed directions
-                lmin = min(lmin, _pair_lower(pos, (links[:, 0], links[:, 1]), amax, h))
-        if problem.beam_clearance is not None and len(links):
-            bmin = min(bmin, _beam_lower(pos, links, amax, h))
-        if open_loop_ok:
-            try:
-                y, _ = integrate_interval(g, y, dt, alpha[k], thrust[k], 0)
-            except _NonFinite:
-                open_loop_ok = False
+            open_loop_ok = False
+            break
     viol["dynamics_position_m"] = worst_pos
     viol["dynamics_velocity_m_s"] = worst_vel
     x0, xf = problem.initial_state(), problem.final_state()

@@ -233,25 +233,33 @@ def interval_function(f, dt, substeps):
 
 
 # ------------------------------------------------------------ numpy references
-def rhs_numpy(problem):
+def rhs_numpy(problem, copies=1):
     """SI right-hand side ``g(t, hill_flat, alpha, thrust)`` of the problem's model, numpy.
 
     Written independently of the CasADi expressions above (used to recompute the
     evidence of a solution with scipy). ``hill_flat`` has shape (6N,), ``alpha`` (L,)
     in N, ``thrust`` (N, 3) in m/s^2; returns d(hill_flat)/dt.
+
+    With ``copies = C`` the function integrates C independent copies of the formation
+    at once (one per interval, each with its own controls): ``hill_flat`` (6NC,),
+    ``alpha`` (CL,), ``thrust`` (CN, 3), copy after copy. The model is autonomous, so
+    every interval can start at t = 0.
     """
     eq = problem.start
     n = eq.n
-    m = np.asarray(eq.masses, dtype=float)
-    links = np.asarray(eq.links)
+    N = eq.nsats
+    m = np.tile(np.asarray(eq.masses, dtype=float), copies)
+    links1 = np.asarray(eq.links).reshape(-1, 2)
+    links = (links1[None, :, :] + N * np.arange(copies)[:, None, None]).reshape(-1, 2)
     R0 = eq.orbit.radius
     mu = eq.orbit.mu
     dyn = problem.dynamics
     if dyn == "frozen":
         p0 = problem.initial_state()[:, :3]
-        a0 = np.asarray(eq.alpha, dtype=float)
-        r0 = p0[links[:, 0]] - p0[links[:, 1]] if len(links) else np.zeros((0, 3))
-        d0 = np.linalg.norm(r0, axis=1)
+        a0 = np.tile(np.asarray(eq.alpha, dtype=float), copies)
+        r0 = p0[links1[:, 0]] - p0[links1[:, 1]] if len(links1) else np.zeros((0, 3))
+        d0 = np.tile(np.linalg.norm(r0, axis=1), copies)
+        r0 = np.tile(r0, (copies, 1))
         e0 = r0 / d0[:, None] if len(links) else r0
 
     def g(t, y, alpha, thrust):
