@@ -270,6 +270,8 @@ class _Transcription:
             self.bk, self.bl = self._beam_pairs()
         self._pstruct = self._path_structure() if self.paths else None
         self._simplex = options.subsolver == "highs-simplex" and self.axis
+        # the defect slacks are fixed at 0 for the simplex (see subproblem): left out
+        self._fixed = slice(self.iE, self.nvar) if self._simplex else None
 
     def _beam_pairs(self):
         N, L = self.N, self.L
@@ -810,11 +812,29 @@ def _refine_basic(A, rl, ru, z, basis):
 
 
 def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
-    """Dual simplex (highspy), warm-started from the previous subproblem's basis."""
+    """Dual simplex (highspy), warm-started from the previous subproblem's basis.
+
+    Columns that ``tr`` marks as fixed (``tr._fixed``: the defect slacks, held at 0 for
+    the simplex) are left out of the model HiGHS sees (about a fifth of the columns;
+    ~10 % of the simplex time on the two-craft case) and put back at their bound; their
+    reduced costs are recomputed from the row duals.
+    """
     import highspy
-    A = Aeq if Aub is None else sp.vstack([Aeq, Aub]).tocsc()
+    Afull = Aeq if Aub is None else sp.vstack([Aeq, Aub]).tocsc()
     rl = np.concatenate([beq, np.full(0 if Aub is None else Aub.shape[0], -np.inf)])
     ru = np.concatenate([beq, np.zeros(0) if Aub is None else bub])
+    keep = np.ones(c.size, bool)
+    fixed = getattr(tr, "_fixed", None)
+    if fixed is not None:
+        keep[fixed] = False
+        keep |= lb != ub                     # only columns really fixed are left out
+    if keep.all():
+        A, rlk, ruk = Afull, rl, ru
+    else:
+        A = Afull[:, keep].tocsc()
+        shift = Afull[:, ~keep] @ lb[~keep]
+        rlk, ruk = rl - shift, ru - shift
+    ck, lbk, ubk = c[keep], lb[keep], ub[keep]
     h = getattr(tr, "_highs", None)
     if h is None:
         h = _new_highs()
@@ -825,39 +845,48 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
         h.setOptionValue("small_matrix_value", 1e-12)   # default 1e-9 drops real entries
         tr._highs = h
     lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = c.size, A.shape[0]
-    lp.col_cost_ = c
+    lp.num_col_, lp.num_row_ = ck.size, A.shape[0]
+    lp.col_cost_ = ck
     inf = highspy.kHighsInf
-    lp.col_lower_ = np.where(np.isfinite(lb), lb, -inf)
-    lp.col_upper_ = np.where(np.isfinite(ub), ub, inf)
-    lp.row_lower_ = np.where(np.isfinite(rl), rl, -inf)
-    lp.row_upper_ = np.where(np.isfinite(ru), ru, inf)
+    lp.col_lower_ = np.where(np.isfinite(lbk), lbk, -inf)
+    lp.col_upper_ = np.where(np.isfinite(ubk), ubk, inf)
+    lp.row_lower_ = np.where(np.isfinite(rlk), rlk, -inf)
+    lp.row_upper_ = np.where(np.isfinite(ruk), ruk, inf)
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
     lp.a_matrix_.start_ = A.indptr
     lp.a_matrix_.index_ = A.indices
     lp.a_matrix_.value_ = A.data
     basis = getattr(tr, "_basis", None)
     h.passModel(lp)
-    if basis is not None and basis[0] == (c.size, A.shape[0]):
+    if basis is not None and basis[0] == (ck.size, A.shape[0]):
         h.setBasis(basis[1])
     h.run()
     st = from_solver("highs", str(h.getModelStatus()))
     sol = h.getSolution()
-    z = np.array(sol.col_value)
+    zk = np.array(sol.col_value)
+    z = lb.copy()
+    if zk.size == ck.size:
+        z[keep] = zk
+    else:                                    # no solution (HiGHS returns empty values)
+        z = np.full(c.size, np.nan)
     out = {"status": st, "raw": str(h.getModelStatus()), "z": z,
            "time": time.perf_counter() - t0,
            "iterations": int(h.getInfo().simplex_iteration_count)}
     if st.ok:
         basis = h.getBasis()
-        tr._basis = ((c.size, A.shape[0]), basis)
-        zr = _refine_basic(A, rl, ru, z, basis)
-        if zr is not None and (np.abs(A @ zr - np.clip(A @ zr, rl, ru)).max(initial=0)
-                               <= np.abs(A @ z - np.clip(A @ z, rl, ru)).max(initial=0)):
-            z = out["z"] = zr
+        tr._basis = ((ck.size, A.shape[0]), basis)
+        zr = _refine_basic(A, rlk, ruk, zk, basis)
+        if zr is not None and (np.abs(A @ zr - np.clip(A @ zr, rlk, ruk)).max(initial=0)
+                               <= np.abs(A @ zk - np.clip(A @ zk, rlk, ruk)).max(initial=0)):
+            z[keep] = zr
+            out["z"] = z
         y = np.array(sol.row_dual)
-        cd = np.array(sol.col_dual)
-        g = c - A.T @ y - cd
-        r = A @ z
+        cd = np.zeros(c.size)
+        cd[keep] = np.array(sol.col_dual)
+        g = c - Afull.T @ y
+        cd[~keep] = g[~keep]                 # a fixed column's reduced cost
+        g = g - cd
+        r = Afull @ z
         prim = float(max(np.maximum(rl - r, 0).max(initial=0), np.maximum(r - ru, 0).max(initial=0)))
         # complementarity: each dual times the slack of the bound it belongs to (HiGHS
         # signs: a positive dual sits on the lower bound, a negative one on the upper)
