@@ -228,7 +228,7 @@ def test_a_collapsed_link_in_a_batch_of_101_leaves_every_other_number_as_one_by_
     hill = np.zeros((K + 1, p.nsats, 6))
     hill[:, :, :3] = p.start.positions                 # the equilibrium: no defect
     alpha = np.tile(p.start.alpha, (K, 1))
-    thrust = np.zeros((K, p.nsats, 3))
+    thrust = np.random.default_rng(57).normal(0.0, 1e-6, (K, p.nsats, 3))
     hill[57, 1, :3] = hill[57, 0, :3]                  # a beam of zero length at node 57
     ev = evidence.evaluate(p, hill, alpha, thrust)
     assert ev["violations"]["dynamics_position_m"] == float("inf")
@@ -236,15 +236,19 @@ def test_a_collapsed_link_in_a_batch_of_101_leaves_every_other_number_as_one_by_
     monkeypatch.setattr(evidence, "BATCH", 1)
     one = evidence.evaluate(p, hill, alpha, thrust)
     assert ev["violations"] == one["violations"]
-    # the other intervals' distances are still measured: own geometry of the
-    # equilibrium (static; node 57 also starts interval 57)
+    # the other intervals' distances are still measured: at most the nodes' own
+    # distances (node 57 also starts interval 57)
     pos = p.start.positions
     i, j = np.triu_indices(p.nsats, 1)
     pair = np.linalg.norm(pos[i] - pos[j], axis=1)
     assert ev["min_pair_distance_m"] <= pair.min() + 1e-9
     assert ev["min_pair_distance_m"] == pytest.approx(one["min_pair_distance_m"], rel=1e-12)
-    # the open-loop flight from the initial state stays in the equilibrium
-    drift = np.abs(p.start.positions - p.target.positions).max()
+    # the open-loop flight from the initial state, every interval flown (the code
+    # before batching skipped the flight of an interval whose node was bad)
+    y = p.initial_state()
+    for k in range(K):
+        y = _own_interval(p, y, alpha[k], thrust[k]).y[:, -1].reshape(-1, 6)
+    drift = np.abs(y[:, :3] - p.final_state()[:, :3]).max()
     assert ev["open_loop_terminal_position_m"] == pytest.approx(drift, rel=1e-9)
 
 
@@ -321,3 +325,29 @@ def test_correction_solves_count_against_max_iter(monkeypatch, max_iter):
 def test_second_order_must_be_a_python_bool(value):
     with pytest.raises(InputError, match="second_order"):
         solve_reconfiguration(_three(), solver_options={"second_order": value})
+
+
+def _own_worst_defect(sol):
+    p, worst = sol.problem, 0.0
+    for k in range(p.intervals):
+        r = _own_interval(p, sol.hill[k], sol.alpha[k], sol.thrust[k])
+        worst = max(worst, float(np.abs(r.y[:, -1].reshape(-1, 6)[:, :3]
+                                        - sol.hill[k + 1][:, :3]).max()))
+    return worst
+
+
+@pytest.mark.xfail(strict=True, reason="open finding: with the (default) second-order "
+                   "correction the 8-interval three-craft case ends NOT_CONVERGED 'locally "
+                   "infeasible' after 29 subproblems (defect 5.4e-5): a rejected corrected "
+                   "step cuts the radius to 0.0625, where the subproblem (rows at "
+                   "MARGIN_FACTOR x the margin, model at 1x) predicts an increase "
+                   "~ -8e-4 lam, read as a stationary infeasibility; the penalty is raised "
+                   "to penalty_max. Without the correction the same run is SOLVED")
+def test_three_craft_8_intervals_solved_without_the_correction_is_solved_with_it():
+    off = solve_reconfiguration(_three(8), solver_options={"second_order": False})
+    assert off.success, off.message                     # the problem is solvable
+    assert _own_worst_defect(off) <= off.tolerances["dynamics_position_m"]
+    on = solve_reconfiguration(_three(8))
+    assert on.status is not SolveStatus.NOT_CONVERGED, on.message
+    assert on.success, on.message
+    assert _own_worst_defect(on) <= on.tolerances["dynamics_position_m"]
