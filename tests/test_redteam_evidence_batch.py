@@ -336,13 +336,10 @@ def _own_worst_defect(sol):
     return worst
 
 
-@pytest.mark.xfail(strict=True, reason="open finding: with the (default) second-order "
-                   "correction the 8-interval three-craft case ends NOT_CONVERGED 'locally "
-                   "infeasible' after 29 subproblems (defect 5.4e-5): a rejected corrected "
-                   "step cuts the radius to 0.0625, where the subproblem (rows at "
-                   "MARGIN_FACTOR x the margin, model at 1x) predicts an increase "
-                   "~ -8e-4 lam, read as a stationary infeasibility; the penalty is raised "
-                   "to penalty_max. Without the correction the same run is SOLVED")
+# (was an open finding, strict xfail: with the correction the run ended "locally
+# infeasible": the distance rows at MARGIN_FACTOR x the margin were met by buying the
+# extra margin with defects, which the 1x model counts as a predicted increase, read
+# as a stationary infeasibility; fixed by pricing the extra margin's slack apart)
 def test_three_craft_8_intervals_solved_without_the_correction_is_solved_with_it():
     off = solve_reconfiguration(_three(8), solver_options={"second_order": False})
     assert off.success, off.message                     # the problem is solvable

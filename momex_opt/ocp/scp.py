@@ -78,6 +78,8 @@ CERTIFICATE_RADIUS = 1e-3
 #: The distance rows ask for this multiple of the iterate's curvature margin (the merit
 #: for 1x that of the new point; see ``_Transcription._path_rows``).
 MARGIN_FACTOR = 1.5
+#: Price (times the penalty lambda) of the slack that gives up the extra margin.
+EXTRA_MARGIN_WEIGHT = 0.01
 #: A step whose ratio of actual to predicted decrease is below this gets a
 #: second-order correction (it would otherwise be rejected or cut the trust radius).
 SOC_RATIO = 0.25
@@ -535,16 +537,25 @@ class _Transcription:
         therefore ask for ``MARGIN_FACTOR`` (1.5) times the iterate's margin, so a step
         that changes the accelerations by up to 50 % stays feasible, while the model
         decrease is measured against ``lim + delta`` like the merit (``model`` below).
+        Each group has a second slack, at most ``(MARGIN_FACTOR - 1) delta`` and priced
+        ``EXTRA_MARGIN_WEIGHT`` (0.01) lambda, that gives up the extra margin: with one
+        slack priced lambda the subproblem bought the extra margin with defects (also
+        priced lambda), which the 1x model counts as a predicted increase; the run read
+        that as a stationary infeasibility, raised the penalty to its limit and ended
+        "locally infeasible" on a solvable three-craft case
+        (tests/test_redteam_evidence_batch.py).
 
         Returns
         -------
-        G, h, nslack, model
-            ``model(z)``: the linearized violation of ``lim + delta`` summed over the
-            slack groups (each group's largest row shortfall), for the predicted
-            decrease.
+        G, h, ngroup, model, extra
+            ``G`` has ``2 ngroup`` slack columns after the ``nvar`` variables (the
+            penalty slacks, then the extra-margin slacks); ``extra`` (ngroup,): the
+            upper bounds of the latter. ``model(z)``: the linearized violation of
+            ``lim + delta`` summed over the slack groups (each group's largest row
+            shortfall), for the predicted decrease.
         """
         if self._pstruct is None:
-            return None, None, 0, None
+            return None, None, 0, None, None
         rows, cols, nrow, nslack = self._pstruct
         P_, dp, db = self._margins(X, U)
         vals, h, hm = [], [], []
@@ -571,6 +582,12 @@ class _Transcription:
         G = sp.csc_matrix((np.concatenate([v.ravel() for v in vals]), (rows, cols)),
                           shape=(nrow, self.nvar + nslack))
         Gx = G[:, :self.nvar].tocsr()
+        # a second slack per group, at most the extra (MARGIN_FACTOR - 1) delta, priced
+        # EXTRA_MARGIN_WEIGHT lam: the extra margin is then never bought with defects
+        # (priced lam), which the model (1x margins) would count as a predicted increase
+        G = sp.hstack([G, G[:, self.nvar:]]).tocsc()
+        extra = (MARGIN_FACTOR - 1.0) * np.concatenate(
+            [d.ravel() for d in (dp, db) if d is not None])
         hm = np.concatenate(hm)
         group = np.concatenate(group)
 
@@ -581,7 +598,7 @@ class _Transcription:
                 np.maximum.at(worst, group, short)
             return float(worst.sum())
 
-        return G, np.concatenate(h), nslack, model
+        return G, np.concatenate(h), nslack, model, extra
 
     def subproblem(self, X, U, lam, radius, lin=None, shift=None):
         """Solve the convex subproblem about (X, U). Returns ``(result dict, npath)``.
@@ -665,12 +682,14 @@ class _Transcription:
             rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2))
         npath, pmodel = 0, None
         if self.paths:
-            G, h, npath, pmodel = self._path_rows(X, U, radius)
+            G, h, ngroup, pmodel, extra = self._path_rows(X, U, radius)
+            npath = 2 * ngroup
         nv = self.nvar + npath
         if npath:
-            c = np.concatenate([c, np.full(npath, lam)])
+            c = np.concatenate([c, np.full(ngroup, lam),
+                                np.full(ngroup, EXTRA_MARGIN_WEIGHT * lam)])
             lb = np.concatenate([lb, np.zeros(npath)])
-            ub = np.concatenate([ub, np.full(npath, np.inf)])
+            ub = np.concatenate([ub, np.full(ngroup, np.inf), extra])
             blocks = [sp.hstack([b, sp.csc_matrix((b.shape[0], npath))]) for b in blocks]
             blocks.append(G)
             rhs.append(h)
@@ -690,7 +709,7 @@ class _Transcription:
             # thousands of penalty variables (weight lam) that is enough to misstate the
             # model decrease by far more than the convergence tolerance
             res["z"] = np.clip(res["z"], lb, ub)
-        return res, npath
+        return res, npath // 2
 
     def _soc_blocks(self, nv):
         """For "l2": ||a_ik|| <= s_ik per satellite and interval (and <= tmax)."""
