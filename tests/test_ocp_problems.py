@@ -286,11 +286,11 @@ def test_documented_maneuver_defaults_are_the_problems_defaults():
 # ------------------------------------------------------------------ the Fig. 2 solve
 @pytest.mark.slow
 def test_fig2_reshaping_solves_and_keeps_both_distance_bounds():
-    """The Fig. 2 file solved at its own intervals (~1 min): converged, the recomputed
+    """The Fig. 2 file solved at its own intervals (~15-60 s): converged, the recomputed
     evidence within tolerance, and both bounds held, checked here from the returned
     nodes against hand-written geometry (not the optimizer's or the evidence's).
-    Measured: closest pair 14.130 m (bound 14.1 m, the target 14.142 m), closest beam
-    10.000 m (bound 9.9 m: the target's own), 0.669 kg m/s."""
+    Measured: closest pair 14.123 m (bound 14.1 m, the target 14.142 m), beams at
+    least 9.974 m between samples (bound 9.9 m: the target's own 10 m), 0.610 kg m/s."""
     from momex_opt.ocp import solve_reconfiguration
     p = load_reconfiguration(RECONF / "reconf_fig2_pairs.toml").problem
     sol = solve_reconfiguration(p)
