@@ -199,7 +199,7 @@ class ReconfigurationProblem:
         if amax is not None and (amax < t.alpha * (1 - 1e-12)).any():
             l = int(np.argmax(amax < t.alpha * (1 - 1e-12)))
             raise InputError(f"alpha_max[{l}] = {amax[l]:.6g} N is below the {t.alpha[l]:.6g} N "
-                             f"that link {tuple(t.links[l])} needs to hold the target "
+                             f"that link {tuple(t.links[l].tolist())} needs to hold the target "
                              f"(target.alpha): the formation could not stay there",
                              field="alpha_max")
         rate = _limit("alpha_rate_max", self.alpha_rate_max, L)
@@ -235,8 +235,8 @@ class ReconfigurationProblem:
                     m = int(d.argmin())
                     raise InputError(
                         f"beam_clearance = {clear:g} m is larger than the {d[m]:.6g} m between "
-                        f"satellite {k[m]} and the beam of link {tuple(s.links[l[m]])} at the "
-                        f"{name}", field="beam_clearance")
+                        f"satellite {k[m]} and the beam of link "
+                        f"{tuple(s.links[l[m]].tolist())} at the {name}", field="beam_clearance")
         for name, val in (("duration", duration), ("initial_deviation", dev),
                           ("alpha_max", amax), ("alpha_rate_max", rate), ("thrust_max", tmax),
                           ("isp", isp), ("min_distance", dmin), ("beam_clearance", clear),
