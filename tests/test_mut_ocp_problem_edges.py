@@ -1,0 +1,38 @@
+"""ReconfigurationProblem's shortest interval on the exact boundary (mutation survivor of
+issue 13, momex_opt.ocp.problem): the rule says each interval is *at least* 1e-9 / n,
+so a duration whose n * duration is exactly 1e-9 K is accepted and the nearest float
+below it whose product falls short is refused.
+"""
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt.exceptions import InputError
+from momex_opt.ocp import ReconfigurationProblem as RP
+
+ORB = mx.Orbit(6800e3)
+PAIR = mx.chain_equilibrium_from_positions([1000.0, 100.0], [10.0, -100.0], ORB)
+
+
+def _exact(K):
+    """A duration d with d * n == 1e-9 * K in floating point, or None."""
+    d = 1e-9 * K / PAIR.n
+    for c in (d, np.nextafter(d, 0.0), np.nextafter(d, 1.0)):
+        if c * PAIR.n == 1e-9 * K:
+            return float(c)
+    return None
+
+
+@pytest.mark.parametrize("K", [1, 4, 10])
+def test_each_interval_exactly_1e_9_over_n_is_accepted(K):
+    d = _exact(K)
+    assert d is not None
+    assert RP(PAIR, PAIR, d, intervals=K).dt == d / K
+    below = d
+    while below * PAIR.n >= 1e-9 * K:                # the first float whose product is below
+        below = float(np.nextafter(below, 0.0))
+    assert below > d * (1 - 1e-15)
+    with pytest.raises(InputError) as e:
+        RP(PAIR, PAIR, below, intervals=K)
+    assert e.value.field == "duration" and "too short" in str(e.value)
