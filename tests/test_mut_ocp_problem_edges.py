@@ -1,7 +1,8 @@
-"""ReconfigurationProblem's shortest interval on the exact boundary (mutation survivor of
+"""ReconfigurationProblem's bounds on their exact boundary (mutation survivors of
 issue 13, momex_opt.ocp.problem): the rule says each interval is *at least* 1e-9 / n,
 so a duration whose n * duration is exactly 1e-9 K is accepted and the nearest float
-below it whose product falls short is refused.
+below it whose product falls short is refused; alpha_max may sit exactly 1e-12 (relative)
+below the target force.
 """
 
 import numpy as np
@@ -36,3 +37,16 @@ def test_each_interval_exactly_1e_9_over_n_is_accepted(K):
     with pytest.raises(InputError) as e:
         RP(PAIR, PAIR, below, intervals=K)
     assert e.value.field == "duration" and "too short" in str(e.value)
+
+
+def test_alpha_max_on_the_relative_margin_is_accepted():
+    # alpha_max may sit 1e-12 (relative) below the target force, no further
+    three = mx.chain_equilibrium_from_positions([1000.0, 100.0, 10.0], [10.0, -50.0, -500.0],
+                                                ORB)
+    edge = three.alpha * (1 - 1e-12)
+    p = RP(three, three, ORB.period, alpha_max=edge)
+    np.testing.assert_array_equal(p.alpha_max, edge)
+    under = np.nextafter(edge, 0.0)
+    with pytest.raises(InputError) as e:
+        RP(three, three, ORB.period, alpha_max=under)
+    assert e.value.field == "alpha_max" and str(e.value).startswith("alpha_max[0] = ")
