@@ -50,3 +50,14 @@ def test_alpha_max_on_the_relative_margin_is_accepted():
     with pytest.raises(InputError) as e:
         RP(three, three, ORB.period, alpha_max=under)
     assert e.value.field == "alpha_max" and str(e.value).startswith("alpha_max[0] = ")
+
+
+def test_the_first_link_below_the_margin_is_named_not_one_on_it():
+    three = mx.chain_equilibrium_from_positions([1000.0, 100.0, 10.0], [10.0, -50.0, -500.0],
+                                                ORB)
+    edge = three.alpha * (1 - 1e-12)
+    amax = [edge[0], three.alpha[1] * 0.5]          # link 0 on the margin, link 1 below
+    with pytest.raises(InputError) as e:
+        RP(three, three, ORB.period, alpha_max=amax)
+    assert str(e.value).startswith(f"alpha_max[1] = {amax[1]:.6g} N is below the "
+                                   f"{three.alpha[1]:.6g} N that link (1, 2) needs")
