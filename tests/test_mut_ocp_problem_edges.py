@@ -61,3 +61,19 @@ def test_the_first_link_below_the_margin_is_named_not_one_on_it():
         RP(three, three, ORB.period, alpha_max=amax)
     assert str(e.value).startswith(f"alpha_max[1] = {amax[1]:.6g} N is below the "
                                    f"{three.alpha[1]:.6g} N that link (1, 2) needs")
+
+
+def test_satellites_exactly_1e_6_length_scales_apart_count_as_on_top():
+    # "on top of each other" is d <= 1e-6 x the length scale (100 m here): satellite 0
+    # moved onto the radial line through satellite 1, exactly that far from it
+    assert PAIR.length_scale == 100.0
+    tol = 1e-6 * 100.0
+    dev = np.zeros((2, 6))
+    dev[0, 2] = -110.0                               # z = 10 - 110 = -100 m exactly
+    dev[0, 0] = tol
+    assert np.linalg.norm(PAIR.positions[0] + dev[0, :3] - PAIR.positions[1]) == tol
+    with pytest.raises(InputError) as e:
+        RP(PAIR, PAIR, ORB.period, initial_deviation=dev)
+    assert e.value.field == "initial_deviation" and "on top of each other" in str(e.value)
+    dev[0, 0] = float(np.nextafter(tol, 1.0))
+    RP(PAIR, PAIR, ORB.period, initial_deviation=dev)
