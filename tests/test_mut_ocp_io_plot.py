@@ -33,6 +33,10 @@ def test_vertical_axis_in_km_on_given_axes():
     for i, ln in enumerate(ax.get_lines()):
         np.testing.assert_allclose(ln.get_ydata(), s.hill[:, i, 0] * 1e-3, rtol=1e-15)
         np.testing.assert_allclose(ln.get_xdata(), s.hill[:, i, 2], rtol=1e-15)
+    for i in range(s.hill.shape[1]):                 # start and end markers, km too
+        for j, k in enumerate((0, -1)):
+            np.testing.assert_allclose(ax.collections[2 * i + j].get_offsets(),
+                                       [[s.hill[k, i, 2], s.hill[k, i, 0] * 1e-3]], rtol=1e-15)
     plt.close(fig)
 
 
