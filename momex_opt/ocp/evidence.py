@@ -70,6 +70,18 @@ class _NonFinite(Exception):
     pass
 
 
+def _checked(g, alpha, thrust):
+    """``g(t, y, alpha, thrust)`` as ``rhs(t, y)`` that raises ``_NonFinite`` on a
+    non-finite value (a collapsed link) instead of letting the integrator loop."""
+    def rhs(t, y):
+        with np.errstate(all="ignore"):
+            out = g(t, y, alpha, thrust)
+        if not np.all(np.isfinite(out)):
+            raise _NonFinite("non-finite right-hand side")
+        return out
+    return rhs
+
+
 def integrate_interval(g, y0, dt, alpha, thrust, samples, rtol=1e-12):
     """Integrate one held interval with scipy; returns (end state, sampled states).
 
@@ -77,14 +89,7 @@ def integrate_interval(g, y0, dt, alpha, thrust, samples, rtol=1e-12):
     integration fails, so that the caller reports it instead of looping.
     """
     scale = max(float(np.abs(y0).max(initial=0.0)), 1e-9)
-
-    def rhs(t, y):
-        with np.errstate(all="ignore"):
-            out = g(t, y, alpha, thrust)
-        if not np.all(np.isfinite(out)):
-            raise _NonFinite("non-finite right-hand side")
-        return out
-
+    rhs = _checked(g, alpha, thrust)
     sol = solve_ivp(rhs, (0.0, dt), y0, method="DOP853", rtol=rtol, atol=1e-13 * scale,
                     dense_output=samples > 0)
     if not sol.success:
@@ -131,14 +136,7 @@ def integrate_batch(problem, nodes, dt, alpha, thrust, samples, rtol=1e-12):
     scale = np.maximum(np.abs(nodes).reshape(C, -1).max(axis=1), 1e-9)
     shrink = np.sqrt(C)
     atol = np.repeat(1e-13 * scale / shrink, 6 * N)
-
-    def rhs(t, y):
-        with np.errstate(all="ignore"):
-            out = g(t, y, a, th)
-        if not np.all(np.isfinite(out)):
-            raise _NonFinite("non-finite right-hand side")
-        return out
-
+    rhs = _checked(g, a, th)
     sol = solve_ivp(rhs, (0.0, dt), nodes.ravel(), method="DOP853",
                     rtol=max(rtol / shrink, 3e-14), atol=atol, dense_output=True)
     if not sol.success:
