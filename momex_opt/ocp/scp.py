@@ -83,6 +83,9 @@ EXTRA_MARGIN_WEIGHT = 0.01
 #: A step whose ratio of actual to predicted decrease is below this gets a
 #: second-order correction (it would otherwise be rejected or cut the trust radius).
 SOC_RATIO = 0.25
+#: After a rejection the radius may not grow past the cut value again, until this many
+#: consecutive steps at that cap were very successful (ratio > 0.9, step on the box).
+CAP_RELEASE = 2
 _HIGHS_OPTIONS = {"presolve": True, "small_matrix_value": 1e-12}   # default 1e-9 drops real entries
 
 
@@ -1038,6 +1041,7 @@ def run_scp(tr, X0, U0, options, progress=None):
     it = 0
     cert_failed = False
     rejected_at = None
+    capped = 0            # consecutive very successful steps held at the cap
     while it < options.max_iter:
         it += 1
         res, npath = tr.subproblem(X, U, lam, radius)
@@ -1153,7 +1157,17 @@ def run_scp(tr, X0, U0, options, progress=None):
             break
         # a radius that was just cut after a rejection is not doubled again at once
         # (that re-tried the rejected step size every other subproblem: ~1/4 of the
-        # exact stage's subproblems on the two-craft case, issue 9)
+        # exact stage's subproblems on the two-craft case, issue 9); the cap is
+        # released after CAP_RELEASE consecutive very successful steps at it: held for
+        # good, the two-craft case at 400 intervals crept at ratio ~1 and the capped
+        # radius for 70 subproblems (100 in all; 58 with the release)
+        at_cap = rejected_at is not None and radius <= rejected_at
+        if accepted and at_cap and rho > 0.9 and step >= 0.9 * radius:
+            capped += 1
+            if capped >= CAP_RELEASE:
+                rejected_at, capped = None, 0
+        else:
+            capped = 0
         if not accepted:
             radius *= 0.25
             rejected_at = radius
