@@ -215,10 +215,10 @@ def test_bad_arguments():
 
 # ---------------------------------------------------------------- exact vs frozen
 def test_exact_optimum_is_above_the_frozen_one(pair, pair_exact):
-    # docs/reconfiguration.md: measured 2.8968 vs 2.8312 kg m/s, +2.3 % (50 intervals;
-    # 2.8942, +2.2 %, another local optimum, with Clarabel subproblems).
+    # docs/reconfiguration.md: measured 2.8974 vs 2.8312 kg m/s, +2.3 % (50 intervals;
+    # 2.8975, another local optimum, with Clarabel subproblems).
     # The LP ignores min_distance, but its own nodes keep 6.96 m > 5 m anyway, so it is
-    # also the frozen optimum with the constraint (the exact one keeps 11.5 m here)
+    # also the frozen optimum with the constraint (the exact one keeps 15.3 m here)
     lp = pair["clarabel"]
     assert pair_exact.success
     d = np.linalg.norm(lp.hill[:, 0, :3] - lp.hill[:, 1, :3], axis=1).min()
