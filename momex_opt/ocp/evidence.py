@@ -48,7 +48,9 @@ def tolerances(problem):
     """
     sc = Scaling.of(problem)
     r = RELATIVE_TOLERANCE
-    low = lambda t, bound: t if bound is None else min(t, r * float(np.min(bound)))
+    # a bound per link: no links (an empty bound) bounds nothing
+    low = lambda t, bound: (t if bound is None else
+                            min(t, r * float(np.min(bound, initial=np.inf))))
     out = {"dynamics_position_m": r * sc.ell, "dynamics_velocity_m_s": r * sc.speed,
             "initial_position_m": r * sc.ell, "initial_velocity_m_s": r * sc.speed,
             "terminal_position_m": r * sc.ell, "terminal_velocity_m_s": r * sc.speed,
