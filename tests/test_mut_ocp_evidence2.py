@@ -153,3 +153,26 @@ def test_the_distance_bound_is_the_sampled_chords_minus_the_largest_acceleration
     assert same["violations"] == ev["violations"]
     fewer = evidence.evaluate(p, hill, alpha, thrust, samples_per_interval=4)
     assert fewer["min_pair_distance_m"] < ev["min_pair_distance_m"] - 1e-4
+
+
+def _beam_path(path):
+    """Beam 0-1 from (0,0,0) to (2,0,0), satellite 2 on ``path`` (S, 3)."""
+    pos = np.zeros((len(path), 3, 3))
+    pos[:, 1] = [2.0, 0.0, 0.0]
+    pos[:, 2] = path
+    return pos
+
+
+def test_beam_lower_bound_uses_both_samples_of_each_pair():
+    links = np.array([[0, 1]])
+    # nearer first (normal (0, 1, 0)): margins 1 at sample 0 and 3 at sample 1
+    assert evidence._beam_lower(_beam_path([(1.0, 1.0, 0.0), (1.0, 3.0, 0.0)]), links,
+                                0.0, 1.0) == pytest.approx(1.0, rel=1e-12)
+
+
+def test_beam_lower_bound_compares_each_sample_with_the_one_before():
+    # distances 3, 1, 2: the second pair takes the normal of sample 1, (0, 1, 0), whose
+    # margins are 1 and 1.2 (sample 2's own normal (0, 0.6, 0.8) would give 0.6)
+    links = np.array([[0, 1]])
+    pos = _beam_path([(1.0, 3.0, 0.0), (1.0, 1.0, 0.0), (1.0, 1.2, 1.6)])
+    assert evidence._beam_lower(pos, links, 0.0, 1.0) == pytest.approx(1.0, rel=1e-12)
