@@ -13,22 +13,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import momex_opt as mx
-from momex_opt.ocp import ReconfigurationProblem, solve_reconfiguration
+from momex_opt.ocp import solve_reconfiguration
 from momex_opt.ocp import scp
 from momex_opt.status import SolveStatus
 
-R = 6800e3
-
-
-def _three_craft(intervals=20):
-    orb = mx.Orbit(R)
-    s = mx.chain_equilibrium_from_positions([100.0] * 3, [30.0, 0.0, -30.0], orb)
-    t = mx.chain_equilibrium_from_positions([100.0] * 3, [60.0, 0.0, -60.0], orb)
-    dev = np.zeros((3, 6))
-    dev[0, 1] = 3.0
-    return ReconfigurationProblem(s, t, 0.5 * orb.period, intervals=intervals,
-                                  initial_deviation=dev, beam_clearance=2.0, min_distance=5.0)
+from test_ocp_second_order import _hill_rhs, _three_craft
 
 
 def _steps(sol):
@@ -42,7 +31,7 @@ def _very_successful(r):
 
 @pytest.fixture(scope="module")
 def released():
-    return solve_reconfiguration(_three_craft())
+    return solve_reconfiguration(_three_craft(intervals=20))
 
 
 def test_radius_grows_past_a_cap_only_after_the_stated_run_of_successes(released):
@@ -65,28 +54,13 @@ def test_radius_grows_past_a_cap_only_after_the_stated_run_of_successes(released
 
 def test_release_cuts_the_subproblems_and_keeps_a_feasible_point(released, monkeypatch):
     monkeypatch.setattr(scp, "CAP_RELEASE", 10 ** 9)
-    held = solve_reconfiguration(_three_craft())
+    held = solve_reconfiguration(_three_craft(intervals=20))
     assert held.status is SolveStatus.SOLVED
     assert released.iterations < held.iterations          # 48 vs 61, measured
     # the released run's nodes: each interval integrated with scipy from its node
-    p = _three_craft()
+    p = _three_craft(intervals=20)
     eq = p.start
-    n, m, links = eq.n, np.asarray(eq.masses, float), np.asarray(eq.links)
-
-    def f(t, y, alpha, thrust):
-        h = y.reshape(-1, 6)
-        r, v = h[:, :3], h[:, 3:]
-        a = np.array(thrust, float)
-        for (i, j), al in zip(links, alpha):
-            d = r[i] - r[j]
-            u = al * d / np.linalg.norm(d)
-            a[i] += u / m[i]
-            a[j] -= u / m[j]
-        a[:, 0] += 3 * n * n * r[:, 0] + 2 * n * v[:, 1]
-        a[:, 1] += -2 * n * v[:, 0]
-        a[:, 2] += -n * n * r[:, 2]
-        return np.concatenate([v, a], axis=1).ravel()
-
+    f = _hill_rhs(eq.n, np.asarray(eq.masses, float), np.asarray(eq.links))
     worst = 0.0
     for k in range(p.intervals):
         y = solve_ivp(f, (0.0, p.dt), released.hill[k].ravel(), method="DOP853", rtol=1e-12,
