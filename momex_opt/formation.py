@@ -406,7 +406,7 @@ def chain_equilibrium_from_positions(masses, z, orbit, y=0.0):
         If the centre of mass is off the reference orbit (reason ``"center_of_mass"``).
     """
     _check_orbit(orbit)
-    m = real_array("masses", masses, ndim=1, positive=True)
+    m = _check_masses(masses, "a chain")    # before 0 / 0 in the centre of mass below
     z = real_array("z", z, shape=m.shape)
     dz = z[:-1] - z[1:]
     if (dz <= 0).any():
