@@ -15,6 +15,12 @@ Score = killed / (checked - equivalent). A timeout counts *against* the score: m
 calls it detected, but here nearly every timeout is a survivor whose long list of
 covering tests did not finish inside the CPU limit (the mutant changed nothing they
 check), not a hang. "no tests" (no test reaches the function) counts against it too.
+
+``--root DIR`` reads the results of another checkout's ``mutmut run`` (a scratch
+worktree), and ``--by-hand FILE`` (repeatable) merges the verdicts of
+``tests/mutation_by_hand.py``: a kill there is a kill; its "survived" or "timeout"
+replaces only a mutmut verdict that is not a kill (later files win, so give the file of
+a second, wider test set last).
 """
 
 from collections import Counter, defaultdict
@@ -44,20 +50,43 @@ def module_of(name):
     return head.removeprefix("momex_opt.")
 
 
-def results():
+def results(root=ROOT):
     text = subprocess.run([str(ROOT / ".venv" / "bin" / "mutmut"), "results", "--all", "true"],
-                          cwd=ROOT, capture_output=True, text=True, check=True).stdout
+                          cwd=root, capture_output=True, text=True, check=True).stdout
     for line in text.splitlines():
         name, sep, status = line.strip().rpartition(": ")
         if sep:
             yield name, status
 
 
+def merged(root=ROOT, by_hand=()):
+    """mutmut's verdicts, with those of ``mutation_by_hand.py`` files merged in."""
+    out = dict(results(root))
+    for path in by_hand:
+        for line in Path(path).read_text(encoding="utf-8").splitlines():
+            parts = line.split("\t")
+            if len(parts) < 2:
+                continue
+            name, verdict = parts[0], parts[1]
+            if name not in out:
+                continue                 # a mutant of another generation
+            if verdict == "killed" or out[name] != "killed":
+                out[name] = verdict
+    return out.items()
+
+
 def main(argv):
+    import argparse
+    ap = argparse.ArgumentParser(description="per-module mutation score")
+    ap.add_argument("modules", nargs="*")
+    ap.add_argument("--root", default=str(ROOT))
+    ap.add_argument("--by-hand", action="append", default=[])
+    args = ap.parse_args(argv)
+    argv = args.modules
     eq = equivalents()
     table = defaultdict(Counter)
     stale = []
-    for name, status in results():
+    for name, status in merged(args.root, args.by_hand):
         if status in ("survived", "timeout") and name in eq:
             status = "equivalent"
         elif name in eq and status == "killed":
