@@ -250,20 +250,22 @@ def test_bounds_themselves_are_inside(leo):
     assert err.value.reason == "along_track_offset" and err.value.field == "links[0]"
 
 
-def test_beam_check_covers_links_beyond_the_first_batch(leo):
+@pytest.mark.parametrize("npairs", [1001, 1500])
+def test_beam_check_covers_links_beyond_the_first_batch(leo, npairs):
     # The beam test works in batches of 2e6 // N links. With 1001 pairs and a lone
     # satellite (N = 2003) a batch holds 998 links; the blocked beam is link 1000, in
-    # the second batch.
-    npairs = 1001
+    # the second batch. With 1500 pairs (N = 3001, batches of 666) it is link 1499, in
+    # the third, beyond twice the batch.
     m = [1000.0, 100.0] * npairs + [1.0]
     pos = [[0.0, float(y), z] for y in range(npairs) for z in (10.0, -100.0)]
     pos.append([0.0, float(npairs - 1), 0.0])          # on the last pair's beam, z = 0
     links = [[2 * k, 2 * k + 1] for k in range(npairs)]
     with pytest.raises(InfeasibleEquilibriumError) as err:
         mx.solve_equilibrium(m, pos, links, leo)
-    assert err.value.reason == "beam_blocked" and err.value.field == "links[1000]"
-    assert str(err.value).startswith("links[1000] = [2000, 2001]: the beam passes within 0 m of "
-                                     "satellite 2002")
+    last = npairs - 1
+    assert err.value.reason == "beam_blocked" and err.value.field == f"links[{last}]"
+    assert str(err.value).startswith(f"links[{last}] = [{2 * last}, {2 * last + 1}]: the beam "
+                                     f"passes within 0 m of satellite {2 * npairs}")
 
 
 @pytest.mark.parametrize("order", ["forward", "reversed", "shuffled"])

@@ -345,15 +345,3 @@ def test_dispersed_pairs_names_the_first_upper_satellite_below_the_reference(leo
     assert err.value.field == "z_upper[1]"
     assert str(err.value) == "z_upper[1] = -1.0 m: upper satellites must have z > 0"
 
-
-def test_beam_check_covers_links_beyond_twice_the_batch(leo):
-    # 1500 pairs and a lone satellite (N = 3001): batches of 2e6 // N = 666 links, so the
-    # blocked beam, link 1499, is in the third batch (beyond 2 x 666)
-    npairs = 1500
-    m = [1000.0, 100.0] * npairs + [1.0]
-    pos = [[0.0, float(y), z] for y in range(npairs) for z in (10.0, -100.0)]
-    pos.append([0.0, float(npairs - 1), 0.0])          # on the last pair's beam, z = 0
-    links = [[2 * k, 2 * k + 1] for k in range(npairs)]
-    with pytest.raises(mx.InfeasibleEquilibriumError) as err:
-        mx.solve_equilibrium(m, pos, links, leo)
-    assert err.value.field == "links[1499]"
