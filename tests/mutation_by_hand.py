@@ -39,6 +39,8 @@ def main(argv=None):
     ap.add_argument("--names", required=True, help="file with one mutant name a line")
     ap.add_argument("--out", required=True, help="tab-separated results, appended")
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per mutant")
+    ap.add_argument("-k", dest="select", help="pytest -k expression: run only the matching "
+                    "tests of the chosen files (e.g. leave the slow ones for a second tier)")
     args = ap.parse_args(argv)
     if args.tests_from:
         args.tests += [ln.rstrip("\n") for ln in open(args.tests_from) if ln.strip()]
@@ -61,6 +63,8 @@ def main(argv=None):
     # in one file) takes seconds to render
     pargs = list(args.tests) + ["-x", "-q", "--tb=no", "-m", "not slow", "-p", "no:cacheprovider",
                                 "-p", "no:randomly"]
+    if args.select:
+        pargs += ["-k", args.select]
     # collect once here: the test modules stay imported, so each fork starts at once
     rc = pytest.main(pargs + ["--collect-only"])
     if rc != 0:
