@@ -160,9 +160,10 @@ def _gamma(k):
 def _pow2_normalize(X):
     """X scaled by an exact power of two to norm ~1 (definiteness is unchanged)."""
     nx = _norm(X)
-    if not (math.isfinite(nx) and nx > 0):
+    # a norm below the smallest normal number: 2 ** -log2(nx) would overflow
+    if not (math.isfinite(nx) and nx >= np.finfo(float).tiny):
         raise CertificateError("P is zero, subnormal or not finite")
-    return X * 2.0 ** -round(math.log2(nx))
+    return np.ldexp(X, -round(math.log2(nx)))
 
 
 def _norm(X, ord=None):
@@ -171,15 +172,15 @@ def _norm(X, ord=None):
     s = float(np.abs(X).max(initial=0.0))
     if not (s > 0 and math.isfinite(s)):
         return s
-    p = 2.0 ** -round(math.log2(s))
-    return float(np.linalg.norm(X * p, ord)) / p
+    e = round(math.log2(s))       # ldexp: no overflow of 2 ** -e for a subnormal s
+    return float(np.ldexp(np.linalg.norm(np.ldexp(X, -e), ord), e))
 
 
 def _norms(X):
     """Frobenius norms of a stack of matrices (N, a, b), without intermediate overflow."""
     s = np.abs(X).max(axis=(1, 2))
-    p = 2.0 ** -np.round(np.log2(np.where((s > 0) & np.isfinite(s), s, 1.0)))
-    return np.linalg.norm(X * p[:, None, None], axis=(1, 2)) / p
+    e = np.round(np.log2(np.where((s > 0) & np.isfinite(s), s, 1.0))).astype(int)
+    return np.ldexp(np.linalg.norm(np.ldexp(X, -e[:, None, None]), axis=(1, 2)), e)
 
 
 def _overflow_guard(name, An, Pn, sn=0.0):
