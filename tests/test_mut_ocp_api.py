@@ -181,6 +181,8 @@ def test_binding_alpha_max_threshold_on_both_sides():
     assert api._binding(p, tr, _res(tr, U), "m") == "m; binding at the last iterate: alpha_max"
     U[3, 0] = edge * (1 - 1e-9)
     assert api._binding(p, tr, _res(tr, U), "m") == "m"
+    U[3, 0] = edge                          # at the threshold: binding (>=)
+    assert api._binding(p, tr, _res(tr, U), "m").endswith("alpha_max")
     # no alpha_max, no name, however large alpha is
     p0 = _pair(min_distance=None)
     tr0 = _tr(p0)
@@ -204,6 +206,20 @@ def test_binding_thrust_max_threshold_on_both_sides(norm):
                                                                "thrust_max")
         U *= (1 - 1e-9) / (1 + 1e-9)
         assert api._binding(p, tr, _res(tr, U), "m") == "m"
+    # exactly at the threshold: binding (>=)
+    U = np.zeros((K, tr.nu))
+    U[2, L + 1] = edge
+    assert api._binding(p, tr, _res(tr, U), "m").endswith("thrust_max")
+    # below the bound on every axis and every interval, but not in norm together:
+    # "axis" looks at each component, "l2" at each satellite's vector on each interval
+    U = np.zeros((K, tr.nu))
+    U[1, L:L + 3] = 0.7 * edge          # one satellite, one interval: norm 1.21 edge
+    U[5, L + 3] = 0.8 * edge            # two intervals of the other satellite: 0.8 each
+    U[6, L + 4] = 0.8 * edge
+    got = api._binding(p, tr, _res(tr, U), "m")
+    assert got == ("m" if norm == "axis" else "m; binding at the last iterate: thrust_max")
+    U[1, L:L + 3] = 0.5 * edge          # norm 0.87 edge: nothing binds in either norm,
+    assert api._binding(p, tr, _res(tr, U), "m") == "m"   # though the sum over all does
 
 
 def test_binding_alpha_rate_threshold_on_both_sides():
@@ -218,6 +234,17 @@ def test_binding_alpha_rate_threshold_on_both_sides():
     assert "alpha_rate_max" in api._binding(p, tr, _res(tr, U), "m")
     U[6:, 0] = edge * (1 - 1e-9)
     assert api._binding(p, tr, _res(tr, U), "m") == "m"
+    U[6:, 0] = edge                              # at the threshold: binding (>=)
+    assert "alpha_rate_max" in api._binding(p, tr, _res(tr, U), "m")
+    # two intervals: one rate between them, checked as well
+    a = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORB)
+    b = mx.chain_equilibrium([1000.0, 100.0], [220.0], ORB)
+    p2 = ReconfigurationProblem(a, b, 1200.0, intervals=2, alpha_rate_max=1e-4)
+    tr2 = _tr(p2)
+    U2 = np.zeros((2, tr2.nu))
+    U2[1, 0] = tr2.rate[0]
+    assert api._binding(p2, tr2, _res(tr2, U2), "m") == \
+        "m; binding at the last iterate: alpha_rate_max"
 
 
 def test_binding_names_every_active_bound_in_order():
@@ -234,6 +261,20 @@ def test_binding_names_every_active_bound_in_order():
     assert api._binding(p, tr, res, "m") == ("m; binding at the last iterate: alpha_max, "
                                              "thrust_max, alpha_rate_max, "
                                              "min_distance/beam_clearance")
+
+
+def test_binding_beam_clearance_alone():
+    a = mx.chain_equilibrium([1000.0] * 3, [10.0] * 2, ORB)
+    b = mx.chain_equilibrium([1000.0] * 3, [20.0] * 2, ORB)
+    p = ReconfigurationProblem(a, b, 0.5 * ORB.period, intervals=K, beam_clearance=1.0)
+    tr = _tr(p)
+    X = api.straight_guess(p, tr.sc)[0].reshape(K + 1, 3, 6).copy()
+    # satellite 0 on the beam of link (1, 2), halfway between them, at node 4
+    X[4, 0, :3] = 0.5 * (X[4, 1, :3] + X[4, 2, :3])
+    res = _res(tr, np.zeros((K, tr.nu)), X.reshape(K + 1, -1))
+    assert tr.path_violations(res.X, res.U)[0] > 0
+    assert api._binding(p, tr, res, "m") == \
+        "m; binding at the last iterate: min_distance/beam_clearance"
 
 
 def test_binding_without_distance_constraints_ignores_the_path():
@@ -365,6 +406,7 @@ def test_check_true_returns_a_solved_solution(problem, solved):
 def test_summary_headline_repr(problem, solved):
     s = solved.summary()
     assert s["success"] is True and s["status"] == "solved" and s["method"] == "scp"
+    assert s["message"] == solved.message
     assert s["objective"] == solved.objective and s["objective_unit"] == "kg m/s"
     assert s["delta_v_m_s"] == [float(v) for v in solved.delta_v]
     assert s["iterations"] == solved.iterations and s["solve_time_s"] == solved.solve_time
