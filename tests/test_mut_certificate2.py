@@ -158,3 +158,89 @@ def test_norms_of_subnormal_matrices_do_not_overflow():
     X = np.array([[5e-324, 0.0], [0.0, 1e-310]])
     assert _norm(X) == math.hypot(5e-324, 1e-310)
     np.testing.assert_array_equal(_norms(X[None]), [math.hypot(5e-324, 1e-310)])
+
+
+# ------------------------------------------------------------------ the normwise LMI test
+# Diagonal P and closed loops: every eigenvalue is a diagonal entry, exact in binary
+# (P's Frobenius norm is 1.097, so the power-of-two normalization leaves it as is).
+P3 = np.diag([0.5, 0.625, 0.75])
+NP3 = math.sqrt(0.25 + 0.390625 + 0.5625)
+A_FAST = np.diag([-1.0, -2.0, -4.0])
+A_SLOW = np.diag([-4.0, -2.0, -1.0])
+
+
+def _lam(A, sn):
+    """max eig of A^T P + P A + 2 sn P for diagonal A and P3: 2 (a_i + sn) p_i."""
+    return max(2 * (a + sn) * p for a, p in zip(np.diag(A), np.diag(P3)))
+
+
+def _tr(A, sn, ab=0.0):
+    """The rounding bound: 16 m eps (2 ||A||_F + 2 |sn|) ||P||_F + 2 ||P||_2 Abound."""
+    return 16 * 3 * EPS * (2 * math.hypot(*np.diag(A)) + 2 * abs(sn)) * NP3 + 2 * 0.75 * ab
+
+
+def test_normwise_margins_are_the_closed_form():
+    from momex_opt.certify.certificate import _check_lmi_normwise
+    sn = 0.25
+    assert _lam(A_FAST, sn) == -0.75 and _lam(A_SLOW, sn) == -1.125
+    m = _check_lmi_normwise(P3, [A_FAST, A_SLOW], sn, "exponential", [1e-3, 0.0])
+    assert m["min_eig_P"] == 0.5 and m["max_eig_P"] == 0.75      # eigenvalue order (3 x 3)
+    assert m["cond_P"] == 1.5
+    assert m["tol_P"] == pytest.approx(16 * 3 * EPS * NP3, rel=1e-15)
+    # the worst vertex is the one with the largest lam + tol: A_FAST here
+    assert m["max_eig_residual"] == -0.75
+    assert m["tol_residual"] == pytest.approx(_tr(A_FAST, sn, 1e-3), rel=1e-13)
+    assert m["residual_margin"] == pytest.approx(0.75 - _tr(A_FAST, sn, 1e-3), rel=1e-13)
+    assert m["growth_bound_nd"] == 0.0
+    ml = _check_lmi_normwise(P3, [A_FAST, A_SLOW], 0.0, "lyapunov", None)
+    assert ml["max_eig_residual"] == -1.0                             # 2 (-1) 0.5
+    tl = 1e-7 * 4.0 * 0.75                                            # RTOL ||A||_2 ||P||_2
+    assert ml["tol_residual"] == pytest.approx(tl, rel=1e-13)
+    assert ml["residual_margin"] == pytest.approx(tl + 1.0, rel=1e-13)
+    assert ml["growth_bound_nd"] == 0.0
+
+
+def test_normwise_worst_vertex_counts_its_tolerance():
+    from momex_opt.certify.certificate import _check_lmi_normwise
+    sn = 0.25
+    # A_SLOW has the lower residual (-1.125 against -0.75) but, with a rounding bound of
+    # 0.5 (Abounds 1/3 of ||P||_2 = 0.75 twice), the smaller margin: it is the worst
+    lam_f, lam_s = _lam(A_FAST, sn), _lam(A_SLOW, sn)
+    ab = [0.0, 0.5 / 1.5]
+    m = _check_lmi_normwise(P3, [A_FAST, A_SLOW], sn, "exponential", ab)
+    assert lam_s + _tr(A_SLOW, sn, ab[1]) > lam_f + _tr(A_FAST, sn)
+    assert lam_s < lam_f
+    assert m["max_eig_residual"] == lam_s
+    assert m["tol_residual"] == pytest.approx(_tr(A_SLOW, sn, ab[1]), rel=1e-13)
+    # and in the other order of the vertices, the same one
+    m2 = _check_lmi_normwise(P3, [A_SLOW, A_FAST], sn, "exponential", ab[::-1])
+    assert m2["max_eig_residual"] == lam_s
+    # a vertex whose sum is below the worst's, though above worst - tol: not taken
+    m3 = _check_lmi_normwise(P3, [A_FAST, A_SLOW], sn, "exponential", [0.5 / 1.5, 0.0])
+    assert m3["max_eig_residual"] == lam_f
+
+
+def test_normwise_p_definiteness_threshold_on_both_sides():
+    from momex_opt.certify.certificate import _check_lmi_normwise
+    A = -np.eye(2)
+    tol = 16 * 2 * EPS * 1.0                  # ||diag(1, tol)||_F rounds to 1
+    with pytest.raises(CertificateError, match=r"^P is not positive definite: min eig "):
+        _check_lmi_normwise(np.diag([1.0, tol]), [A], 0.0, "lyapunov", None)
+    m = _check_lmi_normwise(np.diag([1.0, tol * (1 + 4 * EPS)]), [A], 0.0, "lyapunov", None)
+    assert m["min_eig_P"] > m["tol_P"] == tol
+
+
+def test_normwise_decay_rate_enters_the_overflow_guard():
+    from momex_opt.certify.certificate import _check_lmi_normwise
+    # m (max|A| + |sn|) max|P| = 3 (4 + 1e300) 0.75 > 1e300 only through sn
+    with pytest.raises(CertificateError, match=r"^closed loop 0: entries too large"):
+        _check_lmi_normwise(P3, [A_FAST], 1e300, "exponential", None)
+
+
+def test_normwise_non_finite_tolerance_is_refused_as_such():
+    from momex_opt.certify.certificate import _check_lmi_normwise
+    for kind in ("exponential", "lyapunov"):
+        with pytest.raises(CertificateError, match=r"^vertex 1: the residual or its tolerance "
+                                                   r"is not finite \(overflow\), refused$"):
+            _check_lmi_normwise(P3, [A_FAST, A_SLOW], 0.25 if kind == "exponential" else 0.0,
+                                kind, [0.0, math.inf])
