@@ -79,6 +79,13 @@ def test_pow2_normalize_scales_by_an_exact_power_of_two(e):
     assert 2 ** -0.5 <= _norm(Q) <= 2 ** 0.5          # to norm ~1 (round of log2)
 
 
+def test_pow2_normalize_accepts_the_smallest_normal_norm():
+    t = np.finfo(float).tiny                      # 2^-1022: the norm is normal, accepted
+    np.testing.assert_array_equal(_pow2_normalize(np.diag([t, 0.0])), np.diag([1.0, 0.0]))
+    with pytest.raises(CertificateError, match="subnormal"):
+        _pow2_normalize(np.diag([t * (1 - EPS), 0.0]))
+
+
 @pytest.mark.parametrize("P", [np.zeros((2, 2)), np.array([[np.inf, 0], [0, 1.0]]),
                                np.array([[np.nan, 0], [0, 1.0]]), np.array([[5e-324, 0], [0, 0]])])
 def test_pow2_normalize_refuses_zero_nonfinite_and_subnormal(P):

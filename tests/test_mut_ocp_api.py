@@ -120,6 +120,8 @@ def test_to_si_units_and_clipping(problem):
 def test_from_solution_inverts_to_si(problem, solved):
     sc = Scaling.of(problem)
     X, U = api._from_solution(solved, problem, sc)
+    assert X.shape == (K + 1, 6 * problem.nsats)         # the SCP's layout (K+1, nx), (K, nu)
+    assert U.shape == (K, problem.nlinks + 3 * problem.nsats)
     hill, alpha, thrust = api._to_si(problem, sc, X, U)
     np.testing.assert_allclose(hill, solved.hill, rtol=1e-14, atol=1e-14)
     np.testing.assert_allclose(alpha, solved.alpha, rtol=1e-14, atol=0)
