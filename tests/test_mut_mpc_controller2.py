@@ -1,0 +1,46 @@
+"""MPCController: argument names in refusals and the round-off test of a formation's
+forces (issue 13, eighth mutation pass, momex_opt.mpc.controller).
+
+References: the field names of the public signature; the documented rule of
+``_equilibrium_differences`` for the exchange forces (``numpy.allclose`` with rtol 1e-12
+and an absolute floor of 1e-12 times the largest force), probed on both sides.
+"""
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt.mpc import MPCController
+from momex_opt.sim import SimContext
+
+ORBIT = mx.Orbit(radius=6800e3)
+PAIR = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+DT = 60.0
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None])
+def test_alpha_control_must_be_a_boolean(value):
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, alpha_control=value)
+    assert e.value.field == "alpha_control"
+    assert str(e.value).startswith("alpha_control = ") and "must be True or False" in str(e.value)
+
+
+def _with_alpha(alpha):
+    return mx.Equilibrium(masses=PAIR.masses, positions=PAIR.positions, links=PAIR.links,
+                          alpha=alpha, orbit=PAIR.orbit)
+
+
+@pytest.mark.parametrize("rel, refused", [(1.5e-12, False), (3e-12, True), (1e-11, True)])
+def test_exchange_force_round_off_threshold(rel, refused):
+    # |a - b| <= 1e-12 max|b| + 1e-12 |b|: 2e-12 relative for one link
+    c = MPCController(PAIR, DT, horizon=2)
+    other = _with_alpha(PAIR.alpha * (1 + rel))
+    ctx = SimContext(equilibrium=other, n=other.n, control_period=DT)
+    if not refused:
+        c.setup(ctx)
+        return
+    with pytest.raises(mx.InputError) as e:
+        c.setup(ctx)
+    assert e.value.field == "equilibrium"
+    assert f"alpha {other.alpha.tolist()} N vs the MPC's {PAIR.alpha.tolist()} N" in str(e.value)
