@@ -408,7 +408,7 @@ def test_check_true_returns_a_solved_solution(problem, solved):
 def test_summary_headline_repr(problem, solved):
     s = solved.summary()
     assert s["success"] is True and s["status"] == "solved" and s["method"] == "scp"
-    assert s["message"] == solved.message
+    assert s["message"] == solved.message and s["propellant"] == solved.propellant
     assert s["objective"] == solved.objective and s["objective_unit"] == "kg m/s"
     assert s["delta_v_m_s"] == [float(v) for v in solved.delta_v]
     assert s["iterations"] == solved.iterations and s["solve_time_s"] == solved.solve_time
@@ -432,3 +432,20 @@ def test_summary_headline_repr(problem, solved):
     assert f"objective {solved.objective:.6g} ," in bare.headline()
     arr = dataclasses.replace(solved, extra={"a": np.zeros(2), "b": 1.5})
     assert "a" not in arr.summary() and arr.summary()["b"] == 1.5
+
+
+def test_plot_defaults_are_the_trajectory_and_orbits(solved):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from momex_opt.sim import plotting as simplot
+    fig = solved.plot()                       # kind "trajectory", plane "xy"
+    ax = fig.axes[0]
+    # the "xy" plane: along-track horizontal, radial up (as the paper draws it)
+    assert ax.get_xlabel().startswith("y, along") and ax.get_ylabel().startswith("x, radial")
+    assert len(ax.get_lines()) == 2           # one path per satellite
+    fig2 = solved.plot("alpha")               # time "orbits"
+    want = simplot.time_axis(solved.t, solved.problem.start.orbit.period, "orbits")[1]
+    assert fig2.axes[-1].get_xlabel() == want != simplot.time_axis(solved.t, None, "s")[1]
+    plt.close(fig)
+    plt.close(fig2)
