@@ -251,3 +251,18 @@ def test_normwise_non_finite_tolerance_is_refused_as_such():
                                                    r"is not finite \(overflow\), refused$"):
             _check_lmi_normwise(P3, [A_FAST, A_SLOW], 0.25 if kind == "exponential" else 0.0,
                                 kind, [0.0, math.inf])
+
+
+def test_scaled_test_reports_the_vertex_with_the_smallest_margin():
+    from momex_opt.certify.certificate import _check_lmi_scaled
+    A = np.diag([-1.0, -2.0])
+    zero, err = np.zeros((2, 2)), np.full((2, 2), 1e-2)
+    alone = _check_lmi_scaled(np.eye(2), [A], 0.1, [err])
+    clean = _check_lmi_scaled(np.eye(2), [A], 0.1, [zero])
+    assert alone["residual_margin"] < clean["residual_margin"]
+    for Aerr in ([zero, err], [err, zero]):
+        both = _check_lmi_scaled(np.eye(2), [A, A], 0.1, Aerr)
+        # several vertices: the margins of the worst one alone
+        for k in ("max_eig_residual", "tol_residual", "residual_margin"):
+            assert both[k] == alone[k], (k, Aerr[0] is zero)
+        assert both["residual_margin"] == -both["max_eig_residual"] - both["tol_residual"]

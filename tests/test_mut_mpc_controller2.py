@@ -44,3 +44,13 @@ def test_exchange_force_round_off_threshold(rel, refused):
         c.setup(ctx)
     assert e.value.field == "equilibrium"
     assert f"alpha {other.alpha.tolist()} N vs the MPC's {PAIR.alpha.tolist()} N" in str(e.value)
+
+
+@pytest.mark.parametrize("field", ["l1_regularization", "deadband_weight", "deadband",
+                                   "thrust_max"])
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_positive_scalars_are_refused_by_name(field, value):
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, **{field: value})
+    assert e.value.field == field
+    assert str(e.value) == f"{field} = {value}: must be > 0"
