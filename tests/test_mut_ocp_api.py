@@ -138,7 +138,8 @@ def test_warm_start_of_another_shape_is_refused(solved):
     bad = dataclasses.replace(solved, hill=np.where(np.arange(6) == 0, np.nan, solved.hill))
     with pytest.raises(InputError) as e:
         solve_reconfiguration(solved.problem, warm_start=bad)
-    assert e.value.field == "warm_start" and "non-finite" in str(e.value)
+    assert e.value.field == "warm_start"
+    assert str(e.value) == "warm_start has non-finite states or controls"
     bad = dataclasses.replace(solved, thrust=np.where(np.arange(3) == 2, np.inf, solved.thrust))
     with pytest.raises(InputError, match="non-finite"):
         solve_reconfiguration(solved.problem, warm_start=bad)
@@ -308,6 +309,10 @@ def test_solution_fields(problem, solved):
     assert solved.problem is problem
     assert 0 < solved.solve_time < 60
     assert solved.iterations >= len(solved.history) > 0
+    # every subproblem counts, the frozen stage's included (a certificate and a
+    # second-order correction are subproblems of their record)
+    assert solved.iterations == sum(1 + ("certificate" in h) + ("second_order" in h)
+                                    for h in solved.history)
     assert solved.kkt["stationarity"] < 1e-6 * max(1.0, solved.kkt["scale"])
 
 
@@ -327,6 +332,47 @@ def test_default_start_is_the_frozen_lp_for_exact_models(problem, solved):
     assert straight.success
     assert {h["stage"] for h in straight.history} == {"hill"}
     assert straight.history[0]["trust_radius"] == ScpOptions().trust_radius
+
+
+def test_exact_stage_starts_from_the_frozen_lp_optimum(problem, solved):
+    # the warm start is the frozen-stiffness problem solved from the straight line with
+    # the warm start's options (trust radius 10, tolerances WARM_TOL)
+    fz = solve_reconfiguration(dataclasses.replace(problem, dynamics="frozen"),
+                               warm_start="straight",
+                               solver_options=dict(trust_radius=10.0, feas_tol=api.WARM_TOL,
+                                                   tol=api.WARM_TOL))
+    assert fz.success
+    mine = [h for h in solved.history if h["stage"] == "frozen"]
+    assert [h["objective"] for h in mine] == pytest.approx([h["objective"] for h in fz.history],
+                                                           rel=1e-12)
+    # the exact stage's first subproblem is the one at that optimum: the same as a cold
+    # start from it, but warm-started from the frozen stage's simplex basis
+    cold = solve_reconfiguration(problem, warm_start=fz)
+    first = next(h for h in solved.history if h["stage"] == "hill")
+    for k in ("objective", "defect_max", "path_max", "predicted"):
+        assert first[k] == pytest.approx(cold.history[0][k], rel=1e-9, abs=1e-15), k
+    assert first["subproblem_iterations"] < cold.history[0]["subproblem_iterations"]
+
+
+def test_interior_point_subsolvers_run_both_stages(problem, solved):
+    # no simplex basis to hand over from the frozen stage to the exact one
+    for sub in ("clarabel", "highs"):
+        sol = solve_reconfiguration(problem, solver_options={"subsolver": sub})
+        assert sol.success, (sub, sol.message)
+        assert [h["stage"] for h in sol.history][0] == "frozen"
+        assert sol.objective == pytest.approx(solved.objective, rel=1e-4)
+
+
+def test_a_failed_frozen_stage_leaves_the_straight_start(problem):
+    # two subproblems: the frozen stage stops at MAX_ITER before its certificate
+    sol = solve_reconfiguration(problem, solver_options={"max_iter": 2})
+    straight = solve_reconfiguration(problem, solver_options={"max_iter": 2},
+                                     warm_start="straight")
+    frozen = [h for h in sol.history if h["stage"] == "frozen"]
+    assert len(frozen) == 2 and "certificate" not in frozen[-1]
+    first = next(h for h in sol.history if h["stage"] == "hill")
+    assert first["objective"] == straight.history[0]["objective"] == 0.0
+    assert first["defect_max"] == straight.history[0]["defect_max"]
 
 
 def test_frozen_model_starts_straight():
