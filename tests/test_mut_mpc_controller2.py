@@ -54,3 +54,38 @@ def test_positive_scalars_are_refused_by_name(field, value):
         MPCController(PAIR, DT, horizon=2, **{field: value})
     assert e.value.field == field
     assert str(e.value) == f"{field} = {value}: must be > 0"
+
+
+def test_alpha_max_refusals_name_the_field_and_the_link():
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, alpha_control=True, alpha_max=-1.0)
+    assert e.value.field == "alpha_max" and str(e.value) == "alpha_max = -1.0: must be >= 0"
+    # at the equilibrium's force less its round-off allowance: accepted
+    c = MPCController(PAIR, DT, horizon=2, alpha_control=True,
+                      alpha_max=PAIR.alpha * (1 - 1e-12))
+    np.testing.assert_array_equal(c.alpha_max, PAIR.alpha * (1 - 1e-12))
+    three = mx.chain_equilibrium([1000.0, 100.0, 100.0], [110.0, 110.0], ORBIT, y=10.0)
+    amax = three.alpha * np.array([2.0, 0.5])          # only the second link is short
+    with pytest.raises(mx.InputError) as e:
+        MPCController(three, DT, horizon=2, alpha_control=True, alpha_max=amax)
+    assert e.value.field == "alpha_max"
+    assert str(e.value).startswith(f"alpha_max[1] = {amax[1]:.6g} N is below the "
+                                   f"equilibrium's force {three.alpha[1]:.6g} N")
+
+
+def test_reference_of_two_rows_is_states_not_a_pair():
+    c0 = MPCController(PAIR, DT, horizon=2)
+    ref = np.zeros((2, c0.nx))
+    ref[:, 0] = 0.1
+    c = MPCController(PAIR, DT, horizon=2, reference=ref)   # an array, not (states, inputs)
+    xs, us = c._reference
+    np.testing.assert_array_equal(xs, ref)
+    assert us is None
+    bad = ref.copy()
+    bad[1, 3] = np.nan
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, reference=bad)
+    assert e.value.field == "reference"
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2, reference=(ref, np.full((2, c0.nu), np.inf)))
+    assert e.value.field == "reference"
