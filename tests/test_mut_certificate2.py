@@ -266,3 +266,69 @@ def test_scaled_test_reports_the_vertex_with_the_smallest_margin():
         for k in ("max_eig_residual", "tol_residual", "residual_margin"):
             assert both[k] == alone[k], (k, Aerr[0] is zero)
         assert both["residual_margin"] == -both["max_eig_residual"] - both["tol_residual"]
+
+
+# ------------------------------------------------------------------ verify, from_dict, save, load
+def _model_cert():
+    """A genuine certificate for the user's own matrices (as tests/test_certify_redteam)."""
+    from momex_opt.certify import certify_model
+    A = np.array([[0.0, 1.0], [-1.0, -1.0]])
+    return certify_model(A, np.zeros((2, 1)), np.zeros((1, 2))).to_dict()
+
+
+def test_verify_names_a_non_finite_field_through_the_schema():
+    import dataclasses
+    from momex_opt.certify import Certificate
+    c = Certificate.from_dict(_model_cert())
+    assert c.verify()
+    bad = dataclasses.replace(c, P=np.array([[np.nan, 0.0], [0.0, 1.0]]))
+    with pytest.raises(CertificateError) as e:
+        bad.verify()
+    assert str(e.value) == "P has non-finite entries"        # the field, not the JSON writer
+
+
+def test_verify_refuses_a_model_that_is_not_the_hashed_one():
+    from momex_opt.certify import Certificate
+    d = _model_cert()
+    d["models"][0]["A"][1][1] = -1.0000001      # a stable model, but not the certified one
+    with pytest.raises(CertificateError) as e:
+        Certificate.from_dict(d).verify()
+    assert str(e.value) == ("model hash mismatch: the stored model or problem is not the one "
+                            "this certificate was issued for")
+
+
+def test_from_dict_refusal_and_float_arrays():
+    from momex_opt.certify import Certificate
+    for x in ([1, 2], "certificate", None):
+        with pytest.raises(CertificateError) as e:
+            Certificate.from_dict(x)
+        assert str(e.value) == "not a certificate (a JSON object expected)"
+    d = _model_cert()
+    d["K"] = [[0, 0]]                            # integer lists in a hand-written file
+    d["models"][0]["B"] = [[0], [0]]
+    d["models"][0]["A"] = [[0, 1], [-1, -1]]
+    c = Certificate.from_dict(d)
+    assert c.P.dtype == c.K.dtype == c.models[0]["A"].dtype == c.models[0]["B"].dtype == float
+    assert c.verify()
+
+
+def test_save_overwrite(tmp_path):
+    from momex_opt.certify import Certificate
+    c = Certificate.from_dict(_model_cert())
+    p = tmp_path / "c.json"
+    c.save(p)
+    with pytest.raises(FileExistsError):
+        c.save(p)
+    c.save(p, overwrite=True)
+    assert Certificate.load(p).verify()
+
+
+def test_load_of_a_directory_is_an_isadirectoryerror_with_its_fields(tmp_path):
+    import errno
+    import os
+    from momex_opt.certify import Certificate
+    with pytest.raises(IsADirectoryError) as e:
+        Certificate.load(tmp_path)
+    assert e.value.errno == errno.EISDIR
+    assert e.value.strerror == os.strerror(errno.EISDIR)
+    assert e.value.filename == str(tmp_path)
