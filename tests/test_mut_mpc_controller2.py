@@ -89,3 +89,9 @@ def test_reference_of_two_rows_is_states_not_a_pair():
     with pytest.raises(mx.InputError) as e:
         MPCController(PAIR, DT, horizon=2, reference=(ref, np.full((2, c0.nu), np.inf)))
     assert e.value.field == "reference"
+
+
+def test_a_new_controller_has_an_empty_log():
+    from momex_opt.mpc.log import MPCLog
+    c = MPCController(PAIR, DT, horizon=2)
+    assert isinstance(c.log, MPCLog) and len(c.log) == 0
