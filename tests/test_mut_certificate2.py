@@ -332,3 +332,73 @@ def test_load_of_a_directory_is_an_isadirectoryerror_with_its_fields(tmp_path):
     assert e.value.errno == errno.EISDIR
     assert e.value.strerror == os.strerror(errno.EISDIR)
     assert e.value.filename == str(tmp_path)
+
+
+# ------------------------------------------------------------------ the stored model
+def _pair_cert(method):
+    import momex_opt as mx
+    from momex_opt.certify import certify
+    orbit = mx.Orbit(radius=6800e3)
+    eq = mx.chain_equilibrium([1000.0, 1000.0], [10.0], orbit)
+    return certify(eq, 1.5 * mx.critical_gain(eq), 2 * orbit.n, method=method)
+
+
+def _rehash(c):
+    from momex_opt.certify.certificate import model_hash
+    c.model_hash = model_hash(c.models if c.form == "dense" else None,
+                              c.modal if c.form == "modal" else None, c.problem)
+    return c
+
+
+@pytest.mark.parametrize("name", ["A", "B"])
+def test_dense_model_mismatch_names_the_worst_entry(name):
+    import copy
+    cert = _pair_cert("lmi")
+    assert cert.verify()
+    X = cert.models[0][name]
+    nz = [tuple(int(i) for i in ix) for ix in np.argwhere(X != 0)]     # row-major order
+    # two bad entries: the worst (relative 1e-9) after the other (1e-10) in index order,
+    # and, where the sizes allow, on an entry 10x smaller
+    big = max(nz, key=lambda ix: abs(X[ix]))
+    later = [ix for ix in nz if ix > big] or nz[1:]
+    small = min(later, key=lambda ix: abs(X[ix]))
+    if small < big:
+        big = nz[0]
+    assert big < small
+    if name == "A":
+        assert np.abs(X[big]) > 10 * np.abs(X[small])
+    forged = copy.deepcopy(cert)
+    Y = forged.models[0][name]
+    Y[big] *= 1 + 1e-10
+    Y[small] *= 1 + 1e-9
+    _rehash(forged)
+    with pytest.raises(CertificateError) as e:
+        forged.verify()
+    want = (f"vertex 0: the stored {name} is not the in-plane model of the stored formation "
+            f"(problem): entry {tuple(int(i) for i in small)} is {Y[small]!r}, the formation "
+            f"gives {X[small]!r} (rule: relative difference <= 1e-12 per entry)")
+    assert str(e.value) == want
+    # within the rule (relative 5e-13 on every nonzero entry): the same certificate
+    ok = copy.deepcopy(cert)
+    ok.models[0][name] = ok.models[0][name] * (1 + 5e-13)
+    _rehash(ok)
+    assert ok.verify()
+
+
+def test_modal_data_must_be_the_formations():
+    import copy
+    cert = _pair_cert("modal")
+    assert cert.verify()
+    n = float(cert.modal["n"])
+    for change, ok in ((1 + 5e-13, True), (1 + 2e-12, False)):
+        forged = copy.deepcopy(cert)
+        forged.modal["n"] = n * change
+        forged.scaling["t0"] = 1.0 / (n * change)        # modal certificates use t0 = 1/n
+        _rehash(forged)
+        if ok:
+            assert forged.verify()
+            continue
+        with pytest.raises(CertificateError) as e:
+            forged.verify()
+        assert str(e.value) == ("the modal data (masses, links, stiffness alpha/d per link, n) "
+                                "are not those of the stored formation (problem)")
