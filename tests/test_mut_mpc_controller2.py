@@ -81,6 +81,8 @@ def test_reference_of_two_rows_is_states_not_a_pair():
     xs, us = c._reference
     np.testing.assert_array_equal(xs, ref)
     assert us is None
+    one = MPCController(PAIR, DT, horizon=2, reference=(ref[:1], np.zeros((1, c0.nu))))
+    assert one._reference[0].shape == (1, c0.nx) and one._reference[1].shape == (1, c0.nu)
     bad = ref.copy()
     bad[1, 3] = np.nan
     with pytest.raises(mx.InputError) as e:

@@ -427,6 +427,15 @@ def test_failed_run_message_goes_through_binding():
     assert sol.message.endswith("; binding at the last iterate: alpha_max")
 
 
+def test_a_solved_message_names_no_binding_bound():
+    need = float(_pair().target.alpha[0])
+    sol = solve_reconfiguration(_pair(alpha_max=need * (1 + 5e-4)))
+    assert sol.success
+    # the last interval holds alpha at 0.9995 alpha_max, but a solution is not a failure
+    assert sol.alpha[-1, 0] >= (1 - 1e-3) * need * (1 + 5e-4)
+    assert "binding" not in sol.message and sol.message.startswith("converged in ")
+
+
 def test_proven_infeasible_thrust_returns_the_straight_guess_unsolved():
     p = _pair(thrust_max=1e-9)
     proof = feasibility.infeasibility(p)
@@ -435,6 +444,7 @@ def test_proven_infeasible_thrust_returns_the_straight_guess_unsolved():
     assert sol.status is SolveStatus.INFEASIBLE and not sol.success
     assert sol.message == proof                     # no "binding" suffix: it is a proof
     assert sol.iterations == 0 and sol.history == [] and sol.kkt == {}
+    assert sol.extra["penalty"] == ScpOptions().penalty
     sc = Scaling.of(p)
     hill, alpha, thrust = api._to_si(p, sc, *api.straight_guess(p, sc))
     np.testing.assert_array_equal(sol.hill, hill)
