@@ -97,3 +97,18 @@ def test_a_new_controller_has_an_empty_log():
     from momex_opt.mpc.log import MPCLog
     c = MPCController(PAIR, DT, horizon=2)
     assert isinstance(c.log, MPCLog) and len(c.log) == 0
+
+
+@pytest.mark.parametrize("thrust_max", [None, 2e-5])
+def test_default_l1_weight_is_the_quadratic_cost_slope_at_the_bound(thrust_max):
+    # docstring: "Default 2 R_s,jj u_ref with u_ref the scaled thrust bound (or 1e-3
+    # unbounded)"; R_s = R scaled by the input units Su (momex_opt.mpc.model)
+    c = MPCController(PAIR, DT, horizon=2, cost="l1", thrust_max=thrust_max)
+    Su = c.model.Su
+    Rs = c.R * np.outer(Su, Su)
+    thr = c.model.thrust_inputs
+    uref = 1e-3 if thrust_max is None else thrust_max / (PAIR.length_scale * PAIR.n ** 2)
+    np.testing.assert_allclose(c.spec.l1_weight, 2 * np.diag(Rs)[thr] * uref, rtol=1e-12)
+    assert c.spec.l1_weight.dtype == float
+    w = MPCController(PAIR, DT, horizon=2, cost="l1", l1_weight=3).spec.l1_weight
+    assert w.dtype == float and np.all(w == 3.0) and w.shape == thr.shape
