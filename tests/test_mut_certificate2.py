@@ -10,6 +10,7 @@ rounded Euclidean norm that cannot overflow), plain numpy on rescaled copies, an
 documented thresholds, each probed on both sides.
 """
 
+import json
 import math
 
 import numpy as np
@@ -402,3 +403,33 @@ def test_modal_data_must_be_the_formations():
             forged.verify()
         assert str(e.value) == ("the modal data (masses, links, stiffness alpha/d per link, n) "
                                 "are not those of the stored formation (problem)")
+
+
+def test_load_limits_reach_the_schema_and_errors_name_the_file(tmp_path):
+    from momex_opt.certify import Certificate
+    from momex_opt.certify.certificate import model_hash
+    d = _model_cert()
+    d["models"] = d["models"] * 2                  # two (equal) vertices
+    d["model_hash"] = model_hash(d["models"], None, d["problem"])
+    p = tmp_path / "two.json"
+    p.write_text(json.dumps(d))
+    assert Certificate.load(p).verify()
+    with pytest.raises(CertificateError, match=r"models has 2 vertices: above the limit of 1"):
+        Certificate.load(p, max_vertices=1)
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(CertificateError) as e:
+        Certificate.load(bad)
+    assert str(bad) in str(e.value)
+
+
+def test_load_reads_at_most_max_bytes_of_a_file_that_misreports_its_size():
+    import os
+    from momex_opt.certify import Certificate
+    if not os.path.exists("/proc/self/status"):
+        pytest.skip("no /proc")
+    # st_size 0, content ~1 kB: only the read limit can refuse it
+    with pytest.raises(CertificateError) as e:
+        Certificate.load("/proc/self/status", max_bytes=10)
+    assert str(e.value) == ("/proc/self/status: more than 10 bytes, above the limit (raise "
+                            "max_bytes to read it)")
