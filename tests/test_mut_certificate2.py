@@ -197,8 +197,10 @@ def test_normwise_margins_are_the_closed_form():
     assert m["tol_P"] == pytest.approx(16 * 3 * EPS * NP3, rel=1e-15)
     # the worst vertex is the one with the largest lam + tol: A_FAST here
     assert m["max_eig_residual"] == -0.75
-    assert m["tol_residual"] == pytest.approx(_tr(A_FAST, sn, 1e-3), rel=1e-13)
-    assert m["residual_margin"] == pytest.approx(0.75 - _tr(A_FAST, sn, 1e-3), rel=1e-13)
+    # (abs=0: the rounding term is ~1e-14, below approx's default absolute tolerance)
+    assert m["tol_residual"] == pytest.approx(_tr(A_FAST, sn, 1e-3), rel=1e-13, abs=0)
+    assert m["residual_margin"] == pytest.approx(0.75 - _tr(A_FAST, sn, 1e-3), rel=1e-13,
+                                                 abs=0)
     assert m["growth_bound_nd"] == 0.0
     ml = _check_lmi_normwise(P3, [A_FAST, A_SLOW], 0.0, "lyapunov", None)
     assert ml["max_eig_residual"] == -1.0                             # 2 (-1) 0.5
@@ -219,7 +221,7 @@ def test_normwise_worst_vertex_counts_its_tolerance():
     assert lam_s + _tr(A_SLOW, sn, ab[1]) > lam_f + _tr(A_FAST, sn)
     assert lam_s < lam_f
     assert m["max_eig_residual"] == lam_s
-    assert m["tol_residual"] == pytest.approx(_tr(A_SLOW, sn, ab[1]), rel=1e-13)
+    assert m["tol_residual"] == pytest.approx(_tr(A_SLOW, sn, ab[1]), rel=1e-13, abs=0)
     # and in the other order of the vertices, the same one
     m2 = _check_lmi_normwise(P3, [A_SLOW, A_FAST], sn, "exponential", ab[::-1])
     assert m2["max_eig_residual"] == lam_s
@@ -433,3 +435,68 @@ def test_load_reads_at_most_max_bytes_of_a_file_that_misreports_its_size():
         Certificate.load("/proc/self/status", max_bytes=10)
     assert str(e.value) == ("/proc/self/status: more than 10 bytes, above the limit (raise "
                             "max_bytes to read it)")
+
+
+def test_lyapunov_growth_bound_of_a_marginal_certificate():
+    from momex_opt.certify.certificate import _check_lmi_normwise
+    # A skew: A^T + A = 0 exactly with P = I, a marginal (Lyapunov) certificate whose
+    # growth bound is the rounding bound over (min eig P - tol_P)
+    A = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    m = _check_lmi_normwise(np.eye(2), [A], 0.0, "lyapunov", None)
+    assert m["max_eig_residual"] == 0.0
+    tr = 16 * 2 * EPS * (2 * math.sqrt(2.0) + 0.0) * math.sqrt(2.0)
+    tol_p = 16 * 2 * EPS * math.sqrt(2.0)
+    assert m["growth_bound_nd"] == pytest.approx(tr / (1.0 - tol_p), rel=1e-15, abs=0)
+
+
+def test_model_hash_is_the_documented_canonical_json():
+    import hashlib
+    from momex_opt.certify import Certificate
+    d = _model_cert()
+    text = json.dumps({"models": d["models"] or [], "modal": d["modal"] or {},
+                       "problem": d["problem"] or {}}, sort_keys=True, separators=(",", ":"))
+    assert d["model_hash"] == hashlib.sha256(text.encode()).hexdigest()
+    cert = _pair_cert("modal").to_dict()             # with a problem and modal data
+    text = json.dumps({"models": [], "modal": cert["modal"], "problem": cert["problem"]},
+                      sort_keys=True, separators=(",", ":"))
+    assert cert["model_hash"] == hashlib.sha256(text.encode()).hexdigest()
+    assert Certificate.from_dict(cert).verify()
+
+
+def test_verify_and_from_dict_pass_their_size_limits():
+    from momex_opt.certify import Certificate
+    from momex_opt.certify.certificate import model_hash
+    d = _model_cert()
+    d["models"] = d["models"] * 2
+    d["model_hash"] = model_hash(d["models"], None, d["problem"])
+    c = Certificate.from_dict(d)
+    assert c.verify()
+    with pytest.raises(CertificateError, match=r"models has 2 vertices: above the limit of 1"):
+        c.verify(max_vertices=1)
+    # 2 vertices of 2 states and 1 input: 2 (4 + 2) = 12 entries of A and B
+    with pytest.raises(CertificateError, match=r"are 12 entries of A and B, above the limit "
+                                               r"of 11"):
+        c.verify(max_vertex_entries=11)
+    with pytest.raises(CertificateError, match=r"above the limit of 11"):
+        Certificate.from_dict(d, max_vertex_entries=11)
+    assert c.verify(max_vertices=2, max_vertex_entries=12)
+
+
+def test_from_dict_makes_an_integer_P_float():
+    from momex_opt.certify import Certificate
+    d = _model_cert()
+    d["P"] = [[2, 1], [1, 2]]
+    assert Certificate.from_dict(d).P.dtype == float
+
+
+def test_load_closes_its_file(tmp_path):
+    import os
+    from momex_opt.certify import Certificate
+    if not os.path.isdir("/proc/self/fd"):
+        pytest.skip("no /proc")
+    p = tmp_path / "c.json"
+    Certificate.from_dict(_model_cert()).save(p)
+    before = len(os.listdir("/proc/self/fd"))
+    for _ in range(20):
+        Certificate.load(p)
+    assert len(os.listdir("/proc/self/fd")) == before
