@@ -500,3 +500,51 @@ def test_load_closes_its_file(tmp_path):
     for _ in range(20):
         Certificate.load(p)
     assert len(os.listdir("/proc/self/fd")) == before
+
+
+# ------------------------------------------------------------------ gains
+def test_decentralized_claim_is_checked():
+    import copy
+    import momex_opt as mx
+    from momex_opt.certify import synthesize_gains
+    orbit = mx.Orbit(radius=6800e3)
+    eq = mx.chain_equilibrium([1000.0, 1000.0], [10.0], orbit)
+    cert = synthesize_gains(eq, 0.5 * orbit.n, structure="decentralized")
+    assert cert.gains.get("structure") == "decentralized" and cert.verify()
+    forged = copy.deepcopy(cert)
+    forged.K[0, 3] = 1e-12 * np.abs(forged.K).max()   # satellite 1's x thrust from sat 2
+    with pytest.raises(CertificateError) as e:
+        forged.verify()
+    assert str(e.value) == ("gains.structure = 'decentralized': K couples satellites "
+                            "(non-zero entries off the 2 x 4 blocks)")
+
+
+def test_pd_gains_must_rebuild_k_exactly():
+    import copy
+    cert = _pair_cert("lmi")
+    forged = copy.deepcopy(cert)
+    i, j = np.argwhere(forged.K != 0)[0]
+    forged.K[i, j] = np.nextafter(forged.K[i, j], np.inf)      # one ulp
+    with pytest.raises(CertificateError) as e:
+        forged.verify()
+    assert str(e.value) == "the PD gains (kp, kd) do not match the gain matrix K"
+
+
+def test_modal_pd_gains_uniform_and_one_per_satellite():
+    import copy
+    cert = _pair_cert("modal")
+    N = cert.P.shape[0]
+    for key in ("kp", "kd"):
+        forged = copy.deepcopy(cert)
+        g = np.array(forged.gains[key], float)
+        g[-1] *= 1.5
+        forged.gains[key] = g
+        with pytest.raises(CertificateError) as e:
+            forged.verify()
+        assert str(e.value) == "modal certificate with non-uniform PD gains", key
+    forged = copy.deepcopy(cert)
+    forged.gains["kp"] = np.append(np.array(forged.gains["kp"], float), forged.gains["kp"][0])
+    forged.gains["kd"] = np.append(np.array(forged.gains["kd"], float), forged.gains["kd"][0])
+    with pytest.raises(CertificateError) as e:
+        forged.verify()
+    assert str(e.value) == f"gains.kp has {N + 1} values: one per satellite ({N})"
