@@ -112,3 +112,22 @@ def test_default_l1_weight_is_the_quadratic_cost_slope_at_the_bound(thrust_max):
     assert c.spec.l1_weight.dtype == float
     w = MPCController(PAIR, DT, horizon=2, cost="l1", l1_weight=3).spec.l1_weight
     assert w.dtype == float and np.all(w == 3.0) and w.shape == thr.shape
+
+
+def test_a_non_finite_state_is_not_handed_to_the_solver():
+    c = MPCController(PAIR, DT, horizon=2)
+    x = np.zeros(c.nx)
+    x[[3, 7]] = [np.nan, np.inf]                  # the first non-finite entry is named
+    r = c.solve(x)
+    assert r.status == "numerical_error" and r.w is None and r.y is None
+    assert r.iterations == 0 and np.isnan(r.objective) and r.solve_time == 0.0
+    assert r.message == "the measured state x[3] = nan is not finite"
+    assert c._backend_used is False               # the solver never ran
+    r = c.solve([0.0] * (c.nx - 1) + [float("-inf")])   # a list: converted to floats
+    assert r.message == f"the measured state x[{c.nx - 1}] = -inf is not finite"
+
+
+def test_a_new_controller_starts_from_no_plan_at_time_zero():
+    c = MPCController(PAIR, DT, horizon=2)
+    assert c._plan is None and c._plan_age == 0 and c.t0 == 0.0 and c.last_result is None
+    assert c._backend_used is False

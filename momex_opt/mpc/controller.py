@@ -547,7 +547,7 @@ class MPCController(Controller):
         if not np.isfinite(x).all():
             i = int(np.flatnonzero(~np.isfinite(x))[0])
             return QPResult("numerical_error", None, None, 0, float("nan"), 0.0,
-                            f"the measured state x[{i}] = {x[i]!r} is not finite")
+                            f"the measured state x[{i}] = {float(x[i])!r} is not finite")
         p = self.parameters(x, k)
         l, u = self.qp.bounds(p)
         w0, y0 = self._warm if self._warm is not None else (None, None)
