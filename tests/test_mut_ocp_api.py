@@ -505,3 +505,35 @@ def test_plot_defaults_are_the_trajectory_and_orbits(solved):
     assert fig2.axes[-1].get_xlabel() == want != simplot.time_axis(solved.t, None, "s")[1]
     plt.close(fig)
     plt.close(fig2)
+
+
+def test_figures_and_files_of_a_solution(solved, tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from momex_opt.exceptions import InputError as IE
+    fig, ax = plt.subplots()
+    out = solved.plot(kind="trajectory", ax=ax, title="my title", plane="xz")
+    assert out is fig and ax.get_title() == "my title"
+    assert ax.get_xlabel().startswith("z, orbit-normal") and ax.get_ylabel().startswith("x, ")
+    f2 = solved.plot("thrust", time="s")
+    from momex_opt.sim import plotting as simplot
+    period = solved.problem.start.orbit.period
+    assert f2.axes[-1].get_xlabel() == simplot.time_axis(solved.t, period, "s")[1] \
+        != simplot.time_axis(solved.t, period, "orbits")[1]
+    assert len(f2.axes) == 3
+    plt.close(fig)
+    plt.close(f2)
+    ds = solved.to_xarray()
+    np.testing.assert_array_equal(np.asarray(ds["alpha"]).reshape(solved.alpha.shape),
+                                  solved.alpha)
+    df = solved.to_dataframe()
+    assert set(df["quantity"]) >= {"alpha"} and len(df) > 0
+    p = tmp_path / "sol.nc"
+    assert solved.save(p) == p
+    with pytest.raises(IE):
+        solved.save(p)                         # a new file only, unless overwrite=True
+    solved.save(p, overwrite=True)
+    back = ReconfigurationSolution.load(p)
+    assert back.objective == solved.objective
+    np.testing.assert_array_equal(back.hill, solved.hill)
