@@ -110,6 +110,9 @@ def test_default_l1_weight_is_the_quadratic_cost_slope_at_the_bound(thrust_max):
     uref = 1e-3 if thrust_max is None else thrust_max / (PAIR.length_scale * PAIR.n ** 2)
     np.testing.assert_allclose(c.spec.l1_weight, 2 * np.diag(Rs)[thr] * uref, rtol=1e-12)
     assert c.spec.l1_weight.dtype == float
+    # a weight R of 4 per scaled unit: the slope is 8 u_ref (not 2 u_ref / 4)
+    c4 = MPCController(PAIR, DT, horizon=2, cost="l1", thrust_max=thrust_max, R=4.0 / Su**2)
+    np.testing.assert_allclose(c4.spec.l1_weight, 8 * uref, rtol=1e-12)
     w = MPCController(PAIR, DT, horizon=2, cost="l1", l1_weight=3).spec.l1_weight
     assert w.dtype == float and np.all(w == 3.0) and w.shape == thr.shape
 
@@ -131,3 +134,27 @@ def test_a_new_controller_starts_from_no_plan_at_time_zero():
     c = MPCController(PAIR, DT, horizon=2)
     assert c._plan is None and c._plan_age == 0 and c.t0 == 0.0 and c.last_result is None
     assert c._backend_used is False
+
+
+def test_setup_binds_the_context_and_accepts_a_copy_of_a_lone_satellite():
+    lone = mx.chain_equilibrium([1000.0], [], ORBIT)
+    c = MPCController(lone, DT, horizon=2)
+    copy = mx.Equilibrium(masses=lone.masses, positions=lone.positions, links=lone.links,
+                          alpha=lone.alpha, orbit=mx.Orbit(radius=6800e3))
+    ctx = SimContext(equilibrium=copy, n=copy.n, control_period=DT)
+    assert c.setup(ctx) is c and c.context is ctx
+
+
+def test_solve_defaults_to_step_zero_of_the_reference():
+    c0 = MPCController(PAIR, DT, horizon=2)
+    ref = np.zeros((3, c0.nx))
+    ref[1:, 0] = 0.5                              # the reference moves after step 0
+    fresh = lambda: MPCController(PAIR, DT, horizon=2, reference=ref)   # no warm start
+    x = np.zeros(c0.nx)
+    assert fresh().solve(x).objective == fresh().solve(x, 0).objective \
+        != fresh().solve(x, 1).objective
+
+
+def test_default_horizon_is_the_documented_50():
+    assert "(>= 1; default 50)" in MPCController.__doc__
+    assert MPCController(PAIR, DT).horizon == 50

@@ -144,7 +144,7 @@ class MPCController(Controller):
         Sample period, s (> 0): the ZOH period of the model; the simulation must run
         with ``control_period=dt``.
     horizon : int
-        Prediction horizon H, steps (>= 1).
+        Prediction horizon H, steps (>= 1; default 50).
     Q : array_like, shape (6N, 6N) or (6N,), optional
         State weight in SI (per m^2, per (m/s)^2), symmetric PSD. Default: identity in
         scaled units, ``diag(1 / Sx^2)``.
