@@ -158,3 +158,18 @@ def test_solve_defaults_to_step_zero_of_the_reference():
 def test_default_horizon_is_the_documented_50():
     assert "(>= 1; default 50)" in MPCController.__doc__
     assert MPCController(PAIR, DT).horizon == 50
+
+
+def test_the_stored_plan_is_in_si_and_starts_with_the_applied_input():
+    c = MPCController(PAIR, DT, horizon=10)
+    c.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT))
+    hill = np.zeros((2, 6))
+    hill[:, :3] = PAIR.positions
+    hill[0, 0] += 1.0                             # a 1 m radial offset
+    cmd = c.command(0.0, hill)
+    # the plan's first row is the input applied now (m/s^2: in-plane thrust of both)
+    np.testing.assert_allclose(c._plan[0, :4], cmd.thrust[:, :2].ravel(), rtol=1e-12,
+                               atol=1e-30)
+    assert np.abs(cmd.thrust).max() > 0
+    log = c.log.as_arrays()
+    assert log["t"].tolist() == [0.0] and log["solve_time"][0] > 0
