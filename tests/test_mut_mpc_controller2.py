@@ -173,3 +173,18 @@ def test_the_stored_plan_is_in_si_and_starts_with_the_applied_input():
     assert np.abs(cmd.thrust).max() > 0
     log = c.log.as_arrays()
     assert log["t"].tolist() == [0.0] and log["solve_time"][0] > 0
+
+
+def test_a_raise_fallback_logs_its_step_before_raising():
+    c = MPCController(PAIR, DT, horizon=10, fallback="raise", solver_options={"max_iter": 1})
+    c.setup(SimContext(equilibrium=PAIR, n=PAIR.n, control_period=DT))
+    hill = np.zeros((2, 6))
+    hill[:, :3] = PAIR.positions
+    hill[0, 0] += 1.0
+    with pytest.raises(mx.SolveFailed, match=r"MPC QP at t = 120 s not solved: status "
+                                             r"'max_iter'"):
+        c.command(120.0, hill)
+    log = c.log.as_arrays()
+    assert log["t"].tolist() == [120.0] and log["action"].tolist() == ["raise"]
+    assert np.isfinite(log["solve_time"][0]) and log["solve_time"][0] > 0
+    assert log["fallback"].tolist() == [True] and np.isnan(log["objective"][0])
