@@ -188,3 +188,4 @@ def test_a_raise_fallback_logs_its_step_before_raising():
     assert log["t"].tolist() == [120.0] and log["action"].tolist() == ["raise"]
     assert np.isfinite(log["solve_time"][0]) and log["solve_time"][0] > 0
     assert log["fallback"].tolist() == [True] and np.isnan(log["objective"][0])
+    assert log["status"].tolist() == ["max_iter"] and log["iterations"].tolist() == [1]
