@@ -114,7 +114,8 @@ def _entries(masses, links, w, n):
     d = np.zeros(N)
     for col in (0, 1):
         np.add.at(d, links[:, col], w / m[links[:, col]] / n2)
-    off = -w / np.sqrt(m[links[:, 0]] * m[links[:, 1]]) / n2
+    # sqrt(m_i) sqrt(m_j), not sqrt(m_i m_j): the product underflows to 0 for tiny masses
+    off = -w / (np.sqrt(m[links[:, 0]]) * np.sqrt(m[links[:, 1]])) / n2
     r = int(np.bincount(links.ravel(), minlength=N).max(initial=0))
     err = _gamma(r + 3) * float(np.abs(d).max(initial=0.0)) \
         + 2 * _gamma(5) * float(np.abs(off).max(initial=0.0))
