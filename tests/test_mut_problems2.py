@@ -62,3 +62,64 @@ def test_problem_seeds_by_table(tmp_path):
     g = tmp_path / "s.toml"
     g.write_text('formation = 3\n[start]\nseed = 0\n')
     assert problem_seeds(g) == {"start.seed": 0}
+
+
+# ------------------------------------------------------------- [controller] tables
+def _ctrl(table):
+    import momex_opt as mx
+    from momex_opt.problems import load_controller
+    eq = mx.chain_equilibrium([1000.0, 100.0, 500.0], [10.0, 20.0], mx.Orbit(radius=6800e3))
+    return load_controller("f.toml", table, eq), eq
+
+
+def _ctrl_refused(table):
+    from momex_opt.exceptions import ProblemFileError
+    with pytest.raises(ProblemFileError) as e:
+        _ctrl(table)
+    return e.value.field, str(e.value)
+
+
+@pytest.mark.parametrize("table, field, msg", [
+    ([1, 2], "controller", "must be a table, got list"),
+    ("pd", "controller", "must be a table, got str"),
+    ({}, "controller.kind", "missing required field; one of none, pd, mpc"),
+    ({"kind": "lqr"}, "controller.kind", "'lqr' is not one of none, pd, mpc"),
+    ({"kind": "pd", "horizon": 3}, "controller.horizon",
+     "unknown key for kind = 'pd'; allowed here: kind, kd, kd_n, kp, kp_n2, max_thrust"),
+    ({"kind": "none", "kp": 1.0}, "controller.kp", "unknown key for kind = 'none'; allowed "
+     "here: kind"),
+    ({"kind": "mpc", "alpha_control": 1}, "controller.alpha_control",
+     "expected true or false, got 1"),
+    ({"kind": "pd", "kp": 1e-5, "kp_n2": 4.0}, "controller.kp",
+     "give kp (1/s^2) or kp_n2 (units of n^2), not both"),
+    ({"kind": "pd", "kd": 1e-3, "kd_n": 1.0}, "controller.kd",
+     "give kd (1/s) or kd_n (units of n), not both"),
+    ({"kind": "pd", "kp": [1.0, 2.0]}, "controller.kp",
+     "2 values: give one (uniform) or one per satellite (3)"),
+    ({"kind": "pd", "kp_n2": -1.0}, "controller.kp_n2", "-1.0: must be >= 0"),
+    ({"kind": "pd", "kd_n": -0.5}, "controller.kd_n", "-0.5: must be >= 0"),
+    ({"kind": "pd", "max_thrust": 0.0}, "controller.max_thrust", "0.0: must be > 0 (m/s^2)"),
+    ({"kind": "mpc", "dt": 0.0}, "controller.dt", "0.0: must be > 0 (s)"),
+    ({"kind": "mpc", "horizon": 0}, "controller.horizon", "0: must be in 1..10000 (steps)"),
+    ({"kind": "mpc", "horizon": 10001}, "controller.horizon",
+     "10001: must be in 1..10000 (steps)"),
+    ({"kind": "mpc", "cost": "l3"}, "controller.cost", "'l3' is not one of "),
+])
+def test_controller_table_refusals(table, field, msg):
+    got_field, got = _ctrl_refused(table)
+    assert got_field == field
+    assert got.startswith(f"f.toml: {field}: {msg}")
+
+
+def test_controller_tables_in_si():
+    import momex_opt as mx
+    n = mx.Orbit(radius=6800e3).n
+    out, eq = _ctrl({"kind": "pd", "kp_n2": [4.0, 5.0, 6.0], "kd_n": 2.0, "max_thrust": 1e-4})
+    assert out["kind"] == "pd" and out["max_thrust"] == 1e-4
+    assert out["kp"] == pytest.approx([4 * n * n, 5 * n * n, 6 * n * n], rel=1e-15)
+    assert out["kd"] == pytest.approx(2 * n, rel=1e-15)
+    out, _ = _ctrl({"kind": "pd", "kp": 3e-6})
+    assert out == {"kind": "pd", "kp": 3e-6}
+    out, _ = _ctrl({"kind": "mpc", "alpha_control": True, "horizon": 7})
+    assert out["alpha_control"] is True and out["horizon"] == 7 and out["dt"] == 60.0
+    assert _ctrl({"kind": "none"})[0] == {"kind": "none"}
