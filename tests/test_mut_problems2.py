@@ -123,3 +123,117 @@ def test_controller_tables_in_si():
     out, _ = _ctrl({"kind": "mpc", "alpha_control": True, "horizon": 7})
     assert out["alpha_control"] is True and out["horizon"] == 7 and out["dt"] == 60.0
     assert _ctrl({"kind": "none"})[0] == {"kind": "none"}
+
+
+# ----------------------------------------------- reconfiguration files: error fields
+@pytest.mark.parametrize("name, given, want", [
+    (None, {}, "maneuver"),
+    ("target.masses", {}, "target.masses"), ("start.links", {}, "start.links"),
+    ("duration", {"duration_s": 10.0}, "maneuver.duration_s"),
+    ("duration", {"duration_orbits": 1.0}, "maneuver.duration_orbits"),
+    ("initial_deviation", {}, "initial_deviation.offsets"),
+    ("min_distance", {}, "maneuver.min_distance"),
+    ("targets", {}, "maneuver.targets"),            # a prefix match needs the dot
+])
+def test_reconfiguration_error_fields_are_file_fields(name, given, want):
+    from momex_opt.problems import _maneuver_field
+    assert _maneuver_field(name, given) == want
+
+
+def test_a_problem_refusal_names_the_file_field(tmp_path):
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import default_problems_dir, load_reconfiguration
+    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
+    f = tmp_path / "far.toml"
+    f.write_text(text.replace("min_distance = 5.0", "min_distance = 500.0"))
+    with pytest.raises(ProblemFileError) as e:
+        load_reconfiguration(f)
+    assert e.value.field == "maneuver.min_distance"
+    assert str(e.value).startswith(f"{f}: maneuver.min_distance: ")
+
+
+# ------------------------------------------------------------ reading a problem file
+def _read_refused(path):
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import load_problem
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(path)
+    assert e.value.field == "path"
+    return str(e.value)
+
+
+def test_a_pipe_is_refused_without_waiting(tmp_path):
+    import os
+    fifo = tmp_path / "p.toml"
+    os.mkfifo(fifo)
+    assert _read_refused(fifo) == (f"{fifo}: not a regular file (a device or pipe); problem "
+                                   f"files are UTF-8 TOML files")
+
+
+def test_size_limit_on_both_sides(tmp_path, monkeypatch):
+    from momex_opt import problems
+    monkeypatch.setattr(problems, "MAX_PROBLEM_FILE_BYTES", 64)
+    ok = tmp_path / "ok.toml"
+    ok.write_bytes(b"#" * 63 + b"\n")                       # 64 bytes: read, then parsed
+    assert "larger than" not in _problem_error(ok)
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * 64 + b"\n")                      # 65 bytes
+    assert _read_refused(big) == (f"{big}: larger than MAX_PROBLEM_FILE_BYTES = 64 bytes; "
+                                  f"not a problem file")
+
+
+def _problem_error(path):
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import load_problem
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(path)
+    return str(e.value)
+
+
+def test_old_mac_and_windows_line_ends_inside_a_multiline_string(tmp_path):
+    from momex_opt.problems import _read_toml
+    for nl in ("\r\n", "\r"):
+        f = tmp_path / "t.toml"
+        f.write_bytes(f'title = """a{nl}b"""{nl}x = 1{nl}'.encode())
+        assert _read_toml(f) == {"title": "a\nb", "x": 1}, repr(nl)
+
+
+@pytest.mark.parametrize("orbit, field, msg", [
+    ("radius = 6800e3\naltitude = 400e3", "orbit.radius",
+     "give exactly one of radius or altitude (m)"),
+    ("", "orbit.radius", "give exactly one of radius or altitude (m)"),
+    ("radius = -1.0", "orbit.radius", "radius = -1.0"),
+    ("altitude = -7e6", "orbit.altitude", ""),
+    ("radius = 6800e3\nheight = 3", "orbit.height", "unknown key"),
+])
+def test_orbit_table_refusals_by_dotted_field(tmp_path, orbit, field, msg):
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import default_problems_dir, load_reconfiguration
+    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
+    f = tmp_path / "o.toml"
+    f.write_text(text.replace("radius = 6800e3              # m", orbit))
+    with pytest.raises(ProblemFileError) as e:
+        load_reconfiguration(f)
+    assert e.value.field == field
+    assert str(e.value).startswith(f"{f}: {field}: {msg}")
+
+
+def test_orbit_by_altitude_and_duration_rules(tmp_path):
+    import momex_opt as mx
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import default_problems_dir, load_reconfiguration
+    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
+    f = tmp_path / "a.toml"
+    f.write_text(text.replace("radius = 6800e3", "altitude = 421863.0"))
+    got = load_reconfiguration(f)
+    assert got.orbit.radius == mx.Orbit.from_altitude(421863.0).radius
+    for dur in ("0.0", "-1.0"):
+        f.write_text(text.replace("duration_orbits = 1.0", f"duration_orbits = {dur}"))
+        with pytest.raises(ProblemFileError) as e:
+            load_reconfiguration(f)
+        assert str(e.value) == f"{f}: maneuver.duration_orbits: {dur}: must be > 0"
+    f.write_text(text + "\n[initial_deviation]\nrows = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]\n")
+    with pytest.raises(ProblemFileError) as e:
+        load_reconfiguration(f)
+    assert e.value.field.startswith("initial_deviation")
+    assert str(e.value).startswith(f"{f}: initial_deviation")
