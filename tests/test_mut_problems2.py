@@ -237,3 +237,89 @@ def test_orbit_by_altitude_and_duration_rules(tmp_path):
         load_reconfiguration(f)
     assert e.value.field.startswith("initial_deviation")
     assert str(e.value).startswith(f"{f}: initial_deviation")
+
+
+# --------------------------------------------------- [controller]: edges of each rule
+@pytest.mark.parametrize("table, want", [
+    ({"kind": "pd", "kp": 0.0, "kd": 0.0}, {"kind": "pd", "kp": 0.0, "kd": 0.0}),
+    ({"kind": "pd", "kp": [0.0, 1e-6, 2e-6]}, {"kind": "pd", "kp": [0.0, 1e-6, 2e-6]}),
+    ({"kind": "pd", "kd": 0.5}, {"kind": "pd", "kd": 0.5}),
+])
+def test_controller_pd_zero_gains_are_allowed(table, want):
+    assert _ctrl(table)[0] == want
+
+
+@pytest.mark.parametrize("key, unit", [("thrust_max", "m/s^2"), ("deadband", "m"), ("dt", "s")])
+def test_controller_mpc_positive_settings(key, unit):
+    field, msg = _ctrl_refused({"kind": "mpc", key: 0.0})
+    assert field == f"controller.{key}"
+    assert msg == f"f.toml: controller.{key}: 0.0: must be > 0 ({unit})"
+    assert _ctrl({"kind": "mpc", key: 0.5})[0][key] == 0.5
+
+
+@pytest.mark.parametrize("h", [1, 10000])
+def test_controller_mpc_horizon_edges_accepted(h):
+    assert _ctrl({"kind": "mpc", "horizon": h})[0]["horizon"] == h
+
+
+def test_controller_choice_and_type_messages():
+    from momex_opt.mpc.controller import COSTS
+    field, msg = _ctrl_refused({"kind": "mpc", "cost": "l3"})
+    assert msg == f"f.toml: controller.cost: 'l3' is not one of {', '.join(COSTS)}"
+    field, msg = _ctrl_refused({"kind": "mpc", "dt": "60"})
+    assert field == "controller.dt" and msg.startswith("f.toml: controller.dt: ")
+
+
+def test_a_problem_files_controller_error_names_the_file(tmp_path):
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import default_problems_dir, load_problem
+    text = (default_problems_dir() / "eq45_two_craft.toml").read_text()
+    f = tmp_path / "c.toml"
+    assert text.count('kind = "pd"') == 1
+    f.write_text(text.replace('kind = "pd"', 'kind = "lqr"'))
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(f)
+    assert str(e.value) == f"{f}: controller.kind: 'lqr' is not one of none, pd, mpc"
+    f.write_text("unknown = 1\n" + text)
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(f)
+    assert e.value.field == "unknown" and str(e.value).startswith(f"{f}: unknown: ")
+
+
+def test_reconfiguration_file_fields(tmp_path):
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import default_problems_dir, load_reconfiguration
+    src = default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml"
+    text = src.read_text()
+    f = tmp_path / "my_move.toml"
+    f.write_text("\n".join(ln for ln in text.splitlines() if not ln.startswith("title")))
+    got = load_reconfiguration(f)
+    assert got.title == "my_move" and got.name == "my_move" and got.path == f
+    assert load_reconfiguration(src).title == ("Minimum-propellant reconfiguration of the "
+                                               "two-craft pair")
+    f.write_text(text.replace("duration_orbits = 1.0", "duration_orbits = 1.0\nduration_s = 60.0"))
+    with pytest.raises(ProblemFileError) as e:
+        load_reconfiguration(f)
+    assert str(e.value) == (f"{f}: maneuver.duration_orbits: give exactly one of "
+                            f"duration_orbits (orbital periods) or duration_s (s)")
+    f.write_text("extra = 2\n" + text)
+    with pytest.raises(ProblemFileError) as e:
+        load_reconfiguration(f)
+    assert e.value.field == "extra" and str(e.value).startswith(f"{f}: extra: ")
+
+
+@pytest.mark.parametrize("dur, field", [("duration_orbits = 100.0", "maneuver.duration_orbits"),
+                                        ("duration_s = 1e9", "maneuver.duration_s")])
+def test_a_duration_the_problem_refuses_is_named_as_written(tmp_path, dur, field):
+    """ReconfigurationProblem refuses more than 50 orbits (field "duration"): the file's
+    error names the key the file used."""
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import default_problems_dir, load_reconfiguration
+    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
+    f = tmp_path / "long.toml"
+    f.write_text(text.replace("duration_orbits = 1.0", dur))
+    with pytest.raises(ProblemFileError) as e:
+        load_reconfiguration(f)
+    assert e.value.field == field
+    assert str(e.value).startswith(f"{f}: {field}: duration = ")
+    assert "more than 50 orbits" in str(e.value)
