@@ -125,6 +125,20 @@ def test_controller_tables_in_si():
     assert _ctrl({"kind": "none"})[0] == {"kind": "none"}
 
 
+def _pair_file_refused(tmp_path, old, new):
+    """The shipped pair reconfiguration file with ``old`` replaced by ``new``, loaded:
+    returns (path, ProblemFileError)."""
+    from momex_opt.exceptions import ProblemFileError
+    from momex_opt.problems import default_problems_dir, load_reconfiguration
+    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
+    assert old in text
+    f = tmp_path / "edited.toml"
+    f.write_text(text.replace(old, new))
+    with pytest.raises(ProblemFileError) as e:
+        load_reconfiguration(f)
+    return f, e.value
+
+
 # ----------------------------------------------- reconfiguration files: error fields
 @pytest.mark.parametrize("name, given, want", [
     (None, {}, "maneuver"),
@@ -141,15 +155,9 @@ def test_reconfiguration_error_fields_are_file_fields(name, given, want):
 
 
 def test_a_problem_refusal_names_the_file_field(tmp_path):
-    from momex_opt.exceptions import ProblemFileError
-    from momex_opt.problems import default_problems_dir, load_reconfiguration
-    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
-    f = tmp_path / "far.toml"
-    f.write_text(text.replace("min_distance = 5.0", "min_distance = 500.0"))
-    with pytest.raises(ProblemFileError) as e:
-        load_reconfiguration(f)
-    assert e.value.field == "maneuver.min_distance"
-    assert str(e.value).startswith(f"{f}: maneuver.min_distance: ")
+    f, err = _pair_file_refused(tmp_path, "min_distance = 5.0", "min_distance = 500.0")
+    assert err.field == "maneuver.min_distance"
+    assert str(err).startswith(f"{f}: maneuver.min_distance: ")
 
 
 # ------------------------------------------------------------ reading a problem file
@@ -207,15 +215,9 @@ def test_old_mac_and_windows_line_ends_inside_a_multiline_string(tmp_path):
     ("radius = 6800e3\nheight = 3", "orbit.height", "unknown key"),
 ])
 def test_orbit_table_refusals_by_dotted_field(tmp_path, orbit, field, msg):
-    from momex_opt.exceptions import ProblemFileError
-    from momex_opt.problems import default_problems_dir, load_reconfiguration
-    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
-    f = tmp_path / "o.toml"
-    f.write_text(text.replace("radius = 6800e3              # m", orbit))
-    with pytest.raises(ProblemFileError) as e:
-        load_reconfiguration(f)
-    assert e.value.field == field
-    assert str(e.value).startswith(f"{f}: {field}: {msg}")
+    f, err = _pair_file_refused(tmp_path, "radius = 6800e3              # m", orbit)
+    assert err.field == field
+    assert str(err).startswith(f"{f}: {field}: {msg}")
 
 
 def test_orbit_by_altitude_and_duration_rules(tmp_path):
@@ -313,13 +315,7 @@ def test_reconfiguration_file_fields(tmp_path):
 def test_a_duration_the_problem_refuses_is_named_as_written(tmp_path, dur, field):
     """ReconfigurationProblem refuses more than 50 orbits (field "duration"): the file's
     error names the key the file used."""
-    from momex_opt.exceptions import ProblemFileError
-    from momex_opt.problems import default_problems_dir, load_reconfiguration
-    text = (default_problems_dir() / "reconfiguration" / "reconf_eq45_pair.toml").read_text()
-    f = tmp_path / "long.toml"
-    f.write_text(text.replace("duration_orbits = 1.0", dur))
-    with pytest.raises(ProblemFileError) as e:
-        load_reconfiguration(f)
-    assert e.value.field == field
-    assert str(e.value).startswith(f"{f}: {field}: duration = ")
-    assert "more than 50 orbits" in str(e.value)
+    f, err = _pair_file_refused(tmp_path, "duration_orbits = 1.0", dur)
+    assert err.field == field
+    assert str(err).startswith(f"{f}: {field}: duration = ")
+    assert "more than 50 orbits" in str(err)
