@@ -230,7 +230,7 @@ class _Transcription:
         Ax, Bu = ca.jacobian(xn, x), ca.jacobian(xn, u)
         self.Fj = ca.Function("Fj", [x, u], [xn, Ax, Bu]).map(self.K)
         self.Fv = ca.Function("Fv", [x, u], [xn]).map(self.K)
-        self.fa = f.map(self.K)
+        self.fa = f.map(self.K + 1)     # accelerations at every node (see _margins)
         self.spA = [np.array(v) for v in Ax.sparsity().get_triplet()]
         self.spB = [np.array(v) for v in Bu.sparsity().get_triplet()]
         # variable blocks
@@ -371,8 +371,9 @@ class _Transcription:
     def _margins(self, X, U):
         """delta_k per interval for pairs (K, P) and beams (K, Pb), nondimensional."""
         Xn = X.reshape(self.K + 1, self.N, 6)
-        acc = np.array(self.fa(X[:-1].T, U.T)).T.reshape(self.K, self.N, 6)[:, :, 3:]
-        acc = np.concatenate([acc, acc[-1:]], axis=0)          # node K: last interval's
+        # node k < K with the controls of interval k; node K with those of interval K-1
+        Uk = np.concatenate([U, U[-1:]], axis=0)
+        acc = np.array(self.fa(X.T, Uk.T)).T.reshape(self.K + 1, self.N, 6)[:, :, 3:]
         fac = 2.0 * self.dtau ** 2 / 8.0
         dp = db = None
         if self.dmin is not None and self.N > 1:
