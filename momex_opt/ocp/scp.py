@@ -65,7 +65,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from ..status import SolveStatus, from_solver
-from .models import Scaling, interval_function, rhs_function, substeps_for
+from .models import interval_function, rhs_function, substeps_for
 
 #: Subproblem solvers: HiGHS dual simplex through highspy (LPs, warm-started; the
 #: default), HiGHS interior point through scipy (LPs), Clarabel (LPs and SOCPs).
@@ -91,7 +91,8 @@ _HIGHS_OPTIONS = {"presolve": True, "small_matrix_value": 1e-12}   # default 1e-
 
 @dataclass
 class ScpOptions:
-    """Settings of the SCP iteration (nondimensional units, see :class:`Scaling`).
+    """Settings of the SCP iteration (nondimensional units, see
+    :class:`~momex_opt.ocp.models.Scaling`).
 
     Attributes
     ----------
@@ -188,7 +189,7 @@ class ScpOptions:
 
 @dataclass
 class ScpResult:
-    """Raw outcome of :func:`solve_scp` (nondimensional; the API converts it)."""
+    """Raw outcome of :func:`run_scp` (nondimensional; the API converts it)."""
 
     X: np.ndarray            # (K+1, nx)
     U: np.ndarray            # (K, nu)
@@ -980,13 +981,6 @@ def _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0):
 
 
 # ---------------------------------------------------------------- the loop
-def solve_scp(problem, X0, U0, options, progress=None):
-    """Run the SCP from (X0, U0) (nondimensional). Returns :class:`ScpResult`."""
-    sc = Scaling.of(problem)
-    tr = _Transcription(problem, sc, options)
-    return run_scp(tr, X0, U0, options, progress)
-
-
 def run_scp(tr, X0, U0, options, progress=None):
     """Iterate from (X0, U0) (nondimensional). Returns ``(ScpResult, transcription)``.
 
