@@ -171,7 +171,7 @@ def test_start_is_projected_before_the_first_merit(axis, K):
     U0 = rng.integers(-3, 4, size=(K, tr.nu)).astype(float) * 0.375
     U0[0, tr.L:tr.L + 3] = [0.0625, 0.0625, 0.0]           # a thrust well below the bound
     U0[:, 0] = np.resize([0.75, 0.0, 1.5], K)               # alpha jumps above the rate
-    U0[:, 1] = np.resize([-0.5, 0.625, 0.125], K)
+    U0[:, 1] = 0.0 if K == 4 else np.resize([-0.5, 0.625, 0.125], K)   # 3 rates below
     X0c, U0c = X0.copy(), U0.copy()
     tr.merits = [(1.0, 0.5, 0.0, 0.0)]
     res, seen = _run(tr, _opts(max_iter=0), X0, U0)
@@ -190,6 +190,23 @@ def test_start_is_projected_before_the_first_merit(axis, K):
     # the rate projection did something here: a rate row would be violated without it
     assert np.abs(np.diff(wU[:, :tr.L], axis=0)).max() <= 0.125 + 1e-15
     assert np.abs(np.diff(np.clip(np.array(U0[:, :tr.L], float), 0, 0.875), axis=0)).max() > 0.125
+
+
+@pytest.mark.parametrize("amax", [None, 0.875])
+def test_integer_start_and_rate_without_alpha_max(amax):
+    tr = Scripted(K=3, N=1, L=1, rate=0.125, amax=amax)
+    X0 = np.zeros((4, 6), dtype=int)
+    U0 = np.zeros((3, 4), dtype=int)
+    U0[:, 0] = [2, 0, 1]
+    U0[:, 1:] = -1
+    tr.merits = [(1.0, 0.5, 0.0, 0.0)]
+    res, _ = _run(tr, _opts(max_iter=0), X0, U0)
+    assert res.U.dtype == float and res.X.dtype == float
+    # backwards from the target 0.375: clip(0, 0.25, 0.5) = 0.25, then
+    # clip(2 or 0.875, 0.125, 0.375) = 0.375
+    np.testing.assert_array_equal(res.U[:, 0], [0.375, 0.25, 0.375])
+    np.testing.assert_array_equal(res.U[:, 1:], -1.0)
+    np.testing.assert_array_equal(res.X[0], tr.x0)
 
 
 def test_unbounded_start_keeps_its_controls_and_alpha_only_loses_negatives():
@@ -371,6 +388,14 @@ def test_failed_subproblems_cut_the_radius_tenfold_then_end_the_run():
     res, _ = _run(tr, _opts(max_iter=2, trust_min=0.1))
     assert [c["radius"] for c in tr.sub_calls] == [1.0, 0.1]
     assert res.status is SolveStatus.MAX_ITER and res.history[1]["accepted"]
+    # a failure at a radius equal to trust_min ends the run (no cut below it)
+    tr = Scripted()
+    tr.merits = [(10.0, 5.0, 1.0, 0.0), (11.0, 5.0, 1.0, 0.0)]
+    tr.answers += [answer(6.0), answer(0.0, status=SolveStatus.INFEASIBLE)]
+    res, _ = _run(tr, _opts(trust_min=0.25))
+    assert [c["radius"] for c in tr.sub_calls] == [1.0, 0.25]
+    assert res.status is SolveStatus.NOT_CONVERGED and res.iterations == 2
+    assert res.message.startswith("subproblem 2 returned infeasible")
 
 
 # ------------------------------------------------------------ penalty
@@ -399,11 +424,12 @@ def test_penalty_is_raised_tenfold_when_the_model_offers_nothing_then_gives_up()
 
 
 def test_penalty_stays_when_the_model_offers_a_decrease_or_the_iterate_is_feasible():
-    # pred just above tol (1 + |J|): an ordinary rejection, radius cut, lambda kept
+    # pred just above tol (1 + |J|) (4.5 tol for 1 + |J| = 4): an ordinary rejection,
+    # radius cut, lambda kept
     tr = Scripted()
     tol_scale = 2.0 ** -20 * (1 + 3.0)
     tr.merits = [(10.0, 3.0, 0.375, 0.0)]
-    tr.answers += [answer(10.0 - 2 * tol_scale), answer(5.0)]
+    tr.answers += [answer(10.0 - 2.0 ** -20 * 4.5), answer(5.0)]
     tr.merits += [(10.5, 3.0, 0.375, 0.0), (10.5, 3.0, 0.375, 0.0)]
     res, _ = _run(tr, _opts(max_iter=2))
     assert [c["lam"] for c in tr.sub_calls] == [2.0, 2.0]
@@ -508,7 +534,7 @@ def test_no_certificate_on_the_last_allowed_subproblem_or_with_a_decrease():
     assert res.status is SolveStatus.MAX_ITER
     # an objective decrease just above tol (1 + |J|), or a defect or a distance
     # violation just above feas_tol: no certificate (two subproblems allowed)
-    cases = [((5.5, 5.0, 0.0, 0.0), 5.0 - 2.0 ** -20 * 12.0),
+    cases = [((5.5, 5.0, 0.0, 0.0), 5.0 - 2.0 ** -20 * 6.5),
              ((5.5, 5.0, 2.0 ** -26, 0.0), 5.0), ((5.5, 5.0, 0.0, 2.0 ** -26), 5.0)]
     for start, J_lin in cases:
         tr = Scripted()
@@ -601,12 +627,32 @@ def test_no_correction_for_linear_dynamics_a_good_ratio_or_the_last_subproblem()
 
 def test_no_correction_without_a_predicted_decrease():
     tr = Scripted()
-    tr.merits = [(10.0, 5.0, 1.0, 0.0)]
+    tr.merits = [(10.0, 5.0, 0.0, 0.0)]                          # feasible: no penalty raise
     tr.remainder = np.ones((tr.K, tr.nx))
-    tr.answers.append(answer(10.0))                              # pred 0, ratio -1 < SOC_RATIO
-    tr.merits += [(10.5, 5.0, 1.0, 0.0), (20.0, 5.0, 1.0, 0.0)]
-    res, _ = _run(tr, _opts(second_order=True, max_iter=1))
-    assert "second_order" not in res.history[0] and len(tr.sub_calls) == 1
+    tr.answers.append(answer(10.0, J_lin=4.0))                   # pred 0, ratio -1 < SOC_RATIO
+    tr.merits.append((10.5, 5.0, 1.0, 0.0))
+    tr.answers.append(answer(6.0))
+    tr.merits.append((10.5, 5.0, 1.0, 0.0))
+    res, _ = _run(tr, _opts(second_order=True, max_iter=2))
+    assert "second_order" not in res.history[0]
+    assert [c["shift"] for c in tr.sub_calls] == [None, None]
+    assert res.history[0]["ratio"] == -1.0
+
+
+def test_path_model_adds_lambda_times_the_linearized_shortfall():
+    tr = Scripted()
+    tr.merits = [(10.0, 5.0, 1.0, 0.0)]
+    base = answer(6.0)
+
+    def with_path(tr_, X, U, radius):
+        res = base(tr_, X, U, radius)
+        res["path_model"] = lambda z: 0.25 + 0.0 * z[0]
+        return res
+    tr.answers.append(with_path)
+    tr.merits.append((7.0, 5.0, 1.0, 0.0))
+    res, _ = _run(tr, _opts(max_iter=1, penalty=4.0))
+    # model = c z + lam * 0.25 = 6 + 1: pred 3, actual 3, ratio 1
+    assert res.history[0]["predicted"] == 3.0 and res.history[0]["ratio"] == 1.0
 
 
 def test_step_counts_the_controls_too():

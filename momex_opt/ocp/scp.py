@@ -207,7 +207,6 @@ class _Transcription:
 
     def __init__(self, problem, scaling, options):
         self.p = problem
-        self.sc = scaling
         self.opt = options
         eq = problem.start
         self.N, self.L, self.K = eq.nsats, eq.nlinks, problem.intervals
@@ -1022,16 +1021,15 @@ def run_scp(tr, X0, U0, options, progress=None):
         # outside the rate rows left every subproblem's trust box infeasible, and each
         # cut of the radius made it more so (the run ended "subproblem infeasible")
         for k in range(tr.K - 2, -1, -1):
+            # (each clipped value lies between its old value and its successor's, both
+            # in [0, alpha_max]: no second projection onto those bounds is needed)
             U[k, :tr.L] = np.clip(U[k, :tr.L], U[k + 1, :tr.L] - tr.rate,
                                   U[k + 1, :tr.L] + tr.rate)
-        U[:, :tr.L] = np.maximum(U[:, :tr.L], 0.0)
-        if tr.amax is not None:
-            U[:, :tr.L] = np.minimum(U[:, :tr.L], tr.amax)
     lam = options.penalty
     radius = options.trust_radius
     phi, J, dmax, pmax = tr.merit(X, U, lam)
     history = []
-    status, message, kkt = SolveStatus.MAX_ITER, "", {}
+    status, kkt = SolveStatus.MAX_ITER, {}
     message = f"not converged in {options.max_iter} subproblems (max_iter)"
     it = 0
     cert_failed = False
