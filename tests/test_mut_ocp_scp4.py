@@ -307,6 +307,8 @@ def _split_z(tr, X, U, rng):
     if tr.axis:
         Uz[:, tr.L:] = np.maximum(U[:, tr.L:], 0.0)
         z[tr.iS:tr.iVp] = np.maximum(-U[:, tr.L:], 0.0).ravel()
+    else:
+        z[tr.iS:tr.iVp] = rng.uniform(1.0, 2.0, size=tr.K * tr.ns)   # norms: not in the rows
     z[tr.iU:tr.iS] = Uz.ravel()
     vp = rng.uniform(size=(tr.K, tr.nx))
     vm = rng.uniform(size=(tr.K, tr.nx))
@@ -326,10 +328,12 @@ class _Capture:
         return {"status": self.status, "z": z.copy(), "raw": "captured"}
 
 
-def test_dynamics_rows_are_the_linearization_with_virtual_controls(monkeypatch):
+@pytest.mark.parametrize("norm", ["axis", "l2"])
+def test_dynamics_rows_are_the_linearization_with_virtual_controls(monkeypatch, norm):
     """Aeq z - beq = X_{k+1} - (x_n + A dX + B dU) - Vp + Vm - e, per interval, with
-    thrust = p - q for "axis"; ``shift`` adds to the right-hand side."""
-    tr, p, sc = _tr(K=3, min_distance=None, beam_clearance=None)
+    thrust = p - q for "axis" (for "l2" the S block holds norms, outside the
+    dynamics); ``shift`` adds to the right-hand side."""
+    tr, p, sc = _tr(K=3, min_distance=None, beam_clearance=None, thrust_norm=norm)
     X, U = _iterate(tr, seed=2)
     cap = _Capture()
     monkeypatch.setattr(scp, "_solve_conic", cap)
@@ -345,8 +349,11 @@ def test_dynamics_rows_are_the_linearization_with_virtual_controls(monkeypatch):
         if sh is not None:
             want = want - sh.ravel()
         np.testing.assert_allclose(a["Aeq"] @ z - a["beq"], want, rtol=0, atol=1e-12)
-        assert a["Aub"] is None and a["bub"] is None and a["socs"] is None
-        assert a["solver"] == "highs-simplex" and a["tmax"] is None and a["tr"] is tr
+        assert a["Aub"] is None and a["bub"] is None and a["tmax"] is None and a["tr"] is tr
+        if norm == "axis":
+            assert a["socs"] is None and a["solver"] == "highs-simplex"
+        else:
+            assert len(a["socs"]) == tr.K * tr.N and a["solver"] == "clarabel"
 
 
 def test_subproblem_bounds_costs_and_rows(monkeypatch):
