@@ -89,11 +89,13 @@ def answer(model, J_lin=0.0, step=1.0, status=SolveStatus.SOLVED, kkt=None, time
            iterations=3, npath=7, du=0.0):
     """A subproblem answer: model value, linearized objective, and a step of ``step``
     times the radius on one free node coordinate (``du`` times the radius on one
-    thrust component, through p - q)."""
+    thrust component, through p - q). Each call moves a coordinate of its own, still
+    0 at the iterate, so the step is exactly ``step * radius``."""
     def make(tr, X, U, radius):
         z = np.zeros(tr.nvar)
         Xn = X.copy()
-        Xn[1, 0] += step * radius
+        j = len(tr.sub_calls) - 1
+        Xn[1 + (j // tr.nx) % (tr.K - 1), j % tr.nx] += step * radius
         z[:tr.iU] = Xn.ravel()
         Uz = U.copy()
         z[tr.iU:tr.iS] = Uz.ravel()
@@ -280,8 +282,8 @@ def test_radius_rules_and_the_cap_release():
     assert res.status is SolveStatus.MAX_ITER and res.iterations == 8
     assert res.message == "not converged in 8 subproblems (max_iter)"
     assert res.kkt == {"n": 5}                   # the last accepted step's
-    # the iterate: the last accepted point, five accepted steps of their radii on X[1, 0]
-    assert res.X[1, 0] == pytest.approx(1.0 + 1.0 + 2.0 + 0.25 + 0.25, abs=1e-15)
+    # the iterate: the last accepted point, the accepted steps of their radii
+    assert res.X[1:-1].sum() == 1.0 + 1.0 + 2.0 + 0.25 + 0.25
 
 
 @pytest.mark.parametrize("ratios,want", [
@@ -576,7 +578,7 @@ def test_second_order_correction_is_kept_when_it_beats_the_step():
     assert r["actual"] == 2.0 and r["ratio"] == 0.5 and r["merit"] == 8.0
     assert r["step"] == 0.5 and r["accepted"] is True
     assert res.kkt == {"soc": 1} and res.iterations == 2
-    assert res.X[1, 0] == 0.5
+    assert res.X[1:-1].sum() == 0.5
     assert res.status is SolveStatus.MAX_ITER
 
 
@@ -683,3 +685,53 @@ def test_without_progress_callback_the_run_is_the_same():
                          progress=None if cb is None else seen.append)
         runs.append((res.history, seen))
     assert runs[0][0] == runs[1][0] == runs[1][1] and runs[0][1] == []
+
+
+# ------------------------------------------------------------ thresholds, exactly
+def test_ratio_exactly_1e4_is_accepted():
+    tr = Scripted()
+    tr.merits = [(10.0, 5.0, 1.0, 0.0)]
+    tr.answers.append(answer(10.0 - 10000.0))     # pred 10000
+    tr.merits.append((9.0, 5.0, 1.0, 0.0))        # actual 1: ratio 1/10000 == 1e-4
+    res, _ = _run(tr, _opts(max_iter=1))
+    assert res.history[0]["ratio"] == 1e-4 and res.history[0]["accepted"] is True
+
+
+def test_ratio_exactly_a_quarter_keeps_the_radius():
+    tr = Scripted()
+    tr.merits = [(10.0, 5.0, 1.0, 0.0)]
+    tr.answers += [answer(6.0), answer(0.0)]
+    tr.merits += [(9.0, 5.0, 1.0, 0.0), (10.0, 5.0, 1.0, 0.0)]   # ratio 1/4
+    _run(tr, _opts(max_iter=2))
+    assert [c["radius"] for c in tr.sub_calls] == [1.0, 1.0]
+
+
+def test_step_exactly_nine_tenths_of_the_radius_doubles_it():
+    tr = Scripted()
+    tr.merits = [(10.0, 5.0, 1.0, 0.0)]
+    tr.answers += [answer(0.0, step=0.9), answer(0.0)]
+    tr.merits += [(2.0, 5.0, 1.0, 0.0), (3.0, 5.0, 1.0, 0.0)]    # ratio 0.8
+    res, _ = _run(tr, _opts(max_iter=2))
+    assert res.history[0]["step"] == 0.9
+    assert [c["radius"] for c in tr.sub_calls] == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("rho,step,want", [
+    (0.9, 1.0, [0.25, 0.25, 0.25]),      # ratio 0.9 is not "above 0.9": no count
+    (0.95, 0.9, [0.25, 0.25, 0.5]),      # a step of exactly 0.9 radius counts
+])
+def test_cap_release_thresholds(rho, step, want):
+    tr = Scripted()
+    tr.merits = [(100.0, 5.0, 1.0, 0.0)]
+    tr.answers.append(answer(90.0))                       # rejected: cap at 0.25
+    tr.merits.append((101.0, 5.0, 1.0, 0.0))
+    phi = 100.0
+    for _ in range(2):
+        tr.answers.append(answer(phi - 10.0, step=step))  # pred 10
+        phi -= 10.0 * rho                                  # actual 10 rho: exact ratio
+        tr.merits.append((phi, 5.0, 1.0, 0.0))
+    tr.answers.append(answer(phi - 10.0))
+    tr.merits.append((phi + 1.0, 5.0, 1.0, 0.0))
+    res, _ = _run(tr, _opts(max_iter=4))
+    assert [r["ratio"] for r in res.history[1:3]] == [rho, rho]
+    assert [c["radius"] for c in tr.sub_calls][1:] == want
