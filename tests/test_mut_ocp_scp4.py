@@ -205,6 +205,11 @@ def test_variable_blocks_and_scaled_bounds(norm):
     np.testing.assert_allclose(tr.w, np.array(MASSES) / 200.0, rtol=1e-15)
     assert tr.w_ref == 200.0
     assert tr.paths is True
+    # the simplex (default subsolver, "axis" only) leaves the fixed defect slacks out
+    if norm == "axis":
+        assert tr._simplex is True and tr._fixed == slice(tr.iE, tr.nvar)
+    else:
+        assert tr._simplex is False and tr._fixed is None
 
 
 def test_unset_bounds_stay_none_and_paths_follow_either_distance():
@@ -581,6 +586,24 @@ def test_beam_plane_is_taken_at_the_nearer_node():
     assert m[1, j] == pytest.approx(0.0, abs=1e-15)
 
 
+def test_beam_plane_at_a_tie_is_the_earlier_node_s():
+    """Satellite 3 at the same distance from beam (0, 1) at both nodes, on other sides
+    (+x at node 0, +y at node 1): the plane is node 0's (node 1 only when strictly
+    nearer), with node 1's distance to it as the margin."""
+    tr, p, _ = _tr(K=1)
+    X = np.zeros((2, tr.nx))
+    pos = X.reshape(2, 4, 6)[:, :, :3]
+    pos[:, 0] = [0, 0, 1.0]
+    pos[:, 1] = [0, 0, -1.0]
+    pos[:, 2] = [5.0, 5.0, 5.0]
+    pos[0, 3] = [2.0, 0, 0]
+    pos[1, 3] = [0, 2.0, 0]
+    e, m = tr._beam_planes(pos)
+    j = _beam_list(p).index((3, 0))
+    np.testing.assert_array_equal(e[0, j], [1.0, 0, 0])
+    assert m[0, j] == 0.0                      # node 1 lies on the plane x = 0
+
+
 def test_path_violations_are_the_shortfalls_of_both_constraints():
     tr, p, sc = _tr(K=3, min_distance=5.0, beam_clearance=4.0)
     X, U = _iterate(tr, seed=12, spread=0.15)   # crowded: most rows violated
@@ -740,5 +763,6 @@ def test_merit_is_the_exact_penalty_with_a_dead_zone():
 def test_rate_rows_without_a_second_interval_or_links_are_absent():
     tr, _, _ = _tr(K=1, alpha_rate_max=[1e-4, 1e-4, 1e-4])
     assert tr.Arate is None
-    tr, _, _ = _tr(K=3, alpha_rate_max=[1e-4, 1e-4, 1e-4])
-    assert tr.Arate.shape == (2 * 2 * 3, tr.nvar)
+    for K in (2, 3):
+        tr, _, _ = _tr(K=K, alpha_rate_max=[1e-4, 1e-4, 1e-4])
+        assert tr.Arate.shape == (2 * (K - 1) * 3, tr.nvar)
