@@ -636,7 +636,8 @@ def _rows_reference(tr, p, sc, X, U):
     dp, db = _margins(tr, p, sc, X, U)
     Q, dist = _chords(tr, X)
     E, _ = _planes(tr, p, X)
-    pairs, beams = _pairs(tr.N), _beam_list(p)
+    pairs = _pairs(tr.N) if tr.dmin is not None else []
+    beams = _beam_list(p) if tr.clear is not None else []
     links = np.asarray(p.start.links)
     ng = K * (len(pairs) + len(beams))
     rows, h, hm, grp = [], [], [], []
@@ -674,17 +675,36 @@ def _rows_reference(tr, p, sc, X, U):
     return np.array(rows), np.array(h), np.array(hm), np.array(grp), ng, dp, db
 
 
-@pytest.mark.parametrize("seed", [13, 14])
-def test_path_rows_are_the_documented_separating_planes(seed):
-    tr, p, sc = _tr(K=3)
-    X, U = _iterate(tr, seed=seed, spread=0.3)
+PAIR_START = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORB)
+PAIR_TARGET = mx.chain_equilibrium([1000.0, 100.0], [220.0], ORB)
+
+
+def _case(name):
+    if name == "pair":                       # two craft: one pair, no satellite-beam pair
+        p = ReconfigurationProblem(PAIR_START, PAIR_TARGET, 0.2 * ORB.period, intervals=3,
+                                   min_distance=5.0, beam_clearance=4.0)
+        sc = Scaling.of(p)
+        return _Transcription(p, sc, ScpOptions.from_dict({"substeps": SUB})), p, sc
+    kw = {"pairs only": {"beam_clearance": None}, "beams only": {"min_distance": None}}
+    return _tr(K=3, **kw.get(name, {}))
+
+
+@pytest.mark.parametrize("name,seed,groups", [
+    ("both", 13, 36), ("both", 14, 36), ("pairs only", 13, 18), ("beams only", 13, 18),
+    ("pair", 13, 3)])
+def test_path_rows_are_the_documented_separating_planes(name, seed, groups):
+    tr, p, sc = _case(name)
+    # (the pair's length unit is its 220 m target: crowd it more to make rows bind)
+    X, U = _iterate(tr, seed=seed, spread=0.02 if name == "pair" else 0.3)
     G, h, ng, model, extra = tr._path_rows(X, U, 0.1)
     R, wh, hm, grp, wng, dp, db = _rows_reference(tr, p, sc, X, U)
-    assert ng == wng == 3 * 12
+    assert ng == wng == groups
     assert G.shape == R.shape
     np.testing.assert_allclose(G.toarray(), R, rtol=0, atol=1e-9)
     np.testing.assert_allclose(h, wh, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(extra, (MARGIN_FACTOR - 1) * np.concatenate([dp.ravel(), db.ravel()]),
+    deltas = ([dp.ravel()] if tr.dmin is not None else []) + (
+        [db.ravel()] if tr.clear is not None and db.size else [])
+    np.testing.assert_allclose(extra, (MARGIN_FACTOR - 1) * np.concatenate(deltas),
                                rtol=1e-12, atol=0)
     # the model: each group's largest shortfall of lim + delta (1x), summed
     rng = np.random.default_rng(seed)

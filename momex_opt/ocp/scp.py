@@ -313,7 +313,6 @@ class _Transcription:
         self.Aeq = M
         self.perm = M.data.astype(np.int64) - 1      # csc slot -> COO entry
         self._coo_len = r.size
-        self.Aslack = None
         # alpha rate rows |alpha_{k+1} - alpha_k| <= rate dt
         if self.p.alpha_rate_max is not None and K > 1 and L:
             k = np.repeat(np.arange(K - 1), L)
@@ -678,9 +677,6 @@ class _Transcription:
         c[self.iVp:self.iE] = lam
         # inequalities
         blocks, rhs = [], []
-        if self.Aslack is not None:
-            blocks.append(self.Aslack)
-            rhs.append(np.zeros(self.Aslack.shape[0]))
         if self.Arate is not None:
             blocks.append(self.Arate)
             rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2))
