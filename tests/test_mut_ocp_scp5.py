@@ -971,3 +971,41 @@ def test_new_highs_returns_a_highs(monkeypatch, capfd):
     assert capfd.readouterr().out == ""
     h2 = scp._new_highs()
     assert type(h2) is highspy.Highs and h2 is not h
+
+
+def test_highspy_fixed_slice_leaves_bound_fixed_columns_outside_it_in_the_model():
+    """Only columns in ``tr._fixed`` *and* fixed by their bounds are left out: x5 is
+    fixed by its bounds but outside ``slice(6, 8)``, so HiGHS sees x0..x5 and x7."""
+    lp = _lp_fixed()
+    tr = types.SimpleNamespace(_fixed=slice(6, 8))
+    out, _ = _highspy(lp, tr)
+    assert tr._basis[0] == (7, 3)
+    np.testing.assert_allclose(out["z"], Z_FIXED, rtol=0, atol=1e-14)
+    assert out["kkt"]["stationarity"] < 1e-13
+
+
+@pytest.mark.parametrize("shape", ["no finite bound", "no rows"])
+def test_highs_branch_on_lps_without_finite_bounds_or_without_rows(shape):
+    """The "highs" branch's KKT fields on edge shapes: free columns (the bound
+    marginals' finite parts are empty), and no equality or inequality rows.
+
+    "no finite bound": min x, -x <= -1, x free: x = 1, the row's dual 1 (scipy sign
+    -1), solved in presolve (0 iterations). "no rows": min x0 + x1 on [0, 1] x [1, 2]:
+    x = (0, 1), both lower bounds active with multipliers 1.
+    """
+    if shape == "no finite bound":
+        lp = (np.array([1.0]), sp.csc_matrix((0, 1)), np.zeros(0),
+              sp.csc_matrix(np.array([[-1.0]])), np.array([-1.0]),
+              np.array([-np.inf]), np.array([np.inf]))
+        want = [1.0]
+    else:
+        lp = (np.array([1.0, 1.0]), sp.csc_matrix((0, 2)), np.zeros(0),
+              sp.csc_matrix((0, 2)), np.zeros(0), np.array([0.0, 1.0]), np.array([1.0, 2.0]))
+        want = [0.0, 1.0]
+    out = _conic(lp, "highs")
+    assert out["status"] is SolveStatus.SOLVED
+    np.testing.assert_allclose(out["z"], want, rtol=0, atol=1e-12)
+    assert out["iterations"] == 0                     # presolve solves both
+    k = out["kkt"]
+    assert k["stationarity"] < 1e-12 and k["complementarity"] < 1e-12
+    assert k["primal"] < 1e-12 and k["scale"] == 1.0 and k["eq_dual_max"] == 0.0
