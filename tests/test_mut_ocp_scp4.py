@@ -216,7 +216,7 @@ def test_unset_bounds_stay_none_and_paths_follow_either_distance():
     tr, _, _ = _tr(min_distance=None, beam_clearance=None)
     assert (tr.amax, tr.tmax, tr.rate, tr.dmin, tr.clear) == (None,) * 5
     assert tr.paths is False and tr._pstruct is None and tr.Arate is None
-    assert tr._path_rows(*_iterate(tr), 1.0) == (None, None, 0, None, None)
+    assert tr._path_rows(*_iterate(tr)) == (None, None, 0, None, None)
     for kw in ({"min_distance": 5.0, "beam_clearance": None},
                {"min_distance": None, "beam_clearance": 4.0}):
         tr, _, _ = _tr(**kw)
@@ -429,7 +429,7 @@ def test_subproblem_bounds_costs_and_rows(monkeypatch):
     diff = (al[1:] - al[:-1]).ravel()
     np.testing.assert_allclose(Aub[:2 * m] @ z, np.concatenate([diff, -diff]), rtol=0, atol=1e-14)
     np.testing.assert_allclose(bub[:2 * m], np.tile(tr.rate, 2 * (K - 1)), rtol=0, atol=0)
-    G, h, ng, _, extra = tr._path_rows(X, U, r)
+    G, h, ng, _, extra = tr._path_rows(X, U)
     np.testing.assert_array_equal(Aub[2 * m:], G.toarray())
     np.testing.assert_array_equal(bub[2 * m:], h)
     assert ng == ngroup and a["Aeq"].shape == (K * nx, lb.size)
@@ -696,7 +696,7 @@ def test_path_rows_are_the_documented_separating_planes(name, seed, groups):
     tr, p, sc = _case(name)
     # (the pair's length unit is its 220 m target: crowd it more to make rows bind)
     X, U = _iterate(tr, seed=seed, spread=0.02 if name == "pair" else 0.3)
-    G, h, ng, model, extra = tr._path_rows(X, U, 0.1)
+    G, h, ng, model, extra = tr._path_rows(X, U)
     R, wh, hm, grp, wng, dp, db = _rows_reference(tr, p, sc, X, U)
     assert ng == wng == groups
     assert G.shape == R.shape
@@ -730,7 +730,7 @@ def test_path_rows_hold_at_the_iterate_when_its_distances_are_large():
     Xr[:, :, 2] = [3.0, 1.0, -1.0, -3.0]
     Xr[:, :, 0] = [0.0, 0.5, 0.0, -0.5]
     U = np.zeros((tr.K, tr.nu))
-    G, h, ng, model, _ = tr._path_rows(X, U, 1.0)
+    G, h, ng, model, _ = tr._path_rows(X, U)
     z = np.zeros(tr.nvar + 2 * ng)
     z[:tr.iU] = X.ravel()
     assert (G @ z <= h + 1e-12).all()

@@ -458,6 +458,12 @@ def test_highspy_takes_the_refined_point_only_if_it_meets_the_rows_as_well(monke
     out, _ = _highspy(lp)
     np.testing.assert_allclose(out["z"], Z_A, rtol=0, atol=1e-14)
     assert out["kkt"]["primal"] == 0.0
+    # worse below a row's lower bound (e1 missed by -0.5): HiGHS's kept too
+    low = np.array([0.625, 2.0, 0.25, 0.125, 0.5])
+    assert _primal(A, rl, ru, low) == 0.5
+    monkeypatch.setattr(scp, "_refine_basic", fake(low))
+    out, _ = _highspy(lp)
+    np.testing.assert_allclose(out["z"], Z_A, rtol=0, atol=1e-14)
     # no refinement (singular basis): HiGHS's kept
     monkeypatch.setattr(scp, "_refine_basic", fake(None))
     out, _ = _highspy(lp)
@@ -1009,3 +1015,33 @@ def test_highs_branch_on_lps_without_finite_bounds_or_without_rows(shape):
     k = out["kkt"]
     assert k["stationarity"] < 1e-12 and k["complementarity"] < 1e-12
     assert k["primal"] < 1e-12 and k["scale"] == 1.0 and k["eq_dual_max"] == 0.0
+
+
+@pytest.mark.parametrize("d", [(0.0, 1.0, 1.0), (0.0, 0.8, -0.6), (0.36, 0.48, 0.8)])
+def test_clarabel_soc_cap_holds_in_every_direction(d):
+    """min 0.1 s - d . a, ||a|| <= s, ||a|| <= 2: with s = ||a|| the cost is
+    0.1 ||a|| - d . a, least at a = 2 d / |d| (on the cap): cost 0.2 - 2 |d|. Each
+    component of a must enter the cap's cone once, in its own row."""
+    d = np.array(d)
+    nv = 4
+    lp = (np.concatenate([[0.1], -d]), sp.csc_matrix((0, nv)), np.zeros(0), None, None,
+          np.full(nv, -np.inf), np.full(nv, np.inf))
+    out = _clarabel(lp, socs=[(0, 1)], tmax=2.0)
+    assert out["status"] is SolveStatus.SOLVED
+    a = 2.0 * d / np.linalg.norm(d)
+    np.testing.assert_allclose(out["z"], np.concatenate([[2.0], a]), rtol=0, atol=1e-6)
+    assert float(lp[0] @ out["z"]) == pytest.approx(0.2 - 2.0 * np.linalg.norm(d), abs=1e-7)
+
+
+def test_highspy_on_an_lp_without_rows():
+    """min x0 + x1 on [0, 1] x [1, 2], no rows at all: x = (0, 1), every KKT field 0
+    (both columns at their lower bounds with reduced cost 1) and no equality dual."""
+    lp = (np.array([1.0, 1.0]), sp.csc_matrix((0, 2)), np.zeros(0), None, None,
+          np.array([0.0, 1.0]), np.array([1.0, 2.0]))
+    out, tr = _highspy(lp)
+    assert out["status"] is SolveStatus.SOLVED
+    np.testing.assert_array_equal(out["z"], [0.0, 1.0])
+    k = out["kkt"]
+    assert (k["stationarity"], k["complementarity"], k["primal"]) == (0.0, 0.0, 0.0)
+    assert k["scale"] == 1.0 and k["eq_dual_max"] == 0.0
+    assert tr._basis[0] == (2, 0)

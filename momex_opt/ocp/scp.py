@@ -523,7 +523,7 @@ class _Transcription:
         rhs[-1, :, half:] = plain[-1, :, half:]
         return rhs.ravel()
 
-    def _path_rows(self, X, U, radius):
+    def _path_rows(self, X, U):
         """Linearized distance restrictions, ``G z <= h`` (fixed sparsity, new values).
 
         Each (interval, pair) has one penalty slack w >= 0 and the rows
@@ -682,9 +682,8 @@ class _Transcription:
             rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2))
         npath, pmodel = 0, None
         if self.paths:
-            G, h, ngroup, pmodel, extra = self._path_rows(X, U, radius)
+            G, h, ngroup, pmodel, extra = self._path_rows(X, U)
             npath = 2 * ngroup
-        nv = self.nvar + npath
         if npath:
             c = np.concatenate([c, np.full(ngroup, lam),
                                 np.full(ngroup, EXTRA_MARGIN_WEIGHT * lam)])
@@ -698,7 +697,7 @@ class _Transcription:
         bub = np.concatenate(rhs) if rhs else None
         socs = None
         if not self.axis:
-            socs = self._soc_blocks(nv)
+            socs = self._soc_blocks()
         res = _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, self.opt.subsolver
                            if socs is None else "clarabel", self.tmax, self)
         res["c"] = c
@@ -711,7 +710,7 @@ class _Transcription:
             res["z"] = np.clip(res["z"], lb, ub)
         return res, npath // 2
 
-    def _soc_blocks(self, nv):
+    def _soc_blocks(self):
         """For "l2": ||a_ik|| <= s_ik per satellite and interval (and <= tmax)."""
         K, N, L, nu = self.K, self.N, self.L, self.nu
         out = []
@@ -808,9 +807,9 @@ def _refine_basic(A, rl, ru, z, basis):
     from scipy.sparse.linalg import splu
     B_ = highspy.HighsBasisStatus.kBasic
     lower, upper = highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kUpper
-    cs = np.array([s == B_ for s in basis.col_status])
+    cs = np.array([s == B_ for s in basis.col_status], dtype=bool)
     rs = basis.row_status
-    active = np.array([s != B_ for s in rs])
+    active = np.array([s != B_ for s in rs], dtype=bool)   # (bool also with no rows)
     if cs.sum() != active.sum():
         return None
     target = np.array([rl[i] if s == lower else ru[i] if s == upper else
