@@ -171,7 +171,7 @@ def _tr(p):
 
 def _res(tr, U, X=None):
     if X is None:
-        X = api.straight_guess(tr.p, tr.sc)[0]
+        X = api.straight_guess(tr.p, Scaling.of(tr.p))[0]
     return ScpResult(X=X, U=U, status=SolveStatus.NOT_CONVERGED, message="m", iterations=1)
 
 
@@ -257,8 +257,8 @@ def test_binding_names_every_active_bound_in_order():
     U = np.zeros((K, tr.nu))
     U[5:, 0] = tr.amax[0]
     U[0, L] = tr.tmax
-    X = api.straight_guess(p, tr.sc)[0].reshape(K + 1, 2, 6).copy()
-    X[4, 1, :3] = X[4, 0, :3] + 0.1 / tr.sc.ell   # 0.17 m apart at node 4
+    X = api.straight_guess(p, Scaling.of(p))[0].reshape(K + 1, 2, 6).copy()
+    X[4, 1, :3] = X[4, 0, :3] + 0.1 / Scaling.of(p).ell   # 0.17 m apart at node 4
     res = _res(tr, U, X.reshape(K + 1, -1))
     assert tr.path_violations(res.X, U)[0] > 0
     assert api._binding(p, tr, res, "m") == ("m; binding at the last iterate: alpha_max, "
@@ -271,7 +271,7 @@ def test_binding_beam_clearance_alone():
     b = mx.chain_equilibrium([1000.0] * 3, [20.0] * 2, ORB)
     p = ReconfigurationProblem(a, b, 0.5 * ORB.period, intervals=K, beam_clearance=1.0)
     tr = _tr(p)
-    X = api.straight_guess(p, tr.sc)[0].reshape(K + 1, 3, 6).copy()
+    X = api.straight_guess(p, Scaling.of(p))[0].reshape(K + 1, 3, 6).copy()
     # satellite 0 on the beam of link (1, 2), halfway between them, at node 4
     X[4, 0, :3] = 0.5 * (X[4, 1, :3] + X[4, 2, :3])
     res = _res(tr, np.zeros((K, tr.nu)), X.reshape(K + 1, -1))
@@ -283,8 +283,8 @@ def test_binding_beam_clearance_alone():
 def test_binding_without_distance_constraints_ignores_the_path():
     p = _pair(min_distance=None)
     tr = _tr(p)
-    X = api.straight_guess(p, tr.sc)[0].reshape(K + 1, 2, 6).copy()
-    X[4, 1, :3] = X[4, 0, :3] + 0.1 / tr.sc.ell
+    X = api.straight_guess(p, Scaling.of(p))[0].reshape(K + 1, 2, 6).copy()
+    X[4, 1, :3] = X[4, 0, :3] + 0.1 / Scaling.of(p).ell
     assert api._binding(p, tr, _res(tr, np.zeros((K, tr.nu)), X.reshape(K + 1, -1)), "m") == "m"
     pd = _pair(min_distance=5.0)
     trd = _tr(pd)
