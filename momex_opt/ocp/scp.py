@@ -424,8 +424,8 @@ class _Transcription:
         """One separating plane per (interval, satellite, beam): normal and margin (K, Pb).
 
         The normal e is that of the node (k or k+1) where the satellite is nearer the
-        beam (node k at a tie); the margin is the smallest of e . (s_n - a_n), e . (s_n - b_n) over both
-        nodes. Each of these is a linear function of time up to h^2/8 of its second
+        beam (node k at a tie); the margin is the smallest of e . (s_n - a_n),
+        e . (s_n - b_n) over both nodes. Each of these is a linear function of time up to h^2/8 of its second
         derivative, so margin >= c + delta keeps the satellite at least c from the beam
         over the whole interval (the beam's points lie between a and b, all behind the
         plane), not only at the nodes.
