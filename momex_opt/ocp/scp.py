@@ -425,10 +425,10 @@ class _Transcription:
 
         The normal e is that of the node (k or k+1) where the satellite is nearer the
         beam (node k at a tie); the margin is the smallest of e . (s_n - a_n),
-        e . (s_n - b_n) over both nodes. Each of these is a linear function of time up to h^2/8 of its second
-        derivative, so margin >= c + delta keeps the satellite at least c from the beam
-        over the whole interval (the beam's points lie between a and b, all behind the
-        plane), not only at the nodes.
+        e . (s_n - b_n) over both nodes. Each of these is a linear function of time up
+        to h^2/8 of its second derivative, so margin >= c + delta keeps the satellite at
+        least c from the beam over the whole interval (the beam's points lie between a
+        and b, all behind the plane), not only at the nodes.
         """
         r, dist = self._beam_geometry(P)
         pick = dist[1:] < dist[:-1]                        # (K, Pb): node k+1 nearer
