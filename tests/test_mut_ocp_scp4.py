@@ -565,15 +565,22 @@ def test_beam_planes_separate_the_satellite_from_the_whole_beam(seed):
                 assert ((P[n, s] - pts) @ e[k, j]).min() >= m[k, j] - 1e-12
 
 
-def test_beam_plane_is_taken_at_the_nearer_node():
-    """Satellite 3 far from beam (0, 1) at node 0 and near it at node 1 (and the other
-    way on the next interval): each plane's normal is the nearer node's."""
-    tr, p, _ = _tr(K=2)
-    X = np.zeros((3, tr.nx))
-    pos = X.reshape(3, 4, 6)[:, :, :3]
+def _beam_scene(K):
+    """Beam (0, 1) fixed from (0, 0, 1) to (0, 0, -1) and satellite 2 far away at every
+    node; satellite 3 (the one under test) left at the origin for the caller to place."""
+    tr, p, _ = _tr(K=K)
+    X = np.zeros((K + 1, tr.nx))
+    pos = X.reshape(K + 1, 4, 6)[:, :, :3]
     pos[:, 0] = [0, 0, 1.0]
     pos[:, 1] = [0, 0, -1.0]
     pos[:, 2] = [5.0, 5.0, 5.0]
+    return tr, p, pos
+
+
+def test_beam_plane_is_taken_at_the_nearer_node():
+    """Satellite 3 far from beam (0, 1) at node 0 and near it at node 1 (and the other
+    way on the next interval): each plane's normal is the nearer node's."""
+    tr, p, pos = _beam_scene(2)
     pos[0, 3] = [3.0, 0, 0]                   # far, normal +x
     pos[1, 3] = [0, 0.5, 0]                   # near, normal +y
     pos[2, 3] = [0, 0, 4.0]                   # far again, beyond the top end: normal +z
@@ -590,12 +597,7 @@ def test_beam_plane_at_a_tie_is_the_earlier_node_s():
     """Satellite 3 at the same distance from beam (0, 1) at both nodes, on other sides
     (+x at node 0, +y at node 1): the plane is node 0's (node 1 only when strictly
     nearer), with node 1's distance to it as the margin."""
-    tr, p, _ = _tr(K=1)
-    X = np.zeros((2, tr.nx))
-    pos = X.reshape(2, 4, 6)[:, :, :3]
-    pos[:, 0] = [0, 0, 1.0]
-    pos[:, 1] = [0, 0, -1.0]
-    pos[:, 2] = [5.0, 5.0, 5.0]
+    tr, p, pos = _beam_scene(1)
     pos[0, 3] = [2.0, 0, 0]
     pos[1, 3] = [0, 2.0, 0]
     e, m = tr._beam_planes(pos)
