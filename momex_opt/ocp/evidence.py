@@ -74,14 +74,25 @@ class _NonFinite(Exception):
 
 def _checked(g, alpha, thrust):
     """``g(t, y, alpha, thrust)`` as ``rhs(t, y)`` that raises ``_NonFinite`` on a
-    non-finite value (a collapsed link) instead of letting the integrator loop."""
+    non-finite value (a collapsed link) instead of letting the integrator loop.
+
+    The floating-point warnings of such a value (0/0 at a collapsed link) are silenced
+    around the whole integration (:func:`_quiet_ivp`), not per call: numpy's
+    ``errstate`` cost ~30 us a call, a third of the evidence's time (issue 9, measured).
+    """
     def rhs(t, y):
-        with np.errstate(all="ignore"):
-            out = g(t, y, alpha, thrust)
-        if not np.all(np.isfinite(out)):
+        out = g(t, y, alpha, thrust)
+        if not np.isfinite(out).all():
             raise _NonFinite("non-finite right-hand side")
         return out
     return rhs
+
+
+def _quiet_ivp(*args, **kwargs):
+    """``scipy.integrate.solve_ivp`` with numpy's floating-point warnings silenced (a
+    non-finite right-hand side is caught by :func:`_checked` instead)."""
+    with np.errstate(all="ignore"):
+        return solve_ivp(*args, **kwargs)
 
 
 def integrate_interval(g, y0, dt, alpha, thrust, samples, rtol=1e-12):
@@ -92,7 +103,7 @@ def integrate_interval(g, y0, dt, alpha, thrust, samples, rtol=1e-12):
     """
     scale = max(float(np.abs(y0).max(initial=0.0)), 1e-9)
     rhs = _checked(g, alpha, thrust)
-    sol = solve_ivp(rhs, (0.0, dt), y0, method="DOP853", rtol=rtol, atol=1e-13 * scale,
+    sol = _quiet_ivp(rhs, (0.0, dt), y0, method="DOP853", rtol=rtol, atol=1e-13 * scale,
                     dense_output=samples > 0)
     if not sol.success:
         raise _NonFinite(sol.message)
@@ -139,7 +150,7 @@ def integrate_batch(problem, nodes, dt, alpha, thrust, samples, rtol=1e-12):
     shrink = np.sqrt(C)
     atol = np.repeat(1e-13 * scale / shrink, 6 * N)
     rhs = _checked(g, a, th)
-    sol = solve_ivp(rhs, (0.0, dt), nodes.ravel(), method="DOP853",
+    sol = _quiet_ivp(rhs, (0.0, dt), nodes.ravel(), method="DOP853",
                     rtol=max(rtol / shrink, 3e-14), atol=atol, dense_output=True)
     if not sol.success:
         raise _NonFinite(sol.message)
