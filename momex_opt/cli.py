@@ -383,6 +383,8 @@ def cmd_reconfigure(args):
 
     from . import plots
     from .ocp import solve_reconfiguration
+    from .ocp.models import Scaling
+    from .ocp.scp import check_substeps
     from .problems import load_reconfiguration
     from .results import save_figure, staged_run_dir, write_atomic, write_json
 
@@ -397,6 +399,7 @@ def cmd_reconfigure(args):
     if args.intervals is not None:
         try:
             problem = dataclasses.replace(problem, intervals=args.intervals)
+            check_substeps(problem, Scaling.of(problem))      # before the header and solve
         except InputError as e:
             raise InputError(f"--intervals {args.intervals}: {e}", field="intervals") from None
     say = (lambda *_: None) if args.quiet or args.verbosity < 0 else print

@@ -735,7 +735,9 @@ def load_reconfiguration(path):
         or target spacing, ...). The message names the file and the dotted field
         (``maneuver.min_distance``, ``target.masses``, ...).
     """
+    from .ocp.models import Scaling
     from .ocp.problem import ReconfigurationProblem
+    from .ocp.scp import check_substeps
 
     path = Path(path)
     top = _check_keys(path, "", _read_toml(path), RECONFIGURATION_TOP_FIELDS)
@@ -765,6 +767,9 @@ def load_reconfiguration(path):
     try:
         problem = ReconfigurationProblem(start, target, duration, initial_deviation=dev,
                                          **options)
+        # the file is solved with the automatic RK4 substeps: too few intervals for them
+        # is a rule of the file too (momex reconfigure would only find it when solving)
+        check_substeps(problem, Scaling.of(problem))
     except InputError as e:
         raise _err(path, _maneuver_field(e.field, m), str(e)) from e
     return ReconfigurationFile(name=path.stem, path=path, source=top["source"],

@@ -133,8 +133,22 @@ def test_warm_start_of_another_shape_is_refused(solved):
         with pytest.raises(InputError) as e:
             solve_reconfiguration(other, warm_start=solved)
         assert e.value.field == "warm_start"
-        assert f"warm_start has {K} intervals and 2 satellites: expected {K + 2} and 2" \
-            in str(e.value)
+        assert (f"warm_start.hill has shape {(K + 1, 2, 6)}: expected {(K + 3, 2, 6)} "
+                f"({K + 2} intervals, 2 satellites, 1 links, as the problem)") == str(e.value)
+    # the same intervals and satellites, but another number of links (redteam 2026-12-17:
+    # this reached CasADi as a shape error), or an alpha of another rank
+    bad = dataclasses.replace(solved, alpha=np.zeros((K, 2)))
+    with pytest.raises(InputError) as e:
+        solve_reconfiguration(solved.problem, warm_start=bad)
+    assert e.value.field == "warm_start"
+    assert str(e.value).startswith(f"warm_start.alpha has shape {(K, 2)}: expected {(K, 1)} ")
+    bad = dataclasses.replace(solved, alpha=solved.alpha.ravel())
+    with pytest.raises(InputError, match=r"warm_start.alpha has shape \(%d,\)" % K):
+        solve_reconfiguration(solved.problem, warm_start=bad)
+    bad = dataclasses.replace(solved, thrust=solved.thrust[:, :, :2])
+    with pytest.raises(InputError, match=r"warm_start.thrust has shape \(%d, 2, 2\): "
+                       r"expected \(%d, 2, 3\)" % (K, K)):
+        solve_reconfiguration(solved.problem, warm_start=bad)
     bad = dataclasses.replace(solved, hill=np.where(np.arange(6) == 0, np.nan, solved.hill))
     with pytest.raises(InputError) as e:
         solve_reconfiguration(solved.problem, warm_start=bad)

@@ -4,10 +4,12 @@ Method ``"scp"`` (``"auto"`` is the same): sequential convex programming on the 
 model (:mod:`momex_opt.ocp.scp`), warm-started from the optimum of the frozen-stiffness
 linear program (one LP on the model whose beam directions and in-plane stiffness stay
 at their start values) unless a ``warm_start`` is given. A solution is returned as
-``success=True`` only if the SCP converged **and** every violation recomputed by
+``success=True`` only if every violation recomputed by
 :func:`momex_opt.ocp.evidence.evaluate` (scipy, interval by interval, independent
-right-hand side) is within :func:`~momex_opt.ocp.evidence.tolerances`. Anything else is
-returned with ``success=False`` and the reason, or raised with ``check=True``.
+right-hand side) is within :func:`~momex_opt.ocp.evidence.tolerances` **and** the point
+is certified optimal: the SCP converged (first-order certificate), or the point spends
+no propellant (the objective's lower bound, 0). Anything else is returned with
+``success=False`` and the reason, or raised with ``check=True``.
 """
 
 import dataclasses
@@ -22,7 +24,7 @@ from ..status import SolveStatus
 from . import evidence, feasibility
 from .models import Scaling
 from .problem import ReconfigurationProblem
-from .scp import ScpOptions, ScpResult, _Transcription, run_scp
+from .scp import ScpOptions, ScpResult, _Transcription, check_substeps, run_scp
 
 #: Methods of :func:`solve_reconfiguration`.
 METHODS = ("auto", "scp")
@@ -201,11 +203,14 @@ def straight_guess(problem, sc):
 
 
 def _from_solution(sol, problem, sc):
-    K = problem.intervals
-    if sol.alpha.shape[0] != K or sol.hill.shape[1] != problem.nsats:
-        raise InputError(f"warm_start has {sol.alpha.shape[0]} intervals and "
-                         f"{sol.hill.shape[1]} satellites: expected {K} and "
-                         f"{problem.nsats}", field="warm_start")
+    K, N, L = problem.intervals, problem.nsats, problem.nlinks
+    want = {"hill": (K + 1, N, 6), "alpha": (K, L), "thrust": (K, N, 3)}
+    for name, shape in want.items():
+        got = np.shape(getattr(sol, name))
+        if got != shape:
+            raise InputError(f"warm_start.{name} has shape {got}: expected {shape} "
+                             f"({K} intervals, {N} satellites, {L} links, as the problem)",
+                             field="warm_start")
     X = sc.state(sol.hill).reshape(K + 1, -1)
     U = np.concatenate([sol.alpha / sc.force, sol.thrust.reshape(K, -1) / sc.accel], axis=1)
     return X, U
@@ -248,12 +253,16 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         ``status`` is ``INFEASIBLE`` without any SCP iteration when ``thrust_max`` is
         proven too small to move the centre of mass (:mod:`momex_opt.ocp.feasibility`;
         the exchange forces are internal and cannot move it); the message gives the
-        bound the centre of mass needs.
+        bound the centre of mass needs. An SCP run that ends without converging at a
+        point the recomputed evidence finds feasible is ``SOLVED`` if that point spends
+        no propellant (the objective's lower bound, 0: a global optimum whatever the
+        SCP's conservative distance margins said; the message says so), and otherwise
+        stays unsolved with that fact added to its message.
     """
     if not isinstance(problem, ReconfigurationProblem):
         raise InputError(f"problem is a {type(problem).__name__}: must be a "
                          f"ReconfigurationProblem", field="problem")
-    if method not in METHODS:
+    if not isinstance(method, str) or method not in METHODS:
         raise InputError(f"method = {method!r}: must be one of {METHODS}", field="method")
     if not (warm_start is None or isinstance(warm_start, ReconfigurationSolution)
             or (isinstance(warm_start, str) and warm_start in WARM_STARTS)):
@@ -267,6 +276,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         raise InputError(f"progress = {progress!r}: must be callable or None", field="progress")
     t0 = time.perf_counter()
     sc = Scaling.of(problem)
+    check_substeps(problem, sc, options.substeps)  # intervals too long: before any solver
     proof = feasibility.infeasibility(problem)     # None unless thrust_max is proven short
     history, iters = [], 0
     trf = None
@@ -319,6 +329,20 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
                    + ", ".join(f"{k} = {ev['violations'][k]:.3g} > {tol[k]:.3g}" for k in bad))
     if not status.ok and proof is None:
         message = _binding(problem, tr, res, message)
+        if not bad and res.status is not SolveStatus.INFEASIBLE:
+            if ev["objective"] == 0.0:
+                # the objective is >= 0 for every trajectory: a point that the recomputed
+                # evidence finds feasible and that spends nothing is a global optimum,
+                # whatever the SCP's own (conservative) distance margins said
+                status = SolveStatus.SOLVED
+                message = (f"solved: the returned point meets every constraint "
+                           f"(recomputed evidence) and spends no propellant, the lower "
+                           f"bound of the objective, so it is optimal; the SCP itself "
+                           f"ended: {message}")
+            else:
+                message = (f"{message}; the returned point itself meets every constraint "
+                           f"within tolerance (recomputed evidence), but it is not "
+                           f"certified optimal")
     sol = ReconfigurationSolution(
         success=status.ok, status=status, message=message,
         t=np.linspace(0.0, problem.duration, problem.intervals + 1), hill=hill, alpha=alpha,

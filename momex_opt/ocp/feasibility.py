@@ -22,7 +22,9 @@ centre of mass feels the nonlinear gravity gradient, so no claim is made there.
 
 ``A, B`` are the exact zero-order-hold discretization of the centre-of-mass model
 (:func:`scipy.linalg.expm` of the augmented matrix, Van Loan). The linear program is
-solved nondimensionally (time 1/n, acceleration ``thrust_max``) by HiGHS through
+solved nondimensionally (time 1/n, acceleration ``thrust_max``, or 1e-6 of the
+move's own scale ``max(n^2 |dr|, n |dv|)`` if that is larger: the right-hand side stays
+within 1e6) by HiGHS through
 :func:`scipy.optimize.linprog` (``"axis"``) or by Clarabel through cvxpy (``"l2"``).
 """
 
@@ -96,7 +98,13 @@ def com_thrust_needed(problem):
     x0, xf = centre_of_mass_states(problem)
     A, B = com_matrices(n, dt)
     # x_K - A^K x0 = sum_k A^(K-1-k) B c_k; columns in nondimensional units
+    AK = np.linalg.matrix_power(A, K)
+    d = xf - AK @ x0
     acc = problem.thrust_max if problem.thrust_max is not None else 1e-6
+    # the unit keeps the right-hand side within 1e6: a thrust_max many orders below what
+    # the move needs (1e-300 m/s^2) made it overflow, and the proof gave up (or scipy
+    # refused an infinite b_eq) instead of proving infeasibility
+    acc = max(acc, 1e-6 * max(float(np.abs(d[:3]).max()) * n**2, float(np.abs(d[3:]).max()) * n))
     pos_unit = acc / n**2
     vel_unit = acc / n
     unit = np.r_[np.full(3, pos_unit), np.full(3, vel_unit)]
@@ -105,8 +113,7 @@ def com_thrust_needed(problem):
     for k in range(K - 1, -1, -1):
         G[:, 3 * k:3 * k + 3] = P
         P = A @ P
-    AK = np.linalg.matrix_power(A, K)
-    rhs = (xf - AK @ x0) / unit
+    rhs = d / unit
     G = G * acc / unit[:, None]
     if problem.thrust_norm == "axis":
         c, status = _min_inf_norm(G, rhs)

@@ -35,6 +35,14 @@ MAX_DURATION_ORBITS = 50
 G0 = 9.80665
 
 
+def choice(name, value, choices):
+    """``value`` if it is one of the strings ``choices``, else :class:`InputError` (a
+    numpy string array is not a string: it compared element-wise)."""
+    if not isinstance(value, str) or value not in choices:
+        raise InputError(f"{name} = {_short(value)}: must be one of {choices}", field=name)
+    return value
+
+
 def _limit(name, value, nlinks):
     """alpha_max / alpha_rate_max: None, a scalar (every link) or one value per link."""
     if value is None:
@@ -186,15 +194,9 @@ class ReconfigurationProblem:
                              f"is not a reconfiguration", field="duration")
         dev = (np.zeros((N, 6)) if self.initial_deviation is None else
                real_array("initial_deviation", self.initial_deviation, shape=(N, 6)))
-        if self.thrust_norm not in THRUST_NORMS:
-            raise InputError(f"thrust_norm = {_short(self.thrust_norm)}: must be one of "
-                             f"{THRUST_NORMS}", field="thrust_norm")
-        if self.objective not in OBJECTIVES:
-            raise InputError(f"objective = {_short(self.objective)}: must be one of "
-                             f"{OBJECTIVES}", field="objective")
-        if self.dynamics not in DYNAMICS:
-            raise InputError(f"dynamics = {_short(self.dynamics)}: must be one of {DYNAMICS}",
-                             field="dynamics")
+        for name, choices in (("thrust_norm", THRUST_NORMS), ("objective", OBJECTIVES),
+                              ("dynamics", DYNAMICS)):
+            choice(name, getattr(self, name), choices)
         amax = _limit("alpha_max", self.alpha_max, L)
         if amax is not None and (amax < t.alpha * (1 - 1e-12)).any():
             l = int(np.argmax(amax < t.alpha * (1 - 1e-12)))
@@ -206,6 +208,12 @@ class ReconfigurationProblem:
         tmax = (None if self.thrust_max is None else
                 real_scalar("thrust_max", self.thrust_max, positive=True))
         isp = None if self.isp is None else real_scalar("isp", self.isp, positive=True)
+        if isp is not None and self.objective == "propellant" and not np.isfinite(
+                float(np.max(s.masses)) / (G0 * isp)):
+            raise InputError(f"isp = {isp:g} s: the propellant weights m_i / (g0 isp) "
+                             f"overflow (the largest mass is {float(np.max(s.masses)):g} kg); a "
+                             f"specific impulse must be a physical number of seconds",
+                             field="isp")
         dmin = (None if self.min_distance is None else
                 real_scalar("min_distance", self.min_distance, positive=True))
         clear = (None if self.beam_clearance is None else

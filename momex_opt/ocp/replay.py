@@ -40,6 +40,7 @@ default control period (the plan's interval, T/K) the sampled law stays stable a
 as ``sqrt(kp) T/K`` is well below 1 (0.45 for K = 40 intervals of one orbit).
 """
 
+import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,7 @@ from .._validate import real_scalar
 from ..exceptions import InputError
 from ..sim import SimulationResult, TrajectoryController, simulate
 from .api import ReconfigurationSolution
+from .problem import ReconfigurationProblem
 
 #: Tracking laws of :func:`replay`.
 TRACKING = ("pd", "none")
@@ -182,8 +184,9 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
     ------
     InputError
         ``solution`` not a ReconfigurationSolution, an unknown ``tracking``, gains given
-        with ``tracking="none"``, negative gains or ``orbits_after``, or a ``simulate``
-        argument that replay sets itself; and every refusal of ``simulate``.
+        with ``tracking="none"``, negative gains or ``orbits_after``, a ``simulate``
+        argument that replay sets itself or that ``simulate`` does not take, a solution
+        without its problem; and every refusal of ``simulate``.
     """
     if not isinstance(solution, ReconfigurationSolution):
         raise InputError(f"solution is a {type(solution).__name__}: must be a "
@@ -199,11 +202,21 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
                                  f"replay has no gains (use tracking='pd')", field=name)
         kp = kd = 0.0
     orbits_after = real_scalar("orbits_after", orbits_after, nonnegative=True)
+    params = inspect.signature(simulate).parameters
+    anything = any(p.kind is p.VAR_KEYWORD for p in params.values())
     for name in simulate_kwargs:
         if name in _OWN:
             raise InputError(f"{name} is set by replay, not a free simulate() argument",
                              field=name)
+        if not (anything or name in params):
+            raise InputError(f"{name} is not an argument of replay or simulate() (replay "
+                             f"takes j2, tracking, kp, kd, orbits_after, inclination, "
+                             f"control_period and simulate's own arguments)", field=name)
     problem = solution.problem
+    if not isinstance(problem, ReconfigurationProblem):
+        raise InputError(f"solution.problem is a {type(problem).__name__}: replay needs the "
+                         f"ReconfigurationProblem the solution solves (solve_reconfiguration "
+                         f"and ReconfigurationSolution.load set it)", field="solution.problem")
     eq = problem.start
     ctrl = TrajectoryController(solution.t, solution.hill, solution.alpha, solution.thrust,
                                 kp=kp, kd=kd)

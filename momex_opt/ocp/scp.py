@@ -148,7 +148,7 @@ class ScpOptions:
             raise InputError(f"solver_options has unknown key(s) {bad}: known are "
                              f"{sorted(known)}", field="solver_options")
         out = cls(**opts)
-        if out.subsolver not in SUBSOLVERS:
+        if not isinstance(out.subsolver, str) or out.subsolver not in SUBSOLVERS:
             raise InputError(f"solver_options['subsolver'] = {out.subsolver!r}: must be one of "
                              f"{SUBSOLVERS}", field="solver_options")
         if out.subsolver == "highs-simplex":
@@ -202,6 +202,23 @@ class ScpResult:
     active: list = field(default_factory=list)
 
 
+def check_substeps(problem, scaling, substeps=None):
+    """RK4 substeps per interval of ``problem`` (``substeps``, or
+    :func:`~momex_opt.ocp.models.substeps_for`), or :class:`InputError` naming
+    ``intervals`` if that is more than :data:`MAX_SUBSTEPS` (too few, too long intervals).
+    Called before any solver runs (:func:`~momex_opt.ocp.solve_reconfiguration`, the
+    problem files), and by the transcription."""
+    M = substeps or substeps_for(problem, scaling)
+    if M > MAX_SUBSTEPS:
+        from ..exceptions import InputError
+        need = int(np.ceil(problem.intervals * M / MAX_SUBSTEPS))
+        raise InputError(f"intervals = {problem.intervals}: each interval of {problem.dt:.4g} s "
+                         f"would need {M} Runge-Kutta substeps (more than "
+                         f"{MAX_SUBSTEPS}); use at least {need} intervals",
+                         field="intervals")
+    return M
+
+
 class _Transcription:
     """Fixed structure of the subproblems of one problem."""
 
@@ -214,14 +231,7 @@ class _Transcription:
         self.axis = problem.thrust_norm == "axis"
         self.ns = 3 * self.N if self.axis else self.N
         self.dtau = problem.dt * scaling.n
-        self.M = options.substeps or substeps_for(problem, scaling)
-        if self.M > MAX_SUBSTEPS:
-            from ..exceptions import InputError
-            need = int(np.ceil(problem.intervals * self.M / MAX_SUBSTEPS))
-            raise InputError(f"intervals = {problem.intervals}: each interval of {problem.dt:.4g} s "
-                             f"would need {self.M} Runge-Kutta substeps (more than "
-                             f"{MAX_SUBSTEPS}); use at least {need} intervals",
-                             field="intervals")
+        self.M = check_substeps(problem, scaling, options.substeps)
         f = rhs_function(problem, scaling)
         F = interval_function(f, self.dtau, self.M)
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
