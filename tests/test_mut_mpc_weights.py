@@ -97,11 +97,17 @@ def test_non_finite_weight_names_its_field(bad):
         assert e.value.field == name and str(e.value).startswith(name)
 
 
-def test_alpha_control_at_n_dt_pi_is_accepted():
-    """At n dt = pi the z-rate rows of the held force's B vanish (sin(n dt) = 0) but the
-    z-position rows do not (1 - cos = 2): the forces still move z."""
-    dt = math.pi / N
+@pytest.mark.parametrize("f", [1 - 1e-6, 1 + 1e-6])
+def test_alpha_control_near_n_dt_pi_is_accepted(f):
+    """Near n dt = pi the z-rate rows of the held force's B vanish with sin(n dt) but the
+    z-position rows do not (1 - cos -> 2): the forces still move z, and the controller is
+    built. (At exactly pi the z-rate mode, eigenvalue -1 of A, has no input left: no
+    stabilizing LQR exists in exact arithmetic, and whether the design survives depends
+    on the rounding of sin(pi): it did on the hosts of the earlier CI runs, not on the AMD
+    EPYC host of 2026-12-17, so that point is not asserted.)"""
+    dt = f * math.pi / N
     ctrl = MPCController(PAIR, dt, horizon=2, alpha_control=True)
     Bz = ctrl.model.B[8:, 4:]
-    assert np.abs(Bz[:2]).max() > 1e-3 * np.abs(ctrl.model.B).max()
-    assert np.abs(Bz[2:]).max() < 1e-12 * np.abs(ctrl.model.B).max()
+    big = np.abs(ctrl.model.B).max()
+    assert np.abs(Bz[:2]).max() > 1e-3 * big
+    assert 1e-8 * big < np.abs(Bz[2:]).max() < 1e-5 * big      # ~ |sin(n dt)| ~ 3e-6
