@@ -82,9 +82,8 @@ def test_a_tiny_but_finite_weight_isp_is_accepted_and_solves():
     p = ReconfigurationProblem(START, TARGET, 0.25 * P, intervals=20, isp=1e-300,
                                thrust_max=1e-3)
     assert p.isp == 1e-300
-    # with objective="delta_v" the isp is not a weight at all
-    ReconfigurationProblem(START, TARGET, 0.25 * P, intervals=20, isp=1e-320,
-                           objective="delta_v")
+    sol = solve_reconfiguration(p)
+    assert sol.success and sol.objective == 0.0 and sol.problem.objective_unit() == "kg"
 
 
 def test_a_tiny_isp_in_a_problem_file_names_the_field(tmp_path):
@@ -261,3 +260,87 @@ def test_an_unconverged_run_at_a_feasible_costly_point_stays_unsolved(small_solu
     assert again.message.endswith("the returned point itself meets every constraint within "
                                   "tolerance (recomputed evidence), but it is not certified "
                                   "optimal")
+
+
+# ---------------------------------------------------------------- second pass (same day)
+@pytest.mark.parametrize("isp", [1e308, 1.5e308])
+def test_an_isp_whose_weights_underflow_is_refused(isp):
+    # g0 isp overflows, so m_i / (g0 isp) is 0: weights 0 made the SCP's costs NaN
+    with pytest.raises(InputError) as e:
+        ReconfigurationProblem(START, TARGET, 0.25 * P, intervals=20, isp=isp)
+    assert e.value.field == "isp" and "underflow to 0" in str(e.value)
+    # also with objective="delta_v": the isp still converts the reported propellant
+    with pytest.raises(InputError, match="overflow"):
+        ReconfigurationProblem(START, TARGET, 0.25 * P, intervals=20, isp=1e-320,
+                               objective="delta_v")
+
+
+def test_no_infeasibility_proof_for_a_rounding_sized_centre_of_mass_move():
+    # the two chains' centres of mass differ by ~1e-15 m (their construction): the
+    # exchange forces alone solve this, so no thrust_max, however small, is short
+    for tmax in (1e-300, 1e-25):
+        p = ReconfigurationProblem(START, TARGET, 0.5 * P, intervals=10, thrust_max=tmax)
+        assert feasibility.infeasibility(p) is None
+        sol = solve_reconfiguration(p)
+        assert sol.status is not SolveStatus.INFEASIBLE
+        assert sol.success and sol.objective == 0.0
+
+
+def test_the_needed_bound_is_right_for_a_huge_thrust_max():
+    ref = ReconfigurationProblem(START, TARGET, 0.25 * P, intervals=20, thrust_max=1e-5,
+                                 initial_deviation=DEV)
+    needed = feasibility.com_thrust_needed(ref)["needed"]
+    big = feasibility.com_thrust_needed(dataclasses.replace(ref, thrust_max=1e300))
+    assert big["status"].ok and big["needed"] == pytest.approx(needed, rel=1e-6)
+
+
+def test_zero_thrust_is_not_optimal_if_the_defects_add_up_to_a_miss():
+    """A warm start whose per-interval defects are each inside the evidence's tolerance
+    (0.8 of it) but add up over 30 intervals to a terminal miss of 24 tolerances: with
+    the SCP stopped at once, zero thrust must not be called optimal (the centre of mass
+    has to move 4.8 mm, which only thrust can do)."""
+    from momex_opt.ocp.models import Scaling
+    K = 30
+    base = ReconfigurationProblem(START, TARGET, P, intervals=K)
+    sol0 = solve_reconfiguration(base)
+    assert sol0.success and sol0.objective < 1e-12       # no thrust to speak of
+    D = 0.8 * K * 1e-6 * Scaling.of(base).ell
+    dev = np.zeros((2, 6))
+    dev[:, 1] = D
+    p = ReconfigurationProblem(START, TARGET, P, intervals=K, initial_deviation=dev)
+    hill = sol0.hill.copy()
+    hill[:, :, 1] += (1 - np.arange(K + 1) / K)[:, None] * D
+    ws = dataclasses.replace(sol0, hill=hill, thrust=np.zeros_like(sol0.thrust), problem=p)
+    assert evidence.within(p, evidence.evaluate(p, ws.hill, ws.alpha, ws.thrust)
+                           ["violations"]) == []
+    sol = solve_reconfiguration(p, warm_start=ws, solver_options={
+        "max_iter": 1, "penalty": 1e-3, "penalty_max": 1e-3, "trust_radius": 1e-9,
+        "trust_min": 1e-12})
+    assert not sol.success and sol.status is not SolveStatus.SOLVED
+    assert sol.objective == 0.0 and "spends no propellant" not in sol.message
+    assert "meets every constraint" not in sol.message
+
+
+@pytest.mark.parametrize("field, value", [
+    ("alpha", "list"), ("thrust", "list"), ("alpha", "object"), ("alpha", "complex"),
+    ("hill", "str"),
+])
+def test_warm_start_arrays_must_be_real_numpy_arrays(small_solution, field, value):
+    good = getattr(small_solution, field)
+    bad = {"list": good.tolist(), "object": good.astype(object),
+           "complex": good.astype(complex), "str": good.astype(str)}[value]
+    ws = dataclasses.replace(small_solution, **{field: bad})
+    with pytest.raises(InputError) as e:
+        solve_reconfiguration(small_solution.problem, warm_start=ws)
+    assert e.value.field == "warm_start"
+    assert str(e.value).startswith(f"warm_start.{field} is a ")
+
+
+def test_replay_refuses_a_solution_carrying_another_problem(small_solution):
+    other = dataclasses.replace(small_solution.problem, duration=0.5 * P)
+    with pytest.raises(InputError) as e:
+        replay(dataclasses.replace(small_solution, problem=other))
+    assert e.value.field == "solution.problem" and "another problem" in str(e.value)
+    other = dataclasses.replace(small_solution.problem, intervals=21)
+    with pytest.raises(InputError, match="another problem"):
+        replay(dataclasses.replace(small_solution, problem=other))

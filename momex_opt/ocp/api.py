@@ -206,7 +206,13 @@ def _from_solution(sol, problem, sc):
     K, N, L = problem.intervals, problem.nsats, problem.nlinks
     want = {"hill": (K + 1, N, 6), "alpha": (K, L), "thrust": (K, N, 3)}
     for name, shape in want.items():
-        got = np.shape(getattr(sol, name))
+        value = getattr(sol, name)
+        if not (isinstance(value, np.ndarray) and value.dtype.kind in "fiu"):
+            raise InputError(f"warm_start.{name} is a {type(value).__name__}"
+                             f"{' of ' + str(value.dtype) if isinstance(value, np.ndarray) else ''}"
+                             f": must be a real numpy array (a ReconfigurationSolution's)",
+                             field="warm_start")
+        got = np.shape(value)
         if got != shape:
             raise InputError(f"warm_start.{name} has shape {got}: expected {shape} "
                              f"({K} intervals, {N} satellites, {L} links, as the problem)",
@@ -254,7 +260,9 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         proven too small to move the centre of mass (:mod:`momex_opt.ocp.feasibility`;
         the exchange forces are internal and cannot move it); the message gives the
         bound the centre of mass needs. An SCP run that ends without converging at a
-        point the recomputed evidence finds feasible is ``SOLVED`` if that point spends
+        point the recomputed evidence finds feasible (and whose interval defects in the
+        SCP's own model are within ``feas_tol``: per-interval tolerances add up) is
+        ``SOLVED`` if that point spends
         no propellant (the objective's lower bound, 0: a global optimum whatever the
         SCP's conservative distance margins said; the message says so), and otherwise
         stays unsolved with that fact added to its message.
@@ -329,7 +337,13 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
                    + ", ".join(f"{k} = {ev['violations'][k]:.3g} > {tol[k]:.3g}" for k in bad))
     if not status.ok and proof is None:
         message = _binding(problem, tr, res, message)
-        if not bad and res.status is not SolveStatus.INFEASIBLE:
+        # the SCP's own defects too: the evidence allows each interval its tolerance,
+        # and those add up over the intervals (a red-team warm start drifted 24x the
+        # terminal tolerance with every interval inside its own)
+        own_defect = (float(np.abs(tr.evaluate(res.X, res.U) - res.X[1:]).max(initial=0.0))
+                      if res.X.shape[0] > 1 else 0.0)
+        if (not bad and own_defect <= options.feas_tol
+                and res.status is not SolveStatus.INFEASIBLE):
             if ev["objective"] == 0.0:
                 # the objective is >= 0 for every trajectory: a point that the recomputed
                 # evidence finds feasible and that spends nothing is a global optimum,

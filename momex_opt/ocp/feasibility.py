@@ -104,7 +104,9 @@ def com_thrust_needed(problem):
     # the unit keeps the right-hand side within 1e6: a thrust_max many orders below what
     # the move needs (1e-300 m/s^2) made it overflow, and the proof gave up (or scipy
     # refused an infinite b_eq) instead of proving infeasibility
-    acc = max(acc, 1e-6 * max(float(np.abs(d[:3]).max()) * n**2, float(np.abs(d[3:]).max()) * n))
+    move = max(float(np.abs(d[:3]).max()) * n**2, float(np.abs(d[3:]).max()) * n)
+    if move > 0:     # and within 1e-6 from above: a thrust_max of 1e300 gave needed = 0
+        acc = min(max(acc, 1e-6 * move), 1e6 * move)
     pos_unit = acc / n**2
     vel_unit = acc / n
     unit = np.r_[np.full(3, pos_unit), np.full(3, vel_unit)]
@@ -166,6 +168,17 @@ def infeasibility(problem):
     docstring for why ``thrust_max < t*`` is a proof (``"hill"`` and ``"frozen"``).
     """
     if problem.thrust_max is None or problem.dynamics not in EXACT_FOR:
+        return None
+    # a centre-of-mass move within the evidence's terminal tolerances is rounding (the
+    # target's construction, ~1e-15 m), not a move: no proof (it claimed one for a
+    # problem the exchange forces alone solve, with thrust_max = 1e-300)
+    from .evidence import tolerances
+    x0, xf = centre_of_mass_states(problem)
+    A, _ = com_matrices(problem.n, problem.dt)
+    d = xf - np.linalg.matrix_power(A, problem.intervals) @ x0
+    tol = tolerances(problem)
+    if (np.abs(d[:3]).max() <= tol["terminal_position_m"]
+            and np.abs(d[3:]).max() <= tol["terminal_velocity_m_s"]):
         return None
     r = com_thrust_needed(problem)
     if r["needed"] is None or not r["status"].ok:

@@ -208,12 +208,15 @@ class ReconfigurationProblem:
         tmax = (None if self.thrust_max is None else
                 real_scalar("thrust_max", self.thrust_max, positive=True))
         isp = None if self.isp is None else real_scalar("isp", self.isp, positive=True)
-        if isp is not None and self.objective == "propellant" and not np.isfinite(
-                float(np.max(s.masses)) / (G0 * isp)):
-            raise InputError(f"isp = {isp:g} s: the propellant weights m_i / (g0 isp) "
-                             f"overflow (the largest mass is {float(np.max(s.masses)):g} kg); a "
-                             f"specific impulse must be a physical number of seconds",
-                             field="isp")
+        if isp is not None:
+            with np.errstate(over="ignore", under="ignore"):
+                w = np.asarray(s.masses, float) / (G0 * isp)
+            if not (np.all(np.isfinite(w)) and np.all(w > 0)):
+                raise InputError(f"isp = {isp:g} s: the propellant weights m_i / (g0 isp) "
+                                 f"{'overflow' if not np.all(np.isfinite(w)) else 'underflow to 0'}"
+                                 f" (masses {float(np.min(s.masses)):g} to "
+                                 f"{float(np.max(s.masses)):g} kg); a specific impulse must be "
+                                 f"a physical number of seconds", field="isp")
         dmin = (None if self.min_distance is None else
                 real_scalar("min_distance", self.min_distance, positive=True))
         clear = (None if self.beam_clearance is None else

@@ -217,6 +217,13 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
         raise InputError(f"solution.problem is a {type(problem).__name__}: replay needs the "
                          f"ReconfigurationProblem the solution solves (solve_reconfiguration "
                          f"and ReconfigurationSolution.load set it)", field="solution.problem")
+    t = np.asarray(solution.t, float)
+    if (t.shape != (problem.intervals + 1,) or t[0] != 0.0
+            or not np.isclose(t[-1], problem.duration, rtol=1e-12, atol=0)):
+        raise InputError(f"solution.t (shape {t.shape}, ending at {t[-1] if t.size else None} s) "
+                         f"does not span solution.problem ({problem.intervals} intervals, "
+                         f"{problem.duration:g} s): the solution belongs to another problem",
+                         field="solution.problem")
     eq = problem.start
     ctrl = TrajectoryController(solution.t, solution.hill, solution.alpha, solution.thrust,
                                 kp=kp, kd=kd)
