@@ -9,7 +9,6 @@ and the exact Lyapunov matrix of a diagonal model.
 """
 
 import copy
-import time
 
 import numpy as np
 import pytest
@@ -143,10 +142,10 @@ def test_forged_link_stiffness_at_5000_is_refused(cert5000):
         _rehash(c).verify()
 
 
-def test_verify_5000_is_fast(cert5000):
-    t0 = time.perf_counter()
+def test_verify_5000_takes_the_modal_route(cert5000):
+    # its speed (0.15 s measured; the old dense route 10 s) is measured in
+    # benchmarks/bench_certify.py's scale table, not timed here
     assert cert5000.verify()
-    assert time.perf_counter() - t0 < 5.0      # 0.15 s measured; the old dense route 10 s
     assert MAX_MODAL_SATS >= 100_000
 
 
@@ -155,9 +154,7 @@ def test_stable_large_chains_are_certified(N, factor):
     # issue 8: refused before ("LMI residual not negative definite") after 13-28 s
     eq = _chain(N)
     kp = factor * mx.critical_gain(eq)
-    t0 = time.perf_counter()
     cert = certify(eq, kp, eq.n, method="modal")
-    assert time.perf_counter() - t0 < 10.0
     assert cert.success and cert.verify()
     assert 0 < cert.decay_rate
 
@@ -172,16 +169,14 @@ def test_chains_just_below_the_critical_gain_are_refused(N):
 
 
 @pytest.mark.slow
-def test_chain_of_10000_is_certified_in_seconds():
+def test_chain_of_10000_is_certified():
     # 10,000 craft 10 m apart: 100 km long, 50 km from the centre, inside the Hill
-    # validity bound 0.05 x 6800 km = 340 km
+    # validity bound 0.05 x 6800 km = 340 km. The time it takes (goals: certify under
+    # 10 s, verify under 2 s) is measured by benchmarks/bench_certify.py's scale table.
     eq = _chain(10_000)
-    t0 = time.perf_counter()
     cert = certify(eq, 1.1 * mx.critical_gain(eq), eq.n, method="modal")
-    assert time.perf_counter() - t0 < 10.0
-    t0 = time.perf_counter()
-    assert cert.verify()
-    assert time.perf_counter() - t0 < 2.0
+    assert cert.success and cert.verify()
+    assert 0 < cert.decay_rate
 
 
 # ------------------------------------------------------------------ dense, scaling
