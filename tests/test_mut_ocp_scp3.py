@@ -6,6 +6,7 @@ meaningless setting reach the iteration)."""
 import math
 import sys
 
+import numpy as np
 import pytest
 
 from momex_opt.exceptions import InputError, SolverNotAvailable
@@ -94,6 +95,24 @@ def test_max_iter_must_be_an_integer_at_least_one(v):
 
 def test_max_iter_one_is_accepted():
     assert ScpOptions.from_dict({"max_iter": 1}).max_iter == 1
+
+
+@pytest.mark.parametrize("name, v", [("max_iter", np.int64(3)), ("max_iter", np.int32(1)),
+                                     ("substeps", np.int64(7)), ("substeps", np.uint16(1000))])
+def test_numpy_integers_are_integers_stored_as_int(name, v):
+    # as for ``intervals``: a count read from an array is accepted, and stored as int
+    got = getattr(ScpOptions.from_dict({name: v}), name)
+    assert got == int(v) and type(got) is int
+
+
+@pytest.mark.parametrize("name, v, rule", [
+    ("max_iter", np.int64(0), "must be an integer >= 1"),
+    ("max_iter", np.bool_(True), "must be an integer >= 1"),
+    ("max_iter", np.float64(3.0), "must be an integer >= 1"),
+    ("substeps", np.int64(1001), "must be None or an integer in [1, 1000]"),
+    ("substeps", np.bool_(True), "must be None or an integer in [1, 1000]")])
+def test_numpy_non_counts_are_refused(name, v, rule):
+    assert _refused({name: v}) == f"solver_options['{name}'] = {v!r}: {rule}"
 
 
 @pytest.mark.parametrize("name", ["tol", "feas_tol", "penalty", "penalty_max", "trust_radius",

@@ -162,11 +162,14 @@ class ScpOptions:
         if not isinstance(out.second_order, bool):
             raise InputError(f"solver_options['second_order'] = {out.second_order!r}: must be "
                              f"True or False", field="solver_options")
-        for name in ("max_iter",):
-            v = getattr(out, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InputError(f"solver_options['{name}'] = {v!r}: must be an integer >= 1",
-                                 field="solver_options")
+        # numpy integers (a value read from an array) count as integers, as for
+        # ``intervals``; they are stored as Python ints
+        whole = lambda v: (not isinstance(v, (bool, np.bool_))
+                           and isinstance(v, (int, np.integer)))
+        if not whole(out.max_iter) or out.max_iter < 1:
+            raise InputError(f"solver_options['max_iter'] = {out.max_iter!r}: must be an "
+                             f"integer >= 1", field="solver_options")
+        out.max_iter = int(out.max_iter)
         for name in ("tol", "feas_tol", "penalty", "penalty_max", "trust_radius", "trust_min"):
             v = getattr(out, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 \
@@ -180,10 +183,12 @@ class ScpOptions:
         if out.trust_min >= out.trust_radius:
             raise InputError(f"solver_options['trust_min'] = {out.trust_min!r}: must be below "
                              f"trust_radius = {out.trust_radius!r}", field="solver_options")
-        if out.substeps is not None and (isinstance(out.substeps, bool) or not isinstance(
-                out.substeps, int) or not 1 <= out.substeps <= 1000):
+        if out.substeps is not None and (not whole(out.substeps)
+                                         or not 1 <= out.substeps <= 1000):
             raise InputError(f"solver_options['substeps'] = {out.substeps!r}: must be None or an "
                              f"integer in [1, 1000]", field="solver_options")
+        if out.substeps is not None:
+            out.substeps = int(out.substeps)
         return out
 
 
