@@ -111,3 +111,31 @@ def test_alpha_control_near_n_dt_pi_is_accepted(f):
     big = np.abs(ctrl.model.B).max()
     assert np.abs(Bz[:2]).max() > 1e-3 * big
     assert 1e-8 * big < np.abs(Bz[2:]).max() < 1e-5 * big      # ~ |sin(n dt)| ~ 3e-6
+
+
+@pytest.mark.parametrize("f, field", [(1.0, "dt"), (1 + 1e-10, "dt"), (1 - 1e-10, "dt"),
+                                      (1 - 1e-6, "Q"), (1 - 1e-3, "Q")])
+def test_lqr_failure_at_half_the_period_names_dt(f, field):
+    # at n dt = pi (within rounding, 1e-9 relative) the held inputs cancel on the
+    # out-of-plane rates: a failed design there is dt's fault, not the weights'. Off pi
+    # (the built controllers above) a failure with well-scaled weights still names Q.
+    ctrl = MPCController(PAIR, (1 - 1e-6) * math.pi / N, horizon=2, alpha_control=True)
+    ctrl.dt = f * math.pi / N
+    m = ctrl.model
+    Qs, Rs = ctrl.Q * np.outer(m.Sx, m.Sx), ctrl.R * np.outer(m.Su, m.Su)
+    err = ctrl._lqr_failure(Qs, Rs, RuntimeError("no finite solution"))
+    assert isinstance(err, mx.InputError) and err.field == field
+    if field == "dt":   # (past pi by more than the rounding: "longer than half", above)
+        assert str(err).startswith(f"dt = {ctrl.dt!r} s is half the orbital period")
+        assert "n dt = pi within rounding" in str(err) and "no finite solution" in str(err)
+    else:
+        assert str(err).startswith("Q: the LQR problem")
+
+
+def test_exactly_half_the_period_is_built_or_refused_naming_dt():
+    # whether dlqr fails at exactly pi depends on the rounding of sin(pi) (see above):
+    # either way no message blames the weights
+    try:
+        MPCController(PAIR, math.pi / N, horizon=2, alpha_control=True)
+    except mx.InputError as e:
+        assert e.field == "dt" and "n dt = pi" in str(e)

@@ -379,8 +379,8 @@ class MPCController(Controller):
 
     def _lqr_failure(self, Qs, Rs, exc):
         """The InputError for a failed ``dlqr``, naming the likely cause: ``dt`` far from
-        the orbital time scale 1/n, then a badly conditioned or badly scaled ``R``
-        (scaled units), else ``Q``."""
+        the orbital time scale 1/n or at half the orbital period, then a badly conditioned
+        or badly scaled ``R`` (scaled units), else ``Q``."""
         eq, dt = self.equilibrium, self.dt
         ndt = eq.n * dt
         detail = f"the LQR problem of (A, B, Q, R) has no stabilizing solution ({exc})"
@@ -389,6 +389,12 @@ class MPCController(Controller):
                               f"1/n = {1 / eq.n:.4g} s (n dt = {ndt:.3g} < {DT_MIN_N:g}): the "
                               f"discrete model is nearly the identity; {detail}",
                               field="dt")
+        if abs(ndt - math.pi) <= 1e-9 * math.pi:
+            return InputError(f"dt = {dt!r} s is half the orbital period {eq.orbit.period:.6g} s "
+                              f"(n dt = pi within rounding): the held inputs of a step then "
+                              f"cancel on the out-of-plane rates (sin(n dt) = 0), a mode at -1 "
+                              f"that no input moves and no weights can stabilize; use another "
+                              f"dt; {detail}", field="dt")
         if ndt > math.pi:
             return InputError(f"dt = {dt:g} s is longer than half the orbital period "
                               f"{eq.orbit.period:.6g} s (n dt = {ndt:.3g} > pi): the sampled "
