@@ -82,9 +82,11 @@ def test_bad_file_exits_2_with_message(tmp_path, capsys):
 
 def test_reproduce_writes_a_new_folder_each_run(tmp_path, capsys):
     out = tmp_path / "res"
-    # Sec. V simulations are exercised by tests/test_section5.py; skip them here
+    # Sec. V simulations are exercised by tests/test_section5.py and the reconfiguration
+    # cases by tests/test_ocp_core.py (quick set) and tests/test_ocp_problems.py (the
+    # Fig. 2 case): skip both here (they made this test 250 s of the suite's 24 min)
     args = ["reproduce", "--out", str(out), "--problems", str(ROOT / "problems"),
-            "--no-simulation"]
+            "--no-simulation", "--no-optimization"]
     assert main(args) == 0
     assert main(args) == 0
     runs = sorted(p for p in out.iterdir() if not p.name.startswith("."))
