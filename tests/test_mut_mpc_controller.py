@@ -62,9 +62,13 @@ def test_exact_n_dt_boundary_is_not_named_too_short(failing_dlqr):
 
 
 def test_exact_n_dt_pi_is_not_named_aliasing(failing_dlqr):
+    # exactly pi: "half the orbital period" (the held inputs cancel there), not the
+    # aliasing message of n dt > pi
     dt = math.pi / N
     assert N * dt == math.pi
-    assert _refusal(dt=dt).field == "Q"
+    err = _refusal(dt=dt)
+    assert err.field == "dt" and "is half the orbital period" in str(err)
+    assert "aliases" not in str(err)
     dt = 1.001 * math.pi / N
     err = _refusal(dt=dt)
     assert err.field == "dt"
