@@ -59,6 +59,27 @@ def test_small_lp_vertex_by_hand():
     assert out["kkt"]["stationarity"] < 1e-12 and out["kkt"]["primal"] < 1e-12
 
 
+@pytest.mark.parametrize("solver", ["highs", "highs-simplex"])
+def test_tiny_matrix_entries_are_kept_and_no_notice_escapes(solver, recwarn):
+    # min x + y s.t. 1e-10 x + y >= 1e-10, y fixed at 0: the optimum is x = 1. HiGHS's
+    # default small_matrix_value (1e-9) drops the 1e-10 entry and answers x = 0 (HiGHS
+    # 1.16 through scipy 1.17, measured), so the subsolvers pass 1e-12; scipy's notice that
+    # it hands that option to HiGHS verbatim is not shown to the user
+    c = np.array([1.0, 1.0])
+    Aeq = sp.csc_matrix((0, 2))
+    Aub = sp.csc_matrix(np.array([[-1e-10, -1.0]]))
+    lb, ub = np.zeros(2), np.array([np.inf, 0.0])
+    out = scp._solve_conic(c, Aeq, np.zeros(0), Aub, np.array([-1e-10]), lb, ub, None,
+                           solver, None, _Tr())
+    assert out["status"] is SolveStatus.SOLVED
+    np.testing.assert_allclose(out["z"], [1.0, 0.0], rtol=1e-9, atol=1e-12)
+    assert not [w for w in recwarn if "Unrecognized options" in str(w.message)]
+    with pytest.warns(Warning):      # (scipy's notice exists: the filter is not idle)
+        r = linprog(c, A_ub=Aub.toarray(), b_ub=[-1e-10], bounds=[(0, None), (0, 0)],
+                    method="highs-ipm", options={"small_matrix_value": 1e-12})
+    assert r.x[0] == pytest.approx(1.0)
+
+
 def test_refine_basic_recomputes_the_basic_solution():
     c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
     tr = _Tr()

@@ -57,12 +57,13 @@ the convergence tolerance.
 """
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import linprog
+from scipy.optimize import OptimizeWarning, linprog
 
 from ..status import SolveStatus, from_solver
 from .models import interval_function, rhs_function, substeps_for
@@ -753,8 +754,14 @@ def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
         return out
     if solver == "highs":
         bounds = np.column_stack([lb, ub])
-        r = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds,
-                    method=_HIGHS_METHOD, options=_HIGHS_OPTIONS)
+        with warnings.catch_warnings():
+            # scipy does not know small_matrix_value and says it passes it to HiGHS
+            # verbatim: it does (an LP with a 1e-10 entry is solved right with it and
+            # wrong without it, tests/test_ocp_subsolver.py), so that notice is noise
+            warnings.filterwarnings("ignore", message="Unrecognized options detected",
+                                    category=OptimizeWarning)
+            r = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds,
+                        method=_HIGHS_METHOD, options=_HIGHS_OPTIONS)
         st = from_solver("linprog", r.status)
         out = {"status": st, "raw": r.message, "z": r.x, "time": time.perf_counter() - t0,
                "iterations": int(getattr(r, "nit", 0) or 0)}
