@@ -6,10 +6,26 @@ value and the rule, so that bad input never reaches numpy or a solver.
 
 import math
 import numbers
+import operator
 
 import numpy as np
 
 from .exceptions import DimensionError, InputError
+
+
+def integer_value(value):
+    """``value`` as a Python ``int`` if it is an integer (``int`` or a numpy integer),
+    else None. Bools (also ``np.bool_``) and ``np.timedelta64`` (which numpy makes a
+    subclass of ``np.signedinteger``) are not integers here. The value is read once,
+    through ``operator.index``, so that the number checked is the number stored."""
+    if isinstance(value, (bool, np.bool_, np.timedelta64)) or not isinstance(
+            value, (int, np.integer)):
+        return None
+    try:
+        out = operator.index(value)
+    except Exception:        # a hostile __index__
+        return None
+    return out if type(out) is int else None
 
 
 def _refuse_non_numbers(name, value):

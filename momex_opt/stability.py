@@ -51,7 +51,7 @@ from typing import Optional
 
 import numpy as np
 
-from ._validate import real_array, real_scalar
+from ._validate import integer_value, real_array, real_scalar
 from .exceptions import InputError
 from .formation import Equilibrium
 from .linear import check_along_track, coupling_eigenvalues
@@ -301,8 +301,9 @@ def paper_gain_bound(N, n):
     n : float
         Mean motion, rad/s.
     """
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 2:
+    if integer_value(N) is None or integer_value(N) < 2:
         raise InputError(f"N = {N!r}: must be an integer >= 2", field="N")
+    N = integer_value(N)
     n = real_scalar("n", n, positive=True)
     return (6 - N + sum(range(3, N + 1))) * n * n
 

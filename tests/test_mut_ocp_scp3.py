@@ -98,7 +98,8 @@ def test_max_iter_one_is_accepted():
 
 
 @pytest.mark.parametrize("name, v", [("max_iter", np.int64(3)), ("max_iter", np.int32(1)),
-                                     ("substeps", np.int64(7)), ("substeps", np.uint16(1000))])
+                                     ("substeps", np.int64(7)), ("substeps", np.uint16(200)),
+                                     ("max_iter", np.uint64(2**64 - 1))])
 def test_numpy_integers_are_integers_stored_as_int(name, v):
     # as for ``intervals``: a count read from an array is accepted, and stored as int
     got = getattr(ScpOptions.from_dict({name: v}), name)
@@ -109,8 +110,11 @@ def test_numpy_integers_are_integers_stored_as_int(name, v):
     ("max_iter", np.int64(0), "must be an integer >= 1"),
     ("max_iter", np.bool_(True), "must be an integer >= 1"),
     ("max_iter", np.float64(3.0), "must be an integer >= 1"),
-    ("substeps", np.int64(1001), "must be None or an integer in [1, 1000]"),
-    ("substeps", np.bool_(True), "must be None or an integer in [1, 1000]")])
+    ("substeps", np.int64(201), "must be None or an integer in [1, 200]"),
+    ("substeps", np.bool_(True), "must be None or an integer in [1, 200]"),
+    ("substeps", np.timedelta64(5, "s"), "must be None or an integer in [1, 200]"),
+    ("max_iter", np.timedelta64(5, "s"), "must be an integer >= 1"),
+    ("max_iter", np.timedelta64("NaT"), "must be an integer >= 1")])
 def test_numpy_non_counts_are_refused(name, v, rule):
     assert _refused({name: v}) == f"solver_options['{name}'] = {v!r}: {rule}"
 
@@ -166,13 +170,15 @@ def test_trust_min_below_trust_radius():
         "solver_options['trust_min'] = 1e-10: must be below trust_radius = 1e-10")
 
 
-@pytest.mark.parametrize("v", [0, 1001, -1, True, 2.0, "4"])
-def test_substeps_none_or_an_integer_in_1_to_1000(v):
+@pytest.mark.parametrize("v", [0, 201, 1000, -1, True, 2.0, "4"])
+def test_substeps_none_or_an_integer_in_1_to_200(v):
+    # at most MAX_SUBSTEPS (200), the transcription's own limit: 201..1000 were accepted
+    # here and then refused by check_substeps as if the intervals needed them
     assert _refused({"substeps": v}) == (
-        f"solver_options['substeps'] = {v!r}: must be None or an integer in [1, 1000]")
+        f"solver_options['substeps'] = {v!r}: must be None or an integer in [1, 200]")
 
 
-@pytest.mark.parametrize("v", [None, 1, 1000])
+@pytest.mark.parametrize("v", [None, 1, 200])
 def test_substeps_accepted(v):
     assert ScpOptions.from_dict({"substeps": v}).substeps == v
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import integer_value
 from ..exceptions import InputError
 from ..formation import Equilibrium, chain_equilibrium
 
@@ -90,8 +91,7 @@ def draw_inputs(campaign, sample):
     -------
     RunInputs
     """
-    if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) \
-            or not 0 <= sample < campaign.runs:
+    if integer_value(sample) is None or not 0 <= integer_value(sample) < campaign.runs:
         raise InputError(f"sample = {sample!r}: must be an integer in 0..{campaign.runs - 1}",
                          field="sample")
     eq = campaign.nominal_equilibrium

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import integer_value
 from ..exceptions import InputError
 from . import store
 
@@ -46,7 +47,7 @@ def wilson_interval(k, n, confidence=0.95):
     from scipy.stats import norm
 
     for name, v in (("k", k), ("n", n)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        if integer_value(v) is None:
             raise InputError(f"{name} = {v!r}: must be an integer", field=name)
     if not (n >= 1 and 0 <= k <= n):
         raise InputError(f"k = {k}, n = {n}: need n >= 1 and 0 <= k <= n", field="k")

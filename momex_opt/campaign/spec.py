@@ -64,7 +64,7 @@ import tomllib
 
 import numpy as np
 
-from .._validate import real_scalar
+from .._validate import integer_value, real_scalar
 from ..exceptions import InputError, ProblemFileError
 from ..problems import (CONTROLLER_FIELDS, Problem, ReconfigurationFile, load_controller,
                         load_problem, load_reconfiguration)
@@ -118,9 +118,9 @@ def _number(field, value, *, positive=False, nonnegative=False, integer=False):
         if not isinstance(value, (int, float, np.integer, np.floating)):
             raise InputError(f"{field} = {value!r}: must be a number", field=field)
         return real_scalar(field, value, positive=positive, nonnegative=nonnegative)
-    if not isinstance(value, (int, np.integer)):
+    if integer_value(value) is None:
         raise InputError(f"{field} = {value!r}: must be an integer", field=field)
-    value = int(value)
+    value = integer_value(value)
     if positive and not value > 0:
         raise InputError(f"{field} = {value}: must be > 0", field=field)
     if nonnegative and not value >= 0:

@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from .._validate import integer_value
 from ..exceptions import InputError
 from ..status import SolveStatus, from_solver
 
@@ -96,7 +97,7 @@ def check_solver_options(options, solver="osqp"):
         if kind == "bool":
             ok = is_bool
         elif kind == "int":
-            ok = isinstance(value, (int, np.integer)) and not is_bool and test(value)
+            ok = integer_value(value) is not None and test(integer_value(value))
         else:
             ok = (isinstance(value, (int, float, np.integer, np.floating)) and not is_bool
                   and np.isfinite(value) and test(value))

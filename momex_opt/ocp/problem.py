@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import _short, real_array, real_scalar
+from .._validate import _short, integer_value, real_array, real_scalar
 from ..exceptions import DimensionError, InputError
 from ..formation import Equilibrium, check_hill_extent
 
@@ -176,13 +176,14 @@ class ReconfigurationProblem:
             raise InputError(f"target.orbit = {t.orbit} differs from start.orbit = {s.orbit}",
                              field="target.orbit")
         duration = real_scalar("duration", self.duration, positive=True)
-        if isinstance(self.intervals, (bool, np.bool_)) or not isinstance(
-                self.intervals, (int, np.integer)):
+        intervals = integer_value(self.intervals)
+        if intervals is None:
             raise InputError(f"intervals = {_short(self.intervals)}: must be an integer",
                              field="intervals")
-        if not 1 <= self.intervals <= MAX_INTERVALS:
+        if not 1 <= intervals <= MAX_INTERVALS:
             raise InputError(f"intervals = {self.intervals}: must be between 1 and "
                              f"{MAX_INTERVALS}", field="intervals")
+        object.__setattr__(self, "intervals", intervals)
         N, L = s.nsats, s.nlinks
         if not duration * s.n >= 1e-9 * self.intervals:
             raise InputError(f"duration = {duration:g} s: too short for {self.intervals} "
@@ -251,7 +252,7 @@ class ReconfigurationProblem:
         for name, val in (("duration", duration), ("initial_deviation", dev),
                           ("alpha_max", amax), ("alpha_rate_max", rate), ("thrust_max", tmax),
                           ("isp", isp), ("min_distance", dmin), ("beam_clearance", clear),
-                          ("intervals", int(self.intervals))):
+                          ("intervals", intervals)):
             if isinstance(val, np.ndarray):
                 val.setflags(write=False)
             object.__setattr__(self, name, val)

@@ -118,7 +118,8 @@ class ScpOptions:
         HiGHS interior point (scipy), or Clarabel ("l2" thrust always uses Clarabel:
         SOC cones).
     substeps : int or None
-        RK4 substeps per interval (None: :func:`~momex_opt.ocp.models.substeps_for`).
+        RK4 substeps per interval, 1 to ``MAX_SUBSTEPS`` (200) (None:
+        :func:`~momex_opt.ocp.models.substeps_for`).
     second_order : bool
         Try a second-order correction when a step's ratio of actual to predicted
         decrease is below ``SOC_RATIO`` (0.25; see :func:`run_scp`).
@@ -165,12 +166,12 @@ class ScpOptions:
                              f"True or False", field="solver_options")
         # numpy integers (a value read from an array) count as integers, as for
         # ``intervals``; they are stored as Python ints
-        whole = lambda v: (not isinstance(v, (bool, np.bool_))
-                           and isinstance(v, (int, np.integer)))
-        if not whole(out.max_iter) or out.max_iter < 1:
+        from .._validate import integer_value
+        iv = integer_value(out.max_iter)
+        if iv is None or iv < 1:
             raise InputError(f"solver_options['max_iter'] = {out.max_iter!r}: must be an "
                              f"integer >= 1", field="solver_options")
-        out.max_iter = int(out.max_iter)
+        out.max_iter = iv
         for name in ("tol", "feas_tol", "penalty", "penalty_max", "trust_radius", "trust_min"):
             v = getattr(out, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 \
@@ -184,12 +185,14 @@ class ScpOptions:
         if out.trust_min >= out.trust_radius:
             raise InputError(f"solver_options['trust_min'] = {out.trust_min!r}: must be below "
                              f"trust_radius = {out.trust_radius!r}", field="solver_options")
-        if out.substeps is not None and (not whole(out.substeps)
-                                         or not 1 <= out.substeps <= 1000):
-            raise InputError(f"solver_options['substeps'] = {out.substeps!r}: must be None or an "
-                             f"integer in [1, 1000]", field="solver_options")
         if out.substeps is not None:
-            out.substeps = int(out.substeps)
+            # at most MAX_SUBSTEPS, the transcription's own limit (a larger value passed
+            # here was refused later, as if the intervals had asked for it)
+            iv = integer_value(out.substeps)
+            if iv is None or not 1 <= iv <= MAX_SUBSTEPS:
+                raise InputError(f"solver_options['substeps'] = {out.substeps!r}: must be None "
+                                 f"or an integer in [1, {MAX_SUBSTEPS}]", field="solver_options")
+            out.substeps = iv
         return out
 
 

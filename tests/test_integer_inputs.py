@@ -1,0 +1,86 @@
+"""Counts given by users: Python and numpy integers are counts, and the number checked is
+the number stored; bools, ``np.bool_`` and ``np.timedelta64`` (a numpy integer subclass)
+are refused with the field's own message (red team 2026-12-17: a timedelta slipped past
+``isinstance(v, np.integer)`` and escaped as a bare TypeError or UFuncTypeError)."""
+
+import enum
+import math
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt._validate import integer_value
+from momex_opt.campaign.result import wilson_interval
+from momex_opt.mpc import MPCController
+from momex_opt.ocp import ReconfigurationProblem
+
+ORB = mx.Orbit(6800e3)
+PAIR = mx.chain_equilibrium_from_positions([1000.0, 100.0], [10.0, -100.0], ORB)
+PAIR2 = mx.chain_equilibrium_from_positions([1000.0, 100.0], [20.0, -200.0], ORB)
+PERIOD = ORB.period
+
+
+class _Color(enum.IntEnum):
+    RED = 4
+
+
+class _Liar(int):
+    """An int whose int() lies: the count is read through __index__ (the value itself)."""
+
+    def __int__(self):
+        return 0
+
+
+class _NeverLess(int):
+    def __lt__(self, other):
+        return False
+
+
+@pytest.mark.parametrize("v, want", [(3, 3), (np.int64(3), 3), (np.uint8(255), 255),
+                                     (np.uint64(2**64 - 1), 2**64 - 1), (_Color.RED, 4),
+                                     (_Liar(5), 5), (_NeverLess(0), 0), (10**400, 10**400)])
+def test_integers_are_read_once_as_int(v, want):
+    got = integer_value(v)
+    assert got == want and type(got) is int
+
+
+@pytest.mark.parametrize("v", [True, False, np.bool_(True), np.timedelta64(5, "s"),
+                               np.timedelta64("NaT"), 3.0, np.float64(3.0), "3", None,
+                               np.array(3), np.array([3]), 3 + 0j, np.datetime64(1, "s")])
+def test_non_integers_are_none(v):
+    assert integer_value(v) is None
+
+
+def test_intervals():
+    p = ReconfigurationProblem(PAIR, PAIR2, PERIOD, intervals=_Liar(6))
+    assert p.intervals == 6 and type(p.intervals) is int
+    for bad in (np.timedelta64(4, "s"), np.bool_(True)):
+        with pytest.raises(mx.InputError) as e:
+            ReconfigurationProblem(PAIR, PAIR2, PERIOD, intervals=bad)
+        assert e.value.field == "intervals" and "must be an integer" in str(e.value)
+
+
+def test_mpc_horizon():
+    ctrl = MPCController(PAIR, 60.0, horizon=np.int64(3))
+    assert ctrl.horizon == 3 and type(ctrl.horizon) is int
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, 60.0, horizon=np.timedelta64(2, "s"))
+    assert e.value.field == "horizon"
+    assert str(e.value) == f"horizon = {np.timedelta64(2, 's')!r}: must be an integer >= 1"
+
+
+def test_paper_gain_bound_n():
+    n = ORB.n
+    assert mx.paper_gain_bound(np.int64(5), n) == mx.paper_gain_bound(5, n) == pytest.approx(
+        13.0 * n * n, rel=1e-15)                                        # Eq. (38)
+    with pytest.raises(mx.InputError) as e:
+        mx.paper_gain_bound(np.timedelta64(5, "s"), n)
+    assert e.value.field == "N"
+
+
+def test_wilson_counts():
+    assert wilson_interval(np.int64(3), np.int64(10)) == wilson_interval(3, 10)
+    with pytest.raises(mx.InputError) as e:
+        wilson_interval(np.timedelta64(3, "s"), 10)
+    assert e.value.field == "k"
