@@ -113,29 +113,79 @@ def test_alpha_control_near_n_dt_pi_is_accepted(f):
     assert 1e-8 * big < np.abs(Bz[2:]).max() < 1e-5 * big      # ~ |sin(n dt)| ~ 3e-6
 
 
-@pytest.mark.parametrize("f, field", [(1.0, "dt"), (1 + 1e-10, "dt"), (1 - 1e-10, "dt"),
-                                      (1 - 1e-6, "Q"), (1 - 1e-3, "Q")])
-def test_lqr_failure_at_half_the_period_names_dt(f, field):
-    # at n dt = pi (within rounding, 1e-9 relative) the held inputs cancel on the
-    # out-of-plane rates: a failed design there is dt's fault, not the weights'. Off pi
-    # (the built controllers above) a failure with well-scaled weights still names Q.
+@pytest.mark.parametrize("k", [1, 2, 3])
+@pytest.mark.parametrize("off, field", [(0.0, "dt"), (1e-10, "dt"), (-1e-10, "dt"),
+                                        (1e-8, "dt"), (-1e-8, "dt"),
+                                        (-1e-6, "Q"), (1e-3, "Q"), (-1e-3, "Q")])
+def test_lqr_failure_near_a_multiple_of_pi_names_dt(k, off, field):
+    # n dt near k pi (|sin(n dt)| <= NEAR_PI_SIN = 1e-6): the held inputs cancel on the
+    # out-of-plane motion there, so a failed design is dt's fault, not the weights'. Off
+    # that band a failure with well-scaled weights names Q, or for n dt > pi the aliasing.
+    from momex_opt.mpc.controller import NEAR_PI_SIN
     ctrl = MPCController(PAIR, (1 - 1e-6) * math.pi / N, horizon=2, alpha_control=True)
-    ctrl.dt = f * math.pi / N
+    ctrl.dt = k * (1 + off) * math.pi / N
+    ndt = N * ctrl.dt
+    assert (abs(math.sin(ndt)) <= NEAR_PI_SIN) == (field == "dt")
     m = ctrl.model
     Qs, Rs = ctrl.Q * np.outer(m.Sx, m.Sx), ctrl.R * np.outer(m.Su, m.Su)
     err = ctrl._lqr_failure(Qs, Rs, RuntimeError("no finite solution"))
-    assert isinstance(err, mx.InputError) and err.field == field
-    if field == "dt":   # (past pi by more than the rounding: "longer than half", above)
-        assert str(err).startswith(f"dt = {ctrl.dt!r} s is half the orbital period")
-        assert "n dt = pi within rounding" in str(err) and "no finite solution" in str(err)
+    assert isinstance(err, mx.InputError) and "no finite solution" in str(err)
+    if field == "dt":
+        what = "half the orbital period" if k == 1 else f"{k} half orbital periods"
+        assert err.field == "dt"
+        assert str(err).startswith(f"dt = {ctrl.dt!r} s is {what} ({2 * math.pi / N:.6g} s) "
+                                   f"to within {abs(ndt / (k * math.pi) - 1):.1e} relative "
+                                   f"(n dt = {ndt!r}, sin(n dt) = {math.sin(ndt):.1e})")
+    elif ndt > math.pi:
+        assert err.field == "dt" and "longer than half the orbital period" in str(err)
     else:
-        assert str(err).startswith("Q: the LQR problem")
+        assert err.field == "Q" and str(err).startswith("Q: the LQR problem")
 
 
-def test_exactly_half_the_period_is_built_or_refused_naming_dt():
-    # whether dlqr fails at exactly pi depends on the rounding of sin(pi) (see above):
-    # either way no message blames the weights
+@pytest.mark.parametrize("f", [1.0, 1 + 1e-8, 1 - 1e-8, 1 + 1e-10, 2.0, 2 * (1 + 1e-8), 3.0])
+@pytest.mark.parametrize("alpha_control", [True, False])
+def test_near_multiples_of_pi_are_built_stable_or_refused_naming_dt(f, alpha_control):
+    # whether dlqr fails, or returns an indefinite P, there depends on the last bits
+    # (red team 2026-12-17: OSQP then raised a bare OSQPException on the nonconvex
+    # terminal cost, and at 2 pi the refusal blamed alpha_control): either the controller
+    # is built with a positive semidefinite P and a stable closed loop, or the refusal
+    # names dt
+    dt = f * math.pi / N
     try:
-        MPCController(PAIR, math.pi / N, horizon=2, alpha_control=True)
+        ctrl = MPCController(PAIR, dt, horizon=2, alpha_control=alpha_control)
     except mx.InputError as e:
-        assert e.field == "dt" and "n dt = pi" in str(e)
+        assert e.field == "dt", str(e)
+        assert "orbital period" in str(e)
+        return
+    m = ctrl.model
+    assert np.abs(np.linalg.eigvals(m.A - m.B @ ctrl._Ks)).max() < 1.0
+
+
+def test_an_indefinite_riccati_solution_is_refused(monkeypatch):
+    # dlqr returning without raising but with an indefinite P (seen near n dt = pi) goes
+    # the way of a failed design: far from pi and with well-scaled weights that names Q,
+    # with the numbers of the bad solution
+    import control
+    real = control.dlqr
+
+    def bad(A, B, Q, R):
+        K, P, E = real(A, B, Q, R)
+        P = np.array(P)
+        P[0, 0] = -abs(P).max()
+        return K, P, E
+
+    monkeypatch.setattr(control, "dlqr", bad)
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, DT, horizon=2)
+    assert e.value.field == "Q"
+    assert "not a stabilizing solution" in str(e.value) and "smallest eigenvalue -" in str(e.value)
+
+
+def test_alpha_control_at_a_whole_period_names_dt_not_the_links():
+    # at n dt = 2 pi the sampled B of a held force is zero on z (1 - cos = sin = 0) for
+    # any links; the links themselves move z (continuous B), so alpha_control is not
+    # refused for them, and the failed design names dt
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, 2 * math.pi / N, horizon=2, alpha_control=True)
+    assert e.value.field == "dt" and "2 half orbital periods" in str(e.value)
+    MPCController(PAIR, 60.0, horizon=2, alpha_control=True)          # the links move z

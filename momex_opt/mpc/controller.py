@@ -27,13 +27,12 @@ whose thrust or force limits disagree with the controller's) is refused in
 """
 
 import math
-import numbers
 
 import numpy as np
 
 import control
 
-from .._validate import boolean, real_array, real_scalar
+from .._validate import boolean, integer_value, real_array, real_scalar
 from ..exceptions import DimensionError, InputError, SolveFailed
 from ..formation import Equilibrium
 from ..sim.controllers import Command, Controller
@@ -54,6 +53,11 @@ MAX_HORIZON = 10_000
 MAX_THRUST = 1.0
 #: When the Riccati step fails, ``n dt`` below this (or above pi) is named as the cause.
 DT_MIN_N = 1e-4
+#: A failed LQR design with |sin(n dt)| at most this (n dt within ~1e-6 of a multiple
+#: of pi) is refused as dt's doing: the held inputs' effect on the out-of-plane rates
+#: goes as sin(n dt) (on the positions as 1 - cos(n dt), zero at even multiples); the
+#: designs measured failing near pi were within ~1e-7 relative of it.
+NEAR_PI_SIN = 1e-6
 #: When the Riccati step fails, a scaled R with an eigenvalue spread, or a size against
 #: Q, beyond this is named as the cause.
 WEIGHT_RANGE = 1e12
@@ -231,13 +235,14 @@ class MPCController(Controller):
                              field="equilibrium")
         eq = self.equilibrium = equilibrium
         self.dt = real_scalar("dt", dt, positive=True)
-        if isinstance(horizon, (bool, np.bool_)) or not isinstance(horizon, numbers.Integral):
+        h = integer_value(horizon)
+        if h is None:
             raise InputError(f"horizon = {horizon!r}: must be an integer >= 1",
                              field="horizon")
-        if not 1 <= horizon <= MAX_HORIZON:
+        if not 1 <= h <= MAX_HORIZON:
             raise InputError(f"horizon = {horizon}: must be in 1..{MAX_HORIZON}",
                              field="horizon")
-        self.horizon = int(horizon)
+        self.horizon = h
         self.cost = _choice("cost", cost, COSTS)
         self.thrust_norm = _choice("thrust_norm", thrust_norm, THRUST_NORMS)
         self.terminal = _choice("terminal", terminal, TERMINALS)
@@ -301,10 +306,17 @@ class MPCController(Controller):
     def _check_z_inputs(self):
         """With ``alpha_control``, some link force must move z (a nonzero column of the
         out-of-plane rows of B): with no links, or only links normal to z at the
-        equilibrium (an along-track link, alpha* = 0), z would be uncontrollable."""
+        equilibrium (an along-track link, alpha* = 0), z would be uncontrollable.
+
+        Read from the continuous-time B (the accelerations the forces give): the sampled
+        B also vanishes at n dt = 2 k pi for any links (the held force's effect cancels
+        over the step), which is dt's doing and is refused as such (``_lqr_failure``)."""
+        from .model import continuous_matrices
         m, N = self.model, self.equilibrium.nsats
-        Bz = m.B[4 * N:, 2 * N:]
-        if Bz.size == 0 or np.abs(Bz).max() <= 1e-12 * np.abs(m.B).max():
+        _, B = continuous_matrices(self.equilibrium, True)
+        B = B * (m.Su[None, :] / m.Sx[:, None])        # in the model's scaled units
+        Bz = B[4 * N:, 2 * N:]
+        if Bz.size == 0 or np.abs(Bz).max() <= 1e-12 * np.abs(B).max():
             raise InputError(f"alpha_control = True: no link can move z (the formation has "
                              f"{self.equilibrium.nlinks} links and none has an out-of-plane "
                              f"component at the equilibrium); use z thrust "
@@ -341,6 +353,18 @@ class MPCController(Controller):
             Ks, Ps, _ = control.dlqr(m.A, m.B, Qs, Rs)
         except Exception as exc:
             raise self._lqr_failure(Qs, Rs, exc) from None
+        # dlqr can return without raising on a nearly unstabilizable model (n dt near a
+        # multiple of pi) with an indefinite P or a closed loop that is not stable: the
+        # terminal cost would then be nonconvex (OSQP refused it with a bare exception)
+        Ps = np.asarray(Ps, float)
+        Ks = np.asarray(Ks, float)
+        lo = float(np.linalg.eigvalsh(0.5 * (Ps + Ps.T)).min())
+        rho = float(np.abs(np.linalg.eigvals(m.A - m.B @ Ks)).max())
+        if not (np.all(np.isfinite(Ps)) and lo >= -1e-9 * max(np.abs(Ps).max(), 1e-300)
+                and rho < 1.0):
+            raise self._lqr_failure(Qs, Rs, RuntimeError(
+                f"dlqr returned a Riccati solution with smallest eigenvalue {lo:.3g} and a "
+                f"closed loop of spectral radius {rho:.6g}: not a stabilizing solution"))
         self._Ks = np.asarray(Ks)
         self.K = self._Ks * (Su[:, None] / Sx[None, :])
         thr = m.thrust_inputs
@@ -389,12 +413,16 @@ class MPCController(Controller):
                               f"1/n = {1 / eq.n:.4g} s (n dt = {ndt:.3g} < {DT_MIN_N:g}): the "
                               f"discrete model is nearly the identity; {detail}",
                               field="dt")
-        if abs(ndt - math.pi) <= 1e-9 * math.pi:
-            return InputError(f"dt = {dt!r} s is half the orbital period {eq.orbit.period:.6g} s "
-                              f"(n dt = pi within rounding): the held inputs of a step then "
-                              f"cancel on the out-of-plane rates (sin(n dt) = 0), a mode at -1 "
-                              f"that no input moves and no weights can stabilize; use another "
-                              f"dt; {detail}", field="dt")
+        k = round(ndt / math.pi)
+        if k >= 1 and abs(math.sin(ndt)) <= NEAR_PI_SIN:
+            what = ("half the orbital period" if k == 1 else
+                    f"{k} half orbital periods")
+            return InputError(f"dt = {dt!r} s is {what} ({eq.orbit.period:.6g} s) to within "
+                              f"{abs(ndt / (k * math.pi) - 1):.1e} relative (n dt = {ndt!r}, "
+                              f"sin(n dt) = {math.sin(ndt):.1e}): over such a step the held "
+                              f"inputs (nearly) cancel on the out-of-plane motion, a mode no "
+                              f"input moves and no weights can stabilize; use another dt; "
+                              f"{detail}", field="dt")
         if ndt > math.pi:
             return InputError(f"dt = {dt:g} s is longer than half the orbital period "
                               f"{eq.orbit.period:.6g} s (n dt = {ndt:.3g} > pi): the sampled "
