@@ -333,7 +333,9 @@ def test_warm_start_arrays_must_be_real_numpy_arrays(small_solution, field, valu
     with pytest.raises(InputError) as e:
         solve_reconfiguration(small_solution.problem, warm_start=ws)
     assert e.value.field == "warm_start"
-    assert str(e.value).startswith(f"warm_start.{field} is a ")
+    what = "list" if value == "list" else f"ndarray of {bad.dtype}"
+    assert str(e.value) == (f"warm_start.{field} is a {what}: must be a real numpy array "
+                            f"(a ReconfigurationSolution's)")
 
 
 def test_replay_refuses_a_solution_carrying_another_problem(small_solution):
