@@ -86,6 +86,48 @@ def test_the_thrust_bound_only_scales_the_program(tmax):
 
 
 @pytest.mark.parametrize("norm", ["axis", "l2"])
+@pytest.mark.parametrize("tmax", [None, 1e-3])
+def test_no_centre_of_mass_move_needs_no_thrust(norm, tmax):
+    # no offset: the centre of mass is already where it must end (exactly: two equal
+    # masses at +-5 m and at +-10 m, both at the origin in floating point), so t* = 0
+    # with a zero thrust history (the unit clamp applies only to a nonzero move: clamped
+    # at 0 it divided by zero)
+    from momex_opt import chain_equilibrium_from_positions as cefp
+    a = cefp([100.0, 100.0], [5.0, -5.0], ORBIT)
+    b = cefp([100.0, 100.0], [10.0, -10.0], ORBIT)
+    p = ReconfigurationProblem(a, b, 0.3 * ORBIT.period, intervals=4, thrust_max=tmax,
+                               thrust_norm=norm)
+    x0, xf = feas.centre_of_mass_states(p)
+    assert not x0.any() and not xf.any()
+    r = feas.com_thrust_needed(p)
+    assert r["status"] is SolveStatus.SOLVED
+    assert r["needed"] == 0.0 and np.all(r["thrust"] == 0.0) and r["thrust"].shape == (4, 3)
+    assert feas.infeasibility(p) is None
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2, 3, 4, 5])
+def test_a_move_on_one_state_component_alone_is_seen(axis):
+    # a start crafted so that the free centre of mass ends off the target on one state
+    # component only (x0 = A^-K e_axis v): whichever component it is, the move is seen
+    # and, with a thrust bound far below what it needs, proven infeasible
+    from momex_opt import chain_equilibrium_from_positions as cefp
+    a = cefp([100.0, 100.0], [5.0, -5.0], ORBIT)
+    b = cefp([100.0, 100.0], [10.0, -10.0], ORBIT)
+    K, T = 4, 0.3 * ORBIT.period
+    A, _ = feas.com_matrices(ORBIT.n, T / K)
+    miss = np.zeros(6)
+    miss[axis] = 1e-2 if axis < 3 else 1e-2 * ORBIT.n          # 1 cm, or 1 cm x n
+    x0 = -np.linalg.solve(np.linalg.matrix_power(A, K), miss)
+    p = ReconfigurationProblem(a, b, T, intervals=K, thrust_max=1e-12,
+                               initial_deviation=np.tile(x0, (2, 1)))
+    c0, cf = feas.centre_of_mass_states(p)
+    d = cf - np.linalg.matrix_power(A, K) @ c0
+    np.testing.assert_allclose(d, miss, rtol=0, atol=1e-9 * np.abs(miss).max())
+    msg = feas.infeasibility(p)
+    assert msg is not None and msg.startswith("infeasible: thrust_max = 1e-12 m/s^2")
+
+
+@pytest.mark.parametrize("norm", ["axis", "l2"])
 def test_one_interval_cannot_reach_the_target(norm):
     # six conditions, three thrusts: the offset start is out of reach, the program is
     # infeasible, and that proves nothing about thrust_max
