@@ -51,7 +51,7 @@ from typing import Optional
 
 import numpy as np
 
-from ._validate import integer_value, real_array, real_scalar
+from ._validate import _short, integer_value, real_array, real_scalar
 from .exceptions import InputError
 from .formation import Equilibrium
 from .linear import check_along_track, coupling_eigenvalues
@@ -305,7 +305,13 @@ def paper_gain_bound(N, n):
         raise InputError(f"N = {N!r}: must be an integer >= 2", field="N")
     N = integer_value(N)
     n = real_scalar("n", n, positive=True)
-    return (6 - N + sum(range(3, N + 1))) * n * n
+    # 6 - N + sum_{k=3}^{N} k in closed form (the sum hung for N = 2**64)
+    c = 6 - N + N * (N + 1) // 2 - 3
+    try:
+        return float(c) * n * n
+    except OverflowError:
+        raise InputError(f"N = {_short(N)}: too large (the bound overflows a float)",
+                         field="N") from None
 
 
 @dataclass(frozen=True)

@@ -84,3 +84,47 @@ def test_wilson_counts():
     with pytest.raises(mx.InputError) as e:
         wilson_interval(np.timedelta64(3, "s"), 10)
     assert e.value.field == "k"
+
+
+def test_wilson_numpy_counts_are_not_overflowed():
+    # 4 n^2 in int64 overflowed for n = 2**33 and gave (0, 1); counts are Python ints
+    assert wilson_interval(np.int64(0), np.int64(2**33)) == wilson_interval(0, 2**33)
+    lo, hi = wilson_interval(np.uint64(1), np.uint64(2**40))
+    assert (lo, hi) == wilson_interval(1, 2**40) and 0 < lo < hi < 1e-11
+    with pytest.raises(mx.InputError) as e:
+        wilson_interval(1, 10**400)
+    assert e.value.field == "n" and "too large" in str(e.value)
+
+
+def test_paper_gain_bound_closed_form_for_any_n():
+    # 6 - N + sum_{k=3}^{N} k = N (N - 1) / 2 + 3 - ... checked against the sum itself,
+    # and a huge N is answered (not summed term by term) or refused when it overflows
+    n = ORB.n
+    for N in (2, 3, 4, 5, 17, 1000):
+        assert mx.paper_gain_bound(N, n) == pytest.approx(
+            (6 - N + sum(range(3, N + 1))) * n * n, rel=1e-15)
+    assert mx.paper_gain_bound(2**64, n) == pytest.approx((2**64 * (2**64 - 1) / 2 + 3) * n * n,
+                                                          rel=1e-12)
+    with pytest.raises(mx.InputError) as e:
+        mx.paper_gain_bound(10**400, n)
+    assert e.value.field == "N" and "too large" in str(e.value)
+
+
+def test_mpc_solver_integer_options_are_c_ints():
+    from momex_opt.mpc.solvers import C_INT_MAX, check_solver_options
+    assert check_solver_options({"max_iter": np.int64(C_INT_MAX)}) == {"max_iter": C_INT_MAX}
+    assert type(check_solver_options({"max_iter": _Liar(5)})["max_iter"]) is int
+    assert check_solver_options({"max_iter": _Liar(5)}) == {"max_iter": 5}
+    for v in (C_INT_MAX + 1, 2**63, np.uint64(2**64 - 1), 10**400):
+        for solver in ("osqp", "casadi"):
+            with pytest.raises(mx.InputError) as e:
+                check_solver_options({"max_iter": v}, solver)
+            assert f"must be at most {C_INT_MAX} (OSQP stores it in a C int)" in str(e.value)
+
+
+def test_draw_inputs_reads_the_sample_once():
+    from momex_opt.campaign.draws import draw_inputs
+    from test_campaign import small
+    c = small(runs=8)
+    assert draw_inputs(c, _Liar(5)).sample == 5 == draw_inputs(c, np.int64(5)).sample
+    np.testing.assert_array_equal(draw_inputs(c, _Liar(5)).initial, draw_inputs(c, 5).initial)

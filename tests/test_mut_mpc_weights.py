@@ -133,7 +133,8 @@ def test_lqr_failure_near_a_multiple_of_pi_names_dt(k, off, field):
     if field == "dt":
         what = "half the orbital period" if k == 1 else f"{k} half orbital periods"
         assert err.field == "dt"
-        assert str(err).startswith(f"dt = {ctrl.dt!r} s is {what} ({2 * math.pi / N:.6g} s) "
+        assert str(err).startswith(f"dt = {ctrl.dt!r} s is {what} (the period is "
+                                   f"{2 * math.pi / N:.6g} s) "
                                    f"to within {abs(ndt / (k * math.pi) - 1):.1e} relative "
                                    f"(n dt = {ndt!r}, sin(n dt) = {math.sin(ndt):.1e})")
     elif ndt > math.pi:
@@ -158,7 +159,7 @@ def test_near_multiples_of_pi_are_built_stable_or_refused_naming_dt(f, alpha_con
         assert "orbital period" in str(e)
         return
     m = ctrl.model
-    assert np.abs(np.linalg.eigvals(m.A - m.B @ ctrl._Ks)).max() < 1.0
+    assert np.abs(np.linalg.eigvals(m.A - m.B @ ctrl._Ks)).max() <= 1.0 + 1e-9
 
 
 def test_an_indefinite_riccati_solution_is_refused(monkeypatch):
@@ -189,3 +190,18 @@ def test_alpha_control_at_a_whole_period_names_dt_not_the_links():
         MPCController(PAIR, 2 * math.pi / N, horizon=2, alpha_control=True)
     assert e.value.field == "dt" and "2 half orbital periods" in str(e.value)
     MPCController(PAIR, 60.0, horizon=2, alpha_control=True)          # the links move z
+
+
+@pytest.mark.parametrize("eq", ["pair", "five"])
+@pytest.mark.parametrize("f", [0.01, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 0.999, 0.99999])
+@pytest.mark.parametrize("terminal", ["lqr", "none"])
+def test_alpha_control_designs_with_their_marginal_mode_are_built(eq, f, terminal):
+    # the link forces are internal: they cannot move the centre of mass out of plane, a
+    # mode on the unit circle in every alpha_control design (|lambda| = 1 to a few ulps).
+    # A closed-loop check that asked for |lambda| < 1 refused about half of all dt by
+    # round-off, naming Q (red team 2026-12-17); only growth (> 1 + 1e-9) is refused
+    e = PAIR if eq == "pair" else mx.chain_equilibrium([1000.0] * 5, [10.0] * 4, ORBIT)
+    ctrl = MPCController(e, f * math.pi / e.n, horizon=2, alpha_control=True,
+                         terminal=terminal)
+    rho = np.abs(np.linalg.eigvals(ctrl.model.A - ctrl.model.B @ ctrl._Ks)).max()
+    assert abs(rho - 1.0) <= 1e-9          # the centre of mass's out-of-plane mode

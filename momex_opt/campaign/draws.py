@@ -94,6 +94,7 @@ def draw_inputs(campaign, sample):
     if integer_value(sample) is None or not 0 <= integer_value(sample) < campaign.runs:
         raise InputError(f"sample = {sample!r}: must be an integer in 0..{campaign.runs - 1}",
                          field="sample")
+    sample = integer_value(sample)
     eq = campaign.nominal_equilibrium
     d = campaign.dispersions
     N, L = eq.nsats, eq.nlinks

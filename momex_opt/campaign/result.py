@@ -49,6 +49,10 @@ def wilson_interval(k, n, confidence=0.95):
     for name, v in (("k", k), ("n", n)):
         if integer_value(v) is None:
             raise InputError(f"{name} = {v!r}: must be an integer", field=name)
+    # Python ints from here on: numpy counts overflowed 4 n^2 (int64) and gave (0, 1)
+    k, n = integer_value(k), integer_value(n)
+    if n > 2**500:            # 4 n^2 would not convert to a float (OverflowError)
+        raise InputError(f"n = <an integer of {n.bit_length()} bits>: too large", field="n")
     if not (n >= 1 and 0 <= k <= n):
         raise InputError(f"k = {k}, n = {n}: need n >= 1 and 0 <= k <= n", field="k")
     if not (isinstance(confidence, (int, float)) and 0 < confidence < 1):

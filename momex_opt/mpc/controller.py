@@ -354,14 +354,17 @@ class MPCController(Controller):
         except Exception as exc:
             raise self._lqr_failure(Qs, Rs, exc) from None
         # dlqr can return without raising on a nearly unstabilizable model (n dt near a
-        # multiple of pi) with an indefinite P or a closed loop that is not stable: the
-        # terminal cost would then be nonconvex (OSQP refused it with a bare exception)
+        # multiple of pi) with an indefinite P or a closed loop that grows: the terminal
+        # cost would then be nonconvex (OSQP refused it with a bare exception). A loop
+        # with modes *on* the unit circle is kept: with alpha_control the link forces
+        # are internal and cannot move the centre of mass out of plane, a marginally
+        # stable mode (|lambda| = 1 to a few ulps) that every such design has
         Ps = np.asarray(Ps, float)
         Ks = np.asarray(Ks, float)
         lo = float(np.linalg.eigvalsh(0.5 * (Ps + Ps.T)).min())
         rho = float(np.abs(np.linalg.eigvals(m.A - m.B @ Ks)).max())
         if not (np.all(np.isfinite(Ps)) and lo >= -1e-9 * max(np.abs(Ps).max(), 1e-300)
-                and rho < 1.0):
+                and rho <= 1.0 + 1e-9):
             raise self._lqr_failure(Qs, Rs, RuntimeError(
                 f"dlqr returned a Riccati solution with smallest eigenvalue {lo:.3g} and a "
                 f"closed loop of spectral radius {rho:.6g}: not a stabilizing solution"))
@@ -417,7 +420,8 @@ class MPCController(Controller):
         if k >= 1 and abs(math.sin(ndt)) <= NEAR_PI_SIN:
             what = ("half the orbital period" if k == 1 else
                     f"{k} half orbital periods")
-            return InputError(f"dt = {dt!r} s is {what} ({eq.orbit.period:.6g} s) to within "
+            return InputError(f"dt = {dt!r} s is {what} (the period is {eq.orbit.period:.6g} s) "
+                              f"to within "
                               f"{abs(ndt / (k * math.pi) - 1):.1e} relative (n dt = {ndt!r}, "
                               f"sin(n dt) = {math.sin(ndt):.1e}): over such a step the held "
                               f"inputs (nearly) cancel on the out-of-plane motion, a mode no "

@@ -40,6 +40,9 @@ ABS_TOL_FLOOR = 1e-6
 #: ``"int"`` (an integer, not a bool), ``"float"`` (a finite real, not a bool) or
 #: ``"bool"``; ``test`` is the range. OSQP's own checks are stricter in places but raise
 #: its own errors, or only print; these are checked in ``MPCController.__init__``.
+#: Largest integer setting: OSQP (and CasADi's osqp interface) hold them in a C int.
+C_INT_MAX = 2**31 - 1
+
 OSQP_SETTINGS = {
     "max_iter": ("int", ">= 1", lambda v: v >= 1),
     "eps_abs": ("float", ">= 0 (eps_abs and eps_rel not both 0)", lambda v: v >= 0),
@@ -97,7 +100,11 @@ def check_solver_options(options, solver="osqp"):
         if kind == "bool":
             ok = is_bool
         elif kind == "int":
-            ok = integer_value(value) is not None and test(integer_value(value))
+            iv = integer_value(value)
+            ok = iv is not None and test(iv)
+            if ok and iv > C_INT_MAX:
+                raise InputError(f"solver_options[{key!r}] = {value!r}: must be at most "
+                                 f"{C_INT_MAX} (OSQP stores it in a C int)", field=field)
         else:
             ok = (isinstance(value, (int, float, np.integer, np.floating)) and not is_bool
                   and np.isfinite(value) and test(value))
@@ -105,7 +112,7 @@ def check_solver_options(options, solver="osqp"):
             what = {"int": "an integer", "float": "a finite number", "bool": "a bool"}[kind]
             raise InputError(f"solver_options[{key!r}] = {value!r}: must be {what}, {rule}",
                              field=field)
-        out[key] = bool(value) if kind == "bool" else (int(value) if kind == "int"
+        out[key] = bool(value) if kind == "bool" else (iv if kind == "int"
                                                        else float(value))
     merged = dict(DEFAULT_OSQP_OPTIONS, **out)
     if merged["eps_abs"] == 0 and merged["eps_rel"] == 0:
