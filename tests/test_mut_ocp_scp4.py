@@ -262,8 +262,13 @@ def test_too_many_substeps_names_the_intervals(monkeypatch):
     p = _problem(K=2)
     sc = Scaling.of(p)
     M = scp.MAX_SUBSTEPS + 1
+    # solver_options refuse it by name; options built directly meet the transcription's
+    # own check
     with pytest.raises(InputError) as ei:
-        _Transcription(p, sc, ScpOptions.from_dict({"substeps": M}))
+        ScpOptions.from_dict({"substeps": M})
+    assert str(ei.value).startswith(f"solver_options['substeps'] = {M}: must be None")
+    with pytest.raises(InputError) as ei:
+        _Transcription(p, sc, ScpOptions(substeps=M))
     need = math.ceil(2 * M / scp.MAX_SUBSTEPS)
     msg = str(ei.value)
     assert ei.value.field == "intervals"
