@@ -73,7 +73,23 @@ def test_an_isp_that_overflows_the_propellant_weights_is_refused(isp):
     with pytest.raises(InputError) as e:
         ReconfigurationProblem(START, TARGET, 0.25 * P, intervals=20, isp=isp, thrust_max=1e-3)
     assert e.value.field == "isp"
-    assert "overflow" in str(e.value) and "1000 kg" in str(e.value)
+    assert str(e.value) == (f"isp = {isp:g} s: the propellant weights m_i / (g0 isp) overflow "
+                            f"(masses 100 to 1000 kg); a specific impulse must be a physical "
+                            f"number of seconds")
+
+
+def test_an_isp_that_underflows_the_propellant_weights_is_refused():
+    import momex_opt as mx
+    orb = START.orbit
+    a = mx.chain_equilibrium_from_positions([1e-20, 1e-20], [5.0, -5.0], orb)
+    b = mx.chain_equilibrium_from_positions([1e-20, 1e-20], [10.0, -10.0], orb)
+    assert 1e-20 / (9.80665 * 1e308) == 0.0                     # the weight underflows
+    with pytest.raises(InputError) as e:
+        ReconfigurationProblem(a, b, 0.25 * P, intervals=20, isp=1e308, thrust_max=1e-3)
+    assert e.value.field == "isp"
+    assert str(e.value) == ("isp = 1e+308 s: the propellant weights m_i / (g0 isp) underflow "
+                            "to 0 (masses 1e-20 to 1e-20 kg); a specific impulse must be a "
+                            "physical number of seconds")
 
 
 def test_a_tiny_but_finite_weight_isp_is_accepted_and_solves():
@@ -199,9 +215,35 @@ def test_replay_refuses_an_unknown_keyword(small_solution):
 
 
 def test_replay_refuses_a_solution_without_its_problem(small_solution):
+    for bad, name in ((None, "NoneType"), ("pair.toml", "str")):
+        with pytest.raises(InputError) as e:
+            replay(dataclasses.replace(small_solution, problem=bad))
+        assert e.value.field == "solution.problem"
+        assert str(e.value).startswith(f"solution.problem is a {name}: replay needs the "
+                                       f"ReconfigurationProblem the solution solves")
+
+
+@pytest.mark.parametrize("end", ["rel 1e-8", "abs 1e-8", "abs 0.5", "short", "empty"])
+def test_replay_refuses_times_that_do_not_span_the_problem(small_solution, end):
+    # the end time must be the duration to 1e-12 relative (no absolute slack): 1e-8
+    # relative, 10 ns (above 1e-12 of a duration below 1e4 s) or half a second off are
+    # another problem; so is one node less
+    p = small_solution.problem
+    t = small_solution.t.copy()
+    if end == "short":
+        t = t[:-1]
+    elif end == "empty":
+        t = t[:0]
+    else:
+        kind, size = end.split()
+        t[-1] = p.duration * (1 + float(size)) if kind == "rel" else p.duration + float(size)
     with pytest.raises(InputError) as e:
-        replay(dataclasses.replace(small_solution, problem=None))
-    assert e.value.field == "solution.problem" and "NoneType" in str(e.value)
+        replay(dataclasses.replace(small_solution, t=t))
+    assert e.value.field == "solution.problem"
+    last = t[-1] if t.size else None
+    assert str(e.value) == (f"solution.t (shape {t.shape}, ending at {last} s) does not span "
+                            f"solution.problem ({p.intervals} intervals, {p.duration:g} s): the "
+                            f"solution belongs to another problem")
 
 
 def _own_check(p, sol):
