@@ -200,7 +200,6 @@ def test_run_force_limit_below_the_equilibrium_is_refused(built, alpha_control):
 
 @pytest.mark.parametrize("kwargs, field, rule", [
     (dict(dt=1e-9), "dt", r"dt = 1e-09 s is too short against the orbital time scale"),
-    (dict(dt=1e5), "dt", r"dt = 100000 s is longer than half the orbital period"),
     (dict(dt=DT, R=np.full(NU, 1e300)), "R", r"R is 1\.\d+e\+292 times Q in scaled units"),
     (dict(dt=DT, R=np.full(NU, 1e30)), "R", "badly scaled against each other"),
     (dict(dt=DT, Q=np.zeros(NX)), "Q", "the unstable in-plane modes must be seen by Q"),
@@ -209,3 +208,43 @@ def test_riccati_failure_names_its_cause(built, kwargs, field, rule):
     with pytest.raises(mx.InputError, match=rule) as e:
         MPCController(PAIR, horizon=3, **kwargs)
     assert e.value.field == field and "no stabilizing solution" in str(e.value)
+
+
+@pytest.mark.parametrize("f", [1 + 1e-12, 1.001, 2.0, 36.0, 1e9])
+def test_dt_beyond_half_the_period_is_refused_before_any_design(built, monkeypatch, f):
+    # n dt > pi: fewer than two samples per orbit (Nyquist for the orbital rate n). Such
+    # designs were built before, every QP reported solved, and the simulated pair left
+    # the Hill limits at 1.3 periods a step; now refused before dlqr is called
+    import control
+
+    def no_design(*a, **k):
+        raise AssertionError("dlqr called")
+
+    monkeypatch.setattr(control, "dlqr", no_design)
+    T = PAIR.orbit.period
+    dt = f * math.pi / PAIR.n
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, dt, horizon=3)
+    assert e.value.field == "dt"
+    assert str(e.value) == (f"dt = {dt:g} s is longer than half the orbital period, "
+                            f"{T / 2:.6g} s (the period is {T:.6g} s; n dt = "
+                            f"{PAIR.n * dt:.3g} > pi): the sampled model aliases the "
+                            f"orbital modes")
+
+
+def test_dt_at_half_the_period_reaches_the_design(built, monkeypatch):
+    # the rule is n dt > pi, not >=: exactly half the period is left to the design (and
+    # to its own diagnosis of the held inputs there)
+    import control
+    calls = []
+
+    def spy(*a, **k):
+        calls.append(1)
+        raise ValueError("forced")
+
+    monkeypatch.setattr(control, "dlqr", spy)
+    dt = math.pi / PAIR.n
+    assert PAIR.n * dt <= math.pi
+    with pytest.raises(mx.InputError) as e:
+        MPCController(PAIR, dt, horizon=3)
+    assert calls == [1] and e.value.field == "dt" and "is half the orbital period" in str(e.value)

@@ -70,7 +70,9 @@ def test_exact_n_dt_pi_is_not_named_aliasing(failing_dlqr):
     assert err.field == "dt" and "is half the orbital period" in str(err)
     assert "aliases" not in str(err)
     dt = 1.001 * math.pi / N
-    err = _refusal(dt=dt)
+    ctrl = object.__new__(MPCController)     # the diagnosis alone: the constructor
+    ctrl.equilibrium, ctrl.dt = PAIR, dt     # refuses n dt > pi before any design
+    err = ctrl._lqr_failure(np.eye(2), np.eye(2), ValueError("forced"))
     assert err.field == "dt"
     assert str(err) == (f"dt = {dt:g} s is longer than half the orbital period "
                         f"{2 * math.pi / N:.6g} s (n dt = {N * dt:.3g} > pi): the sampled "

@@ -97,7 +97,7 @@ def test_non_finite_weight_names_its_field(bad):
         assert e.value.field == name and str(e.value).startswith(name)
 
 
-@pytest.mark.parametrize("f", [1 - 1e-6, 1 + 1e-6])
+@pytest.mark.parametrize("f", [1 - 1e-6])
 def test_alpha_control_near_n_dt_pi_is_accepted(f):
     """Near n dt = pi the z-rate rows of the held force's B vanish with sin(n dt) but the
     z-position rows do not (1 - cos -> 2): the forces still move z, and the controller is
@@ -186,9 +186,11 @@ def test_alpha_control_at_a_whole_period_names_dt_not_the_links():
     # at n dt = 2 pi the sampled B of a held force is zero on z (1 - cos = sin = 0) for
     # any links; the links themselves move z (continuous B), so alpha_control is not
     # refused for them, and the failed design names dt
+    # (since n dt > pi is refused outright, the refusal is the sampling rule's; the
+    # diagnosis of a failed design there is asserted through _lqr_failure above)
     with pytest.raises(mx.InputError) as e:
         MPCController(PAIR, 2 * math.pi / N, horizon=2, alpha_control=True)
-    assert e.value.field == "dt" and "2 half orbital periods" in str(e.value)
+    assert e.value.field == "dt" and "longer than half the orbital period" in str(e.value)
     MPCController(PAIR, 60.0, horizon=2, alpha_control=True)          # the links move z
 
 

@@ -53,7 +53,8 @@ def same_rows(a, b):
 # ----------------------------------------------------------------- 1. spec validation
 @pytest.mark.parametrize("kw, field", [
     (dict(runs=True), "runs"), (dict(runs=2.0), "runs"), (dict(runs="2"), "runs"),
-    (dict(runs=10**12), "sweep"), (dict(seed=-1), "seed"), (dict(seed=True), "seed"),
+    (dict(runs=10**12), "runs"), (dict(runs=10**5000), "runs"),
+    (dict(runs=10**7, controller={"kind": "pd"}, sweep={"kp_n2": [5.0, 6.0]}), "sweep"), (dict(seed=-1), "seed"), (dict(seed=True), "seed"),
     (dict(seed=1.0), "seed"), (dict(orbits=math.inf), "orbits"),
     (dict(orbits=math.nan), "orbits"), (dict(orbits=0), "orbits"), (dict(orbits=-1), "orbits"),
     (dict(orbits="1"), "orbits"), (dict(j2=1), "j2"), (dict(tolerance=0), "tolerance"),

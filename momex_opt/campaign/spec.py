@@ -64,7 +64,7 @@ import tomllib
 
 import numpy as np
 
-from .._validate import integer_value, real_scalar
+from .._validate import _short, integer_value, real_scalar
 from ..exceptions import InputError, ProblemFileError
 from ..problems import (CONTROLLER_FIELDS, Problem, ReconfigurationFile, load_controller,
                         load_problem, load_reconfiguration)
@@ -299,6 +299,9 @@ class Campaign:
         self.runs = _number(f"{cw}runs", runs, integer=True)
         if self.runs < 1:
             raise InputError(f"{cw}runs = {self.runs}: must be >= 1", field=f"{cw}runs")
+        if self.runs > MAX_RUNS:     # before any sweep: the runs alone are too many
+            raise InputError(f"{cw}runs = {_short(self.runs)}: must be <= MAX_RUNS = "
+                             f"{MAX_RUNS}", field=f"{cw}runs")
         self.seed = _number(f"{cw}seed", seed, integer=True, nonnegative=True)
         self.orbits = _number(f"{cw}orbits", orbits, positive=True)
         if self.orbits > MAX_ORBITS:

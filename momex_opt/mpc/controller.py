@@ -235,6 +235,14 @@ class MPCController(Controller):
                              field="equilibrium")
         eq = self.equilibrium = equilibrium
         self.dt = real_scalar("dt", dt, positive=True)
+        if eq.n * self.dt > math.pi:
+            # slower than two samples per orbit (Nyquist for the orbital rate n): the
+            # sampled model aliases the orbital modes. Such designs were built, every QP
+            # reported solved, and the simulated formation diverged (1.3 periods a step)
+            raise InputError(f"dt = {self.dt:g} s is longer than half the orbital period, "
+                             f"{eq.orbit.period / 2:.6g} s (the period is "
+                             f"{eq.orbit.period:.6g} s; n dt = {eq.n * self.dt:.3g} > pi): "
+                             f"the sampled model aliases the orbital modes", field="dt")
         h = integer_value(horizon)
         if h is None:
             raise InputError(f"horizon = {horizon!r}: must be an integer >= 1",
