@@ -120,6 +120,7 @@ def test_mpc_solver_integer_options_are_c_ints():
             with pytest.raises(mx.InputError) as e:
                 check_solver_options({"max_iter": v}, solver)
             assert f"must be at most {C_INT_MAX} (OSQP stores it in a C int)" in str(e.value)
+            assert e.value.field == "solver_options"
 
 
 def test_draw_inputs_reads_the_sample_once():
