@@ -28,6 +28,38 @@ def integer_value(value):
     return out if type(out) is int else None
 
 
+class _Huge:
+    """Stands in for an integer too long to print (Python refuses ``str`` of more than
+    4300 digits with a ValueError, which would replace the InputError being built)."""
+
+    def __init__(self, value):
+        value = int(value)
+        self.text = (f"<{'a negative' if value < 0 else 'an'} integer of "
+                     f"{value.bit_length()} bits>")
+
+    def __repr__(self):
+        return self.text
+
+    __str__ = __repr__
+
+    def __format__(self, spec):
+        return self.text
+
+
+def shown(value):
+    """``value`` for an error message: itself (so that ``f"{shown(v)!r}"`` and format
+    specs print as before), or a stand-in naming its size for an integer of more than
+    200 bits (about 60 digits), which could not be printed past 4300 digits, and whose
+    ``:g`` format would overflow a float."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        try:
+            if int(value).bit_length() > 200:
+                return _Huge(value)
+        except Exception:
+            return value
+    return value
+
+
 def _refuse_non_numbers(name, value):
     """Booleans, strings and complex numbers are not real numbers: refuse, never coerce.
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validate import real_array, real_scalar
+from ._validate import _float_array, integer_value, real_array, real_scalar, shown
 from .exceptions import DimensionError, InfeasibleEquilibriumError, InputError
 from .orbit import Orbit
 
@@ -258,7 +258,8 @@ def _check_orbit(orbit):
 def check_hill_extent(pos, orbit, field="positions"):
     """Refuse positions (N, 3), m, outside the validity of the Hill model
     (:data:`HILL_EXTENT_LIMIT` x the orbit radius); ``field`` is named in the error."""
-    r = np.linalg.norm(pos, axis=1)
+    with np.errstate(over="ignore"):       # 1e308 m: inf, refused below
+        r = np.linalg.norm(pos, axis=1)
     k = int(np.argmax(r)) if r.size else 0
     if r.size and r[k] > HILL_EXTENT_LIMIT * orbit.radius:
         raise InputError(f"{field}[{k}] is {r[k]:.6g} m from the reference: beyond "
@@ -367,12 +368,14 @@ def center_of_mass_position(masses, z, index):
         ``z`` with entry ``index`` replaced.
     """
     m = real_array("masses", masses, ndim=1, positive=True)
-    z = np.array(z, dtype=float)
+    z = _float_array("z", z, "real numbers within the float range")   # z[index] may be NaN
     if z.shape != m.shape:
         raise DimensionError(f"z has shape {z.shape}: expected {m.shape}, one per mass", field="z")
-    if not (0 <= int(index) < m.shape[0]):
-        raise InputError(f"index = {index}: must be in 0..{m.shape[0] - 1}", field="index")
-    k = int(index)
+    k = integer_value(index)
+    if k is None:
+        raise InputError(f"index = {shown(index)!r}: must be an integer", field="index")
+    if not 0 <= k < m.shape[0]:
+        raise InputError(f"index = {shown(index)}: must be in 0..{m.shape[0] - 1}", field="index")
     others = np.delete(np.arange(m.shape[0]), k)
     real_array("z", z[others])
     z[k] = -np.dot(m[others], z[others]) / m[k]
@@ -570,6 +573,7 @@ def solve_equilibrium(masses, positions, links, orbit, clearance=0.0):
     pos = real_array("positions", positions, shape=(nsats, 3))
     links = _check_links(links, nsats)
     clearance = real_scalar("clearance", clearance, nonnegative=True)
+    check_hill_extent(pos, orbit)   # before the pair search (at ~1e308 m it overflowed)
     n2 = orbit.n**2
     scale = float(np.abs(pos).max(initial=0.0)) or 1.0
     tol = RTOL * scale

@@ -33,7 +33,7 @@ import scipy.sparse
 
 import control
 
-from ._validate import boolean, gain, real_scalar
+from ._validate import _short, boolean, gain, real_scalar
 from .exceptions import InputError
 from .formation import Equilibrium
 
@@ -131,8 +131,8 @@ def coupling_eigenvalues(equilibrium, select="all"):
     ndarray, shape (N,) or ()
     """
     _check_eq(equilibrium)
-    if select not in ("all", "max"):
-        raise InputError(f"select = {select!r}: must be 'all' or 'max'", field="select")
+    if not isinstance(select, str) or select not in ("all", "max"):
+        raise InputError(f"select = {_short(select)}: must be 'all' or 'max'", field="select")
     _, d, e = coupling_tridiagonal(equilibrium)
     if d.size == 1:
         lam = d.copy()

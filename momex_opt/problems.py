@@ -55,6 +55,7 @@ import tomllib
 
 import numpy as np
 
+from ._validate import shown
 from .exceptions import InputError, ProblemFileError
 from .formation import (chain_equilibrium, chain_equilibrium_from_positions,
                         combine_equilibria, dispersed_pairs, solve_equilibrium)
@@ -194,10 +195,23 @@ def _check_keys(path, where, table, spec):
     return out
 
 
+#: TOML's integers are 64-bit signed ("an integer that cannot be represented losslessly
+#: must be an error", TOML 1.0); Python's tomllib reads any size, so the range is kept here.
+TOML_INT_MIN, TOML_INT_MAX = -2**63, 2**63 - 1
+
+
 def _convert(path, field, value, kind):
+    def toml_int(v):
+        if not TOML_INT_MIN <= v <= TOML_INT_MAX:
+            raise _err(path, field, f"{shown(v)} is outside TOML's 64-bit integer range "
+                                    f"(-2**63 .. 2**63 - 1)")
+        return v
+
     def num(v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise _err(path, field, f"expected a number, got {v!r}")
+            raise _err(path, field, f"expected a number, got {shown(v)!r}")
+        if isinstance(v, int):
+            toml_int(v)
         if not math.isfinite(v):
             raise _err(path, field, f"{v} is not finite")
         return float(v)
@@ -205,7 +219,7 @@ def _convert(path, field, value, kind):
     def integer(v):
         if isinstance(v, bool) or not isinstance(v, int):
             raise _err(path, field, f"expected an integer, got {v!r}")
-        return v
+        return toml_int(v)
 
     def lst(v):
         if not isinstance(v, list):
@@ -406,6 +420,18 @@ def load_problem(path):
         kd = c.get("kd", DEFAULTS["control.kd"])
         if kd < 0:
             raise _err(path, "control.kd", f"{kd}: must be >= 0 (1/s)")
+        # the certificates' bound on nondimensional gains (kp / n^2, kd / n): beyond it
+        # the closed-loop matrices overflow (kp = 1e308 gave infinite entries and a
+        # LinAlgError in the stability report)
+        from .certify.api import MAX_GAIN_ND
+        field = "control.kp_n2" if "kp_n2" in c else "control.kp"
+        for v in kp:
+            if not abs(v) / orbit.n**2 <= MAX_GAIN_ND:
+                raise _err(path, field, f"{v:g} 1/s^2 = {v / orbit.n**2:g} n^2: its size must "
+                                        f"be at most {MAX_GAIN_ND:g} n^2")
+        if not kd / orbit.n <= MAX_GAIN_ND:
+            raise _err(path, "control.kd", f"{kd:g} 1/s = {kd / orbit.n:g} n: must be at most "
+                                           f"{MAX_GAIN_ND:g} n")
         along = c.get("along_track", DEFAULTS["control.along_track"])
         if along not in ALONG_TRACK_VARIANTS:
             raise _err(path, "control.along_track",
@@ -669,6 +695,11 @@ def _read_toml(path):
         raise ProblemFileError(f"{path}: cannot be read ({e.strerror})", field="path") from None
     except tomllib.TOMLDecodeError as e:
         raise ProblemFileError(f"{path}: not valid TOML: {e}", field="path") from None
+    except ProblemFileError:
+        raise
+    except ValueError as e:     # an integer literal of more than 4300 digits
+        raise ProblemFileError(f"{path}: not valid TOML: {str(e).split(';')[0]}",
+                               field="path") from None
 
 
 def _orbit_of(path, table):

@@ -51,7 +51,7 @@ from typing import Optional
 
 import numpy as np
 
-from ._validate import _short, integer_value, real_array, real_scalar
+from ._validate import _short, integer_value, real_array, real_scalar, shown
 from .exceptions import InputError
 from .formation import Equilibrium
 from .linear import check_along_track, coupling_eigenvalues
@@ -302,7 +302,7 @@ def paper_gain_bound(N, n):
         Mean motion, rad/s.
     """
     if integer_value(N) is None or integer_value(N) < 2:
-        raise InputError(f"N = {N!r}: must be an integer >= 2", field="N")
+        raise InputError(f"N = {shown(N)!r}: must be an integer >= 2", field="N")
     N = integer_value(N)
     n = real_scalar("n", n, positive=True)
     # 6 - N + sum_{k=3}^{N} k in closed form (the sum hung for N = 2**64)

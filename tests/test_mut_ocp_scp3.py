@@ -99,7 +99,7 @@ def test_max_iter_one_is_accepted():
 
 @pytest.mark.parametrize("name, v", [("max_iter", np.int64(3)), ("max_iter", np.int32(1)),
                                      ("substeps", np.int64(7)), ("substeps", np.uint16(200)),
-                                     ("max_iter", np.uint64(2**64 - 1))])
+                                     ("max_iter", np.uint64(1_000_000))])
 def test_numpy_integers_are_integers_stored_as_int(name, v):
     # as for ``intervals``: a count read from an array is accepted, and stored as int
     got = getattr(ScpOptions.from_dict({name: v}), name)
@@ -108,6 +108,7 @@ def test_numpy_integers_are_integers_stored_as_int(name, v):
 
 @pytest.mark.parametrize("name, v, rule", [
     ("max_iter", np.int64(0), "must be an integer >= 1"),
+    ("max_iter", np.uint64(2**64 - 1), "must be at most 1000000"),
     ("max_iter", np.bool_(True), "must be an integer >= 1"),
     ("max_iter", np.float64(3.0), "must be an integer >= 1"),
     ("substeps", np.int64(201), "must be None or an integer in [1, 200]"),
@@ -117,6 +118,29 @@ def test_numpy_integers_are_integers_stored_as_int(name, v):
     ("max_iter", np.timedelta64("NaT"), "must be an integer >= 1")])
 def test_numpy_non_counts_are_refused(name, v, rule):
     assert _refused({name: v}) == f"solver_options['{name}'] = {v!r}: {rule}"
+
+
+@pytest.mark.parametrize("name, v, shown, rule", [
+    ("max_iter", 10**5000, "<an integer of 16610 bits>", "must be at most 1000000"),
+    ("max_iter", 1_000_001, "1000001", "must be at most 1000000"),
+    ("max_iter", -10**5000, "<a negative integer of 16610 bits>", "must be an integer >= 1"),
+    ("tol", 10**400, "<an integer of 1329 bits>", "must be a finite number > 0"),
+    ("feas_tol", -10**5000, "<a negative integer of 16610 bits>",
+     "must be a finite number > 0"),
+    ("substeps", 10**5000, "<an integer of 16610 bits>",
+     "must be None or an integer in [1, 200]")],
+    ids=["max_iter-huge", "max_iter-limit", "max_iter-negative", "tol-1e400", "feas_tol-negative",
+         "substeps-huge"])
+def test_integers_too_large_to_print_or_convert_are_refused_by_name(name, v, shown, rule):
+    # Python cannot print an int of more than 4300 digits (ValueError) and float() of
+    # 10**400 overflows: the refusal must still be the InputError naming the option
+    assert _refused({name: v}) == f"solver_options['{name}'] = {shown}: {rule}"
+
+
+def test_max_iter_limit_and_numpy_floats():
+    assert ScpOptions.from_dict({"max_iter": 1_000_000}).max_iter == 1_000_000
+    got = ScpOptions.from_dict({"tol": np.float32(0.5), "penalty": np.int64(200)})
+    assert (got.tol, got.penalty) == (0.5, 200.0) and type(got.penalty) is float
 
 
 @pytest.mark.parametrize("name", ["tol", "feas_tol", "penalty", "penalty_max", "trust_radius",

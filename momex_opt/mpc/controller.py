@@ -32,7 +32,7 @@ import numpy as np
 
 import control
 
-from .._validate import boolean, integer_value, real_array, real_scalar
+from .._validate import boolean, integer_value, real_array, real_scalar, shown
 from ..exceptions import DimensionError, InputError, SolveFailed
 from ..formation import Equilibrium
 from ..sim.controllers import Command, Controller
@@ -245,10 +245,10 @@ class MPCController(Controller):
                              f"the sampled model aliases the orbital modes", field="dt")
         h = integer_value(horizon)
         if h is None:
-            raise InputError(f"horizon = {horizon!r}: must be an integer >= 1",
+            raise InputError(f"horizon = {shown(horizon)!r}: must be an integer >= 1",
                              field="horizon")
         if not 1 <= h <= MAX_HORIZON:
-            raise InputError(f"horizon = {horizon}: must be in 1..{MAX_HORIZON}",
+            raise InputError(f"horizon = {shown(horizon)}: must be in 1..{MAX_HORIZON}",
                              field="horizon")
         self.horizon = h
         self.cost = _choice("cost", cost, COSTS)

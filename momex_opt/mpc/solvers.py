@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from .._validate import integer_value
+from .._validate import integer_value, shown
 from ..exceptions import InputError
 from ..status import SolveStatus, from_solver
 
@@ -103,14 +103,19 @@ def check_solver_options(options, solver="osqp"):
             iv = integer_value(value)
             ok = iv is not None and test(iv)
             if ok and iv > C_INT_MAX:
-                raise InputError(f"solver_options[{key!r}] = {value!r}: must be at most "
+                raise InputError(f"solver_options[{key!r}] = {shown(value)!r}: must be at most "
                                  f"{C_INT_MAX} (OSQP stores it in a C int)", field=field)
         else:
-            ok = (isinstance(value, (int, float, np.integer, np.floating)) and not is_bool
-                  and np.isfinite(value) and test(value))
+            ok = isinstance(value, (int, float, np.integer, np.floating)) and not is_bool
+            if ok:
+                try:              # an int too large for a float: refused, not a TypeError
+                    fv = float(value)
+                except OverflowError:
+                    ok = False
+            ok = ok and bool(np.isfinite(fv)) and test(value)
         if not ok:
             what = {"int": "an integer", "float": "a finite number", "bool": "a bool"}[kind]
-            raise InputError(f"solver_options[{key!r}] = {value!r}: must be {what}, {rule}",
+            raise InputError(f"solver_options[{key!r}] = {shown(value)!r}: must be {what}, {rule}",
                              field=field)
         out[key] = bool(value) if kind == "bool" else (iv if kind == "int"
                                                        else float(value))

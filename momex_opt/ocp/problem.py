@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import _short, integer_value, real_array, real_scalar
+from .._validate import _short, integer_value, real_array, real_scalar, shown
 from ..exceptions import DimensionError, InputError
 from ..formation import Equilibrium, check_hill_extent
 
@@ -181,7 +181,7 @@ class ReconfigurationProblem:
             raise InputError(f"intervals = {_short(self.intervals)}: must be an integer",
                              field="intervals")
         if not 1 <= intervals <= MAX_INTERVALS:
-            raise InputError(f"intervals = {self.intervals}: must be between 1 and "
+            raise InputError(f"intervals = {shown(self.intervals)}: must be between 1 and "
                              f"{MAX_INTERVALS}", field="intervals")
         object.__setattr__(self, "intervals", intervals)
         N, L = s.nsats, s.nlinks

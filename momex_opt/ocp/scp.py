@@ -74,6 +74,8 @@ SUBSOLVERS = ("highs-simplex", "highs", "clarabel")
 _HIGHS_METHOD = "highs-ipm"
 #: Largest number of RK4 substeps per interval chosen automatically (memory, time).
 MAX_SUBSTEPS = 200
+#: Largest ``max_iter``: a million subproblems is days of solving at a few ms each.
+MAX_ITER_LIMIT = 1_000_000
 #: Trust radius of the final optimality check (nondimensional: 0.1 % of the length scale).
 CERTIFICATE_RADIUS = 1e-3
 #: The distance rows ask for this multiple of the iterate's curvature margin (the merit
@@ -166,18 +168,30 @@ class ScpOptions:
                              f"True or False", field="solver_options")
         # numpy integers (a value read from an array) count as integers, as for
         # ``intervals``; they are stored as Python ints
-        from .._validate import integer_value
+        from .._validate import integer_value, shown
         iv = integer_value(out.max_iter)
         if iv is None or iv < 1:
-            raise InputError(f"solver_options['max_iter'] = {out.max_iter!r}: must be an "
-                             f"integer >= 1", field="solver_options")
+            raise InputError(f"solver_options['max_iter'] = {shown(out.max_iter)!r}: must be "
+                             f"an integer >= 1", field="solver_options")
+        if iv > MAX_ITER_LIMIT:
+            raise InputError(f"solver_options['max_iter'] = {shown(out.max_iter)!r}: must be "
+                             f"at most {MAX_ITER_LIMIT}", field="solver_options")
         out.max_iter = iv
         for name in ("tol", "feas_tol", "penalty", "penalty_max", "trust_radius", "trust_min"):
             v = getattr(out, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0 \
-                    or v != v or v == float("inf"):
-                raise InputError(f"solver_options['{name}'] = {v!r}: must be a finite number > 0",
-                                 field="solver_options")
+            # numpy numbers too (as for max_iter); an int too large for a float is refused
+            # here, not by an OverflowError inside the iteration
+            f = None
+            if (isinstance(v, (int, float, np.integer, np.floating))
+                    and not isinstance(v, (bool, np.bool_))):
+                try:
+                    f = float(v)
+                except OverflowError:
+                    f = None
+            if f is None or not (f > 0 and np.isfinite(f)):
+                raise InputError(f"solver_options['{name}'] = {shown(v)!r}: must be a finite "
+                                 f"number > 0", field="solver_options")
+            setattr(out, name, f)
         if out.penalty_max < out.penalty:
             raise InputError(f"solver_options['penalty_max'] = {out.penalty_max!r} is below "
                              f"penalty = {out.penalty!r}: must be >= penalty",
@@ -190,7 +204,7 @@ class ScpOptions:
             # here was refused later, as if the intervals had asked for it)
             iv = integer_value(out.substeps)
             if iv is None or not 1 <= iv <= MAX_SUBSTEPS:
-                raise InputError(f"solver_options['substeps'] = {out.substeps!r}: must be None "
+                raise InputError(f"solver_options['substeps'] = {shown(out.substeps)!r}: must be None "
                                  f"or an integer in [1, {MAX_SUBSTEPS}]", field="solver_options")
             out.substeps = iv
         return out

@@ -28,7 +28,7 @@ from typing import Optional
 
 import numpy as np
 
-from .._validate import boolean, gain, real_array, real_scalar
+from .._validate import boolean, gain, integer_value, real_array, real_scalar, shown
 from ..exceptions import DimensionError, InputError
 from ..formation import Equilibrium
 from ..linear import along_track_projector, check_along_track
@@ -265,14 +265,15 @@ class ReconfigurationController(Controller):
         self.z_final = real_scalar("z_final", z_final, positive=True)
         self.damping = real_scalar("damping", damping, positive=True)
         self.t_switch = real_scalar("t_switch", t_switch, nonnegative=True)
-        if not isinstance(link, (int, np.integer)) or link < 0:
-            raise InputError(f"link = {link!r}: must be a link index >= 0", field="link")
-        self.link = int(link)
+        k = integer_value(link)
+        if k is None or k < 0:
+            raise InputError(f"link = {shown(link)!r}: must be a link index >= 0", field="link")
+        self.link = k
 
     def setup(self, context):
         eq = context.equilibrium
         if self.link >= eq.nlinks:
-            raise InputError(f"link = {self.link}: the formation has {eq.nlinks} link(s)",
+            raise InputError(f"link = {shown(self.link)}: the formation has {eq.nlinks} link(s)",
                              field="link")
         i, j = eq.links[self.link]
         self.top = int(i if eq.positions[i, 2] >= eq.positions[j, 2] else j)

@@ -1,0 +1,150 @@
+"""Huge numbers get the package's own errors (red team, 2026-12-17).
+
+Python cannot print an int of more than 4300 digits (``ValueError: Exceeds the limit``)
+and ``float(10**400)`` overflows; both used to escape from the checks that were about to
+refuse such a value, in place of the InputError naming the field. TOML integers are
+64-bit (TOML 1.0); Python's tomllib reads any size, so problem files keep the range.
+Integers too long to print are shown as "<an integer of N bits>"."""
+
+import re
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt._validate import shown
+from momex_opt.exceptions import InputError, ProblemFileError
+from momex_opt.mpc import MPCController
+from momex_opt.mpc.solvers import check_solver_options
+from momex_opt.problems import load_problem
+from momex_opt.sim.controllers import ReconfigurationController
+
+ORBIT = mx.Orbit(radius=6800e3)
+PAIR = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+BIG = 10**5000                      # 16610 bits, 5001 digits
+EQ45 = open("problems/eq45_two_craft.toml", encoding="utf-8").read()
+
+
+def test_shown_keeps_normal_values_and_names_the_size_of_huge_ones():
+    for v in (5, -7, np.int64(3), 2**200 - 1, 1.5, "x", True, None):
+        assert shown(v) is v
+    assert f"{shown(BIG)}" == "<an integer of 16610 bits>"
+    assert f"{shown(-BIG)!r}" == "<a negative integer of 16610 bits>"
+    assert f"{shown(2**200):g}" == "<an integer of 201 bits>"     # a float format too
+    assert repr(shown(np.uint64(2**64 - 1))) == "np.uint64(18446744073709551615)"
+
+
+@pytest.mark.parametrize("call, field, message", [
+    (lambda: mx.center_of_mass_position([1.0, 2.0], [1.0, 2.0], BIG), "index",
+     "index = <an integer of 16610 bits>: must be in 0..1"),
+    (lambda: mx.center_of_mass_position([1.0, 2.0], [1.0, 2.0], -BIG), "index",
+     "index = <a negative integer of 16610 bits>: must be in 0..1"),
+    (lambda: mx.center_of_mass_position([1.0, 2.0], [1.0, 2.0], 1.5), "index",
+     "index = 1.5: must be an integer"),
+    (lambda: mx.center_of_mass_position([1.0, 2.0], [10**400, 2.0], 1), "z",
+     "must be real numbers within the float range"),
+    (lambda: mx.linear.coupling_eigenvalues(PAIR, BIG), "select",
+     "select = <an integer of 16610 bits>: must be 'all' or 'max'"),
+    (lambda: mx.paper_gain_bound(-BIG, 1e-3), "N",
+     "N = <a negative integer of 16610 bits>: must be an integer >= 2"),
+    (lambda: mx.ReconfigurationProblem(PAIR, PAIR, 100.0, intervals=BIG), "intervals",
+     "intervals = <an integer of 16610 bits>: must be between 1 and 20000"),
+    (lambda: ReconfigurationController(20.0, 1.0, link=-BIG), "link",
+     "link = <a negative integer of 16610 bits>: must be a link index >= 0"),
+    (lambda: ReconfigurationController(20.0, 1.0, link=True), "link",
+     "link = True: must be a link index >= 0"),
+    (lambda: mx.simulate(PAIR, orbits=0.01,
+                         controller=ReconfigurationController(20.0, 1e-3, link=BIG)), "link",
+     "link = <an integer of 16610 bits>: the formation has 1 link(s)"),
+    (lambda: MPCController(PAIR, 60.0, horizon=BIG), "horizon",
+     "horizon = <an integer of 16610 bits>: must be in 1..10000"),
+    (lambda: MPCController(PAIR, 60.0, horizon=-BIG), "horizon",
+     "horizon = <a negative integer of 16610 bits>: must be in 1..10000"),
+    (lambda: check_solver_options({"eps_abs": 10**400}), "solver_options",
+     "solver_options['eps_abs'] = <an integer of 1329 bits>: must be a finite number"),
+    (lambda: check_solver_options({"rho": -BIG}, "casadi"), "solver_options",
+     "solver_options['rho'] = <a negative integer of 16610 bits>: must be a finite number"),
+    (lambda: check_solver_options({"max_iter": BIG}), "solver_options",
+     "solver_options['max_iter'] = <an integer of 16610 bits>: must be at most 2147483647"),
+    (lambda: check_solver_options({"scaling": -BIG}), "solver_options",
+     "solver_options['scaling'] = <a negative integer of 16610 bits>: must be an integer"),
+    (lambda: mx.solve_equilibrium([100.0, 100.0], [[0, 0, 10.0], [0, 0, -1e308]], [(0, 1)],
+                                  ORBIT), "positions",
+     "positions[1] is inf m from the reference: beyond 0.05 x the orbit radius"),
+], ids=["com-index", "com-index-neg", "com-index-float", "com-z", "select", "N", "intervals",
+        "link-neg", "link-bool", "link-setup", "horizon", "horizon-neg", "osqp-float",
+        "casadi-float", "osqp-int", "osqp-int-neg", "positions"])
+def test_huge_values_are_refused_by_name(call, field, message):
+    with pytest.raises(InputError) as e:
+        call()
+    assert e.value.field == field
+    assert message in str(e.value)
+
+
+def test_the_accepted_side_of_the_new_rules():
+    assert mx.center_of_mass_position([1.0, 2.0], [np.nan, 2.0], np.int64(0))[0] == -4.0
+    assert ReconfigurationController(20.0, 1.0, link=np.int64(0)).link == 0
+    assert check_solver_options({"eps_abs": np.float32(0.5), "max_iter": 2**31 - 1}) == {
+        "eps_abs": 0.5, "max_iter": 2**31 - 1}
+    # the Hill model's extent, 0.05 x the orbit radius, is the rule (checked before the
+    # search for coincident satellites, which overflowed at 1e308 m)
+    eq = mx.solve_equilibrium([100.0, 100.0], [[0, 0, 3.3e5], [0, 0, -3.3e5]], [(0, 1)],
+                              ORBIT)
+    assert eq.alpha[0] > 0
+
+
+def _file(tmp_path, text):
+    p = tmp_path / "p.toml"
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+@pytest.mark.parametrize("value, message", [
+    (str(2**63), "orbit.radius: 9223372036854775808 is outside TOML's 64-bit integer range"),
+    (str(-2**63 - 1), "outside TOML's 64-bit integer range"),
+    (str(2**1100), "orbit.radius: <an integer of 1101 bits> is outside TOML's 64-bit"),
+], ids=["2**63", "-2**63-1", "2**1100"])
+def test_toml_integers_beyond_64_bits_are_refused_by_field(tmp_path, value, message):
+    text = re.sub(r"(?m)^radius = 6800e3.*$", f"radius = {value}", EQ45)
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(_file(tmp_path, text))
+    assert e.value.field == "orbit.radius" and message in str(e.value)
+
+
+def test_toml_integer_at_the_64_bit_edge_reaches_the_physical_rule(tmp_path):
+    text = re.sub(r"(?m)^radius = 6800e3.*$", f"radius = {2**63 - 1}", EQ45)
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(_file(tmp_path, text))
+    assert e.value.field == "orbit.radius" and "mean motion" in str(e.value)
+
+
+def test_toml_integer_longer_than_python_reads_is_a_problem_file_error(tmp_path):
+    text = re.sub(r"(?m)^radius = 6800e3.*$", "radius = 1" + "0" * 5000, EQ45)
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(_file(tmp_path, text))
+    assert e.value.field == "path"
+    assert "not valid TOML: Exceeds the limit (4300 digits)" in str(e.value)
+    assert "set_int_max_str_digits" not in str(e.value)
+
+
+@pytest.mark.parametrize("line, field, message", [
+    ("kp_n2 = [1e308]", "control.kp_n2", "= 1e+308 n^2: its size must be at most 1e+100 n^2"),
+    ("kp_n2 = [4.0, -1e101]", "control.kp_n2", "= -1e+101 n^2: its size must be at most"),
+    ("kp = [1e300]", "control.kp", "1/s^2 = "),
+    ("kd = 1e308", "control.kd", "1e+308 1/s = inf n: must be at most 1e+100 n"),
+], ids=["kp_n2", "kp_n2-neg", "kp", "kd"])
+def test_control_gains_beyond_the_certificates_bound_are_refused(tmp_path, line, field,
+                                                                  message):
+    key = line.split(" = ")[0]
+    text = EQ45.replace("kp_n2 = [4.01, 3.99, 8.0]", "" if key != "kp_n2" else line)
+    if key != "kp_n2":
+        text = text.replace("kd = 0.0", line if key == "kd" else "kd = 0.0\n" + line)
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(_file(tmp_path, text))
+    assert e.value.field == field and message in str(e.value)
+
+
+def test_control_gain_at_the_bound_is_accepted(tmp_path):
+    text = EQ45.replace("kp_n2 = [4.01, 3.99, 8.0]", "kp_n2 = [1e100]")
+    p = load_problem(_file(tmp_path, text))
+    assert p.kp[0] / ORBIT.n**2 == pytest.approx(1e100, rel=1e-12)
