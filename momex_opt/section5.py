@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._validate import integer_value, real_scalar, shown
 from .exceptions import InputError
 from .formation import Equilibrium, chain_equilibrium
 from .orbit import Orbit
@@ -40,6 +41,38 @@ log = get_logger("section5")
 
 #: Reference orbit radius of Sec. V, m.
 RADIUS = 6800e3
+#: Most bisection steps of :func:`nonlinear_critical_gain`: each is a full simulation,
+#: and 100 halvings shrink any bracket by 2^-100, far below the 2^-52 relative spacing
+#: of doubles (the midpoint stops moving long before).
+MAX_ITERATIONS = 100
+
+
+def _inclinations(inclinations_deg):
+    """The inclinations of a study, degrees, each finite and in [-180, 180] (the
+    simulator's ``|inclination| <= pi``), checked before any run: a bad later one would
+    otherwise fail after hours of the earlier ones."""
+    try:
+        items = list(inclinations_deg)
+    except TypeError:
+        raise InputError(f"inclinations_deg = {shown(inclinations_deg)!r}: must be a "
+                         f"sequence of angles (degrees)", field="inclinations_deg") from None
+    out = []
+    for k, v in enumerate(items):
+        inc = real_scalar(f"inclinations_deg[{k}]", v)
+        if abs(inc) > 180.0:
+            raise InputError(f"inclinations_deg[{k}] = {inc}: must be in [-180, 180] "
+                             f"(degrees)", field=f"inclinations_deg[{k}]")
+        out.append(inc)
+    return out
+
+
+def _iterations(iterations):
+    """Bisection steps: an integer in 0..MAX_ITERATIONS."""
+    steps = integer_value(iterations)
+    if steps is None or not 0 <= steps <= MAX_ITERATIONS:
+        raise InputError(f"iterations = {shown(iterations)!r}: must be an integer in "
+                         f"0..{MAX_ITERATIONS} (bisection steps)", field="iterations")
+    return steps
 
 
 def eq45_case(orbit=None):
@@ -230,6 +263,7 @@ def inclination_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j
         One row per (case, start, inclination): max in-plane and out-of-plane deviation
         per satellite, growth ratio, and the growth criterion's verdict.
     """
+    inclinations_deg = _inclinations(inclinations_deg)
     rows = []
     combos = [(name, start, inc) for name in cases for start in starts
               for inc in inclinations_deg]
@@ -365,17 +399,20 @@ def nonlinear_critical_gain(equilibrium, perturbation, lo, hi, j2=True,
     orbits : float
         Length of each trial run, orbits.
     iterations : int
-        Bisection steps after the bracket is confirmed.
+        Bisection steps after the bracket is confirmed (0..:data:`MAX_ITERATIONS`).
     ratio : float
-        Growth ratio of :func:`is_unstable`.
+        Growth ratio of :func:`is_unstable` (finite, > 0).
 
     Returns
     -------
     GainSearchResult
     """
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+    lo, hi = real_scalar("lo", lo), real_scalar("hi", hi)
+    if not 0 <= lo < hi:
         raise InputError(f"bracket (lo, hi) = ({lo!r}, {hi!r}): must be finite with "
                          f"0 <= lo < hi (units of n^2)", field="lo")
+    iterations = _iterations(iterations)
+    ratio = real_scalar("ratio", ratio, positive=True)
     n2 = equilibrium.n**2
     trials = {}
 
@@ -423,6 +460,8 @@ def j2_gain_study(inclinations_deg=(0.0, 45.0, 90.0), starts=("circular", "j2_ci
     list of dict
         One row per (case, j2, start, inclination).
     """
+    inclinations_deg = _inclinations(inclinations_deg)
+    iterations = _iterations(iterations)       # before the first search
     brackets = brackets or {"eq45": (3.9, 4.3), "eq47": (12.8, 13.6)}
     paper = {"eq45": 4.01, "eq47": 13.01}
     rows = []

@@ -14,6 +14,7 @@ import os
 import time
 from pathlib import Path
 
+from .._validate import shown
 from ..exceptions import InputError, MomexError
 from ..progress import get_logger, progress as progress_bar
 from ..results import write_manifest
@@ -54,6 +55,13 @@ class _Writer:
         self.bar.update(1)
 
 
+#: Most local worker processes: each is a Python process holding the campaign (scattered
+#: to every worker) and several sockets to the scheduler, so far beyond the machine's
+#: CPUs (today's largest nodes have a few hundred) a LocalCluster of that many exhausts
+#: memory or the default 1024 open files; more workers than CPUs make nothing faster.
+MAX_WORKERS = 1024
+
+
 def _validate_workers(workers, scheduler):
     if scheduler is not None and not (isinstance(scheduler, str) and scheduler):
         raise InputError(f"scheduler = {scheduler!r}: must be a Dask scheduler address "
@@ -61,9 +69,14 @@ def _validate_workers(workers, scheduler):
     if workers is None:
         return None if scheduler else max(1, os.cpu_count() or 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers = {workers!r}: must be an integer >= 1", field="workers")
+        raise InputError(f"workers = {shown(workers)!r}: must be an integer >= 1",
+                         field="workers")
+    if workers > MAX_WORKERS:
+        raise InputError(f"workers = {shown(workers)}: must be <= MAX_WORKERS = {MAX_WORKERS} "
+                         f"(local processes; this machine has {os.cpu_count() or '?'} CPUs)",
+                         field="workers")
     if scheduler is not None:
-        raise InputError(f"workers = {workers}: the workers of an external scheduler are "
+        raise InputError(f"workers = {shown(workers)}: the workers of an external scheduler are "
                          f"its own; give workers only for the local cluster",
                          field="workers")
     return workers
@@ -84,7 +97,8 @@ def run_campaign(campaign, out, scheduler=None, workers=None, resume=True, progr
         have momex_opt installed. None: local.
     workers : int, optional
         Local worker processes (a ``LocalCluster(processes=True, threads_per_worker=1)``);
-        1 runs serially in this process, without Dask. Default: the CPU count.
+        1 runs serially in this process, without Dask; at most :data:`MAX_WORKERS`.
+        Default: the CPU count.
     resume : bool
         Continue an unfinished campaign found in ``out`` (False: refuse it).
     progress : bool, optional

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validate import integer_value
+from .._validate import integer_value, shown
 from ..exceptions import InputError
 from . import store
 
@@ -48,15 +48,16 @@ def wilson_interval(k, n, confidence=0.95):
 
     for name, v in (("k", k), ("n", n)):
         if integer_value(v) is None:
-            raise InputError(f"{name} = {v!r}: must be an integer", field=name)
+            raise InputError(f"{name} = {shown(v)!r}: must be an integer", field=name)
     # Python ints from here on: numpy counts overflowed 4 n^2 (int64) and gave (0, 1)
     k, n = integer_value(k), integer_value(n)
     if n > 2**500:            # 4 n^2 would not convert to a float (OverflowError)
         raise InputError(f"n = <an integer of {n.bit_length()} bits>: too large", field="n")
     if not (n >= 1 and 0 <= k <= n):
-        raise InputError(f"k = {k}, n = {n}: need n >= 1 and 0 <= k <= n", field="k")
+        raise InputError(f"k = {shown(k)}, n = {shown(n)}: need n >= 1 and 0 <= k <= n",
+                         field="k")
     if not (isinstance(confidence, (int, float)) and 0 < confidence < 1):
-        raise InputError(f"confidence = {confidence!r}: must be in (0, 1)",
+        raise InputError(f"confidence = {shown(confidence)!r}: must be in (0, 1)",
                          field="confidence")
     z = float(norm.ppf(0.5 + confidence / 2))
     p = k / n

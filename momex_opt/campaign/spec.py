@@ -16,13 +16,13 @@ File layout
     [campaign]
     problem = "../eq45_two_craft.toml"   # problem file, relative to this file
     runs = 200                           # Monte Carlo runs per sweep point (>= 1)
-    seed = 2024                          # root seed (integer >= 0)
+    seed = 2024                          # root seed (integer, 0 .. 2**128 - 1)
     orbits = 30.0                        # length of each run, orbital periods
     j2 = true
     control_period = 60.0                # s, sample-and-hold (optional; MPC: its dt)
     tolerance = 1.0                      # m, on max in-plane deviation (optional)
     isp = 220.0                          # s, for the propellant (optional)
-    block_size = 25                      # runs per Parquet file (optional)
+    block_size = 25                      # runs per Parquet file (optional, <= MAX_RUNS)
 
     [controller]
     kind = "pd"                          # pd | state_feedback | mpc | trajectory
@@ -58,13 +58,14 @@ campaigns. The campaign modules therefore sit beside ``problems`` and below noth
 
 import itertools
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 import tomllib
 
 import numpy as np
 
-from .._validate import _short, integer_value, real_scalar
+from .._validate import _short, integer_value, real_scalar, shown
 from ..exceptions import InputError, ProblemFileError
 from ..problems import (CONTROLLER_FIELDS, Problem, ReconfigurationFile, load_controller,
                         load_problem, load_reconfiguration)
@@ -101,6 +102,10 @@ DISPERSION_KEYS = ("initial_sigma", "mass_rel_sigma", "separation_rel_sigma",
                    "thrust_noise_rel", "noise_period")
 #: Largest number of runs (sweep points x runs) a campaign may hold.
 MAX_RUNS = 10_000_000
+#: Largest root seed: ``numpy.random.SeedSequence`` pools its entropy into 128 bits
+#: (4 words of 32 bits), so a larger seed gives no stream a 128-bit one could not; and
+#: the seed is stored in the spec (JSON) and printed, which a 4300-digit one cannot be.
+MAX_SEED = 2**128 - 1
 #: Longest run, orbits.
 MAX_ORBITS = 1000.0
 #: Default runs per Parquet block file.
@@ -110,21 +115,30 @@ DEFAULT_BLOCK_SIZE = 25
 MAX_REL_SIGMA = 0.5
 
 
+def _r(value):
+    """``repr(value)`` for a message, as before; a stand-in for what Python cannot print
+    (an integer of more than 4300 digits, alone or inside a list)."""
+    try:
+        return repr(shown(value))
+    except ValueError:
+        return _short(value)
+
+
 def _number(field, value, *, positive=False, nonnegative=False, integer=False):
     """A finite real (or integer) from a TOML/Python value; InputError naming ``field``."""
     if isinstance(value, (bool, np.bool_)):
         raise InputError(f"{field} = {value!r}: must be a number, not a boolean", field=field)
     if not integer:    # the package's one real-number check (finite, sign rules)
         if not isinstance(value, (int, float, np.integer, np.floating)):
-            raise InputError(f"{field} = {value!r}: must be a number", field=field)
+            raise InputError(f"{field} = {_r(value)}: must be a number", field=field)
         return real_scalar(field, value, positive=positive, nonnegative=nonnegative)
     if integer_value(value) is None:
-        raise InputError(f"{field} = {value!r}: must be an integer", field=field)
+        raise InputError(f"{field} = {_r(value)}: must be an integer", field=field)
     value = integer_value(value)
     if positive and not value > 0:
-        raise InputError(f"{field} = {value}: must be > 0", field=field)
+        raise InputError(f"{field} = {shown(value)}: must be > 0", field=field)
     if nonnegative and not value >= 0:
-        raise InputError(f"{field} = {value}: must be >= 0", field=field)
+        raise InputError(f"{field} = {shown(value)}: must be >= 0", field=field)
     return value
 
 
@@ -189,7 +203,7 @@ class Dispersions:
         """Check every field; errors name ``where + field`` (``"dispersions."`` in files)."""
         sig = self.initial_sigma
         if not _sequence(sig) or len(sig) != 6:
-            raise InputError(f"{where}initial_sigma = {sig!r}: must be 6 standard deviations "
+            raise InputError(f"{where}initial_sigma = {_r(sig)}: must be 6 standard deviations "
                              f"[x, y, z (m), x', y', z' (m/s)]", field=f"{where}initial_sigma")
         sig = tuple(_number(f"{where}initial_sigma[{k}]", v, nonnegative=True)
                     for k, v in enumerate(sig))
@@ -203,7 +217,7 @@ class Dispersions:
             object.__setattr__(self, name, v)
         inc = self.inclination_deg
         if not _sequence(inc) or len(inc) != 2:
-            raise InputError(f"{where}inclination_deg = {inc!r}: must be [low, high] in "
+            raise InputError(f"{where}inclination_deg = {_r(inc)}: must be [low, high] in "
                              f"degrees", field=f"{where}inclination_deg")
         lo, hi = (_number(f"{where}inclination_deg[{k}]", v) for k, v in enumerate(inc))
         if not -180.0 <= lo <= hi <= 180.0:
@@ -250,8 +264,8 @@ class Campaign:
     runs : int
         Monte Carlo runs per sweep point (>= 1).
     seed : int
-        Root seed (>= 0); run ``i`` draws from ``SeedSequence(seed).spawn(runs)[i % runs]``
-        (:mod:`momex_opt.campaign.draws`).
+        Root seed (0 <= seed <= :data:`MAX_SEED` = 2**128 - 1); run ``i`` draws from
+        ``SeedSequence(seed).spawn(runs)[i % runs]`` (:mod:`momex_opt.campaign.draws`).
     orbits : float
         Length of each run, orbital periods of the nominal orbit (> 0, <= 1000).
     j2 : bool
@@ -272,7 +286,7 @@ class Campaign:
     isp : float, optional
         Specific impulse for the propellant, s (> 0).
     block_size : int
-        Runs per Parquet file (>= 1).
+        Runs per Parquet file (1 <= block_size <= :data:`MAX_RUNS`).
     name : str, optional
         Default: the campaign file's stem, else the problem's name.
     title : str, optional
@@ -294,21 +308,24 @@ class Campaign:
         self.path = None if path is None else Path(path)
         for key, value, where in (("name", name, ""), ("title", title, cw)):
             if value is not None and not (isinstance(value, str) and value.strip()):
-                raise InputError(f"{where}{key} = {value!r}: must be a non-empty string",
+                raise InputError(f"{where}{key} = {_r(value)}: must be a non-empty string",
                                  field=f"{where}{key}")
         self.runs = _number(f"{cw}runs", runs, integer=True)
         if self.runs < 1:
-            raise InputError(f"{cw}runs = {self.runs}: must be >= 1", field=f"{cw}runs")
+            raise InputError(f"{cw}runs = {shown(self.runs)}: must be >= 1", field=f"{cw}runs")
         if self.runs > MAX_RUNS:     # before any sweep: the runs alone are too many
             raise InputError(f"{cw}runs = {_short(self.runs)}: must be <= MAX_RUNS = "
                              f"{MAX_RUNS}", field=f"{cw}runs")
         self.seed = _number(f"{cw}seed", seed, integer=True, nonnegative=True)
+        if self.seed > MAX_SEED:
+            raise InputError(f"{cw}seed = {shown(self.seed)}: must be <= MAX_SEED = 2**128 - 1 "
+                             f"(SeedSequence pools 128 bits of entropy)", field=f"{cw}seed")
         self.orbits = _number(f"{cw}orbits", orbits, positive=True)
         if self.orbits > MAX_ORBITS:
             raise InputError(f"{cw}orbits = {self.orbits}: must be <= {MAX_ORBITS:g}",
                              field=f"{cw}orbits")
         if not isinstance(j2, (bool, np.bool_)):
-            raise InputError(f"{cw}j2 = {j2!r}: must be true or false", field=f"{cw}j2")
+            raise InputError(f"{cw}j2 = {_r(j2)}: must be true or false", field=f"{cw}j2")
         self.j2 = bool(j2)
         self.control_period = None if control_period is None else _number(
             f"{cw}control_period", control_period, positive=True)
@@ -317,8 +334,11 @@ class Campaign:
         self.isp = None if isp is None else _number(f"{cw}isp", isp, positive=True)
         self.block_size = _number(f"{cw}block_size", block_size, integer=True)
         if self.block_size < 1:
-            raise InputError(f"{cw}block_size = {self.block_size}: must be >= 1",
+            raise InputError(f"{cw}block_size = {shown(self.block_size)}: must be >= 1",
                              field=f"{cw}block_size")
+        if self.block_size > MAX_RUNS:    # a block holds at most every run of a campaign
+            raise InputError(f"{cw}block_size = {shown(self.block_size)}: must be <= "
+                             f"MAX_RUNS = {MAX_RUNS}", field=f"{cw}block_size")
         if dispersions is None:
             dispersions = Dispersions()
         elif isinstance(dispersions, dict):
@@ -333,7 +353,7 @@ class Campaign:
             d.validate(dw)
             dispersions = d
         elif not isinstance(dispersions, Dispersions):
-            raise InputError(f"dispersions = {dispersions!r}: must be a Dispersions or a "
+            raise InputError(f"dispersions = {_r(dispersions)}: must be a Dispersions or a "
                              f"dict", field="dispersions")
         self.dispersions = dispersions
         if not isinstance(controller, dict) or "kind" not in controller:
@@ -341,7 +361,7 @@ class Campaign:
                              f"of {', '.join(KINDS)}", field=f"{kw}kind")
         kind = controller["kind"]
         if kind not in KINDS:
-            raise InputError(f"{kw}kind = {kind!r}: must be one of {', '.join(KINDS)}",
+            raise InputError(f"{kw}kind = {_r(kind)}: must be one of {', '.join(KINDS)}",
                              field=f"{kw}kind")
         self.kind = kind
         for key in controller:
@@ -397,6 +417,10 @@ class Campaign:
                                    field="path") from None
         except tomllib.TOMLDecodeError as e:
             raise ProblemFileError(f"{path}: not valid TOML: {e}", field="path") from None
+        except ValueError:          # tomllib's int(): a literal of more than 4300 digits
+            raise ProblemFileError(f"{path}: cannot be read: an integer of more than "
+                                   f"{sys.get_int_max_str_digits()} digits (no campaign "
+                                   f"setting needs one)", field="path") from None
         try:
             _check_keys("", raw, ("campaign", "controller", "dispersions", "sweep"))
             for table in ("campaign", "controller"):
@@ -409,7 +433,7 @@ class Campaign:
                     raise InputError(f"campaign.{key}: missing required field",
                                      field=f"campaign.{key}")
             if not isinstance(c["problem"], str):
-                raise InputError(f"campaign.problem = {c['problem']!r}: must be a path "
+                raise InputError(f"campaign.problem = {_r(c['problem'])}: must be a path "
                                  f"(string)", field="campaign.problem")
             _check_keys("controller", raw["controller"], ("kind",) + tuple(
                 {k for ks in CONTROLLER_KEYS.values() for k in ks}))
@@ -457,7 +481,7 @@ class Campaign:
 
     def _check_sweep(self, sweep, kw, sw):
         if not isinstance(sweep, dict):
-            raise InputError(f"sweep = {sweep!r}: must be a table {{setting: [values]}}",
+            raise InputError(f"sweep = {_r(sweep)}: must be a table {{setting: [values]}}",
                              field="sweep")
         out = {}
         for key, values in sweep.items():
@@ -469,13 +493,13 @@ class Campaign:
                 raise InputError(f"{sw}{key}: also set in the controller ({kw}{key}); give "
                                  f"it in one place", field=f"{sw}{key}")
             if not isinstance(values, (list, tuple)) or not values:
-                raise InputError(f"{sw}{key} = {values!r}: must be a non-empty list of "
+                raise InputError(f"{sw}{key} = {_r(values)}: must be a non-empty list of "
                                  f"values", field=f"{sw}{key}")
             integer = key == "horizon"
             vals = tuple(_number(f"{sw}{key}[{k}]", v, integer=integer)
                          for k, v in enumerate(values))
             if len(set(vals)) != len(vals):
-                raise InputError(f"{sw}{key} = {list(vals)}: values must be distinct",
+                raise InputError(f"{sw}{key} = {_r(list(vals))}: values must be distinct",
                                  field=f"{sw}{key}")
             out[key] = vals
         npoints = math.prod(len(v) for v in out.values())
@@ -546,7 +570,7 @@ class Campaign:
         default = getattr(self.problem, "along_track", "absolute")
         along = table.get("along_track", default)
         if along not in ALONG_TRACK_VARIANTS:
-            raise InputError(f"{kw}along_track = {along!r}: must be one of "
+            raise InputError(f"{kw}along_track = {_r(along)}: must be one of "
                              f"{', '.join(ALONG_TRACK_VARIANTS)}", field=f"{kw}along_track")
         return along
 
@@ -588,7 +612,7 @@ class Campaign:
         """``(point, sample)`` of run ``index``: ``index = point * runs + sample``."""
         index = _number("index", index, integer=True)
         if not 0 <= index < self.total_runs:
-            raise InputError(f"index = {index}: must be in 0..{self.total_runs - 1}",
+            raise InputError(f"index = {shown(index)}: must be in 0..{self.total_runs - 1}",
                              field="index")
         return divmod(index, self.runs)
 

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from .._validate import boolean, gain, real_array, real_scalar
+from .._validate import boolean, gain, real_array, real_scalar, shown
 from ..exceptions import CertificateError, DimensionError, InputError, NotCertifiable
 from ..formation import Equilibrium
 from ..linear import check_along_track, coupling_eigenvalues, inplane_matrices
@@ -28,7 +28,7 @@ METHODS = ("auto", "modal", "lmi")
 
 def _check_eq(eq, name="equilibrium"):
     if not isinstance(eq, Equilibrium):
-        raise InputError(f"{name} = {eq!r}: must be an Equilibrium", field=name)
+        raise InputError(f"{name} = {shown(eq)!r}: must be an Equilibrium", field=name)
 
 
 #: largest nondimensional PD gain accepted, ``kp / n^2`` and ``kd / n``: far above any
@@ -39,7 +39,7 @@ MAX_GAIN_ND = 1e100
 
 def _check_name(name):
     if name is not None and not isinstance(name, str):
-        raise InputError(f"name = {name!r}: must be a str or None (the problem name stored "
+        raise InputError(f"name = {shown(name)!r}: must be a str or None (the problem name stored "
                          f"in the certificate)", field="name")
 
 
@@ -113,7 +113,8 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
         Problem name stored in the certificate.
     solver_options : dict, optional
         Passed to ``cvxpy.Problem.solve`` for the conic solver (e.g.
-        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``).
+        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``); numbers finite,
+        integers in 0..2**31 - 1 (:func:`~momex_opt.certify.lmi.check_solver_options`).
 
     Returns
     -------
@@ -142,8 +143,9 @@ def certify(equilibrium, kp, kd=0.0, decay_rate=None, along_track="absolute", me
     _check_gain_size(eq, kp, kd)
     check_along_track(along_track)
     if method not in METHODS:
-        raise InputError(f"method = {method!r}: must be one of {METHODS}", field="method")
+        raise InputError(f"method = {shown(method)!r}: must be one of {METHODS}", field="method")
     decay_rate = _rate(decay_rate)
+    solver_options = lmi.check_solver_options(solver_options)
     lyap = bool(np.all(kd == 0))
     if lyap and decay_rate is not None:
         raise InputError("decay_rate given with kd = 0: an undamped loop has no decay rate "
@@ -208,7 +210,8 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
         minimizer of the same LMI, see :mod:`~momex_opt.certify.lmi`), else CLARABEL.
     solver_options : dict, optional
         Passed to ``cvxpy.Problem.solve`` for the conic solver (e.g.
-        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``).
+        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``); numbers finite,
+        integers in 0..2**31 - 1 (:func:`~momex_opt.certify.lmi.check_solver_options`).
     scaling : "auto", "none" or Scaling
         "auto" balances A + B K (``Scaling.for_matrices``); "none" solves the raw
         problem (for comparison only).
@@ -244,6 +247,7 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
                          f"one state)", field="A")
     lyapunov = boolean("lyapunov", lyapunov)
     decay_rate = _rate(decay_rate)
+    solver_options = lmi.check_solver_options(solver_options)
     if lyapunov and decay_rate is not None:
         raise InputError(f"decay_rate = {decay_rate!r} with lyapunov=True: a Lyapunov "
                          f"(marginal) certificate states no decay rate; drop decay_rate or "
@@ -271,7 +275,7 @@ def certify_model(A, B, K, decay_rate=None, lyapunov=False, solver=None, scaling
     elif scaling == "none":
         sc = Scaling.identity(As[0].shape[0])
     else:
-        raise InputError(f"scaling = {scaling!r}: must be 'auto', 'none' or a Scaling",
+        raise InputError(f"scaling = {shown(scaling)!r}: must be 'auto', 'none' or a Scaling",
                          field="scaling")
     try:
         return lmi.certify_dense(As, Bs, K, sc, decay_rate, bool(lyapunov), solver,
@@ -313,7 +317,8 @@ def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True,
     check : bool
         Raise on failure (default) or return the failed attempt.
     solver_options : dict, optional
-        Passed to ``cvxpy.Problem.solve``.
+        Passed to ``cvxpy.Problem.solve`` (rules:
+        :func:`~momex_opt.certify.lmi.check_solver_options`).
 
     Returns
     -------
@@ -336,6 +341,7 @@ def certify_robust(equilibria, kp, kd, decay_rate=None, solver=None, check=True,
         raise InputError("robust certificates are exponential: kd must be > 0", field="kd")
     for e in eqs:
         _check_gain_size(e, kp, kd)
+    solver_options = lmi.check_solver_options(solver_options)
     mats = [inplane_matrices(e, 0.0, 0.0) for e in eqs]
     sc = Scaling.for_equilibrium(eqs[0], max(e.length_scale for e in eqs))
     gains = {"type": "pd", "kp": kp.tolist(), "kd": kd.tolist(), "along_track": "absolute"}
@@ -375,7 +381,8 @@ def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
         cvxpy conic solver (default CLARABEL).
     solver_options : dict, optional
         Passed to ``cvxpy.Problem.solve`` for the conic solver (e.g.
-        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``).
+        ``{"time_limit_secs": 10}`` for SCS, ``{"max_iter": 100}``); numbers finite,
+        integers in 0..2**31 - 1 (:func:`~momex_opt.certify.lmi.check_solver_options`).
     check : bool
 
     Returns
@@ -397,6 +404,7 @@ def synthesize_gains(model, decay_rate, structure="uniform", objective="gain",
     sigma = real_scalar("decay_rate", decay_rate, positive=True)
     rho = real_scalar("control_weight", control_weight, positive=True)
     _check_synthesis_options(structure, objective)
+    solver_options = lmi.check_solver_options(solver_options)
     A, B, eq, sc = _synthesis_model(model, structure)
     spec = _SynthesisSpec(sigma=sigma, rho=rho, structure=structure, objective=objective,
                           A=A, B=B, eq=eq, sc=sc, problem=_problem(eq) if eq else None,
@@ -456,10 +464,10 @@ class _SynthesisSpec:
 
 def _check_synthesis_options(structure, objective):
     if structure not in ("uniform", "decentralized", "full"):
-        raise InputError(f"structure = {structure!r}: must be 'uniform', 'decentralized' or "
+        raise InputError(f"structure = {shown(structure)!r}: must be 'uniform', 'decentralized' or "
                          f"'full'", field="structure")
     if objective not in ("gain", "h2", "hinf"):
-        raise InputError(f"objective = {objective!r}: must be 'gain', 'h2' or 'hinf'",
+        raise InputError(f"objective = {shown(objective)!r}: must be 'gain', 'h2' or 'hinf'",
                          field="objective")
     if structure == "uniform" and objective != "gain":
         raise InputError("structure='uniform' supports objective='gain' only; use "
@@ -476,7 +484,8 @@ def _synthesis_model(model, structure):
     except (TypeError, ValueError):
         raise InputError("model must be an Equilibrium or a tuple (A, B)",
                          field="model") from None
-    (A,), (B,), _ = lmi._check_models([A], [B], None)
+    # real, finite numbers first: np.asarray(float) overflows on a huge integer
+    (A,), (B,), _ = lmi._check_models([_real_matrix("A", A)], [_real_matrix("B", B)], None)
     if structure != "full":
         raise InputError(f"structure = {structure!r} needs an Equilibrium; users' own "
                          f"matrices take structure='full'", field="structure")
@@ -487,7 +496,7 @@ def _disturbance(disturbance, sc, m):
     """Nondimensional disturbance input (default: Bn, accelerations on every axis)."""
     if disturbance is None:
         return None
-    Bw = np.asarray(disturbance, float)
+    Bw = _real_matrix("disturbance", disturbance)
     if Bw.ndim != 2 or Bw.shape[0] != m:   # checked before scaling (no broadcast)
         raise DimensionError(f"disturbance has shape {np.shape(disturbance)}: expected "
                              f"({m}, kw)", field="disturbance")
@@ -561,7 +570,12 @@ def _lqr_stats(spec, Kfull_n):
     if spec.A.shape[0] > 200:
         return {}
     sc, An, Bn = spec.sc, spec.An, spec.Bn
-    lq = lmi.lqr_comparison(An, Bn, spec.rho)
+    try:
+        lq = lmi.lqr_comparison(An, Bn, spec.rho)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as e:
+        # a comparison only: the Riccati solver fails for extreme weights (control_weight
+        # 1.8e19: R = 3.4e38 I), the certified gain stands
+        return {"lqr_failed": f"{type(e).__name__}: {e}"}
     return {"lqr": {"abscissa": sc.rate_to_si(lq["abscissa_nd"]),
                     "gain_norm_nd": lq["gain_norm_nd"], "K": sc.K_to_si(lq["K"]).tolist()},
             "lmi_gain_norm_nd": float(np.linalg.norm(Kfull_n, 2)),
@@ -590,12 +604,42 @@ def min_certified_gain(equilibrium, kd, lo, hi, rtol=1e-3, method="lmi", solver=
     Compare with :func:`~momex_opt.critical_gain`: the two must agree (the LMI route
     is exact for a single model). ``lo`` must be refused and ``hi`` certified.
 
+    Parameters
+    ----------
+    equilibrium : Equilibrium
+    kd : float
+        Derivative gain, 1/s (> 0).
+    lo, hi : float
+        Bracket of kp, 1/s^2: finite, ``0 <= lo < hi <= MAX_GAIN_ND n^2``.
+    rtol : float
+        Relative width of the final bracket, in (0, 1).
+    method, solver
+        As in :func:`certify`.
+
     Returns
     -------
     float
         The smallest certified kp found, within ``rtol`` relative of the threshold.
+
+    Raises
+    ------
+    InputError
+        A rule above broken, ``lo`` certified or ``hi`` not.
     """
     kd = real_scalar("kd", kd, positive=True)
+    _check_eq(equilibrium)
+    lo = real_scalar("lo", lo, nonnegative=True)
+    hi = real_scalar("hi", hi, positive=True)
+    if not lo < hi:
+        raise InputError(f"lo = {lo}, hi = {hi}: need lo < hi", field="hi")
+    top = MAX_GAIN_ND * equilibrium.n**2
+    if hi > top:
+        raise InputError(f"hi = {hi}: above {MAX_GAIN_ND:g} n^2 = {top:.6g} 1/s^2, the largest "
+                         f"gain certify() takes", field="hi")
+    rtol = real_scalar("rtol", rtol, positive=True)
+    if not rtol < 1:
+        raise InputError(f"rtol = {rtol}: must be < 1 (relative width of the final bracket)",
+                         field="rtol")
 
     def ok(kp):
         try:

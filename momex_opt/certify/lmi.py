@@ -70,6 +70,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
+from .._validate import _short, integer_value, real_scalar, shown
 from ..exceptions import (CertificateError, DimensionError, InputError, NotCertifiable,
                           NotStabilizable, SolverNotAvailable)
 from .certificate import Certificate, model_hash
@@ -101,8 +102,52 @@ def _cvxpy():
 BARTELS_STEWART = "BARTELS_STEWART"
 
 
+#: Largest integer in ``solver_options``: a C ``int``, the narrowest integer a conic
+#: solver stores a setting in that every one accepts (Clarabel's ``max_iter`` is a u32,
+#: SCS's ints are 32 or 64 bits by build); a larger one overflowed inside the solver.
+C_INT_MAX = 2**31 - 1
+
+
+def check_solver_options(options):
+    """``solver_options`` for ``cvxpy.Problem.solve``, checked before any solve: a dict
+    with str keys whose numbers are finite and whose integers lie in 0..C_INT_MAX
+    (iteration and time limits, tolerances; booleans and strings pass). Each solver
+    checks its own keys: an option it refuses is reported by :func:`_solve`.
+
+    Raises
+    ------
+    InputError
+        ``field="solver_options"``, naming the key, the value and the rule.
+    """
+    field = "solver_options"
+    if options is None:
+        return {}
+    if not (isinstance(options, dict) and all(isinstance(k, str) for k in options)):
+        raise InputError(f"solver_options = {_short(options)}: must be a dict of solver "
+                         f"settings (str keys)", field=field)
+    for key, value in options.items():
+        if isinstance(value, (bool, np.bool_, str)):
+            continue
+        iv = integer_value(value)
+        if iv is not None:
+            if not 0 <= iv <= C_INT_MAX:
+                raise InputError(f"solver_options[{key!r}] = {shown(value)!r}: must be an "
+                                 f"integer in 0..{C_INT_MAX} (a C int, as the solvers store "
+                                 f"it)", field=field)
+        elif isinstance(value, (float, np.floating)):
+            try:
+                real_scalar(f"solver_options[{key!r}]", value)
+            except InputError as e:
+                raise InputError(str(e), field=field) from None
+    return dict(options)
+
+
 def _solve(prob, solver, **opts):
-    """Solve, never raise for numerical trouble; return (status, info dict)."""
+    """Solve, never raise for numerical trouble; return (status, info dict).
+
+    A solver that refuses one of ``opts`` (an unknown key, a value out of its range:
+    TypeError, ValueError or OverflowError from its settings) raises InputError naming
+    ``solver_options``."""
     cp = _cvxpy()
     t0 = time.perf_counter()
     try:
@@ -113,6 +158,11 @@ def _solve(prob, solver, **opts):
     except cp.error.SolverError as e:
         status = "solver_error"
         msg = str(e)
+    except (TypeError, ValueError, OverflowError) as e:
+        if not opts or isinstance(e, InputError):
+            raise
+        raise InputError(f"solver_options = {_short(opts, 200)}: refused by {solver} "
+                         f"({type(e).__name__}: {e})", field="solver_options") from None
     else:
         msg = ""
     st = getattr(prob, "solver_stats", None)
@@ -207,11 +257,17 @@ class ClosedFormLyapunov(AnalysisBackend):
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
             try:
-                Pv = scipy.linalg.solve_continuous_lyapunov(As.T, -np.eye(m))
-            except RuntimeWarning:
-                # LAPACK's trsyl perturbs an eigenvalue pair whose sum is below eps ||A||
-                # (time scales 1e15 apart): solve column by column without perturbing
-                Pv = lyapunov_schur(As)
+                try:
+                    Pv = scipy.linalg.solve_continuous_lyapunov(As.T, -np.eye(m))
+                except RuntimeWarning:
+                    # LAPACK's trsyl perturbs an eigenvalue pair whose sum is below
+                    # eps ||A|| (time scales 1e15 apart): solve column by column
+                    # without perturbing
+                    Pv = lyapunov_schur(As)
+            except (np.linalg.LinAlgError, RuntimeWarning):
+                # a pivot conj(t_ii) + t_jj that is 0 in floating point or overflows
+                # (gains near 1e20 n^2): no closed-form P, reported as a solver failure
+                Pv = np.full((m, m), np.nan)
         ok = bool(np.all(np.isfinite(Pv)))
         status = "optimal" if ok else "solver_error"
         elapsed = time.perf_counter() - t0
@@ -271,7 +327,7 @@ def check_solver(solver, nstates, allow_closed_form=False):
     exponential analysis).
     """
     if not isinstance(solver, (str, type(None))):
-        raise InputError(f"solver = {solver!r}: must be a solver name", field="solver")
+        raise InputError(f"solver = {shown(solver)!r}: must be a solver name", field="solver")
     key = None if solver is None else solver.upper().replace("-", "_")
     if key in BACKENDS and not BACKENDS[key].conic:
         if not allow_closed_form:
@@ -322,6 +378,7 @@ def certify_dense(As, Bs, K, scaling, decay_rate=None, lyapunov=False, solver=No
     Certificate
     """
     As, Bs, K = _check_models(As, Bs, K)
+    solver_options = check_solver_options(solver_options)
     solver = check_solver(solver, As[0].shape[0],
                           allow_closed_form=(len(As) == 1 and not lyapunov))
     job = _DenseJob(As, Bs, K, scaling, solver, gains, problem, check, lyapunov)
@@ -523,6 +580,7 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
     rho : float
         Weight of u in z = [x; rho u].
     """
+    solver_options = check_solver_options(solver_options)
     cp = _cvxpy()
     m, k = Bn.shape
     Bw = Bn if Bw is None else Bw
@@ -543,7 +601,7 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
                       for i in range(nsats)]) @ Pi
         Q, Y = Qe, Ye
     else:
-        raise InputError(f"structure = {structure!r}: must be 'full', 'decentralized' or "
+        raise InputError(f"structure = {shown(structure)!r}: must be 'full', 'decentralized' or "
                          f"'uniform'", field="structure")
     Lyap = An @ Qe + Qe @ An.T + Bn @ Ye + Ye.T @ Bn.T
     # Q >= I normalizes the homogeneous decay LMIs; the H2 LMI is not homogeneous
@@ -569,7 +627,7 @@ def synthesize_dense(An, Bn, sn, objective="gain", structure="full", Bw=None, rh
                           [Z, np.zeros((nz, kw)), -g * np.eye(nz)]]) << 0]
         obj = g
     else:
-        raise InputError(f"objective = {objective!r}: must be 'gain', 'h2' or 'hinf'",
+        raise InputError(f"objective = {shown(objective)!r}: must be 'gain', 'h2' or 'hinf'",
                          field="objective")
     prob = cp.Problem(cp.Minimize(obj), cons)
     status, info = _solve(prob, solver, **(solver_options or {}))
@@ -604,6 +662,7 @@ def synthesize_uniform(lam_nd, sn, solver=None, solver_options=None):
         Nondimensional gain on ``[x, y, x'/n, y'/n]`` (accelerations in units of n^2).
     info : dict
     """
+    solver_options = check_solver_options(solver_options)
     cp = _cvxpy()
     Q = cp.Variable((4, 4), symmetric=True)
     Y = cp.Variable((2, 4))

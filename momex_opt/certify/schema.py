@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from .._validate import _short
 from ..constants import MU_EARTH, R_EARTH
 from ..exceptions import CertificateError, MomexError
 from ..formation import Equilibrium
@@ -227,8 +228,9 @@ def keys(x, name, required, optional=()):
 
 
 def _show(x):
-    text = repr(x)
-    return text if len(text) <= 60 else text[:57] + "..."
+    """``repr(x)`` cut to 60 characters, or a stand-in for an integer too long to print
+    (more than 4300 digits, alone or inside a list: repr raises ValueError)."""
+    return _short(x, 60)
 
 
 # ------------------------------------------------------------------ the claim

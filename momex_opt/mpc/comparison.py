@@ -15,10 +15,10 @@ log's fallbacks and solve times.
 """
 
 from dataclasses import dataclass, field
-import math
 
 import numpy as np
 
+from .._validate import real_scalar, shown
 from ..exceptions import InputError
 from ..formation import Equilibrium
 from ..sim import DEFAULT_INCLINATION, PDController, simulate
@@ -98,6 +98,36 @@ def _peaks(res):
     return float(np.abs(dev[:, :, :2]).max()), float(np.abs(dev[:, :, 2]).max())
 
 
+def _orbits(orbits):
+    """``orbits`` as a finite float > 0 (an int too large for a float: this InputError)."""
+    try:
+        ok = isinstance(orbits, (int, float)) and not isinstance(orbits, bool)
+        ok = ok and bool(real_scalar("orbits", orbits, positive=True))
+    except InputError:
+        ok = False
+    if not ok:
+        raise InputError(f"orbits = {shown(orbits)!r}: must be a finite number > 0",
+                         field="orbits")
+    return float(orbits)
+
+
+def _case(name, case):
+    """``(equilibrium, perturbation, gains_n2)`` with the gains as finite floats."""
+    if not (isinstance(case, (tuple, list)) and len(case) == 3
+            and isinstance(case[0], Equilibrium)):
+        raise InputError(f"cases[{name!r}]: must be (Equilibrium, perturbation, gains_n2)",
+                         field=f"cases[{name!r}]")
+    eq, pert, gains = case
+    where = f"cases[{name!r}][2]"          # the PD gains, units of n^2
+    if not (isinstance(gains, (tuple, list)) or (isinstance(gains, np.ndarray)
+                                                  and gains.ndim == 1)):
+        raise InputError(f"{where} = {shown(gains)!r}: must be a sequence of PD gains "
+                         f"(units of n^2)", field=where)
+    gains = tuple(real_scalar(f"{where}[{k}]", g, nonnegative=True)
+                  for k, g in enumerate(gains))
+    return eq, pert, gains
+
+
 def compare_mpc_pd(cases, orbits=10.0, dt=60.0, horizon=20, thrust_max=3e-5, deadband=1.0,
                    j2=True, inclination=DEFAULT_INCLINATION, quick=False, progress=None):
     """Fly the paper's PD law and three MPC variants on each case, same thrust bound.
@@ -139,19 +169,16 @@ def compare_mpc_pd(cases, orbits=10.0, dt=60.0, horizon=20, thrust_max=3e-5, dea
         (from :class:`MPCController` and :func:`~momex_opt.sim.simulate`, before they
         run).
     """
-    if not (isinstance(orbits, (int, float)) and math.isfinite(orbits) and orbits > 0):
-        raise InputError(f"orbits = {orbits!r}: must be a finite number > 0", field="orbits")
+    orbits = _orbits(orbits)
     if not isinstance(cases, dict) or not cases:
         raise InputError("cases: give a dict {name: (equilibrium, perturbation, gains_n2)}",
                          field="cases")
+    deadband = real_scalar("deadband", deadband, positive=True)   # the MPCController rule
+    # every case checked before the first run (a bad last case must not cost the others)
+    cases = {name: _case(name, case) for name, case in cases.items()}
     say = progress or (lambda *_: None)
     rows, results = [], {}
-    for name, case in cases.items():
-        if not (isinstance(case, (tuple, list)) and len(case) == 3
-                and isinstance(case[0], Equilibrium)):
-            raise InputError(f"cases[{name!r}]: must be (Equilibrium, perturbation, gains_n2)",
-                             field=f"cases[{name!r}]")
-        eq, pert, gains = case
+    for name, (eq, pert, gains) in cases.items():
         n2 = eq.n**2
         laws = [(f"PD {g:g} n^2", "pd", PDController(g * n2), {}, {"kp_n2": float(g)})
                 for g in gains]

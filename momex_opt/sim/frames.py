@@ -59,7 +59,7 @@ def reference_initial_state(radius, inclination, raan=0.0, start="j2_mean", j2=T
     j2 : bool
         Whether J2 is on in the simulation.
     mu : float
-        Gravitational parameter, m^3/s^2.
+        Gravitational parameter, m^3/s^2 (finite, > 0).
 
     Returns
     -------
@@ -72,6 +72,7 @@ def reference_initial_state(radius, inclination, raan=0.0, start="j2_mean", j2=T
                          f"(radius > {R_EARTH} m)", field="radius")
     inc = real_scalar("inclination", inclination)
     raan = real_scalar("raan", raan)
+    mu = real_scalar("mu", mu, positive=True)
     if start not in REFERENCE_STARTS:
         raise InputError(f"reference_start = {start!r}: must be one of {REFERENCE_STARTS}",
                          field="reference_start")
@@ -96,6 +97,7 @@ def reference_initial_state(radius, inclination, raan=0.0, start="j2_mean", j2=T
 
 
 def _frames(reference, j2, mu):
+    mu = real_scalar("mu", mu, positive=True)
     ref = np.asarray(reference, dtype=float)
     R0, V0 = ref[..., :3], ref[..., 3:]
     A0 = dynamics.gravity(R0, mu, J2_EARTH if j2 else 0.0, R_EARTH)
