@@ -85,7 +85,7 @@ def _refuse_non_numbers(name, value):
 
 def _short(value, limit=60):
     if isinstance(value, int) and value.bit_length() > 200:
-        return f"<an integer of {value.bit_length()} bits>"   # repr fails beyond 4300 digits
+        return repr(_Huge(value))          # repr fails beyond 4300 digits
     try:
         text = repr(value)
     except ValueError:

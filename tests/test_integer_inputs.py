@@ -108,6 +108,8 @@ def test_paper_gain_bound_closed_form_for_any_n():
     with pytest.raises(mx.InputError) as e:
         mx.paper_gain_bound(10**400, n)
     assert e.value.field == "N" and "too large" in str(e.value)
+    assert str(e.value) == ("N = <an integer of 1329 bits>: too large (the bound overflows a "
+                            "float)")
 
 
 def test_mpc_solver_integer_options_are_c_ints():

@@ -111,6 +111,13 @@ class Controller:
         """
         raise NotImplementedError
 
+    def fastest_rate(self):
+        """Largest ``|lambda|`` (1/s) this law adds to the dynamics under continuous
+        control, with the name of the input that sets it, as ``(rate, field)``; or None
+        when unknown. After ``setup``. :func:`~momex_opt.sim.simulate` refuses a run
+        that an explicit integrator could not finish in ``MAX_STEPS`` steps."""
+        return None
+
 
 class PDController(Controller):
     """In-plane PD thruster law, Eq. (28) with the sign of Eq. (29).
@@ -152,6 +159,15 @@ class PDController(Controller):
         self.target = _target(self.target_in, eq)
         self.P = along_track_projector(eq.masses, eq.chains(), self.along_track)
         return super().setup(context)
+
+    def fastest_rate(self):
+        """``|lambda|`` of ``s^2 + kd s + kp``, the largest over the satellites: ``sqrt(kp)``
+        (oscillatory, ``kd^2 < 4 kp``) or ``(kd + sqrt(kd^2 - 4 kp)) / 2``."""
+        kp, kd = np.asarray(self.kp, float), np.asarray(self.kd, float)
+        disc = kd**2 - 4.0 * kp
+        lam = np.where(disc < 0, np.sqrt(kp), 0.5 * (kd + np.sqrt(np.maximum(disc, 0.0))))
+        k = int(np.argmax(lam))
+        return float(lam[k]), ("kp" if disc[k] < 0 else "kd")
 
     def command(self, t, hill):
         dx = hill[:, 0] - self.target[:, 0]
@@ -483,6 +499,10 @@ class CombinedController(Controller):
         for c in self.controllers:
             c.setup(context)
         return super().setup(context)
+
+    def fastest_rate(self):
+        rates = [r for r in (c.fastest_rate() for c in self.controllers) if r is not None]
+        return max(rates, key=lambda r: r[0]) if rates else None
 
     def command(self, t, hill):
         thrust, alpha = None, None

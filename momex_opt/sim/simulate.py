@@ -582,6 +582,31 @@ def _segments(T, control_period):
     return np.append(np.arange(ksamp) * control_period, T)
 
 
+#: The explicit integrators: their steps are bounded by the fastest mode.
+EXPLICIT = (RK23, RK45, DOP853)
+
+
+def _check_stiffness(ctrl, settings):
+    """Refuse a continuous law too stiff for an explicit integrator: with ``|lambda|``
+    its fastest rate (1/s), a step cannot exceed about ``pi / |lambda|`` (two steps per
+    period of an oscillatory mode; the real-axis stability limit of DOP853 is ~3.3),
+    so the run needs at least ``T |lambda| / pi`` steps. Above ``MAX_STEPS`` it would
+    run for days (``kp = 1e12`` 1/s^2 over 56 s). Implicit methods are not checked (they
+    were no way out here either: Radau at ``kp = 1e6`` over 56 s ran past 100 s)."""
+    fast = ctrl.fastest_rate()
+    if fast is None:
+        return
+    rate, name = fast
+    steps = settings.T * rate / math.pi
+    if steps > MAX_STEPS:
+        raise InputError(f"{name}: continuous control this stiff (fastest closed-loop rate "
+                         f"{rate:.3g} 1/s) needs at least {steps:.3g} steps of an explicit "
+                         f"integrator over the {settings.T:.6g} s run, more than MAX_STEPS "
+                         f"= {MAX_STEPS:g}; lower the gains or sample the law "
+                         f"(control_period)",
+                         field=name)
+
+
 def _integrate(kernel, eq, y0, ctrl, act, settings, events, show_progress=None):
     """Fly the run: one solver loop over the held segments (one segment if continuous).
 
@@ -598,6 +623,8 @@ def _integrate(kernel, eq, y0, ctrl, act, settings, events, show_progress=None):
                           max_thrust=settings.max_thrust, max_alpha=settings.max_alpha))
     t_start = time.perf_counter()
     held = settings.control_period is not None
+    if not held and settings.solver in EXPLICIT:
+        _check_stiffness(ctrl, settings)
     max_step = settings.max_step
     if max_step is None:
         # passes are caught between accepted steps; the Hill limit varies slowly
