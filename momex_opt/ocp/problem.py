@@ -251,8 +251,7 @@ class ReconfigurationProblem:
                         f"{tuple(s.links[l[m]].tolist())} at the {name}", field="beam_clearance")
         for name, val in (("duration", duration), ("initial_deviation", dev),
                           ("alpha_max", amax), ("alpha_rate_max", rate), ("thrust_max", tmax),
-                          ("isp", isp), ("min_distance", dmin), ("beam_clearance", clear),
-                          ("intervals", intervals)):
+                          ("isp", isp), ("min_distance", dmin), ("beam_clearance", clear)):
             if isinstance(val, np.ndarray):
                 val.setflags(write=False)
             object.__setattr__(self, name, val)
