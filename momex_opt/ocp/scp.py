@@ -100,7 +100,8 @@ class ScpOptions:
     Attributes
     ----------
     max_iter : int
-        Largest number of subproblems solved (the final certificate solve included).
+        Largest number of subproblems solved (the final certificate solve included),
+        1 to :data:`MAX_ITER_LIMIT` (1,000,000).
     tol : float
         Convergence: predicted decrease of the merit below ``tol * (1 + |J|)``.
     feas_tol : float

@@ -923,8 +923,10 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
     ------
     InputError
         Bad input (see module docstring), raised before integration (also the same
-        controller object listed twice, field ``controller``); a non-finite
-        controller command, raised before it is integrated.
+        controller object listed twice, field ``controller``); a continuous law too
+        stiff for an explicit ``method`` (at least ``T |lambda| / pi`` steps for its
+        fastest rate ``|lambda|``, more than ``MAX_STEPS``; field ``kp`` or ``kd``); a
+        non-finite controller command, raised before it is integrated.
     SolveFailed
         With ``check=True``, when the integrator fails.
 
