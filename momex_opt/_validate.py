@@ -60,6 +60,16 @@ def shown(value):
     return value
 
 
+def options_dict(options, what, field="solver_options"):
+    """``options`` as a new dict (``{}`` for None) if it is a dict with str keys, else
+    the InputError naming ``field``; ``what`` names the settings (e.g. "OSQP settings")."""
+    if options is None:
+        return {}
+    if not (isinstance(options, dict) and all(isinstance(k, str) for k in options)):
+        raise InputError(f"{field} = {_short(options)}: must be a dict of {what}", field=field)
+    return dict(options)
+
+
 def _refuse_non_numbers(name, value):
     """Booleans, strings and complex numbers are not real numbers: refuse, never coerce.
 

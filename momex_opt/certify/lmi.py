@@ -70,7 +70,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from .._validate import _short, integer_value, real_scalar, shown
+from .._validate import _short, integer_value, options_dict, real_scalar, shown
 from ..exceptions import (CertificateError, DimensionError, InputError, NotCertifiable,
                           NotStabilizable, SolverNotAvailable)
 from .certificate import Certificate, model_hash
@@ -120,11 +120,7 @@ def check_solver_options(options):
         ``field="solver_options"``, naming the key, the value and the rule.
     """
     field = "solver_options"
-    if options is None:
-        return {}
-    if not (isinstance(options, dict) and all(isinstance(k, str) for k in options)):
-        raise InputError(f"solver_options = {_short(options)}: must be a dict of solver "
-                         f"settings (str keys)", field=field)
+    options = options_dict(options, "solver settings (str keys)", field)
     for key, value in options.items():
         if isinstance(value, (bool, np.bool_, str)):
             continue

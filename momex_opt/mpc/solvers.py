@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from .._validate import integer_value, shown
+from .._validate import integer_value, options_dict, shown
 from ..exceptions import InputError
 from ..status import SolveStatus, from_solver
 
@@ -82,11 +82,7 @@ def check_solver_options(options, solver="osqp"):
         ``field="solver_options"``, naming the key, the value and the rule.
     """
     field = "solver_options"
-    if options is None:
-        return {}
-    if not (isinstance(options, dict) and all(isinstance(k, str) for k in options)):
-        raise InputError(f"solver_options = {options!r}: must be a dict of OSQP settings",
-                         field=field)
+    options = options_dict(options, "OSQP settings", field)
     out = {}
     for key, value in options.items():
         if key not in OSQP_SETTINGS:
