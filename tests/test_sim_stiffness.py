@@ -35,6 +35,50 @@ def test_fastest_rate_is_the_largest_root(kp, kd, field):
     assert rate == pytest.approx(_rate(kp, kd), rel=1e-9) and name == field
 
 
+@pytest.fixture
+def small_budget(monkeypatch):
+    """MAX_STEPS = 10, so that a run the rule failed to refuse is short (1 s at a rate of
+    ~32 1/s), not days long."""
+    import importlib
+    sim_module = importlib.import_module("momex_opt.sim.simulate")
+    monkeypatch.setattr(sim_module, "MAX_STEPS", 10)
+    return 10
+
+
+@pytest.mark.parametrize("factor, refused", [(1.01, True), (0.99, False)])
+def test_the_budget_on_both_sides(small_budget, factor, refused):
+    rate = factor * math.pi * small_budget / 1.0          # T = 1 s
+    for kp, kd, field in ((rate**2, 0.0, "kp"), (0.0, rate, "kd")):
+        run = lambda: mx.simulate(PAIR, t_span=1.0, controller=PDController(kp, kd))
+        if refused:
+            with pytest.raises(mx.InputError) as e:
+                run()
+            assert e.value.field == field
+            assert str(e.value).startswith(
+                f"{field}: continuous control this stiff (fastest closed-loop rate "
+                f"{rate:.3g} 1/s) needs at least {rate / math.pi:.3g} steps of an explicit "
+                f"integrator over the 1 s run, more than MAX_STEPS = 10; ")
+        else:
+            assert run().status.name == "COMPLETED"
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # scipy's BDF Jacobian
+@pytest.mark.parametrize("method, checked", [("RK23", True), ("RK45", True),
+                                             ("DOP853", True), ("Radau", False),
+                                             ("BDF", False), ("LSODA", False)])
+def test_only_explicit_methods_and_continuous_control_are_checked(small_budget, method,
+                                                                    checked):
+    kp = (1.5 * math.pi * small_budget) ** 2
+    run = lambda **kw: mx.simulate(PAIR, t_span=1.0, controller=PDController(kp),
+                                   method=method, **kw)
+    if checked:
+        with pytest.raises(mx.InputError, match="continuous control this stiff"):
+            run()
+    else:
+        assert run().status.name == "COMPLETED"
+    assert run(control_period=0.5).status is not None           # sampled: never checked
+
+
 def test_a_run_beyond_max_steps_is_refused_naming_the_gain():
     T = 0.01 * ORBIT.period
     kp = (math.pi * MAX_STEPS / T * 1.01) ** 2          # 1 % past the budget
