@@ -27,7 +27,9 @@ def _rate(kp, kd):
 
 
 @pytest.mark.parametrize("kp, kd, field", [(1e12, 0.0, "kp"), (0.0, 1e19, "kd"),
-                                           (1e8, 1e2, "kp"), (1e2, 1e7, "kd")])
+                                           (1e8, 1e2, "kp"), (1e2, 1e7, "kd"),
+                                           (1e4, math.sqrt(4.5e4), "kd"),    # just overdamped
+                                           (1e4, math.sqrt(3.5e4), "kp")])   # just under
 def test_fastest_rate_is_the_largest_root(kp, kd, field):
     c = PDController([kp, 0.5 * kp], [kd, 0.5 * kd]).setup(
         mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
@@ -110,3 +112,12 @@ def test_the_same_gain_is_flown_sampled_or_within_the_budget():
     c = PDController((math.pi * MAX_STEPS / T * 0.99) ** 2).setup(
         mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
     assert T * c.fastest_rate()[0] / math.pi < MAX_STEPS     # just inside: accepted
+
+
+def test_exactly_max_steps_is_accepted(small_budget):
+    # the rule is "more than MAX_STEPS": kd = 10 pi over 1 s is exactly 10 steps
+    kd = 10 * math.pi
+    c = PDController(0.0, kd).setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+    assert 1.0 * c.fastest_rate()[0] / math.pi == 10.0
+    assert mx.simulate(PAIR, t_span=1.0, controller=PDController(0.0, kd)).status.name == \
+        "COMPLETED"
