@@ -2,9 +2,11 @@
 
 A step of an explicit method cannot exceed about pi / |lambda| for the fastest mode
 (two steps per period of an oscillation; DOP853's real-axis stability limit is ~3.3),
-so a run of T seconds needs at least T |lambda| / pi steps. Above MAX_STEPS = 1e7 the
-run would take days (red team 2026-12-17: kp = 1e12 1/s^2 over 0.01 orbit ran past
-25 s; measured here, kp = 1e6 over the same 56 s took 138 s, 2.6 million evaluations)."""
+so a run of T seconds needs at least T |lambda| / pi steps; the integrator takes ~25x
+more at the default tolerances (~17 ms of wall time per unit of that bound). Above
+MAX_STIFF_STEPS = 1e5, about half an hour, the run is refused (red team 2026-12-17:
+kp = 1e12 1/s^2 over 0.01 orbit ran past 25 s; measured here, kp = 1e6 over the same
+56 s took 138 s, 2.6 million evaluations)."""
 
 import math
 
@@ -14,7 +16,7 @@ import pytest
 import momex_opt as mx
 from momex_opt.sim import PDController
 from momex_opt.sim.controllers import CombinedController, ConstantAlpha
-from momex_opt.sim.simulate import MAX_STEPS
+from momex_opt.sim.simulate import MAX_STIFF_STEPS
 
 ORBIT = mx.Orbit(radius=6800e3)
 PAIR = mx.chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
@@ -29,21 +31,31 @@ def _rate(kp, kd):
 @pytest.mark.parametrize("kp, kd, field", [(1e12, 0.0, "kp"), (0.0, 1e19, "kd"),
                                            (1e8, 1e2, "kp"), (1e2, 1e7, "kd"),
                                            (1e4, math.sqrt(4.5e4), "kd"),    # just overdamped
-                                           (1e4, math.sqrt(3.5e4), "kp")])   # just under
+                                           (1e4, math.sqrt(3.5e4), "kp"),    # just under
+                                           (1e2, 20.0, "kd"),       # critical: kd^2 = 4 kp
+                                           (1e2, 20.01, "kd")])     # kd^2 - 4 kp = 0.4
 def test_fastest_rate_is_the_largest_root(kp, kd, field):
-    c = PDController([kp, 0.5 * kp], [kd, 0.5 * kd]).setup(
-        mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
-    rate, name = c.fastest_rate()
-    assert rate == pytest.approx(_rate(kp, kd), rel=1e-9) and name == field
+    # the stiffest satellite first or last: the largest over the satellites
+    for gains in (([kp, 0.5 * kp], [kd, 0.5 * kd]), ([0.5 * kp, kp], [0.5 * kd, kd])):
+        c = PDController(*gains).setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+        rate, name = c.fastest_rate()
+        assert rate == pytest.approx(_rate(kp, kd), rel=1e-6) and name == field
+
+
+def test_a_combination_without_rates_has_none():
+    c = CombinedController([ConstantAlpha(PAIR.alpha)])
+    c.setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+    assert c.fastest_rate() is None
+    assert ConstantAlpha(PAIR.alpha).fastest_rate() is None
 
 
 @pytest.fixture
 def small_budget(monkeypatch):
-    """MAX_STEPS = 10, so that a run the rule failed to refuse is short (1 s at a rate of
+    """MAX_STIFF_STEPS = 10, so that a run the rule failed to refuse is short (1 s at a rate of
     ~32 1/s), not days long."""
     import importlib
     sim_module = importlib.import_module("momex_opt.sim.simulate")
-    monkeypatch.setattr(sim_module, "MAX_STEPS", 10)
+    monkeypatch.setattr(sim_module, "MAX_STIFF_STEPS", 10)
     return 10
 
 
@@ -59,7 +71,8 @@ def test_the_budget_on_both_sides(small_budget, factor, refused):
             assert str(e.value).startswith(
                 f"{field}: continuous control this stiff (fastest closed-loop rate "
                 f"{rate:.3g} 1/s) needs at least {rate / math.pi:.3g} steps of an explicit "
-                f"integrator over the 1 s run, more than MAX_STEPS = 10; ")
+                f"integrator over the 1 s run, more than MAX_STIFF_STEPS = 10 (~17 ms of wall "
+                f"time each); ")
         else:
             assert run().status.name == "COMPLETED"
 
@@ -83,15 +96,16 @@ def test_only_explicit_methods_and_continuous_control_are_checked(small_budget, 
 
 def test_a_run_beyond_max_steps_is_refused_naming_the_gain():
     T = 0.01 * ORBIT.period
-    kp = (math.pi * MAX_STEPS / T * 1.01) ** 2          # 1 % past the budget
+    kp = (math.pi * MAX_STIFF_STEPS / T * 1.01) ** 2          # 1 % past the budget
     with pytest.raises(mx.InputError) as e:
         mx.simulate(PAIR, orbits=0.01, controller=PDController(kp))
     assert e.value.field == "kp"
     steps = T * math.sqrt(kp) / math.pi
     assert str(e.value) == (f"kp: continuous control this stiff (fastest closed-loop rate "
                             f"{math.sqrt(kp):.3g} 1/s) needs at least {steps:.3g} steps of an "
-                            f"explicit integrator over the {T:.6g} s run, more than MAX_STEPS "
-                            f"= 1e+07; lower the gains or sample the law (control_period)")
+                            f"explicit integrator over the {T:.6g} s run, more than "
+                            f"MAX_STIFF_STEPS = 100000 (~17 ms of wall time each); lower the "
+                            f"gains or sample the law (control_period)")
     with pytest.raises(mx.InputError) as e:                 # through a combination too
         mx.simulate(PAIR, orbits=0.01, controller=CombinedController(
             [ConstantAlpha(PAIR.alpha), PDController(0.0, 1e19)]))
@@ -100,7 +114,7 @@ def test_a_run_beyond_max_steps_is_refused_naming_the_gain():
 
 def test_the_same_gain_is_flown_sampled_or_within_the_budget():
     T = 0.01 * ORBIT.period
-    kp = (math.pi * MAX_STEPS / T * 1.01) ** 2
+    kp = (math.pi * MAX_STIFF_STEPS / T * 1.01) ** 2
     # held commands are not in the right-hand side: no stiffness (the loop is unstable
     # at this gain and leaves the Hill limits, which is the run's answer)
     r = mx.simulate(PAIR, orbits=0.01, controller=PDController(kp), control_period=1.0)
@@ -109,15 +123,60 @@ def test_the_same_gain_is_flown_sampled_or_within_the_budget():
     r = mx.simulate(PAIR, orbits=1, controller=PDController(4.01 * PAIR.n**2))
     assert r.status.name == "COMPLETED"
     # 1 % inside the budget the rule does not fire (its threshold is the step count)
-    c = PDController((math.pi * MAX_STEPS / T * 0.99) ** 2).setup(
+    c = PDController((math.pi * MAX_STIFF_STEPS / T * 0.99) ** 2).setup(
         mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
-    assert T * c.fastest_rate()[0] / math.pi < MAX_STEPS     # just inside: accepted
+    assert T * c.fastest_rate()[0] / math.pi < MAX_STIFF_STEPS     # just inside: accepted
 
 
 def test_exactly_max_steps_is_accepted(small_budget):
-    # the rule is "more than MAX_STEPS": kd = 10 pi over 1 s is exactly 10 steps
+    # the rule is "more than MAX_STIFF_STEPS": kd = 10 pi over 1 s is exactly 10 steps
     kd = 10 * math.pi
     c = PDController(0.0, kd).setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
     assert 1.0 * c.fastest_rate()[0] / math.pi == 10.0
     assert mx.simulate(PAIR, t_span=1.0, controller=PDController(0.0, kd)).status.name == \
         "COMPLETED"
+
+
+def test_overflowing_gains_are_refused_not_waved_through():
+    # kd^2 and 4 kp overflow to inf (inf - inf = NaN): the rate is computed without them
+    c = PDController(1e308, 1e200).setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+    rate, name = c.fastest_rate()
+    assert rate == pytest.approx(1e200, rel=1e-12) and name == "kd"
+    c = PDController(1e308, 0.0).setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+    assert c.fastest_rate() == (pytest.approx(1e154, rel=1e-12), "kp")
+    with pytest.raises(mx.InputError) as e:
+        mx.simulate(PAIR, t_span=1.0, controller=PDController(1e308, 1e200))
+    assert e.value.field == "kd"
+
+
+def test_other_continuous_laws_report_their_rates(small_budget):
+    from momex_opt.linear import inplane_matrices
+    from momex_opt.sim.controllers import (ReconfigurationController,
+                                           StateFeedbackController)
+    ctx = mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n)
+    N = PAIR.nsats
+    K = -1e4 * np.hstack([np.eye(2 * N), np.zeros((2 * N, 2 * N))])     # kp = 1e4 on x, y
+    sf = StateFeedbackController(K).setup(ctx)
+    A, B = inplane_matrices(PAIR)
+    assert sf.fastest_rate() == (pytest.approx(np.abs(np.linalg.eigvals(A + B @ K)).max(),
+                                               rel=1e-12), "K")
+    assert sf.fastest_rate()[0] == pytest.approx(100.0, rel=1e-3)     # sqrt(kp), Hill ~ n
+    with pytest.raises(mx.InputError) as e:
+        mx.simulate(PAIR, t_span=1.0, controller=StateFeedbackController(K))
+    assert e.value.field == "K"
+    rc = ReconfigurationController(20.0, 1e6).setup(ctx)
+    top = rc.top
+    other = 1 - top
+    rate = 2 * PAIR.n * 1e6 * (1 + PAIR.masses[top] / PAIR.masses[other])
+    assert rc.fastest_rate() == (pytest.approx(rate, rel=1e-12), "damping")
+    with pytest.raises(mx.InputError) as e:
+        mx.simulate(PAIR, t_span=1.0, controller=ReconfigurationController(20.0, 1e6))
+    assert e.value.field == "damping"
+
+
+def test_campaign_noise_keeps_the_inner_rate():
+    from momex_opt.campaign.noise import NoisyController
+    ctx = mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n)
+    noisy = NoisyController(PDController(1e4, 0.0), seed=0, period=10.0)
+    noisy.setup(ctx)
+    assert noisy.fastest_rate() == (pytest.approx(100.0, rel=1e-12), "kp")

@@ -68,6 +68,10 @@ class NoisyController(Controller):
         """The inner controller's per-step log (None if it keeps none)."""
         return getattr(self.inner, "log", None)
 
+    def fastest_rate(self):
+        """The inner law's: the noise is held piecewise constant, it adds no stiffness."""
+        return self.inner.fastest_rate()
+
     def setup(self, context):
         self.inner.setup(context)
         eq = context.equilibrium

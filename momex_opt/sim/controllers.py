@@ -89,6 +89,21 @@ def _target(target_in, eq):
     return target_in
 
 
+def _pd_rate(kp, kd):
+    """``(|lambda|, field)`` of the stiffest of ``s^2 + kd_i s + kp_i`` (per satellite):
+    ``sqrt(kp)`` when oscillatory (``kd < 2 sqrt(kp)``), else the larger real root
+    ``kd (1 + sqrt(1 - (2 sqrt(kp) / kd)^2)) / 2``, written without ``kd^2`` so that
+    gains near 1e308 give a finite rate, not NaN (inf only if the rate is)."""
+    kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+    s = np.sqrt(kp)
+    over = (kd > 0) & (kd >= 2.0 * s)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        ratio = np.where(over, 2.0 * s / np.where(kd > 0, kd, 1.0), 0.0)
+        lam = np.where(over, 0.5 * kd * (1.0 + np.sqrt(np.maximum(1.0 - ratio**2, 0.0))), s)
+    k = int(np.argmax(lam))
+    return float(lam[k]), ("kd" if over[k] else "kp")
+
+
 class Controller:
     """Base class of simulator controllers (see the module docstring for the rules)."""
 
@@ -115,7 +130,7 @@ class Controller:
         """Largest ``|lambda|`` (1/s) this law adds to the dynamics under continuous
         control, with the name of the input that sets it, as ``(rate, field)``; or None
         when unknown. After ``setup``. :func:`~momex_opt.sim.simulate` refuses a run
-        that an explicit integrator could not finish in ``MAX_STEPS`` steps."""
+        that an explicit integrator could not finish in ``MAX_STIFF_STEPS`` steps."""
         return None
 
 
@@ -161,13 +176,9 @@ class PDController(Controller):
         return super().setup(context)
 
     def fastest_rate(self):
-        """``|lambda|`` of ``s^2 + kd s + kp``, the largest over the satellites: ``sqrt(kp)``
-        (oscillatory, ``kd^2 < 4 kp``) or ``(kd + sqrt(kd^2 - 4 kp)) / 2``."""
-        kp, kd = np.asarray(self.kp, float), np.asarray(self.kd, float)
-        disc = kd**2 - 4.0 * kp
-        lam = np.where(disc < 0, np.sqrt(kp), 0.5 * (kd + np.sqrt(np.maximum(disc, 0.0))))
-        k = int(np.argmax(lam))
-        return float(lam[k]), ("kp" if disc[k] < 0 else "kd")
+        """``|lambda|`` of ``s^2 + kd s + kp``, the largest over the satellites (the
+        Hill terms, of order n, are left out)."""
+        return _pd_rate(self.kp, self.kd)
 
     def command(self, t, hill):
         dx = hill[:, 0] - self.target[:, 0]
@@ -211,6 +222,16 @@ class StateFeedbackController(Controller):
         self.K = self.K_in
         self.target = _target(self.target_in, eq)
         return super().setup(context)
+
+    def fastest_rate(self):
+        """Largest ``|lambda|`` of the closed in-plane loop ``A + B K`` (Hill model)."""
+        from ..linear import inplane_matrices
+        A, B = inplane_matrices(self.context.equilibrium)
+        with np.errstate(all="ignore"):
+            Acl = A + B @ self.K
+        if not np.all(np.isfinite(Acl)):
+            return float("inf"), "K"
+        return float(np.abs(np.linalg.eigvals(Acl)).max()), "K"
 
     def command(self, t, hill):
         N = hill.shape[0]
@@ -296,6 +317,15 @@ class ReconfigurationController(Controller):
         self.m = float(eq.masses[self.top])
         self.alpha0 = np.array(eq.alpha)
         return super().setup(context)
+
+    def fastest_rate(self):
+        """The z damping the law adds to the link: ``2 n K_D`` on the upper satellite's
+        rate, felt by the pair's relative motion with ``1 + m_top / m_other``."""
+        eq = self.context.equilibrium
+        i, j = eq.links[self.link]
+        other = int(j if self.top == i else i)
+        return (2.0 * self.context.n * self.damping
+                * (1.0 + self.m / float(eq.masses[other])), "damping")
 
     def command(self, t, hill):
         a = self.alpha0.copy()
@@ -472,6 +502,10 @@ class TrajectoryController(Controller):
         if self.along_track == "relative":
             e[:, 1], de[:, 1] = self.P @ e[:, 1], self.P @ de[:, 1]
         return -self.kp[:, None] * e - self.kd[:, None] * de
+
+    def fastest_rate(self):
+        """The tracking PD's (as :meth:`PDController.fastest_rate`)."""
+        return _pd_rate(self.kp, self.kd)
 
     def command(self, t, hill):
         if not self.hold_after and self.interval(t) == self.t.size - 1:

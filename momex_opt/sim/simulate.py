@@ -584,26 +584,31 @@ def _segments(T, control_period):
 
 #: The explicit integrators: their steps are bounded by the fastest mode.
 EXPLICIT = (RK23, RK45, DOP853)
+#: Largest lower bound ``T |lambda| / pi`` on the steps of a stiff continuous law. The
+#: integrator takes ~25x more at the default tolerances: ~17 ms of wall time per unit
+#: of the bound was measured (kp = 1e3 and 1e4 1/s^2 over 56 s, 2-core machine), so
+#: 1e5 is about half an hour.
+MAX_STIFF_STEPS = 1e5
 
 
 def _check_stiffness(ctrl, settings):
     """Refuse a continuous law too stiff for an explicit integrator: with ``|lambda|``
     its fastest rate (1/s), a step cannot exceed about ``pi / |lambda|`` (two steps per
     period of an oscillatory mode; the real-axis stability limit of DOP853 is ~3.3),
-    so the run needs at least ``T |lambda| / pi`` steps. Above ``MAX_STEPS`` it would
-    run for days (``kp = 1e12`` 1/s^2 over 56 s). Implicit methods are not checked (they
+    so the run needs at least ``T |lambda| / pi`` steps. Above ``MAX_STIFF_STEPS`` it
+    would run for more than half an hour (``kp = 1e12`` 1/s^2 over 56 s: days). Implicit methods are not checked (they
     were no way out here either: Radau at ``kp = 1e6`` over 56 s ran past 100 s)."""
     fast = ctrl.fastest_rate()
     if fast is None:
         return
     rate, name = fast
     steps = settings.T * rate / math.pi
-    if steps > MAX_STEPS:
+    if not steps <= MAX_STIFF_STEPS:          # NaN too
         raise InputError(f"{name}: continuous control this stiff (fastest closed-loop rate "
                          f"{rate:.3g} 1/s) needs at least {steps:.3g} steps of an explicit "
-                         f"integrator over the {settings.T:.6g} s run, more than MAX_STEPS "
-                         f"= {MAX_STEPS:g}; lower the gains or sample the law "
-                         f"(control_period)",
+                         f"integrator over the {settings.T:.6g} s run, more than "
+                         f"MAX_STIFF_STEPS = {MAX_STIFF_STEPS:g} (~17 ms of wall time "
+                         f"each); lower the gains or sample the law (control_period)",
                          field=name)
 
 
@@ -925,7 +930,7 @@ def simulate(equilibrium, orbits=None, t_span=None, controller=None, j2=True,
         Bad input (see module docstring), raised before integration (also the same
         controller object listed twice, field ``controller``); a continuous law too
         stiff for an explicit ``method`` (at least ``T |lambda| / pi`` steps for its
-        fastest rate ``|lambda|``, more than ``MAX_STEPS``; field ``kp`` or ``kd``); a
+        fastest rate ``|lambda|``, more than ``MAX_STIFF_STEPS``; field ``kp``, ``kd``, ``K`` or ``damping``); a
         non-finite controller command, raised before it is integrated.
     SolveFailed
         With ``check=True``, when the integrator fails.
