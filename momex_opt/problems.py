@@ -200,6 +200,17 @@ def _check_keys(path, where, table, spec):
 TOML_INT_MIN, TOML_INT_MAX = -2**63, 2**63 - 1
 
 
+def _gain_bound(path, field, values_nd, unit):
+    """The certificates' bound on nondimensional gains (``kp / n^2``, ``kd / n``): beyond
+    it the closed-loop matrices overflow (kp = 1e308 gave infinite entries and a
+    LinAlgError in the stability report)."""
+    from .certify.api import MAX_GAIN_ND
+    for v in values_nd:
+        if not abs(v) <= MAX_GAIN_ND:
+            raise _err(path, field, f"{v:g} {unit}: its size must be at most "
+                                    f"{MAX_GAIN_ND:g} {unit}")
+
+
 def _convert(path, field, value, kind):
     def toml_int(v):
         if not TOML_INT_MIN <= v <= TOML_INT_MAX:
@@ -423,15 +434,11 @@ def load_problem(path):
         # the certificates' bound on nondimensional gains (kp / n^2, kd / n): beyond it
         # the closed-loop matrices overflow (kp = 1e308 gave infinite entries and a
         # LinAlgError in the stability report)
-        from .certify.api import MAX_GAIN_ND
-        field = "control.kp_n2" if "kp_n2" in c else "control.kp"
-        for v in kp:
-            if not abs(v) / orbit.n**2 <= MAX_GAIN_ND:
-                raise _err(path, field, f"{v:g} 1/s^2 = {v / orbit.n**2:g} n^2: its size must "
-                                        f"be at most {MAX_GAIN_ND:g} n^2")
-        if not kd / orbit.n <= MAX_GAIN_ND:
-            raise _err(path, "control.kd", f"{kd:g} 1/s = {kd / orbit.n:g} n: must be at most "
-                                           f"{MAX_GAIN_ND:g} n")
+        if "kp_n2" in c:           # as given: v n^2 / n^2 can round past the bound
+            _gain_bound(path, "control.kp_n2", c["kp_n2"], "n^2")
+        else:
+            _gain_bound(path, "control.kp", [v / orbit.n**2 for v in kp], "n^2")
+        _gain_bound(path, "control.kd", [kd / orbit.n], "n")
         along = c.get("along_track", DEFAULTS["control.along_track"])
         if along not in ALONG_TRACK_VARIANTS:
             raise _err(path, "control.along_track",
@@ -577,12 +584,16 @@ def load_controller(path, table, equilibrium):
                                f"(uniform) or one per satellite ({equilibrium.nsats})")
                 if any(x < 0 for x in vals):
                     raise _err(path, f"controller.{key}", f"{v}: must be >= 0")
+                _gain_bound(path, f"controller.{key}", [x * scale / n**2 for x in vals]
+                            if key == "kp" else vals, "n^2")
                 kp = [x * scale for x in vals]
                 out["kp"] = kp[0] if len(kp) == 1 else kp
         for key, scale in (("kd", 1.0), ("kd_n", n)):
             if key in c:
                 if c[key] < 0:
                     raise _err(path, f"controller.{key}", f"{c[key]}: must be >= 0")
+                _gain_bound(path, f"controller.{key}",
+                            [c[key] / n if key == "kd" else c[key]], "n")
                 out["kd"] = c[key] * scale
         if "max_thrust" in c:
             if not c["max_thrust"] > 0:
@@ -594,6 +605,11 @@ def load_controller(path, table, equilibrium):
             if key in c and not c[key] > 0:
                 unit = {"dt": "s", "thrust_max": "m/s^2", "deadband": "m"}[key]
                 raise _err(path, f"controller.{key}", f"{c[key]}: must be > 0 ({unit})")
+        if "dt" in c and n * c["dt"] > math.pi:      # MPCController's sampling rule
+            period = equilibrium.orbit.period
+            raise _err(path, "controller.dt", f"{c['dt']:.9g} s is longer than half the "
+                       f"orbital period, {period / 2:.9g} s: the sampled model aliases the "
+                       f"orbital modes")
         if "horizon" in c and not 1 <= c["horizon"] <= MAX_HORIZON:
             raise _err(path, "controller.horizon",
                        f"{c['horizon']}: must be in 1..{MAX_HORIZON} (steps)")

@@ -480,3 +480,16 @@ def test_frames_mu_checked_and_smallest_accepted():
     from momex_opt.constants import MU_EARTH
     np.testing.assert_array_equal(reference_initial_state(6800e3, 0.5),
                                   reference_initial_state(6800e3, 0.5, mu=MU_EARTH))
+
+
+def test_a_solver_panic_is_a_failed_solve_not_an_escape():
+    # Clarabel (Rust) panics on tolerances of 1e-30 ("Eigval error"): pyo3 raises a
+    # PanicException, a BaseException that went through every except clause; it is the
+    # solver failing on valid options, so the certificate is refused as such
+    o = Orbit(radius=6800e3)
+    eq = chain_equilibrium([1000.0, 100.0], [110.0], o)
+    with pytest.raises(NotCertifiable) as e:
+        certify(eq, 8 * o.n**2, kd=2 * o.n, method="lmi", solver="CLARABEL",
+                   solver_options={"tol_gap_abs": 1e-30, "tol_gap_rel": 1e-30,
+                                   "tol_feas": 1e-30})
+    assert "solver_error" in str(e.value)

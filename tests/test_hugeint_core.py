@@ -65,7 +65,10 @@ def test_shown_keeps_normal_values_and_names_the_size_of_huge_ones():
     (lambda: check_solver_options({"rho": -BIG}, "casadi"), "solver_options",
      "solver_options['rho'] = <a negative integer of 16610 bits>: must be a finite number"),
     (lambda: check_solver_options({"max_iter": BIG}), "solver_options",
-     "solver_options['max_iter'] = <an integer of 16610 bits>: must be at most 2147483647"),
+     "solver_options['max_iter'] = <an integer of 16610 bits>: must be an integer, in 1..1000000"),
+    (lambda: check_solver_options({"polish_refine_iter": BIG}), "solver_options",
+     "solver_options['polish_refine_iter'] = <an integer of 16610 bits>: must be at most "
+     "2147483647"),
     (lambda: check_solver_options({"scaling": -BIG}), "solver_options",
      "solver_options['scaling'] = <a negative integer of 16610 bits>: must be an integer"),
     (lambda: mx.solve_equilibrium([100.0, 100.0], [[0, 0, 10.0], [0, 0, -1e308]], [(0, 1)],
@@ -73,7 +76,7 @@ def test_shown_keeps_normal_values_and_names_the_size_of_huge_ones():
      "positions[1] is inf m from the reference: beyond 0.05 x the orbit radius"),
 ], ids=["com-index", "com-index-neg", "com-index-float", "com-z", "select", "N", "intervals",
         "link-neg", "link-bool", "link-setup", "horizon", "horizon-neg", "osqp-float",
-        "casadi-float", "osqp-int", "osqp-int-neg", "positions"])
+        "casadi-float", "osqp-int", "osqp-c-int", "osqp-int-neg", "positions"])
 def test_huge_values_are_refused_by_name(call, field, message):
     with pytest.raises(InputError) as e:
         call()
@@ -84,8 +87,9 @@ def test_huge_values_are_refused_by_name(call, field, message):
 def test_the_accepted_side_of_the_new_rules():
     assert mx.center_of_mass_position([1.0, 2.0], [np.nan, 2.0], np.int64(0))[0] == -4.0
     assert ReconfigurationController(20.0, 1.0, link=np.int64(0)).link == 0
-    assert check_solver_options({"eps_abs": np.float32(0.5), "max_iter": 2**31 - 1}) == {
-        "eps_abs": 0.5, "max_iter": 2**31 - 1}
+    assert check_solver_options({"eps_abs": np.float32(0.5), "max_iter": 10**6,
+                                 "polish_refine_iter": 2**31 - 1}) == {
+        "eps_abs": 0.5, "max_iter": 10**6, "polish_refine_iter": 2**31 - 1}
     # the Hill model's extent, 0.05 x the orbit radius, is the rule (checked before the
     # search for coincident satellites, which overflowed at 1e308 m)
     eq = mx.solve_equilibrium([100.0, 100.0], [[0, 0, 3.3e5], [0, 0, -3.3e5]], [(0, 1)],
@@ -128,10 +132,10 @@ def test_toml_integer_longer_than_python_reads_is_a_problem_file_error(tmp_path)
 
 
 @pytest.mark.parametrize("line, field, message", [
-    ("kp_n2 = [1e308]", "control.kp_n2", "= 1e+308 n^2: its size must be at most 1e+100 n^2"),
-    ("kp_n2 = [4.0, -1e101]", "control.kp_n2", "= -1e+101 n^2: its size must be at most"),
-    ("kp = [1e300]", "control.kp", "1/s^2 = "),
-    ("kd = 1e308", "control.kd", "1e+308 1/s = inf n: must be at most 1e+100 n"),
+    ("kp_n2 = [1e308]", "control.kp_n2", ": 1e+308 n^2: its size must be at most 1e+100 n^2"),
+    ("kp_n2 = [4.0, -1e101]", "control.kp_n2", ": -1e+101 n^2: its size must be at most"),
+    ("kp = [1e300]", "control.kp", "e+305 n^2: its size must be at most 1e+100 n^2"),
+    ("kd = 1e308", "control.kd", ": inf n: its size must be at most 1e+100 n"),
 ], ids=["kp_n2", "kp_n2-neg", "kp", "kd"])
 def test_control_gains_beyond_the_certificates_bound_are_refused(tmp_path, line, field,
                                                                   message):
@@ -148,3 +152,25 @@ def test_control_gain_at_the_bound_is_accepted(tmp_path):
     text = EQ45.replace("kp_n2 = [4.01, 3.99, 8.0]", "kp_n2 = [1e100]")
     p = load_problem(_file(tmp_path, text))
     assert p.kp[0] / ORBIT.n**2 == pytest.approx(1e100, rel=1e-12)
+
+
+def test_control_gain_bound_is_read_as_given_whatever_the_radius(tmp_path):
+    # kp_n2 = 1e100 was refused at 0.6 % of radii: 1e100 n^2 / n^2 rounded past 1e100
+    for radius in (7585e3, 6625156.289072268, 6800e3):
+        text = re.sub(r"(?m)^radius = 6800e3.*$", f"radius = {radius!r}", EQ45).replace(
+            "kp_n2 = [4.01, 3.99, 8.0]", "kp_n2 = [1e100]")
+        assert load_problem(_file(tmp_path, text)).kp[0] > 0
+
+
+@pytest.mark.parametrize("table, field, message", [
+    ('kind = "pd"\nkp_n2 = 1e101', "controller.kp_n2", "1e+101 n^2: its size must be at most"),
+    ('kind = "pd"\nkp = 1e300', "controller.kp", "n^2: its size must be at most 1e+100 n^2"),
+    ('kind = "pd"\nkp_n2 = 4.0\nkd_n = 1e101', "controller.kd_n", "1e+101 n: its size"),
+    ('kind = "mpc"\ndt = 3000.0', "controller.dt",
+     "3000 s is longer than half the orbital period, 2790.25795 s"),
+])
+def test_controller_table_bounds(tmp_path, table, field, message):
+    text = re.sub(r'(?ms)^\[controller\].*?(?=^\[|\Z)', f"[controller]\n{table}\n", EQ45)
+    with pytest.raises(ProblemFileError) as e:
+        load_problem(_file(tmp_path, text))
+    assert e.value.field == field and message in str(e.value)

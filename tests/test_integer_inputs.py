@@ -114,13 +114,14 @@ def test_paper_gain_bound_closed_form_for_any_n():
 
 def test_mpc_solver_integer_options_are_c_ints():
     from momex_opt.mpc.solvers import C_INT_MAX, check_solver_options
-    assert check_solver_options({"max_iter": np.int64(C_INT_MAX)}) == {"max_iter": C_INT_MAX}
     assert type(check_solver_options({"max_iter": _Liar(5)})["max_iter"]) is int
     assert check_solver_options({"max_iter": _Liar(5)}) == {"max_iter": 5}
+    assert check_solver_options({"polish_refine_iter": np.int64(C_INT_MAX)}) == {
+        "polish_refine_iter": C_INT_MAX}
     for v in (C_INT_MAX + 1, 2**63, np.uint64(2**64 - 1), 10**400):
         for solver in ("osqp", "casadi"):
             with pytest.raises(mx.InputError) as e:
-                check_solver_options({"max_iter": v}, solver)
+                check_solver_options({"polish_refine_iter": v}, solver)
             assert f"must be at most {C_INT_MAX} (OSQP stores it in a C int)" in str(e.value)
             assert e.value.field == "solver_options"
 

@@ -143,7 +143,7 @@ def test_same_formation_on_another_orbit_is_refused(built):
 @pytest.mark.parametrize("solver", ["osqp", "casadi"])
 @pytest.mark.parametrize("options, rule", [
     ({"max_itr": 10}, r"solver_options\['max_itr'\]: not a known OSQP setting"),
-    ({"max_iter": 0}, r"solver_options\['max_iter'\] = 0: must be an integer, >= 1"),
+    ({"max_iter": 0}, r"solver_options\['max_iter'\] = 0: must be an integer, in 1\.\.1000000"),
     ({"max_iter": "10"}, r"solver_options\['max_iter'\] = '10': must be an integer"),
     ({"max_iter": math.nan}, r"solver_options\['max_iter'\] = nan: must be an integer"),
     ({"max_iter": True}, r"solver_options\['max_iter'\] = True: must be an integer"),
@@ -226,9 +226,9 @@ def test_dt_beyond_half_the_period_is_refused_before_any_design(built, monkeypat
     with pytest.raises(mx.InputError) as e:
         MPCController(PAIR, dt, horizon=3)
     assert e.value.field == "dt"
-    assert str(e.value) == (f"dt = {dt:g} s is longer than half the orbital period, "
-                            f"{T / 2:.6g} s (the period is {T:.6g} s; n dt = "
-                            f"{PAIR.n * dt:.3g} > pi): the sampled model aliases the "
+    assert str(e.value) == (f"dt = {dt!r} s is longer than half the orbital period, "
+                            f"pi / n = {math.pi / PAIR.n!r} s (the period is {T:.6g} s; "
+                            f"n dt = {PAIR.n * dt!r} > pi): the sampled model aliases the "
                             f"orbital modes")
 
 

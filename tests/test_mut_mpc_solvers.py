@@ -221,7 +221,8 @@ def test_casadi_unsupported_settings_only_for_casadi():
 
 
 @pytest.mark.parametrize("key, good, bad, what", [
-    ("max_iter", 1, 0, "an integer, >= 1"),
+    ("max_iter", 1, 0, "an integer, in 1..1000000 (one QP a control step)"),
+    ("max_iter", 1_000_000, 1_000_001, "an integer, in 1..1000000 (one QP a control step)"),
     ("scaling", 0, -1, "an integer, >= 0 (iterations; 0 = off)"),
     ("alpha", 1.999, 2.0, "a finite number, in (0, 2)"),
     ("alpha", 1e-9, 0.0, "a finite number, in (0, 2)"),

@@ -159,6 +159,16 @@ def _solve(prob, solver, **opts):
             raise
         raise InputError(f"solver_options = {_short(opts, 200)}: refused by {solver} "
                          f"({type(e).__name__}: {e})", field="solver_options") from None
+    except (KeyboardInterrupt, SystemExit, GeneratorExit):
+        raise
+    except BaseException as e:
+        # a Rust solver (Clarabel) panicking on a numerical failure raises pyo3's
+        # PanicException, a BaseException (tolerances of 1e-30: "Eigval error"): that
+        # is the solver failing, reported as such
+        if type(e).__name__ != "PanicException":
+            raise
+        status = "solver_error"
+        msg = f"{solver} panicked: {e}"
     else:
         msg = ""
     st = getattr(prob, "solver_stats", None)

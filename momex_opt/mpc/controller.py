@@ -239,9 +239,9 @@ class MPCController(Controller):
             # slower than two samples per orbit (Nyquist for the orbital rate n): the
             # sampled model aliases the orbital modes. Such designs were built, every QP
             # reported solved, and the simulated formation diverged (1.3 periods a step)
-            raise InputError(f"dt = {self.dt:g} s is longer than half the orbital period, "
-                             f"{eq.orbit.period / 2:.6g} s (the period is "
-                             f"{eq.orbit.period:.6g} s; n dt = {eq.n * self.dt:.3g} > pi): "
+            raise InputError(f"dt = {self.dt!r} s is longer than half the orbital period, "
+                             f"pi / n = {math.pi / eq.n!r} s (the period is "
+                             f"{eq.orbit.period:.6g} s; n dt = {eq.n * self.dt!r} > pi): "
                              f"the sampled model aliases the orbital modes", field="dt")
         h = integer_value(horizon)
         if h is None:

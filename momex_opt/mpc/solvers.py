@@ -42,9 +42,13 @@ ABS_TOL_FLOOR = 1e-6
 #: its own errors, or only print; these are checked in ``MPCController.__init__``.
 #: Largest integer setting: OSQP (and CasADi's osqp interface) hold them in a C int.
 C_INT_MAX = 2**31 - 1
+#: Largest ``max_iter``: one QP per control step; 2**31 - 1 with eps = 1e-300 never
+#: returned (red team). OSQP's own default is 4000.
+MAX_QP_ITER = 1_000_000
 
 OSQP_SETTINGS = {
-    "max_iter": ("int", ">= 1", lambda v: v >= 1),
+    "max_iter": ("int", f"in 1..{MAX_QP_ITER} (one QP a control step)",
+                 lambda v: 1 <= v <= MAX_QP_ITER),
     "eps_abs": ("float", ">= 0 (eps_abs and eps_rel not both 0)", lambda v: v >= 0),
     "eps_rel": ("float", ">= 0 (eps_abs and eps_rel not both 0)", lambda v: v >= 0),
     "eps_prim_inf": ("float", "> 0", lambda v: v > 0),
