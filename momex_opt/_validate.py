@@ -28,6 +28,21 @@ def integer_value(value):
     return out if type(out) is int else None
 
 
+class _Unprintable:
+    """Stands in for a value whose ``repr`` raises (``Fraction(10**5000, 3)``)."""
+
+    def __init__(self, value):
+        self.text = f"<a {type(value).__name__} that cannot be printed>"
+
+    def __repr__(self):
+        return self.text
+
+    __str__ = __repr__
+
+    def __format__(self, spec):
+        return self.text
+
+
 class _Huge:
     """Stands in for an integer too long to print (Python refuses ``str`` of more than
     4300 digits with a ValueError, which would replace the InputError being built)."""
@@ -57,6 +72,13 @@ def shown(value):
                 return _Huge(value)
         except Exception:
             return value
+        return value
+    if isinstance(value, (float, str, bool, type(None), np.floating, np.bool_)):
+        return value
+    try:
+        repr(value)             # a Fraction of a 5000-digit int, a hostile __repr__
+    except Exception:
+        return _Unprintable(value)
     return value
 
 

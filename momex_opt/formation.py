@@ -251,7 +251,7 @@ def _chains(eq):
 # ---------------------------------------------------------------------- chains
 def _check_orbit(orbit):
     if not isinstance(orbit, Orbit):
-        raise InputError(f"orbit = {orbit!r}: must be an Orbit (e.g. Orbit(radius=6800e3))",
+        raise InputError(f"orbit = {shown(orbit)!r}: must be an Orbit (e.g. Orbit(radius=6800e3))",
                          field="orbit")
 
 

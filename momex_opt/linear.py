@@ -33,7 +33,7 @@ import scipy.sparse
 
 import control
 
-from ._validate import _short, boolean, gain, real_scalar
+from ._validate import _short, boolean, gain, real_scalar, shown
 from .exceptions import InputError
 from .formation import Equilibrium
 
@@ -42,7 +42,7 @@ ALONG_TRACK_VARIANTS = ("absolute", "relative")
 
 def _check_eq(eq):
     if not isinstance(eq, Equilibrium):
-        raise InputError(f"equilibrium = {eq!r}: must be an Equilibrium "
+        raise InputError(f"equilibrium = {shown(eq)!r}: must be an Equilibrium "
                          f"(see chain_equilibrium, solve_equilibrium)", field="equilibrium")
 
 
@@ -193,7 +193,7 @@ def along_track_projector(masses, chains, along_track="absolute"):
 def check_along_track(along_track):
     """Return ``along_track`` if it is one of :data:`ALONG_TRACK_VARIANTS`, else raise."""
     if not (isinstance(along_track, str) and along_track in ALONG_TRACK_VARIANTS):
-        raise InputError(f"along_track = {along_track!r}: must be one of "
+        raise InputError(f"along_track = {shown(along_track)!r}: must be one of "
                          f"{ALONG_TRACK_VARIANTS}", field="along_track")
     return along_track
 

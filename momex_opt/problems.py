@@ -55,7 +55,7 @@ import tomllib
 
 import numpy as np
 
-from ._validate import shown
+from ._validate import integer_value, shown
 from .exceptions import InputError, ProblemFileError
 from .formation import (chain_equilibrium, chain_equilibrium_from_positions,
                         combine_equilibria, dispersed_pairs, solve_equilibrium)
@@ -214,23 +214,26 @@ def _gain_bound(path, field, values_nd, unit):
 def _convert(path, field, value, kind):
     def toml_int(v):
         if not TOML_INT_MIN <= v <= TOML_INT_MAX:
-            raise _err(path, field, f"{shown(v)} is outside TOML's 64-bit integer range "
-                                    f"(-2**63 .. 2**63 - 1)")
+            raise _err(path, field, f"{shown(v)} is outside the 64-bit integer range "
+                                    f"(-2**63 .. 2**63 - 1) of TOML files and of these "
+                                    f"settings")
         return v
 
+    # numpy numbers too: the same tables come from Python (Campaign(controller={...}))
     def num(v):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(
+                v, (int, float, np.integer, np.floating)):
             raise _err(path, field, f"expected a number, got {shown(v)!r}")
-        if isinstance(v, int):
-            toml_int(v)
+        if isinstance(v, (int, np.integer)):
+            toml_int(int(v))
         if not math.isfinite(v):
             raise _err(path, field, f"{v} is not finite")
         return float(v)
 
     def integer(v):
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise _err(path, field, f"expected an integer, got {v!r}")
-        return toml_int(v)
+        if integer_value(v) is None:
+            raise _err(path, field, f"expected an integer, got {shown(v)!r}")
+        return toml_int(integer_value(v))
 
     def lst(v):
         if not isinstance(v, list):

@@ -61,7 +61,7 @@ INF = math.inf
 
 def _check_eq(eq):
     if not isinstance(eq, Equilibrium):
-        raise InputError(f"equilibrium = {eq!r}: must be an Equilibrium", field="equilibrium")
+        raise InputError(f"equilibrium = {shown(eq)!r}: must be an Equilibrium", field="equilibrium")
 
 
 def _mode_set(lam, n, kd, y_controlled=True):

@@ -120,7 +120,7 @@ def test_campaign_huge_index_named(index, method):
 def test_campaign_list_holding_a_huge_int_named():
     e = refused(InputError, campaign, dispersions={"initial_sigma": [H] * 7})
     assert e.field == "initial_sigma"
-    assert str(e).startswith("initial_sigma = <a list>: must be 6 standard deviations")
+    assert str(e).startswith("initial_sigma = <a list that cannot be printed>: must be 6 standard deviations")
 
 
 def test_campaign_file_with_a_5000_digit_integer(tmp_path):

@@ -26,7 +26,8 @@ EQ45 = open("problems/eq45_two_craft.toml", encoding="utf-8").read()
 
 
 def test_shown_keeps_normal_values_and_names_the_size_of_huge_ones():
-    for v in (5, -7, np.int64(3), 2**200 - 1, 1.5, "x", True, None):
+    for v in (5, -7, np.int64(3), 2**200 - 1, 1.5, 1e300, -1e300, np.float64(1e300), "x",
+              True, None, [1, 2], (3,)):
         assert shown(v) is v
     assert f"{shown(BIG)}" == "<an integer of 16610 bits>"
     assert f"{shown(-BIG)!r}" == "<a negative integer of 16610 bits>"
@@ -104,9 +105,9 @@ def _file(tmp_path, text):
 
 
 @pytest.mark.parametrize("value, message", [
-    (str(2**63), "orbit.radius: 9223372036854775808 is outside TOML's 64-bit integer range"),
-    (str(-2**63 - 1), "outside TOML's 64-bit integer range"),
-    (str(2**1100), "orbit.radius: <an integer of 1101 bits> is outside TOML's 64-bit"),
+    (str(2**63), "orbit.radius: 9223372036854775808 is outside the 64-bit integer range"),
+    (str(-2**63 - 1), "outside the 64-bit integer range"),
+    (str(2**1100), "orbit.radius: <an integer of 1101 bits> is outside the 64-bit"),
 ], ids=["2**63", "-2**63-1", "2**1100"])
 def test_toml_integers_beyond_64_bits_are_refused_by_field(tmp_path, value, message):
     text = re.sub(r"(?m)^radius = 6800e3.*$", f"radius = {value}", EQ45)
@@ -174,3 +175,38 @@ def test_controller_table_bounds(tmp_path, table, field, message):
     with pytest.raises(ProblemFileError) as e:
         load_problem(_file(tmp_path, text))
     assert e.value.field == field and message in str(e.value)
+
+
+def test_numpy_numbers_in_python_tables_and_options():
+    from momex_opt.campaign import Campaign
+    from momex_opt.ocp.scp import ScpOptions
+    c = Campaign(problem="problems/eq45_two_craft.toml", runs=1, seed=1, orbits=0.01,
+                 controller={"kind": "pd", "kp_n2": np.float32(4.0)})
+    assert c.runs == 1
+    c = Campaign(problem="problems/eq45_two_craft.toml", runs=1, seed=1, orbits=0.01,
+                 controller={"kind": "mpc", "horizon": np.int64(5)})
+    assert c.runs == 1
+    assert ScpOptions.from_dict({"second_order": np.bool_(False)}).second_order is False
+    with pytest.raises(InputError) as e:                 # not a TOML file: no TOML blamed
+        Campaign(problem="problems/eq45_two_craft.toml", runs=1, seed=1, orbits=0.01,
+                 controller={"kind": "pd", "kp": 10**400})
+    assert "outside the 64-bit integer range" in str(e.value)
+
+
+def test_unprintable_values_are_shown_by_type():
+    from fractions import Fraction
+    from momex_opt.ocp.scp import ScpOptions
+    huge = Fraction(BIG, 3)                  # its repr raises past 4300 digits
+    assert repr(shown(huge)) == "<a Fraction that cannot be printed>"
+    with pytest.raises(InputError) as e:
+        ScpOptions.from_dict({"tol": huge})
+    assert str(e.value) == ("solver_options['tol'] = <a Fraction that cannot be printed>: "
+                            "must be a finite number > 0")
+    for call, field in ((lambda: MPCController(PAIR, 60.0, cost=BIG), "cost"),
+                        (lambda: mx.simulate(PAIR, orbits=0.1, method=BIG), "method"),
+                        (lambda: mx.simulate(BIG, orbits=0.1), "equilibrium"),
+                        (lambda: mx.chain_equilibrium([1.0, 1.0], [110.0], BIG), "orbit"),
+                        (lambda: ScpOptions.from_dict(BIG), "solver_options")):
+        with pytest.raises(InputError) as e:
+            call()
+        assert e.value.field == field and "<an integer of 16610 bits>" in str(e.value)

@@ -14,7 +14,7 @@ import os
 import time
 from pathlib import Path
 
-from .._validate import shown
+from .._validate import integer_value, shown
 from ..exceptions import InputError, MomexError
 from ..progress import get_logger, progress as progress_bar
 from ..results import write_manifest
@@ -68,9 +68,11 @@ def _validate_workers(workers, scheduler):
                          f"('tcp://host:8786') or None (local)", field="scheduler")
     if workers is None:
         return None if scheduler else max(1, os.cpu_count() or 1)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    w = integer_value(workers)        # numpy integers too; bools are not counts
+    if w is None or w < 1:
         raise InputError(f"workers = {shown(workers)!r}: must be an integer >= 1",
                          field="workers")
+    workers = w
     if workers > MAX_WORKERS:
         raise InputError(f"workers = {shown(workers)}: must be <= MAX_WORKERS = {MAX_WORKERS} "
                          f"(local processes; this machine has {os.cpu_count() or '?'} CPUs)",

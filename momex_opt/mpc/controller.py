@@ -65,7 +65,7 @@ WEIGHT_RANGE = 1e12
 
 def _choice(name, value, allowed):
     if not (isinstance(value, str) and value in allowed):
-        raise InputError(f"{name} = {value!r}: must be one of {allowed}", field=name)
+        raise InputError(f"{name} = {shown(value)!r}: must be one of {allowed}", field=name)
     return value
 
 
@@ -231,7 +231,7 @@ class MPCController(Controller):
                  solver_options=None, fallback="shift", l1_weight=None,
                  l1_regularization=1e-2, deadband_weight=1.0, name="mpc"):
         if not isinstance(equilibrium, Equilibrium):
-            raise InputError(f"equilibrium = {equilibrium!r}: must be an Equilibrium",
+            raise InputError(f"equilibrium = {shown(equilibrium)!r}: must be an Equilibrium",
                              field="equilibrium")
         eq = self.equilibrium = equilibrium
         self.dt = real_scalar("dt", dt, positive=True)
@@ -258,7 +258,7 @@ class MPCController(Controller):
         self.solver = _choice("solver", solver, tuple(BACKENDS))
         self.alpha_control = boolean("alpha_control", alpha_control)
         if not isinstance(name, str) or not name:
-            raise InputError(f"name = {name!r}: must be a non-empty string", field="name")
+            raise InputError(f"name = {shown(name)!r}: must be a non-empty string", field="name")
         self.name = name
         N, L = eq.nsats, eq.nlinks
         self.nx = 6 * N

@@ -65,6 +65,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import OptimizeWarning, linprog
 
+from .._validate import integer_value, shown
 from ..status import SolveStatus, from_solver
 from .models import interval_function, rhs_function, substeps_for
 
@@ -144,7 +145,7 @@ class ScpOptions:
         from ..exceptions import InputError
         from collections.abc import Mapping
         if opts is not None and not isinstance(opts, Mapping):
-            raise InputError(f"solver_options = {opts!r}: must be a dict of ScpOptions fields "
+            raise InputError(f"solver_options = {shown(opts)!r}: must be a dict of ScpOptions fields "
                              f"or None", field="solver_options")
         opts = dict(opts or {})
         known = set(cls.__dataclass_fields__)
@@ -154,7 +155,7 @@ class ScpOptions:
                              f"{sorted(known)}", field="solver_options")
         out = cls(**opts)
         if not isinstance(out.subsolver, str) or out.subsolver not in SUBSOLVERS:
-            raise InputError(f"solver_options['subsolver'] = {out.subsolver!r}: must be one of "
+            raise InputError(f"solver_options['subsolver'] = {shown(out.subsolver)!r}: must be one of "
                              f"{SUBSOLVERS}", field="solver_options")
         if out.subsolver == "highs-simplex":
             try:
@@ -164,12 +165,12 @@ class ScpOptions:
                 raise SolverNotAvailable("solver_options['subsolver'] = 'highs-simplex' needs "
                                          "the highspy package (pip install highspy)",
                                          field="solver_options") from None
-        if not isinstance(out.second_order, bool):
-            raise InputError(f"solver_options['second_order'] = {out.second_order!r}: must be "
+        if not isinstance(out.second_order, (bool, np.bool_)):
+            raise InputError(f"solver_options['second_order'] = {shown(out.second_order)!r}: must be "
                              f"True or False", field="solver_options")
+        out.second_order = bool(out.second_order)
         # numpy integers (a value read from an array) count as integers, as for
         # ``intervals``; they are stored as Python ints
-        from .._validate import integer_value, shown
         iv = integer_value(out.max_iter)
         if iv is None or iv < 1:
             raise InputError(f"solver_options['max_iter'] = {shown(out.max_iter)!r}: must be "

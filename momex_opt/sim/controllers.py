@@ -526,7 +526,7 @@ class CombinedController(Controller):
         self.controllers = list(controllers)
         for k, c in enumerate(self.controllers):
             if not isinstance(c, Controller):
-                raise InputError(f"controller[{k}] = {c!r}: must be a Controller",
+                raise InputError(f"controller[{k}] = {shown(c)!r}: must be a Controller",
                                  field=f"controller[{k}]")
 
     def setup(self, context):

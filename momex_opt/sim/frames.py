@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .._validate import real_array, real_scalar
+from .._validate import real_array, real_scalar, shown
 from ..constants import J2_EARTH, MU_EARTH, R_EARTH
 from ..exceptions import DimensionError, InputError
 from . import dynamics
@@ -74,7 +74,7 @@ def reference_initial_state(radius, inclination, raan=0.0, start="j2_mean", j2=T
     raan = real_scalar("raan", raan)
     mu = real_scalar("mu", mu, positive=True)
     if start not in REFERENCE_STARTS:
-        raise InputError(f"reference_start = {start!r}: must be one of {REFERENCE_STARTS}",
+        raise InputError(f"reference_start = {shown(start)!r}: must be one of {REFERENCE_STARTS}",
                          field="reference_start")
     k = 1.5 * J2_EARTH * (R_EARTH / r) ** 2 if j2 else 0.0
     s2 = math.sin(inc) ** 2

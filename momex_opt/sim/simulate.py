@@ -64,7 +64,7 @@ import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau
 from scipy.optimize import brentq
 
-from .._validate import boolean, real_array, real_scalar
+from .._validate import boolean, real_array, real_scalar, shown
 from ..constants import J2_EARTH, MU_EARTH, R_EARTH
 from ..exceptions import DimensionError, InputError, SolveFailed
 from ..formation import HILL_EXTENT_LIMIT, Equilibrium, check_hill_extent
@@ -309,7 +309,7 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
               atol, method, collision_distance, beam_clearance, max_step):
     """Check every input of :func:`simulate`; raise :class:`InputError` naming the field."""
     if not isinstance(equilibrium, Equilibrium):
-        raise InputError(f"equilibrium = {equilibrium!r}: must be an Equilibrium "
+        raise InputError(f"equilibrium = {shown(equilibrium)!r}: must be an Equilibrium "
                          f"(see chain_equilibrium, solve_equilibrium)", field="equilibrium")
     orbit = equilibrium.orbit
     if orbit.radius <= R_EARTH:
@@ -335,7 +335,7 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
         raise InputError(f"raan = {raan!r} rad: |raan| must be <= 2 pi; the unit is radians "
                          f"(for degrees use np.radians({raan!r}))", field="raan")
     if reference_start not in REFERENCE_STARTS:
-        raise InputError(f"reference_start = {reference_start!r}: must be one of "
+        raise InputError(f"reference_start = {shown(reference_start)!r}: must be one of "
                          f"{REFERENCE_STARTS}", field="reference_start")
     if control_period is not None:
         control_period = real_scalar("control_period", control_period, positive=True)
@@ -383,7 +383,7 @@ def _validate(equilibrium, orbits, t_span, perturbation, inclination, raan, refe
         raise InputError(f"atol = {atol:g} m: must be >= {ATOL_MIN:g} m (a smaller one stalls "
                          f"the step size)", field="atol")
     if method not in METHODS:
-        raise InputError(f"method = {method!r}: must be one of {tuple(METHODS)}",
+        raise InputError(f"method = {shown(method)!r}: must be one of {tuple(METHODS)}",
                          field="method")
     if collision_distance is not None:
         collision_distance = real_scalar("collision_distance", collision_distance,
