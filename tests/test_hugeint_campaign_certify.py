@@ -493,3 +493,28 @@ def test_a_solver_panic_is_a_failed_solve_not_an_escape():
                    solver_options={"tol_gap_abs": 1e-30, "tol_gap_rel": 1e-30,
                                    "tol_feas": 1e-30})
     assert "solver_error" in str(e.value)
+
+
+@pytest.mark.parametrize("kw", [
+    dict(controller={"kind": "mpc", "dt": 3000.0, "horizon": 5}),
+    dict(controller={"kind": "mpc", "horizon": 5}, sweep={"dt": [60.0, 3000.0]}),
+], ids=["controller", "sweep"])
+def test_campaign_mpc_dt_beyond_half_the_period_is_refused_at_load(kw):
+    # the controller table's rule (problems.load_controller), for every grid point:
+    # each run would otherwise be refused by MPCController and stored as a failed row
+    with pytest.raises(InputError) as e:
+        Campaign(problem=EQ45, runs=1, seed=1, orbits=0.01, **kw)
+    assert e.value.field == "dt"
+    assert "3000 s is longer than half the orbital period, 2790.25795 s" in str(e.value)
+
+
+def test_campaign_noise_period_within_the_simulators_steps():
+    disp = {"thrust_noise_rel": 0.1, "noise_period": 1e-300}
+    with pytest.raises(InputError) as e:
+        Campaign(problem=EQ45, runs=1, seed=1, orbits=0.01, dispersions=disp,
+                 controller={"kind": "pd", "kp_n2": 4.0})
+    assert e.value.field == "noise_period"
+    assert "noise periods over the" in str(e.value) and "MAX_STEPS = 1e+07" in str(e.value)
+    disp["noise_period"] = 10.0
+    Campaign(problem=EQ45, runs=1, seed=1, orbits=0.01, dispersions=disp,
+             controller={"kind": "pd", "kp_n2": 4.0})

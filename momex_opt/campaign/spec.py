@@ -576,6 +576,7 @@ class Campaign:
 
     def _check_periods(self, cw, dw):
         d = self.dispersions
+        eq = self.nominal_equilibrium
         if self.kind == "mpc":
             dts = {s["dt"] for s in self.settings}
             if self.control_period is not None and dts != {self.control_period}:
@@ -587,6 +588,14 @@ class Campaign:
             raise InputError(f"{dw}noise_period: actuator noise is drawn per period; give "
                              f"{dw}noise_period (s) or {cw}control_period for a continuous "
                              f"controller", field=f"{dw}noise_period")
+        if d.noise_period is not None:
+            from ..sim.simulate import MAX_STEPS
+            T = self.orbits * eq.orbit.period
+            if T / d.noise_period > MAX_STEPS:      # one held segment per noise period
+                raise InputError(f"{dw}noise_period = {d.noise_period!r} s: "
+                                 f"{T / d.noise_period:.3g} noise periods over the "
+                                 f"{T:.6g} s run, more than the simulator's MAX_STEPS = "
+                                 f"{MAX_STEPS:g}", field=f"{dw}noise_period")
         if self.dispersions.separation_rel_sigma or self.dispersions.mass_rel_sigma:
             from .draws import chain_layout
             chain_layout(self.nominal_equilibrium, field=f"{dw}separation_rel_sigma")
