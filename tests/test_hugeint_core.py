@@ -147,6 +147,7 @@ def test_control_gains_beyond_the_certificates_bound_are_refused(tmp_path, line,
     with pytest.raises(ProblemFileError) as e:
         load_problem(_file(tmp_path, text))
     assert e.value.field == field and message in str(e.value)
+    assert str(e.value).startswith(f"{tmp_path / 'p.toml'}: {field}: ")
 
 
 def test_control_gain_at_the_bound_is_accepted(tmp_path):
@@ -175,6 +176,20 @@ def test_controller_table_bounds(tmp_path, table, field, message):
     with pytest.raises(ProblemFileError) as e:
         load_problem(_file(tmp_path, text))
     assert e.value.field == field and message in str(e.value)
+    assert str(e.value).startswith(f"{tmp_path / 'p.toml'}: {field}: ")
+
+
+def test_controller_si_gain_just_past_the_bound(tmp_path):
+    n = ORBIT.n
+    for kp, refused in ((1.01e100 * n**2, True), (0.99e100 * n**2, False)):
+        text = re.sub(r'(?ms)^\[controller\].*?(?=^\[|\Z)',
+                      f'[controller]\nkind = "pd"\nkp = {kp!r}\n', EQ45)
+        if refused:
+            with pytest.raises(ProblemFileError) as e:
+                load_problem(_file(tmp_path, text))
+            assert e.value.field == "controller.kp" and "1.01e+100 n^2" in str(e.value)
+        else:
+            load_problem(_file(tmp_path, text))
 
 
 def test_numpy_numbers_in_python_tables_and_options():
@@ -191,6 +206,14 @@ def test_numpy_numbers_in_python_tables_and_options():
         Campaign(problem="problems/eq45_two_craft.toml", runs=1, seed=1, orbits=0.01,
                  controller={"kind": "pd", "kp": 10**400})
     assert "outside the 64-bit integer range" in str(e.value)
+
+
+def test_options_must_be_a_dict_with_str_keys():
+    for bad in ([1], {1: 2}, "eps_abs"):
+        with pytest.raises(InputError) as e:
+            check_solver_options(bad)
+        assert e.value.field == "solver_options"
+        assert str(e.value) == f"solver_options = {bad!r}: must be a dict of OSQP settings"
 
 
 def test_unprintable_values_are_shown_by_type():

@@ -33,7 +33,8 @@ def _rate(kp, kd):
                                            (1e4, math.sqrt(4.5e4), "kd"),    # just overdamped
                                            (1e4, math.sqrt(3.5e4), "kp"),    # just under
                                            (1e2, 20.0, "kd"),       # critical: kd^2 = 4 kp
-                                           (1e2, 20.01, "kd")])     # kd^2 - 4 kp = 0.4
+                                           (1e2, 20.01, "kd"),      # kd^2 - 4 kp = 0.4
+                                           (0.01, 0.5, "kd")])      # overdamped, kd < 1
 def test_fastest_rate_is_the_largest_root(kp, kd, field):
     # the stiffest satellite first or last: the largest over the satellites
     for gains in (([kp, 0.5 * kp], [kd, 0.5 * kd]), ([0.5 * kp, kp], [0.5 * kd, kd])):
@@ -135,6 +136,28 @@ def test_exactly_max_steps_is_accepted(small_budget):
     assert 1.0 * c.fastest_rate()[0] / math.pi == 10.0
     assert mx.simulate(PAIR, t_span=1.0, controller=PDController(0.0, kd)).status.name == \
         "COMPLETED"
+
+
+def test_zero_gains_have_rate_zero_without_warnings():
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c = PDController([0.0, 1e-6], [0.0, 0.0]).setup(
+            mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+        assert c.fastest_rate() == (pytest.approx(1e-3, rel=1e-12), "kp")
+        c = PDController(0.0, 0.0).setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+        assert c.fastest_rate()[0] == 0.0
+
+
+def test_overflowing_state_feedback_is_infinitely_fast_without_warnings():
+    import warnings
+    from momex_opt.sim.controllers import StateFeedbackController
+    N = PAIR.nsats
+    K = np.full((2 * N, 4 * N), 1e308)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sf = StateFeedbackController(K).setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+        assert sf.fastest_rate() == (math.inf, "K")
 
 
 def test_overflowing_gains_are_refused_not_waved_through():

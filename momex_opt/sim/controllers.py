@@ -97,9 +97,10 @@ def _pd_rate(kp, kd):
     kp, kd = np.asarray(kp, float), np.asarray(kd, float)
     s = np.sqrt(kp)
     over = (kd > 0) & (kd >= 2.0 * s)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        ratio = np.where(over, 2.0 * s / np.where(kd > 0, kd, 1.0), 0.0)
-        lam = np.where(over, 0.5 * kd * (1.0 + np.sqrt(np.maximum(1.0 - ratio**2, 0.0))), s)
+    # kp, kd are finite and >= 0 (gain()): 2 s / kd <= 1 where it is used, and kd is
+    # replaced by 1 where it is 0, so nothing below overflows or divides by zero
+    ratio = np.where(over, 2.0 * s / np.where(kd > 0, kd, 1.0), 0.0)
+    lam = np.where(over, 0.5 * kd * (1.0 + np.sqrt(np.maximum(1.0 - ratio**2, 0.0))), s)
     k = int(np.argmax(lam))
     return float(lam[k]), ("kd" if over[k] else "kp")
 
