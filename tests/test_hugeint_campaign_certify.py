@@ -514,7 +514,9 @@ def test_campaign_noise_period_within_the_simulators_steps():
         Campaign(problem=EQ45, runs=1, seed=1, orbits=0.01, dispersions=disp,
                  controller={"kind": "pd", "kp_n2": 4.0})
     assert e.value.field == "noise_period"
-    assert "noise periods over the" in str(e.value) and "MAX_STEPS = 1e+07" in str(e.value)
+    T = 0.01 * Orbit(radius=6800e3).period
+    assert (f"noise_period = 1e-300 s: {T / 1e-300:.3g} noise periods over the {T:.6g} s run, "
+            f"more than the simulator's MAX_STEPS = 1e+07") in str(e.value)
     disp["noise_period"] = 10.0
     Campaign(problem=EQ45, runs=1, seed=1, orbits=0.01, dispersions=disp,
              controller={"kind": "pd", "kp_n2": 4.0})

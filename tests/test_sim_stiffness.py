@@ -197,6 +197,38 @@ def test_other_continuous_laws_report_their_rates(small_budget):
     assert e.value.field == "damping"
 
 
+def test_the_eq39_law_rate_whichever_end_of_the_link_is_on_top():
+    from momex_opt.sim.controllers import ReconfigurationController
+    # link (0, 1) with satellite 1 on top (the 1000 kg one, z = 10 m)
+    eq = mx.solve_equilibrium([100.0, 1000.0], [[0, 0, -100.0], [0, 0, 10.0]], [(0, 1)],
+                              ORBIT)
+    rc = ReconfigurationController(20.0, 3.0).setup(mx.sim.SimContext(equilibrium=eq, n=eq.n))
+    assert rc.top == 1
+    assert rc.fastest_rate() == (pytest.approx(2 * eq.n * 3.0 * (1 + 1000.0 / 100.0),
+                                               rel=1e-12), "damping")
+
+
+def test_the_trajectory_tracker_reports_its_pd():
+    from momex_opt.sim.controllers import TrajectoryController
+    N = PAIR.nsats
+    hill = np.zeros((2, N, 6))
+    hill[:, :, :3] = PAIR.positions
+    tc = TrajectoryController([0.0, 10.0], hill, np.tile(PAIR.alpha, (1, 1)),
+                              np.zeros((1, N, 3)), kp=1e4, kd=1.0)
+    tc.setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+    assert tc.fastest_rate() == (pytest.approx(_rate(1e4, 1.0), rel=1e-9), "kp")
+    tc = TrajectoryController([0.0, 10.0], hill, np.tile(PAIR.alpha, (1, 1)),
+                              np.zeros((1, N, 3)), kp=1.0, kd=1e3)
+    tc.setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+    assert tc.fastest_rate() == (pytest.approx(_rate(1.0, 1e3), rel=1e-9), "kd")
+
+
+def test_a_combination_reports_its_fastest_part():
+    c = CombinedController([PDController(1.0), PDController(0.0, 100.0)])
+    c.setup(mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n))
+    assert c.fastest_rate() == (pytest.approx(100.0), "kd")
+
+
 def test_campaign_noise_keeps_the_inner_rate():
     from momex_opt.campaign.noise import NoisyController
     ctx = mx.sim.SimContext(equilibrium=PAIR, n=PAIR.n)

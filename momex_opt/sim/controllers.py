@@ -228,11 +228,8 @@ class StateFeedbackController(Controller):
         """Largest ``|lambda|`` of the closed in-plane loop ``A + B K`` (Hill model)."""
         from ..linear import inplane_matrices
         A, B = inplane_matrices(self.context.equilibrium)
-        with np.errstate(all="ignore"):
-            Acl = A + B @ self.K
-        if not np.all(np.isfinite(Acl)):
-            return float("inf"), "K"
-        return float(np.abs(np.linalg.eigvals(Acl)).max()), "K"
+        # K is finite (real_array) and B = [0; I]: A + B K is finite too
+        return float(np.abs(np.linalg.eigvals(A + B @ self.K)).max()), "K"
 
     def command(self, t, hill):
         N = hill.shape[0]
