@@ -56,6 +56,7 @@ thousands of penalty variables (weight lambda) misstated the model decrease by 1
 the convergence tolerance.
 """
 
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -90,6 +91,8 @@ SOC_RATIO = 0.25
 #: After a rejection the radius may not grow past the cut value again, until this many
 #: consecutive steps at that cap were very successful (ratio > 0.9, step on the box).
 CAP_RELEASE = 2
+#: Threads of the CasADi maps that evaluate every interval at once (at most 8).
+MAP_THREADS = max(1, min(os.cpu_count() or 1, 8))
 _HIGHS_OPTIONS = {"presolve": True, "small_matrix_value": 1e-12}   # default 1e-9 drops real entries
 
 
@@ -263,8 +266,10 @@ class _Transcription:
         xn, _ = F(x, u)
         self.paths = problem.min_distance is not None or problem.beam_clearance is not None
         Ax, Bu = ca.jacobian(xn, x), ca.jacobian(xn, u)
-        self.Fj = ca.Function("Fj", [x, u], [xn, Ax, Bu]).map(self.K)
-        self.Fv = ca.Function("Fv", [x, u], [xn]).map(self.K)
+        # the intervals are independent: evaluated on MAP_THREADS threads (the same
+        # numbers as serially; the Jacobians took 1.3 s of the two-craft case's 8 s)
+        self.Fj = ca.Function("Fj", [x, u], [xn, Ax, Bu]).map(self.K, "thread", MAP_THREADS)
+        self.Fv = ca.Function("Fv", [x, u], [xn]).map(self.K, "thread", MAP_THREADS)
         self.fa = f.map(self.K + 1)     # accelerations at every node (see _margins)
         self.spA = [np.array(v) for v in Ax.sparsity().get_triplet()]
         self.spB = [np.array(v) for v in Bu.sparsity().get_triplet()]
@@ -846,15 +851,18 @@ def _refine_basic(A, rl, ru, z, basis):
     """
     import highspy
     from scipy.sparse.linalg import splu
-    B_ = highspy.HighsBasisStatus.kBasic
-    lower, upper = highspy.HighsBasisStatus.kLower, highspy.HighsBasisStatus.kUpper
-    cs = np.array([s == B_ for s in basis.col_status], dtype=bool)
-    rs = basis.row_status
-    active = np.array([s != B_ for s in rs], dtype=bool)   # (bool also with no rows)
+    B_ = int(highspy.HighsBasisStatus.kBasic)
+    lower, upper = int(highspy.HighsBasisStatus.kLower), int(highspy.HighsBasisStatus.kUpper)
+    # the statuses as small integers (one conversion each, not a Python loop per entry)
+    cs = np.array(basis.col_status, dtype=np.int8).reshape(-1) == B_
+    rs = np.array(basis.row_status, dtype=np.int8).reshape(-1)
+    active = rs != B_
     if cs.sum() != active.sum():
         return None
-    target = np.array([rl[i] if s == lower else ru[i] if s == upper else
-                       (rl[i] if np.isfinite(rl[i]) else ru[i]) for i, s in enumerate(rs)])
+    # a nonbasic row sits at the bound its status names; any other nonbasic status
+    # (free, zero) at its lower bound if finite, else at its upper bound
+    target = np.where(rs == lower, rl, np.where(rs == upper, ru,
+                                               np.where(np.isfinite(rl), rl, ru)))
     Ar = A[np.flatnonzero(active)]
     rhs = target[active] - Ar[:, ~cs] @ z[~cs]
     if not cs.any():
@@ -902,6 +910,10 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
         h.setOptionValue("primal_feasibility_tolerance", 1e-10)
         h.setOptionValue("dual_feasibility_tolerance", 1e-10)
         h.setOptionValue("small_matrix_value", 1e-12)   # default 1e-9 drops real entries
+        # Devex pricing: on the two-craft case at 200 intervals the simplex time fell
+        # from 5.5-6.0 s to 4.1 s against the default (dual steepest edge), the same
+        # optimum (issue 9, measured)
+        h.setOptionValue("simplex_dual_edge_weight_strategy", 1)
         tr._highs = h
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = ck.size, A.shape[0]
