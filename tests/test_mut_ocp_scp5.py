@@ -437,7 +437,7 @@ def test_highspy_takes_the_refined_point_only_if_it_meets_the_rows_as_well(monke
     seen = []
 
     def fake(returned):
-        def f(A_, rl_, ru_, z_, basis):
+        def f(A_, rl_, ru_, z_, basis, basic=None):
             seen.append((A_, rl_, ru_, z_.copy(), basis))
             return None if returned is None else returned.copy()
         return f

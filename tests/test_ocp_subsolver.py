@@ -105,6 +105,74 @@ def test_refine_basic_declines_an_inconsistent_basis():
                              np.array([2.5, 1.5]), basis) is None
 
 
+def _basic_variables(tr):
+    import highspy
+    got, basic = tr._highs.getBasicVariables()
+    assert got == highspy.HighsStatus.kOk
+    return basic
+
+
+def test_refine_basic_from_the_basic_variables_as_from_the_statuses():
+    # the fast path (HiGHS's getBasicVariables) gives the same vertex as the statuses
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    tr = _Tr()
+    scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, 0.0)
+    basis, basic = tr._basis[1], _basic_variables(tr)
+    assert sorted(basic.tolist()) == [0, 1]          # x and y basic, both rows active
+    A = sp.vstack([Aeq, Aub]).tocsc()
+    rl, ru = np.array([1.0, -np.inf]), np.array([1.0, 4.0])
+    z = np.array([2.5 + 3e-9, 1.5 - 2e-9])
+    fast = scp._refine_basic(A, rl, ru, z, basis, basic)
+    np.testing.assert_array_equal(fast, scp._refine_basic(A, rl, ru, z, basis))
+    np.testing.assert_allclose(fast, [2.5, 1.5], rtol=0, atol=1e-15)
+
+
+def test_refine_basic_reads_the_status_of_a_ranged_row():
+    # min -x - 2y  s.t.  1 <= x + y <= 4 (ranged, active at its upper bound),
+    # x - y = 1, 0 <= x, y <= 3: the vertex (2.5, 1.5) needs the row at 4, not at 1
+    c = np.array([-1.0, -2.0])
+    Aeq = sp.csc_matrix(np.array([[1.0, -1.0]]))
+    Aub = sp.csc_matrix(np.array([[1.0, 1.0]]))
+    tr = _Tr()
+    scp._solve_highspy(c, Aeq, np.array([1.0]), Aub, np.array([4.0]), np.zeros(2),
+                       np.full(2, 3.0), tr, 0.0)
+    basis, basic = tr._basis[1], _basic_variables(tr)
+    A = sp.vstack([Aeq, Aub]).tocsc()
+    rl, ru = np.array([1.0, 1.0]), np.array([1.0, 4.0])
+    z = np.array([2.5 + 3e-9, 1.5 - 2e-9])
+    fast = scp._refine_basic(A, rl, ru, z, basis, basic)
+    np.testing.assert_allclose(fast, [2.5, 1.5], rtol=0, atol=1e-15)
+    # the row held at its lower bound instead would give (1, 0): the status was read
+    import highspy
+    basis.row_status = [basis.row_status[0], highspy.HighsBasisStatus.kLower]
+    np.testing.assert_allclose(scp._refine_basic(A, rl, ru, z, basis, basic), [1.0, 0.0],
+                               rtol=0, atol=1e-15)
+
+
+def test_highspy_refuses_to_solve_a_model_it_did_not_take(monkeypatch):
+    # passModel reports an error: HiGHS keeps its previous model, so no solve is run
+    import highspy
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    tr = _Tr()
+    first = scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, 0.0)
+    assert first["status"] is SolveStatus.SOLVED
+
+    class Refusing:
+        def __init__(self, h):
+            self._h = h
+
+        def passModel(self, *a):
+            return highspy.HighsStatus.kError
+
+        def __getattr__(self, name):
+            return getattr(self._h, name)
+
+    tr._highs = Refusing(tr._highs)
+    out = scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, 0.0)
+    assert out["status"] is SolveStatus.NUMERICAL_ERROR and out["iterations"] == 0
+    assert np.isnan(out["z"]).all() and "kkt" not in out
+
+
 @pytest.fixture(scope="module")
 def recorded():
     """The subproblems of one exact solve, as handed to the conic layer."""

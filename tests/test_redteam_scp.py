@@ -132,9 +132,9 @@ class _Highs:
     def __getattr__(self, name):
         return getattr(self._h, name)
 
-    def passModel(self, lp):
+    def passModel(self, *model):
         self._warm = False
-        return self._h.passModel(lp)
+        return self._h.passModel(*model)
 
     def setBasis(self, basis):
         self._warm = True

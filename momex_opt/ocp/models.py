@@ -262,20 +262,37 @@ def rhs_numpy(problem, copies=1):
         r0 = np.tile(r0, (copies, 1))
         e0 = r0 / d0[:, None] if len(links) else r0
 
+    # the exchange forces reach the satellites through the incidence matrix, +1/m_i on
+    # the first satellite of each link and -1/m_j on the second (numpy's add.at twice
+    # per call was a quarter of the evidence's time, issue 9); dense while small,
+    # sparse for many copies (a dense product would grow as the square of the copies)
+    nl = len(links)
+    if nl:
+        rows_ = np.concatenate([links[:, 0], links[:, 1]])
+        cols_ = np.concatenate([np.arange(nl), np.arange(nl)])
+        vals_ = np.concatenate([1.0 / m[links[:, 0]], -1.0 / m[links[:, 1]]])
+        if m.size * nl <= 4096:
+            inc = np.zeros((m.size, nl))
+            np.add.at(inc, (rows_, cols_), vals_)
+        else:
+            import scipy.sparse as sp
+            inc = sp.csr_matrix((vals_, (rows_, cols_)), shape=(m.size, nl))
+        l0, l1 = links[:, 0], links[:, 1]
+
     def g(t, y, alpha, thrust):
         h = y.reshape(-1, 6)
         r, v = h[:, :3], h[:, 3:]
         acc = np.array(thrust, dtype=float, copy=True)
-        if len(links):
-            rij = r[links[:, 0]] - r[links[:, 1]]
+        if nl:
+            rij = r[l0] - r[l1]
             if dyn == "frozen":
                 dr = rij - r0
                 perp = dr - np.sum(dr * e0, axis=1)[:, None] * e0
                 force = alpha[:, None] * e0 + (a0 / d0)[:, None] * perp
             else:
-                force = alpha[:, None] * rij / np.linalg.norm(rij, axis=1)[:, None]
-            np.add.at(acc, links[:, 0], force / m[links[:, 0], None])
-            np.add.at(acc, links[:, 1], -force / m[links[:, 1], None])
+                # |rij| as numpy's norm computes it, without its per-call checks
+                force = alpha[:, None] * rij / np.sqrt(np.sum(rij * rij, axis=1))[:, None]
+            acc += inc @ force
         if dyn == "nonlinear":
             Rv = r + np.array([R0, 0.0, 0.0])
             rho = np.linalg.norm(Rv, axis=1)

@@ -840,7 +840,7 @@ def _new_highs():
     return h
 
 
-def _refine_basic(A, rl, ru, z, basis):
+def _refine_basic(A, rl, ru, z, basis, basic=None):
     """The basic solution of ``basis`` recomputed with a sparse LU (scipy).
 
     HiGHS's reported column values can miss its own equality rows by ~1e-8 on these
@@ -848,21 +848,38 @@ def _refine_basic(A, rl, ru, z, basis):
     with the nonbasic columns and rows held at their bounds, the square system of the
     active rows gives the basic columns to ~1e-14. Returns None if the basis matrix is
     singular to working precision (the caller keeps HiGHS's values).
+
+    ``basic``: HiGHS's ``getBasicVariables()`` for the same basis (columns as their
+    index, rows as ``-1 - row``), if known. It gives the basic set without reading the
+    status lists entry by entry (~9 ms a subproblem on the two-craft case); the row
+    statuses are then read only if a nonbasic row has two different finite bounds.
     """
     import highspy
     from scipy.sparse.linalg import splu
     B_ = int(highspy.HighsBasisStatus.kBasic)
     lower, upper = int(highspy.HighsBasisStatus.kLower), int(highspy.HighsBasisStatus.kUpper)
-    # the statuses as small integers (one conversion each, not a Python loop per entry)
-    cs = np.array(basis.col_status, dtype=np.int8).reshape(-1) == B_
-    rs = np.array(basis.row_status, dtype=np.int8).reshape(-1)
-    active = rs != B_
+    if basic is not None:
+        basic = np.asarray(basic, dtype=np.int64).reshape(-1)
+        cs = np.zeros(A.shape[1], dtype=bool)
+        cs[basic[basic >= 0]] = True
+        active = np.ones(A.shape[0], dtype=bool)
+        active[-1 - basic[basic < 0]] = False
+        ranged = np.isfinite(rl) & np.isfinite(ru) & (rl != ru)
+        rs = (np.array(basis.row_status, dtype=np.int8).reshape(-1)
+              if (ranged & active).any() else None)
+    else:
+        # the statuses as small integers (one conversion each, not a Python loop)
+        cs = np.array(basis.col_status, dtype=np.int8).reshape(-1) == B_
+        rs = np.array(basis.row_status, dtype=np.int8).reshape(-1)
+        active = rs != B_
     if cs.sum() != active.sum():
         return None
     # a nonbasic row sits at the bound its status names; any other nonbasic status
-    # (free, zero) at its lower bound if finite, else at its upper bound
-    target = np.where(rs == lower, rl, np.where(rs == upper, ru,
-                                               np.where(np.isfinite(rl), rl, ru)))
+    # (free, zero), or a row whose status was not read, at its lower bound if finite,
+    # else at its upper bound
+    target = np.where(np.isfinite(rl), rl, ru)
+    if rs is not None:
+        target = np.where(rs == lower, rl, np.where(rs == upper, ru, target))
     Ar = A[np.flatnonzero(active)]
     rhs = target[active] - Ar[:, ~cs] @ z[~cs]
     if not cs.any():
@@ -915,20 +932,24 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
         # optimum (issue 9, measured)
         h.setOptionValue("simplex_dual_edge_weight_strategy", 1)
         tr._highs = h
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = ck.size, A.shape[0]
-    lp.col_cost_ = ck
     inf = highspy.kHighsInf
-    lp.col_lower_ = np.where(np.isfinite(lbk), lbk, -inf)
-    lp.col_upper_ = np.where(np.isfinite(ubk), ubk, inf)
-    lp.row_lower_ = np.where(np.isfinite(rlk), rlk, -inf)
-    lp.row_upper_ = np.where(np.isfinite(ruk), ruk, inf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = A.indptr
-    lp.a_matrix_.index_ = A.indices
-    lp.a_matrix_.value_ = A.data
     basis = getattr(tr, "_basis", None)
-    h.passModel(lp)
+    # the model as numpy arrays in one call (filling a HighsLp attribute by attribute
+    # copied every array through Python lists: ~17 ms of each subproblem, issue 9)
+    nnz = int(A.indptr[-1])
+    passed = h.passModel(
+        int(ck.size), int(A.shape[0]), nnz, int(highspy.MatrixFormat.kColwise),
+        int(highspy.ObjSense.kMinimize), 0.0, np.ascontiguousarray(ck, dtype=float),
+        np.where(np.isfinite(lbk), lbk, -inf), np.where(np.isfinite(ubk), ubk, inf),
+        np.where(np.isfinite(rlk), rlk, -inf), np.where(np.isfinite(ruk), ruk, inf),
+        np.ascontiguousarray(A.indptr, dtype=np.int32),
+        np.ascontiguousarray(A.indices[:nnz], dtype=np.int32),
+        np.ascontiguousarray(A.data[:nnz], dtype=float), np.zeros(ck.size, dtype=np.int32))
+    if passed == highspy.HighsStatus.kError:
+        # HiGHS kept its previous model: solving now would answer another problem
+        return {"status": SolveStatus.NUMERICAL_ERROR, "raw": "passModel: kError",
+                "z": np.full(c.size, np.nan), "time": time.perf_counter() - t0,
+                "iterations": 0}
     if basis is not None and basis[0] == (ck.size, A.shape[0]):
         h.setBasis(basis[1])
     h.run()
@@ -946,7 +967,9 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
     if st.ok:
         basis = h.getBasis()
         tr._basis = ((ck.size, A.shape[0]), basis)
-        zr = _refine_basic(A, rlk, ruk, zk, basis)
+        got, basic = h.getBasicVariables()
+        zr = _refine_basic(A, rlk, ruk, zk, basis,
+                           basic if got == highspy.HighsStatus.kOk else None)
         if zr is not None and (np.abs(A @ zr - np.clip(A @ zr, rlk, ruk)).max(initial=0)
                                <= np.abs(A @ zk - np.clip(A @ zk, rlk, ruk)).max(initial=0)):
             z[keep] = zr
