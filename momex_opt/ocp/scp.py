@@ -927,10 +927,6 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
         h.setOptionValue("primal_feasibility_tolerance", 1e-10)
         h.setOptionValue("dual_feasibility_tolerance", 1e-10)
         h.setOptionValue("small_matrix_value", 1e-12)   # default 1e-9 drops real entries
-        # Devex pricing: on the two-craft case at 200 intervals the simplex time fell
-        # from 5.5-6.0 s to 4.1 s against the default (dual steepest edge), the same
-        # optimum (issue 9, measured)
-        h.setOptionValue("simplex_dual_edge_weight_strategy", 1)
         tr._highs = h
     inf = highspy.kHighsInf
     basis = getattr(tr, "_basis", None)
