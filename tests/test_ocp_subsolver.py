@@ -173,6 +173,46 @@ def test_highspy_refuses_to_solve_a_model_it_did_not_take(monkeypatch):
     assert np.isnan(out["z"]).all() and "kkt" not in out
 
 
+_BAD_DATA = [("cost", 0, np.nan), ("cost", 1, np.inf), ("equality matrix", 0, np.nan),
+             ("equality matrix", 0, -np.inf), ("equality right-hand side", 0, np.nan),
+             ("equality right-hand side", 0, np.inf), ("inequality matrix", 1, np.nan),
+             ("inequality right-hand side", 0, np.nan),
+             ("inequality right-hand side", 0, -np.inf),
+             ("inequality right-hand side", 0, np.inf), ("lower bounds", 1, np.nan),
+             ("lower bounds", 0, np.inf), ("upper bounds", 0, np.nan),
+             ("upper bounds", 1, -np.inf)]
+
+
+@pytest.mark.parametrize("solver", ["highs-simplex", "highs", "clarabel"])
+@pytest.mark.parametrize("block,index,value", _BAD_DATA,
+                         ids=[f"{b}-{i}-{v}" for b, i, v in _BAD_DATA])
+def test_data_no_solver_can_take_is_a_numerical_error_naming_the_block(solver, block, index,
+                                                                       value):
+    # HiGHS answered "optimal" on each of these (a NaN cost read as another cost, a NaN
+    # equality row dropped as free, a NaN matrix entry returned as a NaN column)
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    Aeq, Aub = Aeq.copy(), Aub.copy()
+    arrays = {"cost": c, "equality matrix": Aeq.data, "equality right-hand side": beq,
+              "inequality matrix": Aub.data, "inequality right-hand side": bub,
+              "lower bounds": lb, "upper bounds": ub}
+    arrays[block][index] = value
+    out = scp._solve_conic(c, Aeq, beq, Aub, bub, lb, ub, None, solver, None, _Tr())
+    assert out["status"] is SolveStatus.NUMERICAL_ERROR and out["iterations"] == 0
+    assert out["raw"] == f"non-finite subproblem data: {block}"
+    assert np.isnan(out["z"]).all() and out["z"].shape == (2,)
+
+
+@pytest.mark.parametrize("solver", ["highs-simplex", "highs", "clarabel"])
+def test_infinite_bounds_that_mean_no_bound_are_data(solver):
+    # a free lower bound and a free upper bound are no bound at all: the same vertex
+    # (2.5, 1.5) as the by-hand one, the box being inactive there
+    c, Aeq, beq, Aub, bub, lb, ub = _small_lp()
+    lb2, ub2 = np.array([-np.inf, 0.0]), np.array([3.0, np.inf])
+    out = scp._solve_conic(c, Aeq, beq, Aub, bub, lb2, ub2, None, solver, None, _Tr())
+    assert out["status"] is SolveStatus.SOLVED
+    np.testing.assert_allclose(out["z"], [2.5, 1.5], rtol=0, atol=1e-7)
+
+
 @pytest.fixture(scope="module")
 def recorded():
     """The subproblems of one exact solve, as handed to the conic layer."""

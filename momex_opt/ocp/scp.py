@@ -761,8 +761,20 @@ class _Transcription:
 
 
 def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
-    """min c'z, Aeq z = beq, Aub z <= bub, lb <= z <= ub (+ SOC) -> dict."""
+    """min c'z, Aeq z = beq, Aub z <= bub, lb <= z <= ub (+ SOC) -> dict.
+
+    Data that no solver can take (a NaN anywhere, an infinite cost, matrix entry or
+    right-hand side, a lower bound of +inf or an upper bound of -inf) give
+    ``numerical_error`` at once, naming the first such block: HiGHS answered "optimal"
+    on them (a NaN cost read as another cost, a NaN equality row dropped as free, a NaN
+    matrix entry returned as a NaN column value).
+    """
     t0 = time.perf_counter()
+    bad = _bad_data(c, Aeq, beq, Aub, bub, lb, ub)
+    if bad is not None:
+        return {"status": SolveStatus.NUMERICAL_ERROR, "raw": f"non-finite subproblem data: {bad}",
+                "z": np.full(np.size(c), np.nan), "time": time.perf_counter() - t0,
+                "iterations": 0}
     if solver == "highs-simplex":
         out = _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0)
         if out["status"].ok or out["status"] is SolveStatus.INFEASIBLE:
@@ -814,6 +826,26 @@ def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
                             "upper": r.upper.marginals}
         return out
     return _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0)
+
+
+def _bad_data(c, Aeq, beq, Aub, bub, lb, ub):
+    """Name of the first block of LP data no solver can take, or None (see
+    :func:`_solve_conic`)."""
+    def data(M):
+        return np.asarray(M.data if sp.issparse(M) else M, dtype=float)
+    checks = [("cost", np.isfinite(np.asarray(c, float)).all()),
+              ("equality matrix", np.isfinite(data(Aeq)).all()),
+              ("equality right-hand side", np.isfinite(np.asarray(beq, float)).all())]
+    if Aub is not None:
+        checks += [("inequality matrix", np.isfinite(data(Aub)).all()),
+                   ("inequality right-hand side", np.isfinite(np.asarray(bub, float)).all())]
+    lb, ub = np.asarray(lb, float), np.asarray(ub, float)
+    checks += [("lower bounds", not np.isnan(lb).any() and not (lb == np.inf).any()),
+               ("upper bounds", not np.isnan(ub).any() and not (ub == -np.inf).any())]
+    for name, ok in checks:
+        if not ok:
+            return name
+    return None
 
 
 _HIGHS_BANNER = [True]
