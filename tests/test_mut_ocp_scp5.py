@@ -888,6 +888,23 @@ def _warm_tr():
     return types.SimpleNamespace(_highs="warm highs", _basis="warm basis")
 
 
+def _same_lp(got, lp):
+    """The LP data handed down equal the caller's (as float copies: ``_solve_conic``
+    normalizes them, ``scp._lp_data``)."""
+    import scipy.sparse as sp_
+    for x, y in zip(got, lp):
+        if y is None or x is None:
+            if not (x is None and y is None):
+                return False
+        elif sp_.issparse(y):
+            if not (sp_.issparse(x) and x.shape == y.shape and (x != y).nnz == 0
+                    and x.format == "csc"):
+                return False
+        elif not (isinstance(x, np.ndarray) and x.dtype == float and np.array_equal(x, y)):
+            return False
+    return len(got) == len(lp)
+
+
 def test_conic_retry_from_scratch_after_a_warm_start_failure(monkeypatch):
     second = {"status": SolveStatus.SOLVED, "raw": "second", "z": Z_A.copy(),
               "time": 0.0, "iterations": 3}
@@ -903,8 +920,8 @@ def test_conic_retry_from_scratch_after_a_warm_start_failure(monkeypatch):
     assert calls[0]["state"] == ("warm highs", "warm basis")
     assert calls[1]["state"] == (None, None)            # dropped before the retry
     a0, a1 = calls[0]["args"], calls[1]["args"]
-    assert all(x is y for x, y in zip(a0[:8], lp + (tr,)))
-    assert all(x is y for x, y in zip(a1[:8], lp + (tr,)))
+    assert _same_lp(a0[:7], lp) and a0[7] is tr
+    assert _same_lp(a1[:7], lp) and a1[7] is tr
     assert a0[8] == a1[8] and t <= a0[8] <= time.perf_counter()
 
 
@@ -919,7 +936,7 @@ def test_conic_retry_goes_to_clarabel_when_the_cold_solve_fails_too(monkeypatch,
     assert len(calls) == 2 and len(cl) == 1
     assert calls[1]["state"] == (None, None)
     args = cl[0]
-    assert all(x is y for x, y in zip(args[:8], lp + (socs,)))
+    assert _same_lp(args[:7], lp) and args[7] is socs
     assert args[8] == 7.0 and args[9] == calls[0]["args"][8]     # tmax, t0
     assert out["status"] is SolveStatus.SOLVED and out["raw"] == "Solved"
     np.testing.assert_allclose(out["z"], Z_A, rtol=0, atol=1e-8)

@@ -763,18 +763,24 @@ class _Transcription:
 def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
     """min c'z, Aeq z = beq, Aub z <= bub, lb <= z <= ub (+ SOC) -> dict.
 
-    Data that no solver can take (a NaN anywhere, an infinite cost, matrix entry or
-    right-hand side, a lower bound of +inf or an upper bound of -inf) give
-    ``numerical_error`` at once, naming the first such block: HiGHS answered "optimal"
-    on them (a NaN cost read as another cost, a NaN equality row dropped as free, a NaN
-    matrix entry returned as a NaN column value).
+    Data that no solver can take give ``numerical_error`` at once, naming the first such
+    block (:func:`_lp_data`): a NaN anywhere; an infinite cost, matrix entry or
+    right-hand side; a lower bound of +inf or an upper bound of -inf; a finite cost,
+    right-hand side or bound of ``LP_HUGE`` (1e20) or more, which HiGHS reads as
+    infinite; a matrix entry above ``LP_MATRIX_MAX`` (1e15), which HiGHS refuses;
+    complex or non-numeric values; blocks whose sizes do not match. HiGHS answered
+    "optimal" on a NaN cost (read as another cost), a NaN equality row (dropped as
+    free) and a NaN matrix entry (a NaN column value), and "infeasible" or "unbounded"
+    on values past its infinity. The solvers get the data as float arrays and CSC
+    matrices with duplicates summed, whatever the caller passed.
     """
     t0 = time.perf_counter()
-    bad = _bad_data(c, Aeq, beq, Aub, bub, lb, ub)
+    data, bad = _lp_data(c, Aeq, beq, Aub, bub, lb, ub)
     if bad is not None:
-        return {"status": SolveStatus.NUMERICAL_ERROR, "raw": f"non-finite subproblem data: {bad}",
-                "z": np.full(np.size(c), np.nan), "time": time.perf_counter() - t0,
+        return {"status": SolveStatus.NUMERICAL_ERROR, "raw": bad,
+                "z": np.full(np.asarray(c).size, np.nan), "time": time.perf_counter() - t0,
                 "iterations": 0}
+    c, Aeq, beq, Aub, bub, lb, ub = data
     if solver == "highs-simplex":
         out = _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0)
         if out["status"].ok or out["status"] is SolveStatus.INFEASIBLE:
@@ -828,24 +834,92 @@ def _solve_conic(c, Aeq, beq, Aub, bub, lb, ub, socs, solver, tmax, tr):
     return _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0)
 
 
-def _bad_data(c, Aeq, beq, Aub, bub, lb, ub):
-    """Name of the first block of LP data no solver can take, or None (see
-    :func:`_solve_conic`)."""
-    def data(M):
-        return np.asarray(M.data if sp.issparse(M) else M, dtype=float)
-    checks = [("cost", np.isfinite(np.asarray(c, float)).all()),
-              ("equality matrix", np.isfinite(data(Aeq)).all()),
-              ("equality right-hand side", np.isfinite(np.asarray(beq, float)).all())]
+#: Largest finite cost, right-hand side or bound the subproblems may carry: HiGHS reads
+#: 1e20 and beyond as infinite (its ``infinite_cost`` and ``infinite_bound``).
+LP_HUGE = 1e20
+#: Largest matrix entry: HiGHS refuses a model with a larger one (``large_matrix_value``).
+LP_MATRIX_MAX = 1e15
+#: Largest miss of the LP's rows or column bounds of a HiGHS point taken as a solution
+#: (nondimensional data of order 1; refined vertices miss by ~1e-14).
+HIGHS_PRIMAL_MAX = 1e-8
+
+
+def _lp_data(c, Aeq, beq, Aub, bub, lb, ub):
+    """The LP data as real float arrays and CSC matrices (a copy, duplicates summed), or
+    ``(None, reason)`` naming the first block no solver can take (see
+    :func:`_solve_conic`). Returns ``((c, Aeq, beq, Aub, bub, lb, ub), None)``."""
+    def vector(name, v, size):
+        a = np.asarray(v)
+        if a.dtype.kind not in "biuf":
+            return None, f"{name}: not real numbers (dtype {a.dtype})"
+        a = np.array(a, dtype=float).reshape(-1)
+        if size is not None and a.size != size:
+            return None, f"{name}: {a.size} values, expected {size}"
+        return a, None
+
+    def matrix(name, M, ncol):
+        if sp.issparse(M):
+            if M.dtype.kind not in "biuf":
+                return None, f"{name}: not real numbers (dtype {M.dtype})"
+            M = sp.csc_matrix(M, dtype=float, copy=True)
+        else:
+            a = np.asarray(M)
+            if a.dtype.kind not in "biuf":
+                return None, f"{name}: not real numbers (dtype {a.dtype})"
+            if a.ndim != 2:
+                return None, f"{name}: not a matrix (shape {a.shape})"
+            M = sp.csc_matrix(a.astype(float))
+        M.sum_duplicates()
+        if M.shape[1] != ncol:
+            return None, f"{name}: {M.shape[1]} columns, expected {ncol}"
+        return M, None
+
+    c, why = vector("cost", c, None)
+    if why:
+        return None, why
+    n = c.size
+    if Aeq is None:
+        Aeq, beq = sp.csc_matrix((0, n)), np.zeros(0)
+    Aeq, why = matrix("equality matrix", Aeq, n)
+    if why:
+        return None, why
+    beq, why = vector("equality right-hand side", beq, Aeq.shape[0])
+    if why:
+        return None, why
     if Aub is not None:
-        checks += [("inequality matrix", np.isfinite(data(Aub)).all()),
-                   ("inequality right-hand side", np.isfinite(np.asarray(bub, float)).all())]
-    lb, ub = np.asarray(lb, float), np.asarray(ub, float)
-    checks += [("lower bounds", not np.isnan(lb).any() and not (lb == np.inf).any()),
-               ("upper bounds", not np.isnan(ub).any() and not (ub == -np.inf).any())]
+        Aub, why = matrix("inequality matrix", Aub, n)
+        if why:
+            return None, why
+        bub, why = vector("inequality right-hand side", bub, Aub.shape[0])
+        if why:
+            return None, why
+    else:
+        bub = None
+    lb, why = vector("lower bounds", lb, n)
+    if why:
+        return None, why
+    ub, why = vector("upper bounds", ub, n)
+    if why:
+        return None, why
+
+    def finite(v, limit):
+        return bool(np.isfinite(v).all() and (np.abs(v) < limit).all())
+
+    checks = [("cost", finite(c, LP_HUGE)),
+              ("equality matrix", finite(Aeq.data, LP_MATRIX_MAX * (1 + 1e-15))),
+              ("equality right-hand side", finite(beq, LP_HUGE))]
+    if Aub is not None:
+        checks += [("inequality matrix", finite(Aub.data, LP_MATRIX_MAX * (1 + 1e-15))),
+                   ("inequality right-hand side", finite(bub, LP_HUGE))]
+    # a bound may be infinite on its own side only (-inf below, +inf above: no bound)
+    checks += [("lower bounds", not np.isnan(lb).any() and not (lb == np.inf).any()
+                and finite(lb[np.isfinite(lb)], LP_HUGE)),
+               ("upper bounds", not np.isnan(ub).any() and not (ub == -np.inf).any()
+                and finite(ub[np.isfinite(ub)], LP_HUGE))]
     for name, ok in checks:
         if not ok:
-            return name
-    return None
+            return None, f"non-finite subproblem data: {name}"
+    return (c, Aeq, beq, Aub, bub, lb, ub), None
 
 
 _HIGHS_BANNER = [True]
@@ -936,7 +1010,7 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
     reduced costs are recomputed from the row duals.
     """
     import highspy
-    Afull = Aeq if Aub is None else sp.vstack([Aeq, Aub]).tocsc()
+    Afull = (Aeq if Aub is None else sp.vstack([Aeq, Aub])).tocsc()
     rl = np.concatenate([beq, np.full(0 if Aub is None else Aub.shape[0], -np.inf)])
     ru = np.concatenate([beq, np.zeros(0) if Aub is None else bub])
     keep = np.ones(c.size, bool)
@@ -984,7 +1058,7 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
     st = from_solver("highs", str(h.getModelStatus()))
     sol = h.getSolution()
     zk = np.array(sol.col_value)
-    z = lb.copy()
+    z = np.array(lb, dtype=float)
     if zk.size == ck.size:
         z[keep] = zk
     else:                                    # no solution (HiGHS returns empty values)
@@ -998,8 +1072,15 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
         got, basic = h.getBasicVariables()
         zr = _refine_basic(A, rlk, ruk, zk, basis,
                            basic if got == highspy.HighsStatus.kOk else None)
-        if zr is not None and (np.abs(A @ zr - np.clip(A @ zr, rlk, ruk)).max(initial=0)
-                               <= np.abs(A @ zk - np.clip(A @ zk, rlk, ruk)).max(initial=0)):
+        def worst(zz):
+            # rows and column bounds both: HiGHS drops matrix entries below
+            # small_matrix_value, so a point refit with the true matrix can meet the
+            # rows and leave a column's bounds (red team: z = (-1, 2e13) on [0, 1] x
+            # [0, 2e13] "solved")
+            r = A @ zz
+            return max(float(np.abs(r - np.clip(r, rlk, ruk)).max(initial=0)),
+                       float(np.abs(zz - np.clip(zz, lbk, ubk)).max(initial=0)))
+        if zr is not None and worst(zr) <= worst(zk):
             z[keep] = zr
             out["z"] = z
         y = np.array(sol.row_dual)
@@ -1009,7 +1090,9 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
         cd[~keep] = g[~keep]                 # a fixed column's reduced cost
         g = g - cd
         r = Afull @ z
-        prim = float(max(np.maximum(rl - r, 0).max(initial=0), np.maximum(r - ru, 0).max(initial=0)))
+        # the rows and the column bounds (a point can meet one and not the other)
+        prim = float(max(np.maximum(rl - r, 0).max(initial=0), np.maximum(r - ru, 0).max(initial=0),
+                         np.maximum(lb - z, 0).max(initial=0), np.maximum(z - ub, 0).max(initial=0)))
         # complementarity: each dual times the slack of the bound it belongs to (HiGHS
         # signs: a positive dual sits on the lower bound, a negative one on the upper)
         lo_c, up_c = np.where(np.isfinite(lb), lb, 0.0), np.where(np.isfinite(ub), ub, 0.0)
@@ -1020,6 +1103,12 @@ def _solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0):
                       "complementarity": comp,
                       "primal": prim, "scale": float(np.abs(c).max(initial=1.0)),
                       "eq_dual_max": float(np.abs(y[:Aeq.shape[0]]).max(initial=0))}
+        if not prim <= HIGHS_PRIMAL_MAX:
+            # "optimal" for the model HiGHS kept (it drops entries below
+            # small_matrix_value), not for this LP: not a solution of it
+            out["status"] = SolveStatus.NUMERICAL_ERROR
+            out["raw"] = (f"{out['raw']}, but its point misses the LP's rows or column "
+                          f"bounds by {prim:.3g}")
     return out
 
 
