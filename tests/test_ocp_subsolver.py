@@ -170,7 +170,53 @@ def test_highspy_refuses_to_solve_a_model_it_did_not_take(monkeypatch):
     tr._highs = Refusing(tr._highs)
     out = scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, 0.0)
     assert out["status"] is SolveStatus.NUMERICAL_ERROR and out["iterations"] == 0
+    assert out["raw"] == "passModel: kError"
     assert np.isnan(out["z"]).all() and "kkt" not in out
+
+
+def test_refine_basic_from_the_basic_variables_with_a_basic_row():
+    # min -x - 2y  s.t.  x - y = 1, x + y <= 10 (inactive: its row is basic),
+    # 0 <= x, y <= 3: by hand x = 3 at its bound, y = x - 1 = 2, x + y = 5 < 10
+    c = np.array([-1.0, -2.0])
+    Aeq = sp.csc_matrix(np.array([[1.0, -1.0]]))
+    Aub = sp.csc_matrix(np.array([[1.0, 1.0]]))
+    tr = _Tr()
+    out = scp._solve_highspy(c, Aeq, np.array([1.0]), Aub, np.array([10.0]), np.zeros(2),
+                             np.full(2, 3.0), tr, 0.0)
+    np.testing.assert_allclose(out["z"], [3.0, 2.0], rtol=0, atol=1e-14)
+    basis, basic = tr._basis[1], _basic_variables(tr)
+    assert sorted(basic.tolist()) == [-2, 1]          # y and the slack of row 1
+    A = sp.vstack([Aeq, Aub]).tocsc()
+    rl, ru = np.array([1.0, -np.inf]), np.array([1.0, 10.0])
+    z = np.array([3.0, 2.0 + 4e-9])
+    np.testing.assert_allclose(scp._refine_basic(A, rl, ru, z, basis, basic), [3.0, 2.0],
+                               rtol=0, atol=1e-15)
+
+
+def test_refine_basic_reads_the_status_of_a_lone_ranged_row():
+    # min -x - 2y  s.t.  1 <= x + y <= 4 (no equality row), 0 <= x, y <= 3: by hand
+    # y = 3 at its bound and the row at its upper bound, x = 1; held at its lower bound
+    # the row would give x = -2
+    c = np.array([-1.0, -2.0])
+    Aub = sp.csc_matrix(np.array([[1.0, 1.0]]))
+    A = Aub.tocsc()
+    rl, ru = np.array([1.0]), np.array([4.0])
+    import highspy
+    h = scp._new_highs()
+    h.setOptionValue("output_flag", False)
+    h.passModel(2, 1, 2, int(highspy.MatrixFormat.kColwise), int(highspy.ObjSense.kMinimize),
+                0.0, c, np.zeros(2), np.full(2, 3.0), rl, ru,
+                A.indptr.astype(np.int32), A.indices.astype(np.int32), A.data,
+                np.zeros(2, dtype=np.int32))
+    h.run()
+    got, basic = h.getBasicVariables()
+    basis = h.getBasis()
+    z = np.array(h.getSolution().col_value)
+    np.testing.assert_allclose(z, [1.0, 3.0], rtol=0, atol=1e-12)
+    assert basic.tolist() == [0]                      # x basic, the row nonbasic
+    zp = np.array([1.0 + 5e-9, 3.0])
+    np.testing.assert_allclose(scp._refine_basic(A, rl, ru, zp, basis, basic), [1.0, 3.0],
+                               rtol=0, atol=1e-15)
 
 
 _BAD_DATA = [("cost", 0, np.nan), ("cost", 1, np.inf), ("equality matrix", 0, np.nan),
