@@ -902,20 +902,22 @@ def _lp_data(c, Aeq, beq, Aub, bub, lb, ub):
     if why:
         return None, why
 
-    def finite(v, limit):
-        return bool(np.isfinite(v).all() and (np.abs(v) < limit).all())
+    def value(v):          # below HiGHS's infinity
+        return bool(np.isfinite(v).all() and (np.abs(v) < LP_HUGE).all())
 
-    checks = [("cost", finite(c, LP_HUGE)),
-              ("equality matrix", finite(Aeq.data, LP_MATRIX_MAX * (1 + 1e-15))),
-              ("equality right-hand side", finite(beq, LP_HUGE))]
+    def entry(v):          # a matrix entry HiGHS takes
+        return bool(np.isfinite(v).all() and (np.abs(v) <= LP_MATRIX_MAX).all())
+
+    checks = [("cost", value(c)), ("equality matrix", entry(Aeq.data)),
+              ("equality right-hand side", value(beq))]
     if Aub is not None:
-        checks += [("inequality matrix", finite(Aub.data, LP_MATRIX_MAX * (1 + 1e-15))),
-                   ("inequality right-hand side", finite(bub, LP_HUGE))]
+        checks += [("inequality matrix", entry(Aub.data)),
+                   ("inequality right-hand side", value(bub))]
     # a bound may be infinite on its own side only (-inf below, +inf above: no bound)
     checks += [("lower bounds", not np.isnan(lb).any() and not (lb == np.inf).any()
-                and finite(lb[np.isfinite(lb)], LP_HUGE)),
+                and value(lb[np.isfinite(lb)])),
                ("upper bounds", not np.isnan(ub).any() and not (ub == -np.inf).any()
-                and finite(ub[np.isfinite(ub)], LP_HUGE))]
+                and value(ub[np.isfinite(ub)]))]
     for name, ok in checks:
         if not ok:
             return None, f"non-finite subproblem data: {name}"
