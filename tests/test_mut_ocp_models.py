@@ -169,6 +169,26 @@ def test_rhs_numpy_copies_are_independent_formations(dyn):
     assert np.abs(got2[60:] - got[60:]).max() > 0
 
 
+@pytest.mark.parametrize("C", [1, 15, 16, 100])
+def test_rhs_numpy_copies_through_a_dense_or_a_sparse_incidence(C):
+    # the branched formation and a lone satellite: 6 satellites and 3 links, an
+    # incidence dense up to 6 C x 3 C <= 4096 entries (C <= 15), sparse from 16 copies
+    # on; every copy must equal its own single-copy call either way
+    # (a sixth satellite without links, last: the incidence keeps its row whether
+    # dense or sparse, so its acceleration is its thrust and gravity alone)
+    start = combine_equilibria([_branched(), chain_equilibrium([50.0], [], ORBIT, y=40.0)])
+    dev = np.zeros((6, 6))
+    dev[:, :3] = np.random.default_rng(3).normal(size=(6, 3))
+    p = ReconfigurationProblem(start, start, ORBIT.period, intervals=10,
+                               initial_deviation=dev)
+    hills, alphas, thrusts = _batch_inputs(p, C, np.random.default_rng(C))
+    one = models.rhs_numpy(p)
+    ref = np.concatenate([one(0.0, h.ravel(), a, t) for h, a, t in zip(hills, alphas, thrusts)])
+    got = models.rhs_numpy(p, copies=C)(0.0, np.concatenate([h.ravel() for h in hills]),
+                                        np.concatenate(alphas), np.concatenate(thrusts))
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14 * np.abs(ref).max())
+
+
 @pytest.mark.parametrize("dyn", ["hill", "frozen", "nonlinear"])
 def test_rhs_numpy_of_a_lone_satellite(dyn):
     lone = chain_equilibrium([5.0], [], ORBIT)
