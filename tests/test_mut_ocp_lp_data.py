@@ -173,3 +173,15 @@ def test_a_refit_outside_one_bound_is_not_taken(monkeypatch, side):
     out = scp._solve_highspy(*lp, _Tr(), 0.0)
     np.testing.assert_array_equal(out["z"], seen["z"])
     assert out["status"] is SolveStatus.SOLVED
+
+
+def test_a_refit_above_an_upper_bound_is_not_a_solution():
+    # HiGHS drops the -1e-13 entry (below small_matrix_value) and answers x = 1,
+    # y = 2e13; the refit with the true row x - 1e-13 y = 1 gives x = 3, above x <= 1,
+    # and HiGHS's own point misses the row by as much: neither is a solution
+    c = np.array([0.0, -1.0])
+    out = scp._solve_highspy(c, sp.csc_matrix(np.array([[1.0, -1e-13]])), np.array([1.0]),
+                             None, None, np.zeros(2), np.array([1.0, 2e13]), _Tr(), 0.0)
+    assert out["status"] is SolveStatus.NUMERICAL_ERROR
+    assert out["kkt"]["primal"] == pytest.approx(2.0, rel=1e-9)
+    assert out["raw"].endswith("misses the LP's rows or column bounds by 2")

@@ -168,7 +168,10 @@ def test_highspy_refuses_to_solve_a_model_it_did_not_take(monkeypatch):
             return getattr(self._h, name)
 
     tr._highs = Refusing(tr._highs)
-    out = scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, 0.0)
+    import time
+    t0 = time.perf_counter()
+    out = scp._solve_highspy(c, Aeq, beq, Aub, bub, lb, ub, tr, t0)
+    assert 0.0 <= out["time"] <= time.perf_counter() - t0
     assert out["status"] is SolveStatus.NUMERICAL_ERROR and out["iterations"] == 0
     assert out["raw"] == "passModel: kError"
     assert np.isnan(out["z"]).all() and "kkt" not in out
