@@ -878,19 +878,21 @@ def _lp_data(c, Aeq, beq, Aub, bub, lb, ub):
     if why:
         return None, why
     n = c.size
+
+    def rows(kind, M, b):          # a block of rows and its right-hand side
+        M, why = matrix(f"{kind} matrix", M, n)
+        if why:
+            return None, None, why
+        b, why = vector(f"{kind} right-hand side", b, M.shape[0])
+        return M, b, why
+
     if Aeq is None:
         Aeq, beq = sp.csc_matrix((0, n)), np.zeros(0)
-    Aeq, why = matrix("equality matrix", Aeq, n)
-    if why:
-        return None, why
-    beq, why = vector("equality right-hand side", beq, Aeq.shape[0])
+    Aeq, beq, why = rows("equality", Aeq, beq)
     if why:
         return None, why
     if Aub is not None:
-        Aub, why = matrix("inequality matrix", Aub, n)
-        if why:
-            return None, why
-        bub, why = vector("inequality right-hand side", bub, Aub.shape[0])
+        Aub, bub, why = rows("inequality", Aub, bub)
         if why:
             return None, why
     else:
