@@ -123,19 +123,23 @@ def test_campaign_list_holding_a_huge_int_named():
     assert str(e).startswith("initial_sigma = <a list that cannot be printed>: must be 6 standard deviations")
 
 
-def test_campaign_file_with_a_5000_digit_integer(tmp_path):
+def _campaign_file(tmp_path, seed):
+    """A small campaign file whose seed is written as ``seed`` (TOML text)."""
     f = tmp_path / "c.toml"
-    f.write_text(f'[campaign]\nproblem = "{EQ45}"\nruns = 2\nseed = 1{"0" * 5000}\norbits = 0.1\n'
+    f.write_text(f'[campaign]\nproblem = "{EQ45}"\nruns = 2\nseed = {seed}\norbits = 0.1\n'
                  f'j2 = false\n\n[controller]\nkind = "pd"\nkp_n2 = 6.0\n', encoding="utf-8")
+    return f
+
+
+def test_campaign_file_with_a_5000_digit_integer(tmp_path):
+    f = _campaign_file(tmp_path, "1" + "0" * 5000)
     e = refused(ProblemFileError, Campaign.from_toml, f)
     assert e.field == "path"
     assert str(e).startswith(f"{f}: cannot be read: an integer of more than")
 
 
 def test_campaign_file_with_a_400_digit_seed(tmp_path):
-    f = tmp_path / "c.toml"
-    f.write_text(f'[campaign]\nproblem = "{EQ45}"\nruns = 2\nseed = {B400}\norbits = 0.1\n'
-                 f'j2 = false\n\n[controller]\nkind = "pd"\nkp_n2 = 6.0\n', encoding="utf-8")
+    f = _campaign_file(tmp_path, B400)
     e = refused(ProblemFileError, Campaign.from_toml, f)
     assert e.field == "campaign.seed"
     assert "campaign.seed = <an integer of 1329 bits>: must be <= MAX_SEED" in str(e)
