@@ -48,7 +48,8 @@ A solver failure still writes the folder (the evidence) and exits 1.
 (:func:`momex_opt.problems.default_problems_dir`) unless ``--problems DIR`` is given.
 
 Exit status 0 on success (certified, verified), 1 when refused (no certificate, a
-failed check, a file that is not a certificate) or a solver failed, 2 on bad input
+failed check, a file that is not a certificate), a solver failed or a campaign run
+raised an error (its status ``error``; the campaign folder is still written), 2 on bad input
 (the message names the field and the rule; a missing file included), 141
 (128 + SIGPIPE) when the reader of standard output went away (``momex ... | head``:
 no traceback), 128 + signal number when interrupted.
@@ -728,7 +729,27 @@ def cmd_campaign(args):
                                           "confidence": 0.95, "points": summary})
         res.save_plots(threshold=tol)
     print(f"wrote {out}")
-    return 0
+    return _campaign_errors(res, out)
+
+
+def _campaign_errors(res, out):
+    """1 (with a note on stderr naming the count and the first message) if any run
+    ended with status ``error``: an exception inside the run, a fault of the code or the
+    spec rather than an outcome of the flight, so the campaign's figures are incomplete;
+    else 0. Diverged, collided or refused runs are measurements and keep status 0."""
+    if res.table is None:
+        return 0
+    status = res.table.column("status").to_pylist()
+    bad = [i for i, s in enumerate(status) if s == "error"]
+    if not bad:
+        return 0
+    first = bad[0]
+    run = res.table.column("run")[first].as_py()
+    msg = res.table.column("message")[first].as_py()
+    print(f"momex: {len(bad)} of {len(status)} runs of the campaign raised an error "
+          f"(status 'error'; the first, run {run}: {msg}); their rows are in {out}",
+          file=sys.stderr)
+    return 1
 
 
 def _add_campaign_parser(subparsers):

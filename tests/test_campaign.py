@@ -623,3 +623,36 @@ def test_public_campaign_names_are_documented():
         assert doc and len(doc) > 20, name
         if inspect.isfunction(obj) and len(inspect.signature(obj).parameters) > 2:
             assert "Parameters" in doc, name
+
+
+def test_cli_campaign_exits_1_when_runs_raise(tmp_path, capsys, monkeypatch):
+    # an exception inside a run is a fault, not a flight outcome: the folder and the
+    # summary are still written, and the exit status says the figures are incomplete
+    import momex_opt.campaign.runner as runner
+    src = (CAMPAIGNS / "eq45_pd_smoke.toml").read_text()
+    f = tmp_path / "smoke.toml"
+    f.write_text(src.replace('"../eq45_two_craft.toml"', f'"{EQ45}"')
+                 .replace("runs = 8", "runs = 3").replace("orbits = 1.0", "orbits = 0.1"))
+    real = runner.simulate
+    calls = []
+
+    def flaky(eq, **kw):
+        calls.append(kw["inclination"])
+        if len(calls) in (2, 3):
+            raise RuntimeError(f"boom {len(calls)}")
+        return real(eq, **kw)
+
+    monkeypatch.setattr(runner, "simulate", flaky)
+    out = tmp_path / "cli"
+    assert main(["campaign", str(f), "--workers", "1", "--out", str(out), "--quiet"]) == 1
+    cap = capsys.readouterr()
+    assert "2 of 3 runs of the campaign raised an error" in cap.err
+    assert "the first, run 1: RuntimeError: boom 2" in cap.err and str(out) in cap.err
+    assert (out / "summary.json").is_file() and f"wrote {out}" in cap.out
+    # read back finished: the same verdict, nothing run again
+    assert main(["campaign", str(f), "--workers", "1", "--out", str(out), "--quiet"]) == 1
+    assert len(calls) == 3 and "finished already" in capsys.readouterr().out
+    # every run fine: 0 (the smoke campaign's runs complete)
+    monkeypatch.setattr(runner, "simulate", real)
+    assert main(["campaign", str(f), "--workers", "1", "--out", str(tmp_path / "ok"),
+                 "--quiet"]) == 0
