@@ -656,3 +656,11 @@ def test_cli_campaign_exits_1_when_runs_raise(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(runner, "simulate", real)
     assert main(["campaign", str(f), "--workers", "1", "--out", str(tmp_path / "ok"),
                  "--quiet"]) == 0
+
+
+def test_campaign_errors_of_a_folder_without_rows_is_0(capsys):
+    # no row written (nothing ran): no run raised, so nothing to report
+    from types import SimpleNamespace
+    from momex_opt.cli import _campaign_errors
+    assert _campaign_errors(SimpleNamespace(table=None), "out") == 0
+    assert capsys.readouterr().err == ""
