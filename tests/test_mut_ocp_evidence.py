@@ -76,13 +76,15 @@ def test_a_bound_smaller_than_its_scale_sets_its_tolerance_and_a_larger_one_does
     f_unit, a_unit = sc.m_ref * sc.ell * sc.n ** 2, sc.ell * sc.n ** 2
     amax_t = float(np.max(TARGET.alpha))
     # per-link bounds: the smaller one counts
+    # (rates below their unit, 8.6e-6 N/s, yet above the 1.8e-6 N/s that START's forces
+    # need to reach TARGET's)
     small = _problem(thrust_max=1e-3 * a_unit, alpha_max=[2 * amax_t, 1.1 * amax_t],
-                     alpha_rate_max=[1e-4 * f_unit * sc.n, 3e-4 * f_unit * sc.n])
+                     alpha_rate_max=[0.3 * f_unit * sc.n, 0.9 * f_unit * sc.n])
     tol = evidence.tolerances(small)
     assert tol["thrust_max_m_s2"] == pytest.approx(1e-6 * 1e-3 * a_unit, rel=1e-12)
     assert 1.1 * amax_t < f_unit                         # the bound is the smaller
     assert tol["alpha_max_N"] == pytest.approx(1e-6 * 1.1 * amax_t, rel=1e-12)
-    assert tol["alpha_rate_N_s"] == pytest.approx(1e-6 * 1e-4 * f_unit * sc.n, rel=1e-12)
+    assert tol["alpha_rate_N_s"] == pytest.approx(1e-6 * 0.3 * f_unit * sc.n, rel=1e-12)
     big = _problem(thrust_max=10 * a_unit, alpha_max=1e3 * f_unit,
                    alpha_rate_max=1e3 * f_unit * sc.n)
     tol = evidence.tolerances(big)
@@ -387,8 +389,9 @@ def test_terminal_initial_and_open_loop_errors_of_a_plan_held_at_the_start():
 
 def test_alpha_checks_against_hand_made_forces():
     amax = 3.0 * float(np.max(TARGET.alpha))
-    rmax = 1e-6                                                   # N/s
+    rmax = 1e-5                      # N/s (START -> TARGET in one interval needs 5.5e-6)
     p = _problem(K=3, alpha_max=amax, alpha_rate_max=rmax)
+    s0 = np.asarray(START.alpha, float)                       # held before t = 0
     hill, _ = _held(p, [START] * 4)
     a = np.asarray(TARGET.alpha, float)
     alpha = np.array([[-2e-4, a[1]], [amax + 7e-4, a[1] + 0.5 * p.dt * rmax],
@@ -398,18 +401,24 @@ def test_alpha_checks_against_hand_made_forces():
     assert v["alpha_negative_N"] == pytest.approx(2e-4, rel=1e-12)
     assert v["alpha_max_N"] == pytest.approx(7e-4, rel=1e-9)
     assert v["alpha_final_N"] == pytest.approx(3e-5, rel=1e-9)
-    # rates: link 0 jumps by amax + 9e-4 then falls by amax + 7e-4 - a0 - 3e-5; link 1
-    # moves by half the bound
-    jumps = [amax + 7e-4 + 2e-4, amax + 7e-4 - a[0] - 3e-5, 0.5 * p.dt * rmax]
+    # rates: link 0 falls from start.alpha by s0 + 2e-4, jumps by amax + 9e-4, then
+    # falls by amax + 7e-4 - a0 - 3e-5; link 1 moves from start.alpha to the target's,
+    # then by half the bound
+    jumps = [s0[0] + 2e-4, amax + 7e-4 + 2e-4, amax + 7e-4 - a[0] - 3e-5,
+             abs(a[1] - s0[1]), 0.5 * p.dt * rmax]
     assert v["alpha_rate_N_s"] == pytest.approx(max(jumps) / p.dt - rmax, rel=1e-9)
-    # one interval: no rate to check; the bound itself still checked
+    # one interval: the step from start.alpha is the one to check; the bounds too
     p1 = _problem(K=1, alpha_max=amax, alpha_rate_max=rmax)
     h1, _ = _held(p1, [START] * 2)
-    v = evidence.evaluate(p1, h1, np.array([[amax + 1e-3, -5e-4]]),
+    v = evidence.evaluate(p1, h1, np.array([[amax + 5e-3, -5e-4]]),
                           np.zeros((1, 3, 3)))["violations"]
-    assert v["alpha_rate_N_s"] == 0.0
-    assert v["alpha_max_N"] == pytest.approx(1e-3, rel=1e-9)
+    first = max(amax + 5e-3 - s0[0], s0[1] + 5e-4)
+    assert first / p1.dt > 1.1 * rmax
+    assert v["alpha_rate_N_s"] == pytest.approx(first / p1.dt - rmax, rel=1e-9)
+    assert v["alpha_max_N"] == pytest.approx(5e-3, rel=1e-9)
     assert v["alpha_negative_N"] == pytest.approx(5e-4, rel=1e-9)
+    v = evidence.evaluate(p1, h1, a[None, :], np.zeros((1, 3, 3)))["violations"]
+    assert v["alpha_rate_N_s"] == 0.0          # (a - s0) / dt = 1.8e-6 N/s, inside
     # two intervals, a rate just inside and one just outside
     p2 = _problem(K=2, alpha_rate_max=rmax)
     h2, _ = _held(p2, [START] * 3)
@@ -417,6 +426,12 @@ def test_alpha_checks_against_hand_made_forces():
         al = np.array([[a[0], a[1]], [a[0], a[1] + step]])
         v = evidence.evaluate(p2, h2, al, np.zeros((2, 3, 3)))["violations"]
         assert v["alpha_rate_N_s"] == pytest.approx(want, rel=1e-9, abs=1e-300)
+    # the first step alone outside, by a quarter of the bound (the second, down to the
+    # target's, inside)
+    al = np.array([[s0[0] + 1.25 * rmax * p2.dt, a[1]], [a[0], a[1]]])
+    assert abs(al[1, 0] - al[0, 0]) < rmax * p2.dt and abs(a[1] - s0[1]) < rmax * p2.dt
+    v = evidence.evaluate(p2, h2, al, np.zeros((2, 3, 3)))["violations"]
+    assert v["alpha_rate_N_s"] == pytest.approx(0.25 * rmax, rel=1e-9)
     # no bounds: nothing measured against them
     v = evidence.evaluate(_problem(K=3), hill, alpha, np.zeros((3, 3, 3)))["violations"]
     assert v["alpha_max_N"] == 0.0 and v["alpha_rate_N_s"] == 0.0

@@ -3,7 +3,7 @@ the rate limit on two intervals, the "l2" cone of every satellite of a three-cra
 formation, and a solver that raises.
 
 References: the rules of frozen_lp's docstring typed here (|alpha_{k+1} - alpha_k| <=
-alpha_rate_max dt; the slack of each satellite is its own thrust norm, so the optimal
+alpha_rate_max dt, the first step from start.alpha included; the slack of each satellite is its own thrust norm, so the optimal
 value cvxpy reports equals the objective recomputed from the returned thrust), the same
 problem solved without the limit (where the limit must bind), and cvxpy's own error
 text for a solver that fails.
@@ -12,6 +12,7 @@ text for a solver that fails.
 import numpy as np
 import pytest
 
+from momex_opt.exceptions import InputError
 from momex_opt.ocp import ReconfigurationProblem
 from momex_opt.ocp import lp
 from momex_opt.status import SolveStatus
@@ -20,19 +21,40 @@ from test_mut_ocp_lp import HALF, THREE, pair
 
 
 def test_rate_limit_binds_on_two_intervals():
-    # K = 2: one pair of consecutive forces, alpha_1 = the target's. Without the limit
-    # the optimum moves alpha by more than rate dt; with it the step is exactly rate dt.
-    rate = 1e-7
+    # K = 2: the step from start.alpha (held before t = 0) to alpha_0, and from alpha_0
+    # to alpha_1 = the target's. Going from start to target in two steps needs 2.27e-6
+    # N/s; without the limit the optimum's second step is 3.41e-6 N/s. With 3e-6 that
+    # step is exactly rate dt and the first stays within it.
+    rate = 3e-6
     free = lp.frozen_lp(pair(K=2))
     p = pair(K=2, alpha_rate_max=rate)
-    assert free.success and abs(np.diff(free.alpha[:, 0])[0]) > 10 * rate * p.dt
+    s0, a1 = p.start.alpha[0], p.target.alpha[0]
+    assert abs(a1 - s0) <= 2 * rate * p.dt
+    assert free.success and abs(np.diff(free.alpha[:, 0])[0]) > 1.1 * rate * p.dt
     r = lp.frozen_lp(p)
     assert r.success
-    step = abs(r.alpha[1, 0] - r.alpha[0, 0])
-    assert step <= rate * p.dt * (1 + 1e-6)
+    first, step = abs(r.alpha[0, 0] - s0), abs(r.alpha[1, 0] - r.alpha[0, 0])
+    assert first <= rate * p.dt * (1 + 1e-6) and step <= rate * p.dt * (1 + 1e-6)
     assert step == pytest.approx(rate * p.dt, rel=1e-4)      # binding
     assert r.alpha[1, 0] == pytest.approx(p.target.alpha[0], rel=1e-7)
     assert r.objective > free.objective * (1 + 1e-6)
+
+
+def test_rate_limit_counts_the_first_step_from_the_start_alpha():
+    # K = 2 again, at the smallest rate that goes from start to target in two steps
+    # (2.27e-6 N/s): the only way is to split the change evenly, both steps rate dt,
+    # where the free optimum puts alpha_0 a quarter of the way
+    free = lp.frozen_lp(pair(K=2))
+    p0 = pair(K=2)
+    s0, a1 = p0.start.alpha[0], p0.target.alpha[0]
+    rate = abs(a1 - s0) / (2 * p0.dt) * (1 + 1e-9)
+    assert abs(free.alpha[0, 0] - s0) < 0.6 * rate * p0.dt
+    r = lp.frozen_lp(pair(K=2, alpha_rate_max=rate))
+    assert r.success
+    assert r.alpha[0, 0] == pytest.approx(0.5 * (s0 + a1), rel=1e-6)
+    # a rate that cannot make it is refused before any solver, naming the field
+    with pytest.raises(InputError, match=r"alpha_rate_max\[0\].*too small.*start.alpha"):
+        pair(K=2, alpha_rate_max=0.99 * abs(a1 - s0) / (2 * p0.dt))
 
 
 def test_l2_slack_is_each_satellites_own_norm_three_craft():

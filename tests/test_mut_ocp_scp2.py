@@ -174,12 +174,22 @@ def _project(tr, X0, U0):
     X, U = X0.copy(), U0.copy()
     X[0], X[-1] = tr.x0, tr.xf
     L = tr.L
-    a = np.clip(U[:, :L], 0.0, tr.amax if tr.amax is not None else np.inf)
+    top = tr.amax if tr.amax is not None else np.inf
+    a = np.clip(U[:, :L], 0.0, top)
     a[-1] = tr.alpha_target
     if tr.rate is not None:
-        for k in range(tr.K - 2, -1, -1):
-            a[k] = np.minimum(np.maximum(a[k], a[k + 1] - tr.rate), a[k + 1] + tr.rate)
-        a = np.clip(a, 0.0, tr.amax if tr.amax is not None else np.inf)
+        # forward from start.alpha: within a step of the previous value, able to reach
+        # the target in the steps left, and in [0, alpha_max]
+        prev = tr.alpha_start
+        for k in range(tr.K):
+            left = tr.K - 1 - k
+            lo = np.max([prev - tr.rate, tr.alpha_target - left * tr.rate,
+                         np.zeros(L)], axis=0)
+            hi = np.min([prev + tr.rate, tr.alpha_target + left * tr.rate,
+                         np.full(L, top)], axis=0)
+            a[k] = np.minimum(np.maximum(a[k], lo), hi)
+            prev = a[k]
+        a[-1] = tr.alpha_target
     U[:, :L] = a
     if tr.tmax is not None:
         thr = U[:, L:].reshape(tr.K, tr.N, 3)
@@ -210,6 +220,7 @@ def test_start_is_projected_onto_the_bounds(norm):
     # the projection changed something on every rule
     assert (U0[:, 0] < 0).any() and (U0[:, 0] > tr.amax[0]).any()
     assert (np.abs(np.diff(Up[:, 0])) <= tr.rate[0] * (1 + 1e-12)).all()
+    assert abs(Up[0, 0] - tr.alpha_start[0]) <= tr.rate[0] * (1 + 1e-12)
     assert np.abs(np.diff(np.clip(U0[:, 0], 0, tr.amax[0]))).max() > tr.rate[0]
     _, J, dmax, pmax = tr.merit(Xp, Up, o.penalty)
     res, _ = run_scp(tr, X0, U0, o)

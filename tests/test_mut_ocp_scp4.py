@@ -434,9 +434,15 @@ def test_subproblem_bounds_costs_and_rows(monkeypatch):
     diff = (al[1:] - al[:-1]).ravel()
     np.testing.assert_allclose(Aub[:2 * m] @ z, np.concatenate([diff, -diff]), rtol=0, atol=1e-14)
     np.testing.assert_allclose(bub[:2 * m], np.tile(tr.rate, 2 * (K - 1)), rtol=0, atol=0)
+    # then the first step from start.alpha: alpha_0 <= a0 + r and -alpha_0 <= r - a0
+    a0 = np.asarray(tr.p.start.alpha, float) / Scaling.of(tr.p).force
+    np.testing.assert_allclose(Aub[2 * m:2 * m + 2 * L] @ z, np.concatenate([al[0], -al[0]]),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(bub[2 * m:2 * m + 2 * L],
+                               np.concatenate([tr.rate + a0, tr.rate - a0]), rtol=1e-15)
     G, h, ng, _, extra = tr._path_rows(X, U)
-    np.testing.assert_array_equal(Aub[2 * m:], G.toarray())
-    np.testing.assert_array_equal(bub[2 * m:], h)
+    np.testing.assert_array_equal(Aub[2 * m + 2 * L:], G.toarray())
+    np.testing.assert_array_equal(bub[2 * m + 2 * L:], h)
     assert ng == ngroup and a["Aeq"].shape == (K * nx, lb.size)
     np.testing.assert_array_equal(a["Aeq"].toarray()[:, tr.nvar:], 0.0)
     assert res["lin"][0].shape == (K, nx) and res["path_model"] is not None
@@ -787,9 +793,10 @@ def test_merit_is_the_exact_penalty_with_a_dead_zone():
     assert m2 == pytest.approx(J + lam * pen, rel=1e-12) and pm2 == 0.0
 
 
-def test_rate_rows_without_a_second_interval_or_links_are_absent():
+def test_rate_rows_count_the_first_step_from_the_start_alpha():
+    # one interval: only the first step (from start.alpha) is limited
     tr, _, _ = _tr(K=1, alpha_rate_max=[1e-4, 1e-4, 1e-4])
-    assert tr.Arate is None
+    assert tr.Arate.shape == (2 * 3, tr.nvar)
     for K in (2, 3):
         tr, _, _ = _tr(K=K, alpha_rate_max=[1e-4, 1e-4, 1e-4])
-        assert tr.Arate.shape == (2 * (K - 1) * 3, tr.nvar)
+        assert tr.Arate.shape == (2 * (K - 1) * 3 + 2 * 3, tr.nvar)

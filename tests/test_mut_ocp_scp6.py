@@ -61,6 +61,7 @@ class Scripted:
         self.x0 = np.linspace(1.25, 2.5, self.nx)
         self.xf = np.linspace(-2.5, -1.25, self.nx)
         self.alpha_target = np.full(L, 0.375)
+        self.alpha_start = np.full(L, 0.25)     # held before t = 0 (the rate's first step)
         self.amax, self.tmax, self.rate = amax, tmax, rate
         self.merits, self.answers = [], []
         self.merit_calls, self.sub_calls = [], []
@@ -154,13 +155,18 @@ def _projected(tr, X0, U0):
                     n = np.sqrt(t @ t)
                     if n > tr.tmax:
                         t *= tr.tmax / n
-    if tr.rate is not None and tr.K > 1:
-        for k in range(tr.K - 2, -1, -1):
+    if tr.rate is not None:
+        # forward from start.alpha: a step of the previous value, the target still in
+        # reach in the steps left, [0, alpha_max]; the last interval the target's
+        for k in range(tr.K):
+            left = tr.K - 1 - k
             for l in range(tr.L):
-                lo, hi = U[k + 1, l] - tr.rate, U[k + 1, l] + tr.rate
-                a = min(max(U[k, l], lo), hi)
-                a = max(a, 0.0)
-                U[k, l] = a if tr.amax is None else min(a, tr.amax)
+                prev = tr.alpha_start[l] if k == 0 else U[k - 1, l]
+                lo = max(prev - tr.rate, tr.alpha_target[l] - left * tr.rate, 0.0)
+                hi = min(prev + tr.rate, tr.alpha_target[l] + left * tr.rate,
+                         np.inf if tr.amax is None else tr.amax)
+                U[k, l] = min(max(U[k, l], lo), hi)
+        U[-1, :tr.L] = tr.alpha_target
     return X, U
 
 
@@ -191,6 +197,7 @@ def test_start_is_projected_before_the_first_merit(axis, K):
     assert res.history == [] and res.kkt == {} and res.penalty == 2.0 and seen == []
     # the rate projection did something here: a rate row would be violated without it
     assert np.abs(np.diff(wU[:, :tr.L], axis=0)).max() <= 0.125 + 1e-15
+    assert np.abs(wU[0, :tr.L] - tr.alpha_start).max() <= 0.125 + 1e-15
     assert np.abs(np.diff(np.clip(np.array(U0[:, :tr.L], float), 0, 0.875), axis=0)).max() > 0.125
 
 
@@ -204,8 +211,8 @@ def test_integer_start_and_rate_without_alpha_max(amax):
     tr.merits = [(1.0, 0.5, 0.0, 0.0)]
     res, _ = _run(tr, _opts(max_iter=0), X0, U0)
     assert res.U.dtype == float and res.X.dtype == float
-    # backwards from the target 0.375: clip(0, 0.25, 0.5) = 0.25, then
-    # clip(2 or 0.875, 0.125, 0.375) = 0.375
+    # forward from start.alpha 0.25: clip(2 or 0.875, 0.125, 0.375) = 0.375, then
+    # clip(0, 0.25, 0.5) = 0.25, then the target 0.375
     np.testing.assert_array_equal(res.U[:, 0], [0.375, 0.25, 0.375])
     np.testing.assert_array_equal(res.U[:, 1:], -1.0)
     np.testing.assert_array_equal(res.X[0], tr.x0)
@@ -222,7 +229,7 @@ def test_unbounded_start_keeps_its_controls_and_alpha_only_loses_negatives():
     np.testing.assert_array_equal(res.U[:, 1:], 9.0)
 
 
-def test_one_interval_has_no_rate_projection():
+def test_one_interval_is_projected_onto_the_target():
     tr = Scripted(K=1, N=1, L=1, rate=0.125)
     X0, U0 = _start(tr)
     tr.merits = [(1.0, 0.5, 0.0, 0.0)]

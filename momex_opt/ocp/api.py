@@ -386,8 +386,9 @@ def _binding(problem, tr, res, message):
         mag = np.abs(thr) if tr.axis else np.linalg.norm(thr, axis=2)
         if (mag >= tr.tmax * (1 - 1e-3)).any():
             names.append("thrust_max")
-    if tr.rate is not None and L and tr.K > 1:
-        if (np.abs(np.diff(U[:, :L], axis=0)) >= tr.rate * (1 - 1e-3)).any():
+    if tr.rate is not None and L:
+        steps = np.diff(np.concatenate([tr.alpha_start[None, :], U[:, :L]]), axis=0)
+        if (np.abs(steps) >= tr.rate * (1 - 1e-3)).any():
             names.append("alpha_rate_max")
     if problem.min_distance is not None or problem.beam_clearance is not None:
         tot, _ = tr.path_violations(res.X, U)

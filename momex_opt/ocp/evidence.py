@@ -13,7 +13,8 @@ measures:
 * ``initial_*``, ``terminal_*``: start and end conditions (terminal: at rest at the
   target);
 * ``alpha_negative_N``, ``alpha_max_N``, ``alpha_final_N`` (last interval vs
-  ``target.alpha``), ``alpha_rate_N_s``, ``thrust_max_m_s2``;
+  ``target.alpha``), ``alpha_rate_N_s`` (the first interval's change from
+  ``start.alpha`` included), ``thrust_max_m_s2``;
 * ``min_distance_m``, ``beam_clearance_m``: the worst shortfall of a *lower bound* of
   the distance over every interval, from ``samples_per_interval`` points (dense
   output): between two samples a relative position stays within
@@ -321,8 +322,10 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
         if problem.alpha_max is not None:
             viol["alpha_max_N"] = float(np.maximum(alpha - problem.alpha_max, 0).max())
         viol["alpha_final_N"] = float(np.abs(alpha[-1] - problem.target.alpha).max())
-        if problem.alpha_rate_max is not None and K > 1:
-            rate = np.abs(np.diff(alpha, axis=0)) / dt
+        if problem.alpha_rate_max is not None:
+            # from start.alpha, held before t = 0, through every interval
+            held = np.asarray(problem.start.alpha, float)[None, :]
+            rate = np.abs(np.diff(np.concatenate([held, alpha]), axis=0)) / dt
             viol["alpha_rate_N_s"] = float(np.maximum(rate - problem.alpha_rate_max, 0).max())
     if problem.thrust_max is not None:
         mag = np.abs(thrust) if problem.thrust_norm == "axis" else np.linalg.norm(thrust, axis=2)

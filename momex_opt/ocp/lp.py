@@ -279,9 +279,13 @@ def frozen_lp(problem, solver="HIGHS", exact_zoh=True, ignore_distance=False, ch
         cons.append(Al[K - 1] == np.asarray(problem.target.alpha, float) / force)
         if problem.alpha_max is not None:
             cons.append(Al <= np.asarray(problem.alpha_max, float)[None, :] / force)
-        if problem.alpha_rate_max is not None and K > 1:
-            r = np.asarray(problem.alpha_rate_max, float)[None, :] * dt / force
-            cons += [Al[1:] - Al[:-1] <= r, Al[:-1] - Al[1:] <= r]
+        if problem.alpha_rate_max is not None:
+            r = np.asarray(problem.alpha_rate_max, float) * dt / force
+            if K > 1:
+                cons += [Al[1:] - Al[:-1] <= r[None, :], Al[:-1] - Al[1:] <= r[None, :]]
+            # the first step, from start.alpha (held before t = 0)
+            a0 = np.asarray(problem.start.alpha, float) / force
+            cons += [Al[0] - a0 <= r, a0 - Al[0] <= r]
     cons.append(X[1:] == X[:-1] @ Ads.T + drive + np.tile(cds, (K, 1)))
     tmax = None if problem.thrust_max is None else problem.thrust_max / accel
     if axis:

@@ -56,6 +56,34 @@ def _limit(name, value, nlinks):
     return arr
 
 
+def _check_rate(rate, a0, a1, amax, dt, K, links):
+    """``InputError`` (field ``alpha_rate_max``) unless the exchange forces can go from
+    ``a0`` (held before t = 0) to ``a1`` (the last of ``K`` intervals of ``dt`` s) in
+    steps of at most ``rate * dt``, and the first step can bring ``a0`` within
+    ``amax``. Both are necessary and, together, sufficient for the rate rows."""
+    with np.errstate(over="ignore"):
+        step = rate * dt
+        gap = np.abs(np.asarray(a1, float) - np.asarray(a0, float))
+        short = gap > K * step * (1 + 1e-12)
+    if short.any():
+        l = int(np.argmax(short))
+        raise InputError(f"alpha_rate_max[{l}] = {rate[l]:.6g} N/s is too small: link "
+                         f"{tuple(np.asarray(links)[l].tolist())} must go from start.alpha "
+                         f"= {a0[l]:.6g} N (held before t = 0) to target.alpha = "
+                         f"{a1[l]:.6g} N (the last interval), {gap[l]:.6g} N, but "
+                         f"{K} interval(s) of {dt:.6g} s allow at most {K * step[l]:.6g} N",
+                         field="alpha_rate_max")
+    if amax is not None:
+        over = np.asarray(a0, float) - step > amax * (1 + 1e-12)
+        if over.any():
+            l = int(np.argmax(over))
+            raise InputError(f"alpha_rate_max[{l}] = {rate[l]:.6g} N/s is too small: link "
+                             f"{tuple(np.asarray(links)[l].tolist())} starts at start.alpha "
+                             f"= {a0[l]:.6g} N and may fall by at most {step[l]:.6g} N in "
+                             f"the first interval ({dt:.6g} s), but alpha_max[{l}] = "
+                             f"{amax[l]:.6g} N", field="alpha_rate_max")
+
+
 def _pair_distances(pos):
     i, j = np.triu_indices(pos.shape[0], 1)
     return np.linalg.norm(pos[i] - pos[j], axis=1), i, j
@@ -127,7 +155,12 @@ class ReconfigurationProblem:
         not part of, m, along the whole trajectory.
     alpha_rate_max : float or array_like, shape (L,), optional
         Largest change of alpha between consecutive intervals, divided by the interval,
-        N/s.
+        N/s. The first interval counts too: before t = 0 the formation is held at the
+        start by ``start.alpha``, so ``|alpha[0] - start.alpha| <= alpha_rate_max * dt``
+        (the last interval's alpha is ``target.alpha``, so the forces are continuous at
+        the end as well). A rate too small to go from ``start.alpha`` to
+        ``target.alpha`` in ``intervals`` steps, or to come down from ``start.alpha``
+        to ``alpha_max`` in the first, is refused.
     dynamics : {"hill", "nonlinear", "frozen"}
         ``"hill"``: Eq. (1)-(2), linear gravity gradient with the exact line of action of
         each beam; ``"nonlinear"``: relative two-body motion about the circular
@@ -206,6 +239,9 @@ class ReconfigurationProblem:
                              f"(target.alpha): the formation could not stay there",
                              field="alpha_max")
         rate = _limit("alpha_rate_max", self.alpha_rate_max, L)
+        if rate is not None:
+            _check_rate(rate, s.alpha, t.alpha, amax, duration / self.intervals,
+                        self.intervals, s.links)
         tmax = (None if self.thrust_max is None else
                 real_scalar("thrust_max", self.thrust_max, positive=True))
         isp = None if self.isp is None else real_scalar("isp", self.isp, positive=True)

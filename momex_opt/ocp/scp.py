@@ -286,6 +286,7 @@ class _Transcription:
         self.x0 = scaling.state(problem.initial_state()).ravel()
         self.xf = scaling.state(problem.final_state()).ravel()
         self.alpha_target = np.asarray(problem.target.alpha, float) / scaling.force
+        self.alpha_start = np.asarray(problem.start.alpha, float) / scaling.force
         self.amax = (None if problem.alpha_max is None else
                      np.asarray(problem.alpha_max, float) / scaling.force)
         self.tmax = None if problem.thrust_max is None else problem.thrust_max / scaling.accel
@@ -353,17 +354,22 @@ class _Transcription:
         self.Aeq = M
         self.perm = M.data.astype(np.int64) - 1      # csc slot -> COO entry
         self._coo_len = r.size
-        # alpha rate rows |alpha_{k+1} - alpha_k| <= rate dt
-        if self.p.alpha_rate_max is not None and K > 1 and L:
+        # alpha rate rows |alpha_{k+1} - alpha_k| <= rate dt (2 (K-1) L rows: the rises,
+        # then the falls), then the first step from start.alpha, held before t = 0
+        # (2 L rows: alpha_0 <= start + rate dt, -alpha_0 <= rate dt - start)
+        if self.p.alpha_rate_max is not None and L:
             k = np.repeat(np.arange(K - 1), L)
             l = np.tile(np.arange(L), K - 1)
             m = (K - 1) * L
             a1 = self.iU + (k + 1) * nu + l
             a0 = self.iU + k * nu + l
-            rr = np.concatenate([np.arange(m)] * 2 + [m + np.arange(m)] * 2)
-            cc = np.concatenate([a1, a0, a1, a0])
-            vv = np.concatenate([np.ones(m), -np.ones(m), -np.ones(m), np.ones(m)])
-            self.Arate = sp.csc_matrix((vv, (rr, cc)), shape=(2 * m, self.nvar))
+            first = self.iU + np.arange(L)
+            rr = np.concatenate([np.arange(m)] * 2 + [m + np.arange(m)] * 2
+                                + [2 * m + np.arange(L), 2 * m + L + np.arange(L)])
+            cc = np.concatenate([a1, a0, a1, a0, first, first])
+            vv = np.concatenate([np.ones(m), -np.ones(m), -np.ones(m), np.ones(m),
+                                 np.ones(L), -np.ones(L)])
+            self.Arate = sp.csc_matrix((vv, (rr, cc)), shape=(2 * m + 2 * L, self.nvar))
         else:
             self.Arate = None
 
@@ -719,7 +725,9 @@ class _Transcription:
         blocks, rhs = [], []
         if self.Arate is not None:
             blocks.append(self.Arate)
-            rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2))
+            rhs.append(np.concatenate([np.tile(self.rate, K - 1)] * 2
+                                      + [self.rate + self.alpha_start,
+                                         self.rate - self.alpha_start]))
         npath, pmodel = 0, None
         if self.paths:
             G, h, ngroup, pmodel, extra = self._path_rows(X, U)
@@ -1172,6 +1180,35 @@ def _solve_clarabel(c, Aeq, beq, Aub, bub, lb, ub, socs, tmax, t0):
 
 
 # ---------------------------------------------------------------- the loop
+def project_rate(A, a0, aK, rate, amax=None):
+    """The exchange forces ``A`` (K, L) moved into the rate rows, interval by interval.
+
+    ``a0``: the forces held before t = 0 (``start.alpha``), ``aK``: the last
+    interval's (``target.alpha``), ``rate``: the largest step per interval, all
+    nondimensional, (L,). A start outside the rate rows left every subproblem's trust
+    box infeasible, and each cut of the radius made it more so (the run ended
+    "subproblem infeasible"). Forward from ``a0``, each value is clipped into the step
+    from its predecessor, into what can still reach ``aK`` in the steps left (and be
+    reached from ``a0``), and into ``[0, amax]``. Those intervals always meet when the
+    problem is valid (``|aK - a0| <= K rate`` and ``a0 - rate <= amax``, checked by
+    :class:`~momex_opt.ocp.problem.ReconfigurationProblem`): each pair of them does,
+    so all do. The last row is ``aK``.
+    """
+    A = np.array(A, dtype=float)
+    K = A.shape[0]
+    hi_cap = np.inf if amax is None else amax
+    prev = np.asarray(a0, float)
+    for k in range(K):
+        left = K - 1 - k                       # steps after this interval
+        lo = np.maximum.reduce([prev - rate, aK - left * rate, np.zeros_like(prev)])
+        hi = np.minimum.reduce([prev + rate, aK + left * rate,
+                                np.broadcast_to(hi_cap, prev.shape)])
+        A[k] = np.clip(A[k], lo, np.maximum(lo, hi))
+        prev = A[k]
+    A[-1] = aK
+    return A
+
+
 def run_scp(tr, X0, U0, options, progress=None):
     """Iterate from (X0, U0) (nondimensional). Returns ``(ScpResult, transcription)``.
 
@@ -1208,15 +1245,9 @@ def run_scp(tr, X0, U0, options, progress=None):
             nrm = np.linalg.norm(thr, axis=2, keepdims=True)
             thr = thr * np.minimum(1.0, tr.tmax / np.maximum(nrm, 1e-300))
         U[:, tr.L:] = thr.reshape(tr.K, -1)
-    if tr.rate is not None and tr.L and tr.K > 1:
-        # likewise onto alpha_rate_max, backwards from the fixed target alpha: a start
-        # outside the rate rows left every subproblem's trust box infeasible, and each
-        # cut of the radius made it more so (the run ended "subproblem infeasible")
-        for k in range(tr.K - 2, -1, -1):
-            # (each clipped value lies between its old value and its successor's, both
-            # in [0, alpha_max]: no second projection onto those bounds is needed)
-            U[k, :tr.L] = np.clip(U[k, :tr.L], U[k + 1, :tr.L] - tr.rate,
-                                  U[k + 1, :tr.L] + tr.rate)
+    if tr.rate is not None and tr.L:
+        U[:, :tr.L] = project_rate(U[:, :tr.L], tr.alpha_start, tr.alpha_target, tr.rate,
+                                   tr.amax)
     lam = options.penalty
     radius = options.trust_radius
     phi, J, dmax, pmax = tr.merit(X, U, lam)

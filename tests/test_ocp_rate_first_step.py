@@ -1,0 +1,114 @@
+"""alpha_rate_max counts the first interval's change from start.alpha (issue 9).
+
+Before t = 0 the formation is held at the start equilibrium by ``start.alpha``, and the
+last interval's forces are ``target.alpha``: a rate-limited mechanism must get from one
+to the other, so the first step, ``|alpha[0] - start.alpha| / dt``, is limited like every
+other (a red-team sweep found it free: alpha jumped at t = 0 by 15x the bound).
+
+References: the rule typed here from the docstring, the hand-computed smallest feasible
+rate |target.alpha - start.alpha| / (K dt), and brute-force checks of the projection's
+output over random instances.
+"""
+
+import numpy as np
+import pytest
+
+from momex_opt import Orbit, chain_equilibrium
+from momex_opt.exceptions import InputError
+from momex_opt.ocp import ReconfigurationProblem, solve_reconfiguration
+from momex_opt.ocp.scp import project_rate
+
+ORB = Orbit(radius=6800e3)
+M = [1000.0, 500.0, 200.0]
+A = chain_equilibrium(M, [10.0, 15.0], ORB)
+B = chain_equilibrium(M, [20.0, 10.0], ORB)
+
+
+def _p(K=12, **kw):
+    return ReconfigurationProblem(A, B, 0.5 * ORB.period, intervals=K, min_distance=3.0, **kw)
+
+
+def test_a_rate_that_cannot_reach_the_target_is_refused_naming_the_link():
+    K = 12
+    dt = 0.5 * ORB.period / K
+    need = np.abs(B.alpha - A.alpha) / (K * dt)            # N/s, per link
+    _p(K, alpha_rate_max=need * (1 + 1e-13))               # just enough: accepted
+    rate = need.copy()
+    rate[1] *= 0.999
+    rate[0] *= 2
+    with pytest.raises(InputError, match=r"alpha_rate_max\[1\] = .* too small: link \(1, 2\) "
+                       r"must go from start\.alpha .* to target\.alpha") as e:
+        _p(K, alpha_rate_max=rate)
+    assert e.value.field == "alpha_rate_max"
+    assert f"{K} interval(s)" in str(e.value)
+
+
+def test_a_rate_that_cannot_come_down_to_alpha_max_in_the_first_step_is_refused():
+    # alpha_max between the target's forces and the start's: the first step must fall
+    # from start.alpha to alpha_max at most, which takes (start - amax) / dt
+    a0, a1 = chain_equilibrium(M, [20.0, 10.0], ORB), chain_equilibrium(M, [10.0, 15.0], ORB)
+    assert (a0.alpha > a1.alpha).any()
+    l = int(np.argmax(a0.alpha - a1.alpha))
+    amax = np.maximum(a0.alpha, a1.alpha) * 1.0
+    amax[l] = 0.5 * (a0.alpha[l] + a1.alpha[l])
+    K, T = 12, 0.5 * ORB.period
+    dt = T / K
+    fall = (a0.alpha[l] - amax[l]) / dt
+    rate = np.full(2, 10 * fall)
+    rate[l] = 0.99 * fall
+    assert (np.abs(a1.alpha - a0.alpha) <= K * rate * dt).all()    # the target is in reach
+    with pytest.raises(InputError, match=rf"alpha_rate_max\[{l}\].*may fall by at most.*"
+                       rf"alpha_max\[{l}\]") as e:
+        ReconfigurationProblem(a0, a1, T, intervals=K, alpha_max=amax, alpha_rate_max=rate)
+    assert e.value.field == "alpha_rate_max"
+    rate[l] = 1.01 * fall
+    ReconfigurationProblem(a0, a1, T, intervals=K, alpha_max=amax, alpha_rate_max=rate)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_projection_lands_inside_every_rate_row(seed):
+    rng = np.random.default_rng(seed)
+    K, L = int(rng.integers(1, 9)), int(rng.integers(1, 4))
+    a0, aK = rng.uniform(0, 1, L), rng.uniform(0, 1, L)
+    rate = np.abs(aK - a0) / K * rng.uniform(1.0, 3.0, L) + 1e-3
+    amax = np.maximum(np.maximum(a0 - rate, aK), 0) * rng.uniform(1.0, 1.5, L) + 1e-3
+    U = rng.uniform(-1, 2, (K, L))
+    out = project_rate(U, a0, aK, rate, amax)
+    steps = np.diff(np.vstack([a0, out]), axis=0)
+    assert (np.abs(steps) <= rate * (1 + 1e-12) + 1e-15).all()
+    assert (out >= 0).all() and (out <= amax * (1 + 1e-15)).all()
+    assert np.array_equal(out[-1], aK)
+    # a sequence already inside every rule is left as it is
+    inside = a0 + (aK - a0) * (np.arange(1, K + 1) / K)[:, None]
+    top = np.maximum(a0, aK) + 1e-3
+    assert np.allclose(project_rate(inside, a0, aK, rate, top), inside, rtol=0, atol=1e-15)
+    # no alpha_max: only [0, inf)
+    assert (project_rate(U, a0, aK, rate) >= 0).all()
+
+
+def test_solution_respects_the_first_step_and_the_free_one_did_not():
+    free = solve_reconfiguration(_p())
+    assert free.success
+    dt = free.problem.dt
+    first = np.abs(free.alpha[0] - A.alpha) / dt
+    later = np.abs(np.diff(free.alpha, axis=0)).max(axis=0) / dt
+    need = np.abs(B.alpha - A.alpha) / free.problem.duration
+    # a rate below the free optimum's first step, yet above what the manoeuvre needs
+    rate = np.maximum(0.5 * first, 1.5 * need)
+    assert (rate < first).any()
+    sol = solve_reconfiguration(_p(alpha_rate_max=rate))
+    assert sol.success, sol.message
+    steps = np.abs(np.diff(np.vstack([A.alpha, sol.alpha]), axis=0)) / dt
+    assert (steps <= rate * (1 + 1e-6)).all()
+    assert sol.violations["alpha_rate_N_s"] <= sol.tolerances["alpha_rate_N_s"]
+    # the evidence sees a first step that breaks the bound (alpha[0] moved back to the
+    # free optimum's)
+    from momex_opt.ocp import evidence
+    al = sol.alpha.copy()
+    al[0] = free.alpha[0]
+    v = evidence.evaluate(sol.problem, sol.hill, al, sol.thrust)["violations"]
+    want = max(float(((np.abs(al[0] - A.alpha) / dt) - rate).max()),
+               float((np.abs(al[1] - al[0]) / dt - rate).max()))
+    assert v["alpha_rate_N_s"] == pytest.approx(max(want, 0.0), rel=1e-9)
+    assert v["alpha_rate_N_s"] > sol.tolerances["alpha_rate_N_s"]
+    assert later.shape == rate.shape
