@@ -267,6 +267,21 @@ def check_hill_extent(pos, orbit, field="positions"):
                          f"the linearized Hill model of Eq. (1) does not hold", field=field)
 
 
+def check_hill_speed(vel, orbit, field="velocities"):
+    """Refuse velocities (N, 3), m/s, beyond :data:`HILL_EXTENT_LIMIT` x the orbital
+    speed ``n r`` (the same fraction as :func:`check_hill_extent`'s): relative motion
+    that fast leaves the Hill model's validity within a fraction of an orbit."""
+    with np.errstate(over="ignore"):
+        v = np.linalg.norm(vel, axis=1)
+    k = int(np.argmax(v)) if v.size else 0
+    speed = orbit.n * orbit.radius
+    if v.size and v[k] > HILL_EXTENT_LIMIT * speed:
+        raise InputError(f"{field}[{k}] has a velocity of {v[k]:.6g} m/s: beyond "
+                         f"{HILL_EXTENT_LIMIT:g} x the orbital speed n r = {speed:.6g} m/s, "
+                         f"where the linearized Hill model of Eq. (1) does not hold",
+                         field=field)
+
+
 def _check_force_scale(m, pos, orbit):
     """Refuse masses whose forces would underflow (:data:`FORCE_SCALE_MIN`)."""
     size = float(np.abs(pos).max(initial=0.0)) or 1.0

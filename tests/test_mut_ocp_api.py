@@ -417,17 +417,21 @@ def test_progress_sees_every_record_in_order(problem):
 
 
 def test_loose_scp_tolerance_is_downgraded_by_the_evidence(problem):
-    sol = solve_reconfiguration(problem, solver_options={"feas_tol": 1e-2, "tol": 1e-2})
+    # (the frozen start named: the default would try the straight guess as well)
+    sol = solve_reconfiguration(problem, solver_options={"feas_tol": 1e-2, "tol": 1e-2},
+                                warm_start="frozen")
     assert sol.status is SolveStatus.SOLVED_INACCURATE and not sol.success
     bad = evidence.within(problem, sol.violations)
     assert bad
     head, tail = sol.message.split("; but the recomputed evidence exceeds its tolerance for ")
     assert head.startswith("converged")
+    tail, advice = tail.split("; last iterate: ")
     assert tail == ", ".join(f"{k} = {sol.violations[k]:.3g} > {sol.tolerances[k]:.3g}"
                              for k in bad)
+    assert f"recomputed evidence outside tolerance for {', '.join(bad)}" in advice
     with pytest.raises(SolveFailed) as e:
         solve_reconfiguration(problem, solver_options={"feas_tol": 1e-2, "tol": 1e-2},
-                              check=True)
+                              warm_start="frozen", check=True)
     assert e.value.result.status is SolveStatus.SOLVED_INACCURATE
     assert "reconfiguration not solved: solved_inaccurate: converged" in str(e.value)
 
@@ -438,7 +442,7 @@ def test_failed_run_message_goes_through_binding():
     sol = solve_reconfiguration(p, solver_options={"max_iter": 1}, warm_start="straight")
     assert sol.status is SolveStatus.MAX_ITER and not sol.success
     # alpha, 0.9995 alpha_max: above the 1 - 1e-3 threshold
-    assert sol.message.endswith("; binding at the last iterate: alpha_max")
+    assert "; binding at the last iterate: alpha_max; last iterate: " in sol.message
 
 
 def test_a_solved_message_names_no_binding_bound():

@@ -79,7 +79,10 @@ def test_second_order_option_must_be_a_bool():
 
 def test_three_craft_creeps_without_the_correction_and_converges_with_it():
     p = _three_craft()
-    off = solve_reconfiguration(p, solver_options={"second_order": False})
+    # (the frozen start named: by default a failed run is followed by one from the
+    # straight guess, which here converges without the correction)
+    off = solve_reconfiguration(p, solver_options={"second_order": False},
+                                warm_start="frozen")
     assert off.status is SolveStatus.MAX_ITER and not off.success
     on = solve_reconfiguration(p)
     assert on.success, on.message

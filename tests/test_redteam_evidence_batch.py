@@ -313,7 +313,9 @@ def test_correction_solves_count_against_max_iter(monkeypatch, max_iter):
             calls.append(k.get("shift") is not None)
         return orig(self, *a, **k)
     monkeypatch.setattr(scp._Transcription, "subproblem", counting)
-    sol = solve_reconfiguration(_three(), solver_options={"max_iter": max_iter})
+    # (the frozen start named: the default would run the straight guess after it)
+    sol = solve_reconfiguration(_three(), solver_options={"max_iter": max_iter},
+                                warm_start="frozen")
     assert any(calls), "no correction was tried: the attack did not reach it"
     exact = [h for h in sol.history if h["stage"] == "hill"]
     assert len(calls) == max_iter
@@ -348,3 +350,20 @@ def test_three_craft_8_intervals_solved_without_the_correction_is_solved_with_it
     assert on.status is not SolveStatus.NOT_CONVERGED, on.message
     assert on.success, on.message
     assert _own_worst_defect(on) <= on.tolerances["dynamics_position_m"]
+
+
+def test_default_start_bounds_each_of_its_two_runs_by_max_iter(monkeypatch):
+    # by default a failed run from the frozen start is followed by one from the
+    # straight guess: max_iter bounds each exact run (and the frozen stage) on its own
+    calls = []
+    orig = scp._Transcription.subproblem
+
+    def counting(self, *a, **k):
+        calls.append(self.p.dynamics)
+        return orig(self, *a, **k)
+    monkeypatch.setattr(scp._Transcription, "subproblem", counting)
+    sol = solve_reconfiguration(_three(), solver_options={"max_iter": 4})
+    assert sol.status is SolveStatus.MAX_ITER and not sol.success
+    assert calls.count("hill") == 8 and calls.count("frozen") <= 4
+    assert sol.iterations == len(calls)
+    assert sum(h.get("start") == "straight" for h in sol.history) >= 1

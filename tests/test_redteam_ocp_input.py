@@ -299,9 +299,9 @@ def test_an_unconverged_run_at_a_feasible_costly_point_stays_unsolved(small_solu
     again = solve_reconfiguration(p, warm_start=small_solution, solver_options={"max_iter": 1})
     assert not again.success and again.objective > 0
     assert evidence.within(p, again.violations) == []
-    assert again.message.endswith("the returned point itself meets every constraint within "
-                                  "tolerance (recomputed evidence), but it is not certified "
-                                  "optimal")
+    assert ("; the returned point itself meets every constraint within tolerance "
+            "(recomputed evidence), but it is not certified optimal; last iterate: "
+            in again.message)
 
 
 # ---------------------------------------------------------------- second pass (same day)

@@ -3,7 +3,8 @@
 Method ``"scp"`` (``"auto"`` is the same): sequential convex programming on the exact
 model (:mod:`momex_opt.ocp.scp`), warm-started from the optimum of the frozen-stiffness
 linear program (one LP on the model whose beam directions and in-plane stiffness stay
-at their start values) unless a ``warm_start`` is given. A solution is returned as
+at their start values) unless a ``warm_start`` is given; when that default run ends
+without a solution, the straight-line guess is tried too and the better kept. A solution is returned as
 ``success=True`` only if every violation recomputed by
 :func:`momex_opt.ocp.evidence.evaluate` (scipy, interval by interval, independent
 right-hand side) is within :func:`~momex_opt.ocp.evidence.tolerances` **and** the point
@@ -32,6 +33,9 @@ METHODS = ("auto", "scp")
 WARM_STARTS = ("frozen", "straight")
 #: Feasibility and objective tolerance of the frozen-stiffness warm start (nondimensional).
 WARM_TOL = 1e-3
+#: A solved plan whose open-loop flight from the initial state ends farther than this
+#: fraction of the formation's length scale from the target says so in its message.
+OPEN_LOOP_NOTE = 0.01
 
 
 @dataclass(frozen=True)
@@ -242,8 +246,14 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         ``"auto"`` = ``"scp"``.
     warm_start : ReconfigurationSolution, {"frozen", "straight"}, or None
         Initial iterate: a previous solution with the same intervals and satellites,
-        the frozen-stiffness LP optimum (``"frozen"``, default for the exact models) or
-        the smooth straight-line guess (``"straight"``, default for ``"frozen"``).
+        the frozen-stiffness LP optimum (``"frozen"``) or the smooth straight-line guess
+        (``"straight"``). None (the default): ``"frozen"`` for the exact models, and if
+        that run ends without a solution, a second run from ``"straight"``; the better
+        of the two is returned (a solution first, then a point the recomputed evidence
+        accepts, then the lower objective or the smaller violation), its message says
+        which and how the other ended, and ``history`` holds both (the second run's
+        records with ``"start": "straight"``). ``"straight"`` for the ``"frozen"``
+        model. A start given by name or solution is run once.
     solver_options : dict, optional
         Fields of :class:`~momex_opt.ocp.scp.ScpOptions` (``max_iter``, ``tol``,
         ``feas_tol``, ``penalty``, ``trust_radius``, ``subsolver``, ``substeps``, ...).
@@ -288,6 +298,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
     proof = feasibility.infeasibility(problem)     # None unless thrust_max is proven short
     history, iters = [], 0
     trf = None
+    default_start = warm_start is None
     if warm_start is None:
         warm_start = "straight" if problem.dynamics == "frozen" else "frozen"
     if isinstance(warm_start, ReconfigurationSolution):
@@ -313,6 +324,70 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         X0, U0 = (res0.X, res0.U) if res0.status.ok else (Xs, Us)
     else:
         X0, U0 = straight_guess(problem, sc)
+    run = _exact_stage(problem, sc, options, X0, U0, trf, proof, progress)
+    for h in run["res"].history:
+        h.setdefault("stage", problem.dynamics)
+    history += run["res"].history
+    iters += run["res"].iterations
+    again = None
+    if (default_start and warm_start == "frozen" and proof is None
+            and not run["status"].ok):
+        # the default start did not give a solution: the same problem once more from
+        # the straight-line guess, and the better of the two kept (a red-team sweep of
+        # 44 problems: 3 of the 4 feasible ones the frozen start left unsolved solved
+        # from the straight guess, and the fourth reached a feasible point there)
+        again = _exact_stage(problem, sc, options, *straight_guess(problem, sc), None,
+                             None, progress)
+        for h in again["res"].history:
+            h.setdefault("stage", problem.dynamics)
+            h["start"] = "straight"
+        history += again["res"].history
+        iters += again["res"].iterations
+        first = run
+        run = again if _better(again, first) else first
+        tag = "straight-line start" if run is again else "frozen-stiffness warm start"
+        other = first if run is again else again
+        other_tag = "frozen-stiffness warm start" if run is again else "straight-line start"
+        run["message"] = (f"{run['message']} [kept: the {tag}; the {other_tag} ended "
+                          f"{other['status'].value}: {other['message']}]")
+    res, tr, ev, tol = run["res"], run["tr"], run["ev"], run["tol"]
+    status, message = run["status"], run["message"]
+    if not status.ok and run["own_defect"] is not None:
+        message += _advice(problem, options, res, ev, tol, run["bad"], run["own_defect"],
+                           run["si"][0], tried_both=again is not None)
+    drift = ev["open_loop_terminal_position_m"]
+    if status.ok and not drift <= OPEN_LOOP_NOTE * sc.ell:
+        # the plan is feasible interval by interval (multiple shooting), but the in-plane
+        # motion is unstable: flown without feedback from the initial state it can end
+        # far from the target (a red-team plan: 82 m on a 15 m formation)
+        message += (f"; note: flown open loop from the initial state (no feedback), these "
+                    f"controls end {drift:.3g} m from the target (the in-plane motion is "
+                    f"unstable): fly the plan with replay(solution, tracking=...)")
+    hill, alpha, thrust = run["si"]
+    sol = ReconfigurationSolution(
+        success=status.ok, status=status, message=message,
+        t=np.linspace(0.0, problem.duration, problem.intervals + 1), hill=hill, alpha=alpha,
+        thrust=thrust, delta_v=ev["delta_v"], propellant=ev["propellant"],
+        objective=ev["objective"], violations=ev["violations"], tolerances=tol,
+        iterations=iters, solve_time=time.perf_counter() - t0, method="scp",
+        history=history, kkt=res.kkt, problem=problem,
+        extra={"open_loop_terminal_position_m": ev["open_loop_terminal_position_m"],
+               "min_pair_distance_m": ev["min_pair_distance_m"],
+               "min_beam_distance_m": ev["min_beam_distance_m"],
+               "penalty": res.penalty, "substeps": tr.M})
+    if check and not sol.success:
+        raise SolveFailed(f"reconfiguration not solved: {sol.status.value}: {sol.message}",
+                          result=sol)
+    return sol
+
+
+def _exact_stage(problem, sc, options, X0, U0, trf, proof, progress):
+    """The SCP on ``problem`` from (X0, U0), its evidence and its verdict.
+
+    Returns a dict: ``res`` (ScpResult), ``tr`` (its transcription), ``si`` (hill, alpha,
+    thrust in SI), ``ev`` (:func:`evidence.evaluate`), ``tol``, ``bad`` (the evidence's
+    keys outside tolerance), ``status``, ``message``.
+    """
     tr = _Transcription(problem, sc, options)
     if trf is not None:       # same variables and rows: the simplex basis carries over
         tr._highs, tr._basis = getattr(trf, "_highs", None), getattr(trf, "_basis", None)
@@ -322,10 +397,6 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
                         history=[], kkt={}, penalty=options.penalty)
     else:
         res, tr = run_scp(tr, X0, U0, options, progress)
-    for h in res.history:
-        h.setdefault("stage", problem.dynamics)
-    history += res.history
-    iters += res.iterations
     hill, alpha, thrust = _to_si(problem, sc, res.X, res.U)
     ev = evidence.evaluate(problem, hill, alpha, thrust)
     tol = evidence.tolerances(problem)
@@ -357,21 +428,57 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
                 message = (f"{message}; the returned point itself meets every constraint "
                            f"within tolerance (recomputed evidence), but it is not "
                            f"certified optimal")
-    sol = ReconfigurationSolution(
-        success=status.ok, status=status, message=message,
-        t=np.linspace(0.0, problem.duration, problem.intervals + 1), hill=hill, alpha=alpha,
-        thrust=thrust, delta_v=ev["delta_v"], propellant=ev["propellant"],
-        objective=ev["objective"], violations=ev["violations"], tolerances=tol,
-        iterations=iters, solve_time=time.perf_counter() - t0, method="scp",
-        history=history, kkt=res.kkt, problem=problem,
-        extra={"open_loop_terminal_position_m": ev["open_loop_terminal_position_m"],
-               "min_pair_distance_m": ev["min_pair_distance_m"],
-               "min_beam_distance_m": ev["min_beam_distance_m"],
-               "penalty": res.penalty, "substeps": tr.M})
-    if check and not sol.success:
-        raise SolveFailed(f"reconfiguration not solved: {sol.status.value}: {sol.message}",
-                          result=sol)
-    return sol
+    else:
+        own_defect = None
+    return {"res": res, "tr": tr, "si": (hill, alpha, thrust), "ev": ev, "tol": tol,
+            "bad": bad, "status": status, "message": message, "own_defect": own_defect}
+
+
+def _better(a, b):
+    """True if run ``a`` (an :func:`_exact_stage` dict) is a better answer than ``b``:
+    a solution beats none; then a point the evidence accepts beats one it refuses; then
+    the lower objective (both accepted) or the smaller worst violation (both refused)."""
+    if a["status"].ok != b["status"].ok:
+        return a["status"].ok
+    if bool(a["bad"]) != bool(b["bad"]):
+        return not a["bad"]
+    if not a["bad"]:
+        return a["ev"]["objective"] < b["ev"]["objective"]
+    return _worst_ratio(a) < _worst_ratio(b)
+
+
+def _worst_ratio(run):
+    v, t = run["ev"]["violations"], run["tol"]
+    return max(float(v[k]) / float(t[k]) for k in t)
+
+
+def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=False):
+    """What the last iterate is and what to try, for an unsolved result's message
+    (``hill``: its nodes, SI; ``tried_both``: the frozen and the straight-line starts
+    were both run)."""
+    parts = [f"last iterate: objective {ev['objective']:.6g} {problem.objective_unit()}, "
+             f"largest interval defect {own_defect:.3g} (feas_tol {options.feas_tol:g}, "
+             f"nondimensional)"]
+    if bad:
+        worst = max(bad, key=lambda k: float(ev["violations"][k]) / float(tol[k]))
+        parts.append(f"recomputed evidence outside tolerance for {', '.join(bad)} (worst "
+                     f"{worst} = {ev['violations'][worst]:.3g}, "
+                     f"{ev['violations'][worst] / tol[worst]:.3g} x its tolerance)")
+    tips = []
+    if res.status is SolveStatus.MAX_ITER:
+        tips.append("continue from this point with warm_start=<this solution> and a "
+                    "larger solver_options['max_iter']")
+    tips.append(("both starts were tried: " if tried_both else
+                 "try warm_start='straight' or 'frozen', ") + "more intervals or a longer "
+                "duration may help")
+    if problem.min_distance is None and problem.nsats > 1:
+        i, j = np.triu_indices(problem.nsats, 1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            close = float(np.nanmin(np.linalg.norm(hill[:, i, :3] - hill[:, j, :3], axis=2)))
+        tips.append(f"set min_distance: without it the optimum can pass satellites "
+                    f"through each other, where the SCP stalls (closest pass of this "
+                    f"point at the nodes {close:.3g} m)")
+    return "; " + "; ".join(parts) + "; to act: " + "; ".join(tips)
 
 
 def _binding(problem, tr, res, message):

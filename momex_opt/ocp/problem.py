@@ -19,7 +19,7 @@ import numpy as np
 
 from .._validate import _short, integer_value, real_array, real_scalar, shown
 from ..exceptions import DimensionError, InputError
-from ..formation import Equilibrium, check_hill_extent
+from ..formation import Equilibrium, check_hill_extent, check_hill_speed
 
 #: Transcriptions of the dynamics (see :mod:`momex_opt.ocp.models`).
 DYNAMICS = ("hill", "nonlinear", "frozen")
@@ -260,6 +260,7 @@ class ReconfigurationProblem:
                  real_scalar("beam_clearance", self.beam_clearance, positive=True))
         p0 = s.positions + dev[:, :3]
         check_hill_extent(p0, s.orbit, field="initial_deviation")
+        check_hill_speed(dev[:, 3:], s.orbit, field="initial_deviation")
         if N > 1:
             d, i, j = _pair_distances(p0)
             if d.min() <= 1e-6 * s.length_scale:
