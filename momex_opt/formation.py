@@ -271,11 +271,12 @@ def check_hill_speed(vel, orbit, field="velocities"):
     """Refuse velocities (N, 3), m/s, beyond :data:`HILL_EXTENT_LIMIT` x the orbital
     speed ``n r`` (the same fraction as :func:`check_hill_extent`'s): relative motion
     that fast leaves the Hill model's validity within a fraction of an orbit."""
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):
         v = np.linalg.norm(vel, axis=1)
-    k = int(np.argmax(v)) if v.size else 0
     speed = orbit.n * orbit.radius
-    if v.size and v[k] > HILL_EXTENT_LIMIT * speed:
+    out = ~(v <= HILL_EXTENT_LIMIT * speed)          # NaN counts as outside
+    if out.any():
+        k = int(np.argmax(out))
         raise InputError(f"{field}[{k}] has a velocity of {v[k]:.6g} m/s: beyond "
                          f"{HILL_EXTENT_LIMIT:g} x the orbital speed n r = {speed:.6g} m/s, "
                          f"where the linearized Hill model of Eq. (1) does not hold",

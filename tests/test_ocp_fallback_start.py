@@ -87,6 +87,23 @@ def test_better_prefers_a_solution_then_the_evidence_then_the_objective():
     assert not api._better(run(True, False, 1.0), run(True, False, 1.0))   # a tie: the first
     assert api._better(run(False, True, 5.0, worst=2.0), run(False, True, 1.0, worst=3.0))
     assert not api._better(run(False, True, 1.0, worst=3.0), run(False, True, 5.0, worst=2.0))
+    assert not api._better(run(False, True, 1.0, worst=2.0), run(False, True, 5.0, worst=2.0))
+    # the worst violation is measured against each tolerance
+    r = {"ev": {"violations": {"a": 3.0, "b": 1.0}}, "tol": {"a": 2.0, "b": 0.25}}
+    assert api._worst_ratio(r) == 4.0
+
+
+def test_hill_speed_check_edges():
+    import warnings
+    from momex_opt.formation import check_hill_speed
+    limit = 0.05 * ORB.n * ORB.radius
+    check_hill_speed(np.array([[limit, 0.0, 0.0]]), ORB)             # at the limit: accepted
+    check_hill_speed(np.zeros((0, 3)), ORB)                          # no satellite
+    with pytest.raises(InputError, match=r"^velocities\[1\] has a velocity of inf m/s") as e:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")                           # no overflow warning
+            check_hill_speed(np.array([[0.0, 0.0, 0.0], [1e308, 1e308, 0.0]]), ORB)
+    assert e.value.field == "velocities"
 
 
 def test_advice_names_max_iter_and_a_missing_min_distance():
@@ -101,11 +118,64 @@ def test_advice_names_max_iter_and_a_missing_min_distance():
     assert m.startswith("not converged in 2 subproblems (max_iter)")
     assert "continue from this point with warm_start=<this solution> and a larger " \
            "solver_options['max_iter']" in m
-    assert "set min_distance: without it the optimum can pass satellites through each " \
-           "other" in m
+    # the pair starts 10 m apart and ends 20 m apart: a pass below 1 m would name
+    # min_distance; this point's does not come that close
     close = np.linalg.norm(sol.hill[:, 0, :3] - sol.hill[:, 1, :3], axis=1).min()
-    assert f"closest pass of this point at the nodes {close:.3g} m" in m
+    assert ("set min_distance" in m) == (close < 0.1 * 10.0 * (1 + 1e-9)), (close, m)
     assert f"objective {sol.objective:.6g} kg m/s" in m
+    assert "try warm_start='straight' or 'frozen'; more intervals or a longer duration " \
+           "may help" in m
+
+
+def test_advice_tips_follow_the_last_iterate():
+    from types import SimpleNamespace
+    from momex_opt.ocp.scp import ScpOptions
+    a = chain_equilibrium([100.0, 100.0], [10.0], ORB)
+    b = chain_equilibrium([100.0, 100.0], [20.0], ORB)
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=2)
+    hill = np.zeros((3, 2, 6))
+    hill[:, 0, 2] = [5.0, 0.4, 10.0]                # z of satellite 0: 0.4 m at the middle
+    hill[:, 1, 2] = [-5.0, 0.0, -10.0]
+    ev = {"objective": 1.5, "violations": {"x": 3.0, "y": 0.0}}
+    tol = {"x": 0.0, "y": 1.0}                      # an underflowed tolerance
+    res = SimpleNamespace(status=SolveStatus.NOT_CONVERGED)
+    o = ScpOptions()
+    m = api._advice(p, o, res, ev, tol, ["x"], 2e-3, hill)
+    assert m.startswith("; last iterate: objective 1.5 kg m/s, largest interval defect "
+                        "0.002 (feas_tol 1e-08, nondimensional); recomputed evidence "
+                        "outside tolerance for x (worst x = 3, inf x its tolerance)")
+    assert "continue from this point" not in m and "loosen the bounds" not in m
+    assert "satellites 0 and 1 pass 0.4 m apart at the nodes: set min_distance" in m
+    m = api._advice(p, o, SimpleNamespace(status=SolveStatus.MAX_ITER), ev, tol, [], 0.0,
+                    hill, tried_both=True, binding=True)
+    assert "continue from this point with warm_start" in m
+    assert "loosen the bounds named binding, or give the manoeuvre more time" in m
+    assert "try warm_start" not in m and "; more intervals or a longer duration" in m
+    hill[1, 0, 2] = 1.1                              # 1.1 m: not below 0.1 x 10 m
+    m = api._advice(p, o, res, ev, tol, [], 0.0, hill)
+    assert "set min_distance" not in m
+    assert api._ratio(0.0, 0.0) == 0.0 and api._ratio(1e-300, 0.0) == np.inf
+
+
+def test_a_failed_frozen_stage_is_not_run_twice(monkeypatch):
+    # with max_iter 3 the frozen stage itself ends unsolved, so the exact stage starts
+    # from the straight guess: a second run from it would repeat the first
+    import momex_opt.ocp.api as A_
+    seen = []
+    orig = A_.run_scp
+
+    def spy(tr, X0, U0, options, progress=None):
+        res, t = orig(tr, X0, U0, options, progress)
+        seen.append((tr.p.dynamics, res.status))
+        return res, t
+    monkeypatch.setattr(A_, "run_scp", spy)
+    sol = solve_reconfiguration(_squeeze(), solver_options={"max_iter": 3})
+    assert [d for d, _ in seen] == ["frozen", "hill"] and not seen[0][1].ok
+    assert not sol.success
+    assert (f"(the frozen-stiffness warm start ended {seen[0][1].value}: the exact stage "
+            f"started from the straight-line guess)") in sol.message
+    assert "kept:" not in sol.message and "try warm_start" not in sol.message
+    assert not any(h.get("start") == "straight" for h in sol.history)
 
 
 def test_open_loop_note_on_a_solved_plan(runs, monkeypatch):

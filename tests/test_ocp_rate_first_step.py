@@ -112,3 +112,69 @@ def test_solution_respects_the_first_step_and_the_free_one_did_not():
     assert v["alpha_rate_N_s"] == pytest.approx(max(want, 0.0), rel=1e-9)
     assert v["alpha_rate_N_s"] > sol.tolerances["alpha_rate_N_s"]
     assert later.shape == rate.shape
+
+
+def test_check_rate_edges():
+    from momex_opt.ocp.problem import _check_rate
+    links = np.array([[0, 1], [1, 2]])
+    amax = np.array([2.0, 0.5])
+    # link 1 starts at 1.0 and may fall by rate dt: to amax (1 + 5e-13) is within the
+    # 1e-12 relative allowance, to amax (1 + 2e-12) is not
+    a0, a1 = np.array([0.5, 1.0]), np.array([0.5, 0.5])
+    ok = np.array([1.0, 1.0 - 0.5 * (1 + 5e-13)])
+    _check_rate(ok, a0, a1, amax, 1.0, 4, links)
+    bad = np.array([1.0, 1.0 - 0.5 * (1 + 2e-12)])
+    with pytest.raises(InputError, match=r"alpha_rate_max\[1\] = .*link \(1, 2\) starts at "
+                       r"start\.alpha = 1 N and may fall by at most .* alpha_max\[1\] = 0\.5 N"):
+        _check_rate(bad, a0, a1, amax, 1.0, 4, links)
+    # the figures of the "cannot reach" message: 3 intervals of 2 s at 0.25 N/s allow 1.5 N
+    with pytest.raises(InputError, match=r"alpha_rate_max\[1\] = 0\.25 N/s is too small: link "
+                       r"\(1, 2\) must go from start\.alpha = 0 N \(held before t = 0\) to "
+                       r"target\.alpha = 2 N \(the last interval\), 2 N, but 3 interval\(s\) "
+                       r"of 2 s allow at most 1\.5 N"):
+        _check_rate(np.array([1.0, 0.25]), np.zeros(2), np.array([0.0, 2.0]), None, 2.0, 3,
+                    links)
+    # a rate so large that rate dt overflows: accepted, and no overflow warning escapes
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _check_rate(np.array([1e308, 1e308]), a0, a1, amax, 10.0, 4, links)
+
+
+def test_projection_of_integer_forces_is_exact():
+    # integer input (a warm start read from a file): the projection works in floats
+    out = project_rate(np.array([[2], [0], [1]]), np.array([0.25]), np.array([0.375]),
+                       np.array([0.125]))
+    assert out.dtype == float
+    np.testing.assert_array_equal(out[:, 0], [0.375, 0.25, 0.375])
+
+
+def test_rate_tolerance_has_a_rounding_floor_and_a_tiny_rate_can_be_met():
+    # start = target: holding the forces meets any rate; at 1e-20 N/s the 1e-6 relative
+    # tolerance (1e-26 N/s) is below the rounding of the forces, ~1e-20 N/s here
+    from momex_opt.ocp import evidence
+    p = ReconfigurationProblem(A, A, 0.5 * ORB.period, intervals=12, alpha_rate_max=1e-20)
+    tol = evidence.tolerances(p)["alpha_rate_N_s"]
+    big = max(float(np.max(A.alpha)), __import__("momex_opt.ocp.models", fromlist=["x"])
+              .Scaling.of(p).force)
+    assert tol == pytest.approx(evidence.RATE_ROUNDING_ULPS * np.finfo(float).eps * big / p.dt,
+                                rel=1e-12)
+    assert tol > 1e-6 * 1e-20
+    sol = solve_reconfiguration(p)
+    assert sol.success, sol.message
+    # a rate well above rounding keeps the relative tolerance
+    q = ReconfigurationProblem(A, B, 0.5 * ORB.period, intervals=12, alpha_rate_max=1e-3)
+    assert evidence.tolerances(q)["alpha_rate_N_s"] == pytest.approx(
+        1e-6 * min(1e-3, __import__("momex_opt.ocp.models", fromlist=["x"]).Scaling.of(q).force
+                   * ORB.n), rel=1e-12)
+
+
+def test_a_huge_rate_bounds_nothing_and_solves():
+    from momex_opt.ocp.scp import RATE_STEP_MAX, ScpOptions, _Transcription
+    from momex_opt.ocp.models import Scaling
+    p = _p(alpha_rate_max=1e300)
+    tr = _Transcription(p, Scaling.of(p), ScpOptions())
+    assert (tr.rate == RATE_STEP_MAX).all()
+    free, sol = solve_reconfiguration(_p()), solve_reconfiguration(p)
+    assert sol.success, sol.message
+    assert sol.objective == pytest.approx(free.objective, rel=1e-9)

@@ -362,8 +362,10 @@ def test_default_start_bounds_each_of_its_two_runs_by_max_iter(monkeypatch):
         calls.append(self.p.dynamics)
         return orig(self, *a, **k)
     monkeypatch.setattr(scp._Transcription, "subproblem", counting)
-    sol = solve_reconfiguration(_three(), solver_options={"max_iter": 4})
+    sol = solve_reconfiguration(_three(), solver_options={"max_iter": 8})
     assert sol.status is SolveStatus.MAX_ITER and not sol.success
-    assert calls.count("hill") == 8 and calls.count("frozen") <= 4
+    frozen = [h for h in sol.history if h["stage"] == "frozen"]
+    assert frozen[-1].get("certificate") == "solved"      # the frozen stage converged
+    assert calls.count("hill") == 16 and calls.count("frozen") <= 8
     assert sol.iterations == len(calls)
     assert sum(h.get("start") == "straight" for h in sol.history) >= 1

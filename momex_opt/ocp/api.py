@@ -33,6 +33,9 @@ METHODS = ("auto", "scp")
 WARM_STARTS = ("frozen", "straight")
 #: Feasibility and objective tolerance of the frozen-stiffness warm start (nondimensional).
 WARM_TOL = 1e-3
+#: An unsolved result without min_distance whose satellites pass closer than this
+#: fraction of their start and end distance is told to set min_distance.
+CLOSE_PASS = 0.1
 #: A solved plan whose open-loop flight from the initial state ends farther than this
 #: fraction of the formation's length scale from the target says so in its message.
 OPEN_LOOP_NOTE = 0.01
@@ -298,6 +301,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
     proof = feasibility.infeasibility(problem)     # None unless thrust_max is proven short
     history, iters = [], 0
     trf = None
+    frozen_note = ""
     default_start = warm_start is None
     if warm_start is None:
         warm_start = "straight" if problem.dynamics == "frozen" else "frozen"
@@ -322,6 +326,12 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         history += res0.history
         iters += res0.iterations
         X0, U0 = (res0.X, res0.U) if res0.status.ok else (Xs, Us)
+        if not res0.status.ok:
+            # the exact stage starts from the straight guess after all: a second run
+            # from it would repeat this one
+            warm_start = "straight"
+            frozen_note = (f" (the frozen-stiffness warm start ended {res0.status.value}: "
+                           f"the exact stage started from the straight-line guess)")
     else:
         X0, U0 = straight_guess(problem, sc)
     run = _exact_stage(problem, sc, options, X0, U0, trf, proof, progress)
@@ -351,10 +361,13 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         run["message"] = (f"{run['message']} [kept: the {tag}; the {other_tag} ended "
                           f"{other['status'].value}: {other['message']}]")
     res, tr, ev, tol = run["res"], run["tr"], run["ev"], run["tol"]
-    status, message = run["status"], run["message"]
+    status, message = run["status"], run["message"] + frozen_note
     if not status.ok and run["own_defect"] is not None:
         message += _advice(problem, options, res, ev, tol, run["bad"], run["own_defect"],
-                           run["si"][0], tried_both=again is not None)
+                           run["si"][0], tried_both=(again is not None
+                                                     or problem.dynamics == "frozen"
+                                                     or bool(frozen_note)),
+                           binding=run["binding"])
     drift = ev["open_loop_terminal_position_m"]
     if status.ok and not drift <= OPEN_LOOP_NOTE * sc.ell:
         # the plan is feasible interval by interval (multiple shooting), but the in-plane
@@ -406,8 +419,11 @@ def _exact_stage(problem, sc, options, X0, U0, trf, proof, progress):
         status = SolveStatus.SOLVED_INACCURATE
         message = (f"{message}; but the recomputed evidence exceeds its tolerance for "
                    + ", ".join(f"{k} = {ev['violations'][k]:.3g} > {tol[k]:.3g}" for k in bad))
+    binding = False
     if not status.ok and proof is None:
+        before = message
         message = _binding(problem, tr, res, message)
+        binding = message != before
         # the SCP's own defects too: the evidence allows each interval its tolerance,
         # and those add up over the intervals (a red-team warm start drifted 24x the
         # terminal tolerance with every interval inside its own)
@@ -431,7 +447,8 @@ def _exact_stage(problem, sc, options, X0, U0, trf, proof, progress):
     else:
         own_defect = None
     return {"res": res, "tr": tr, "si": (hill, alpha, thrust), "ev": ev, "tol": tol,
-            "bad": bad, "status": status, "message": message, "own_defect": own_defect}
+            "bad": bad, "status": status, "message": message, "own_defect": own_defect,
+            "binding": binding}
 
 
 def _better(a, b):
@@ -447,37 +464,54 @@ def _better(a, b):
     return _worst_ratio(a) < _worst_ratio(b)
 
 
+def _ratio(v, t):
+    """A violation over its tolerance; a tolerance of 0 (underflowed) counts any
+    violation as infinitely large and none as 0."""
+    v, t = float(v), float(t)
+    if t > 0:
+        return v / t
+    return 0.0 if v <= 0 else np.inf
+
+
 def _worst_ratio(run):
     v, t = run["ev"]["violations"], run["tol"]
-    return max(float(v[k]) / float(t[k]) for k in t)
+    return max(_ratio(v[k], t[k]) for k in t)
 
 
-def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=False):
+def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=False,
+            binding=False):
     """What the last iterate is and what to try, for an unsolved result's message
     (``hill``: its nodes, SI; ``tried_both``: the frozen and the straight-line starts
-    were both run)."""
+    were both run, or are the same start; ``binding``: bounds were named active)."""
     parts = [f"last iterate: objective {ev['objective']:.6g} {problem.objective_unit()}, "
              f"largest interval defect {own_defect:.3g} (feas_tol {options.feas_tol:g}, "
              f"nondimensional)"]
     if bad:
-        worst = max(bad, key=lambda k: float(ev["violations"][k]) / float(tol[k]))
+        worst = max(bad, key=lambda k: _ratio(ev["violations"][k], tol[k]))
         parts.append(f"recomputed evidence outside tolerance for {', '.join(bad)} (worst "
                      f"{worst} = {ev['violations'][worst]:.3g}, "
-                     f"{ev['violations'][worst] / tol[worst]:.3g} x its tolerance)")
+                     f"{_ratio(ev['violations'][worst], tol[worst]):.3g} x its tolerance)")
     tips = []
     if res.status is SolveStatus.MAX_ITER:
         tips.append("continue from this point with warm_start=<this solution> and a "
                     "larger solver_options['max_iter']")
-    tips.append(("both starts were tried: " if tried_both else
-                 "try warm_start='straight' or 'frozen', ") + "more intervals or a longer "
-                "duration may help")
+    if binding:
+        tips.append("loosen the bounds named binding, or give the manoeuvre more time")
+    tips.append(("" if tried_both else "try warm_start='straight' or 'frozen'; ")
+                + "more intervals or a longer duration may help")
     if problem.min_distance is None and problem.nsats > 1:
         i, j = np.triu_indices(problem.nsats, 1)
         with np.errstate(invalid="ignore", over="ignore"):
-            close = float(np.nanmin(np.linalg.norm(hill[:, i, :3] - hill[:, j, :3], axis=2)))
-        tips.append(f"set min_distance: without it the optimum can pass satellites "
-                    f"through each other, where the SCP stalls (closest pass of this "
-                    f"point at the nodes {close:.3g} m)")
+            close = np.linalg.norm(hill[:, i, :3] - hill[:, j, :3], axis=2)
+            ends = np.minimum(np.linalg.norm(hill[0, i, :3] - hill[0, j, :3], axis=1),
+                              np.linalg.norm(hill[-1, i, :3] - hill[-1, j, :3], axis=1))
+        # a pass far closer than the satellites are at the start or the end
+        near = close.min(axis=0) < CLOSE_PASS * ends
+        if near.any():
+            k = int(np.argmax(near))
+            tips.append(f"satellites {i[k]} and {j[k]} pass {close[:, k].min():.3g} m "
+                        f"apart at the nodes: set min_distance (without it the optimum "
+                        f"can pass satellites through each other, where the SCP stalls)")
     return "; " + "; ".join(parts) + "; to act: " + "; ".join(tips)
 
 

@@ -38,6 +38,8 @@ from .models import Scaling, rhs_numpy
 #: Relative tolerance of the evidence checks, in the problem's units (length scale,
 #: speed scale, force scale, see :class:`~momex_opt.ocp.models.Scaling`).
 RELATIVE_TOLERANCE = 1e-6
+#: The rate tolerance is at least this many ulps of the largest force, per interval.
+RATE_ROUNDING_ULPS = 64
 
 
 def tolerances(problem):
@@ -45,7 +47,10 @@ def tolerances(problem):
 
     Relative to the problem's scales, and for a bound also relative to the bound itself
     (``thrust_max``, ``alpha_max``, ``alpha_rate_max``: the smaller of the two), so a
-    tiny bound is not drowned by a tolerance larger than it.
+    tiny bound is not drowned by a tolerance larger than it; the rate's no smaller
+    than :data:`RATE_ROUNDING_ULPS` ulps of the largest force (start, target,
+    ``alpha_max``, the force scale) per interval, below which a change of the forces
+    cannot be told from rounding.
     """
     sc = Scaling.of(problem)
     r = RELATIVE_TOLERANCE
@@ -62,6 +67,15 @@ def tolerances(problem):
     out["thrust_max_m_s2"] = low(out["thrust_max_m_s2"], problem.thrust_max)
     out["alpha_max_N"] = low(out["alpha_max_N"], problem.alpha_max)
     out["alpha_rate_N_s"] = low(out["alpha_rate_N_s"], problem.alpha_rate_max)
+    # but not below the rounding of the forces themselves: a change of alpha is known to
+    # a few ulps of the largest force, so a rate of 1e-20 N/s held exactly by a formation
+    # that keeps its forces showed a "violation" of 5e-20 N/s (red team)
+    big = max(sc.force, float(np.max(np.abs(problem.start.alpha), initial=0.0)),
+              float(np.max(np.abs(problem.target.alpha), initial=0.0)),
+              float(np.max(problem.alpha_max, initial=0.0)) if problem.alpha_max is not None
+              else 0.0)
+    out["alpha_rate_N_s"] = max(out["alpha_rate_N_s"],
+                                RATE_ROUNDING_ULPS * np.finfo(float).eps * big / problem.dt)
     return out
 
 #: Shortest link the evidence accepts, in units of the length scale: at zero length a

@@ -70,8 +70,8 @@ def _check_rate(rate, a0, a1, amax, dt, K, links):
         raise InputError(f"alpha_rate_max[{l}] = {rate[l]:.6g} N/s is too small: link "
                          f"{tuple(np.asarray(links)[l].tolist())} must go from start.alpha "
                          f"= {a0[l]:.6g} N (held before t = 0) to target.alpha = "
-                         f"{a1[l]:.6g} N (the last interval), {gap[l]:.6g} N, but "
-                         f"{K} interval(s) of {dt:.6g} s allow at most {K * step[l]:.6g} N",
+                         f"{a1[l]:.6g} N (the last interval), {gap[l]:.10g} N, but "
+                         f"{K} interval(s) of {dt:.6g} s allow at most {K * step[l]:.10g} N",
                          field="alpha_rate_max")
     if amax is not None:
         over = np.asarray(a0, float) - step > amax * (1 + 1e-12)

@@ -83,6 +83,10 @@ CERTIFICATE_RADIUS = 1e-3
 #: The distance rows ask for this multiple of the iterate's curvature margin (the merit
 #: for 1x that of the new point; see ``_Transcription._path_rows``).
 MARGIN_FACTOR = 1.5
+#: Largest alpha step per interval in the rate rows (nondimensional): a larger
+#: alpha_rate_max (1e300 N/s overflowed the rows to inf) is held at it, which no
+#: subproblem can reach (alpha moves by at most the trust radius, <= 1e3, in each).
+RATE_STEP_MAX = 1e15
 #: Price (times the penalty lambda) of the slack that gives up the extra margin.
 EXTRA_MARGIN_WEIGHT = 0.01
 #: A step whose ratio of actual to predicted decrease is below this gets a
@@ -290,8 +294,12 @@ class _Transcription:
         self.amax = (None if problem.alpha_max is None else
                      np.asarray(problem.alpha_max, float) / scaling.force)
         self.tmax = None if problem.thrust_max is None else problem.thrust_max / scaling.accel
-        self.rate = (None if problem.alpha_rate_max is None else
-                     np.asarray(problem.alpha_rate_max, float) * problem.dt / scaling.force)
+        with np.errstate(over="ignore"):
+            # a step per interval above RATE_STEP_MAX (nondimensional) never binds (the
+            # trust radius is at most 1e3 a subproblem) and would overflow the rows
+            self.rate = (None if problem.alpha_rate_max is None else np.minimum(
+                np.asarray(problem.alpha_rate_max, float) * problem.dt / scaling.force,
+                RATE_STEP_MAX))
         self.dmin = (None if problem.min_distance is None else
                      problem.min_distance / scaling.ell)
         self.clear = (None if problem.beam_clearance is None else
