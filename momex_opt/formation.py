@@ -271,7 +271,7 @@ def check_hill_speed(vel, orbit, field="velocities"):
     """Refuse velocities (N, 3), m/s, beyond :data:`HILL_EXTENT_LIMIT` x the orbital
     speed ``n r`` (the same fraction as :func:`check_hill_extent`'s): relative motion
     that fast leaves the Hill model's validity within a fraction of an orbit."""
-    with np.errstate(over="ignore", invalid="ignore"):
+    with np.errstate(over="ignore"):
         v = np.linalg.norm(vel, axis=1)
     speed = orbit.n * orbit.radius
     out = ~(v <= HILL_EXTENT_LIMIT * speed)          # NaN counts as outside

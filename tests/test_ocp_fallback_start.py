@@ -96,9 +96,13 @@ def test_better_prefers_a_solution_then_the_evidence_then_the_objective():
 def test_hill_speed_check_edges():
     import warnings
     from momex_opt.formation import check_hill_speed
-    limit = 0.05 * ORB.n * ORB.radius
+    limit = 0.05 * (ORB.n * ORB.radius)
     check_hill_speed(np.array([[limit, 0.0, 0.0]]), ORB)             # at the limit: accepted
     check_hill_speed(np.zeros((0, 3)), ORB)                          # no satellite
+    with pytest.raises(InputError, match=r"velocities\[0\]"):
+        check_hill_speed(np.array([[np.nextafter(limit, np.inf), 0.0, 0.0]]), ORB)
+    with pytest.raises(InputError, match=r"velocities\[1\] has a velocity of nan"):
+        check_hill_speed(np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0], [1e9, 0, 0]]), ORB)
     with pytest.raises(InputError, match=r"^velocities\[1\] has a velocity of inf m/s") as e:
         with warnings.catch_warnings():
             warnings.simplefilter("error")                           # no overflow warning

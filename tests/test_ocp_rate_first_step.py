@@ -178,3 +178,22 @@ def test_a_huge_rate_bounds_nothing_and_solves():
     free, sol = solve_reconfiguration(_p()), solve_reconfiguration(p)
     assert sol.success, sol.message
     assert sol.objective == pytest.approx(free.objective, rel=1e-9)
+
+
+def test_check_rate_allowances_at_their_exact_edge():
+    # both allowances are a factor (1 + 1e-12): a value exactly at it is accepted
+    from momex_opt.ocp.problem import _check_rate
+    d = 1.0 * (1 + 1e-12)
+    links = np.array([[0, 1]])
+    # the reach: |a1 - a0| = K rate dt (1 + 1e-12) exactly
+    _check_rate(np.array([1.0]), np.array([0.0]), np.array([d]), None, 1.0, 1, links)
+    with pytest.raises(InputError, match="must go from start.alpha"):
+        _check_rate(np.array([1.0]), np.array([0.0]), np.array([np.nextafter(d, 2)]), None,
+                    1.0, 1, links)
+    # the first fall: a0 - rate dt = alpha_max (1 + 1e-12) exactly (2d - d = d in binary)
+    assert 2 * d - d == d
+    _check_rate(np.array([d]), np.array([2 * d]), np.array([2 * d]), np.array([1.0]), 1.0, 4,
+                links)
+    with pytest.raises(InputError, match="may fall by at most"):
+        _check_rate(np.array([d]), np.array([2 * d]), np.array([2 * d]),
+                    np.array([np.nextafter(1.0, 0)]), 1.0, 4, links)
