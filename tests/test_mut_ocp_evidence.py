@@ -68,7 +68,7 @@ def test_tolerances_are_one_millionth_of_each_scale():
     tol = evidence.tolerances(p)
     assert list(tol) == KEYS
     for k in KEYS:
-        assert tol[k] == pytest.approx(1e-6 * want[k], rel=1e-12), k
+        assert tol[k] == pytest.approx(1e-6 * want[k], rel=1e-12, abs=0), k
 
 
 def test_a_bound_smaller_than_its_scale_sets_its_tolerance_and_a_larger_one_does_not():
@@ -81,16 +81,16 @@ def test_a_bound_smaller_than_its_scale_sets_its_tolerance_and_a_larger_one_does
     small = _problem(thrust_max=1e-3 * a_unit, alpha_max=[2 * amax_t, 1.1 * amax_t],
                      alpha_rate_max=[0.3 * f_unit * sc.n, 0.9 * f_unit * sc.n])
     tol = evidence.tolerances(small)
-    assert tol["thrust_max_m_s2"] == pytest.approx(1e-6 * 1e-3 * a_unit, rel=1e-12)
+    assert tol["thrust_max_m_s2"] == pytest.approx(1e-6 * 1e-3 * a_unit, rel=1e-12, abs=0)
     assert 1.1 * amax_t < f_unit                         # the bound is the smaller
-    assert tol["alpha_max_N"] == pytest.approx(1e-6 * 1.1 * amax_t, rel=1e-12)
-    assert tol["alpha_rate_N_s"] == pytest.approx(1e-6 * 0.3 * f_unit * sc.n, rel=1e-12)
+    assert tol["alpha_max_N"] == pytest.approx(1e-6 * 1.1 * amax_t, rel=1e-12, abs=0)
+    assert tol["alpha_rate_N_s"] == pytest.approx(1e-6 * 0.3 * f_unit * sc.n, rel=1e-12, abs=0)
     big = _problem(thrust_max=10 * a_unit, alpha_max=1e3 * f_unit,
                    alpha_rate_max=1e3 * f_unit * sc.n)
     tol = evidence.tolerances(big)
-    assert tol["thrust_max_m_s2"] == pytest.approx(1e-6 * a_unit, rel=1e-12)
-    assert tol["alpha_max_N"] == pytest.approx(1e-6 * f_unit, rel=1e-12)
-    assert tol["alpha_rate_N_s"] == pytest.approx(1e-6 * f_unit * sc.n, rel=1e-12)
+    assert tol["thrust_max_m_s2"] == pytest.approx(1e-6 * a_unit, rel=1e-12, abs=0)
+    assert tol["alpha_max_N"] == pytest.approx(1e-6 * f_unit, rel=1e-12, abs=0)
+    assert tol["alpha_rate_N_s"] == pytest.approx(1e-6 * f_unit * sc.n, rel=1e-12, abs=0)
 
 
 def test_within_accepts_a_violation_equal_to_its_tolerance_and_refuses_the_next_float():

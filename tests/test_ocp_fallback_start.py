@@ -153,7 +153,7 @@ def test_advice_tips_follow_the_last_iterate():
     m = api._advice(p, o, SimpleNamespace(status=SolveStatus.MAX_ITER), ev, tol, [], 0.0,
                     hill, tried_both=True, binding=True)
     assert "continue from this point with warm_start" in m
-    assert "loosen the bounds named binding, or give the manoeuvre more time" in m
+    assert "; loosen the bounds named binding, or give the manoeuvre more time; " in m
     assert "try warm_start" not in m and "; more intervals or a longer duration" in m
     hill[1, 0, 2] = 1.1                              # 1.1 m: not below 0.1 x 10 m
     m = api._advice(p, o, res, ev, tol, [], 0.0, hill)
@@ -212,3 +212,53 @@ def test_initial_velocity_beyond_the_hill_range_is_refused():
     assert e.value.field == "initial_deviation"
     dev[1, 3:] = [0.03 * speed, 0.0, 0.03 * speed]      # |v| = 0.042 n r: accepted
     ReconfigurationProblem(a, b, ORB.period, intervals=4, initial_deviation=dev)
+
+
+def test_advice_names_the_pair_that_passes_close_and_the_worst_violation():
+    from types import SimpleNamespace
+    from momex_opt.ocp.scp import ScpOptions
+    three = chain_equilibrium([100.0, 100.0, 100.0], [10.0, 10.0], ORB)
+    p = ReconfigurationProblem(three, three, ORB.period, intervals=4)
+    # 5 nodes, z only. Pair (1,2): 10 m apart at both ends, 0.9 m at node 1, below
+    # 0.1 x 10 m: named. Pair (0,1): 20 m at the start, 10 m at the end, exactly 1 m at
+    # node 3 = 0.1 x min(20, 10) m: not below, so not named (it would be against the
+    # start's distance alone). Pair (0,2): never close.
+    z = np.array([[20.0, 0.0, -10.0], [20.0, 5.0, 4.1], [20.0, 0.0, -10.0],
+                  [1.0, 0.0, -10.0], [10.0, 0.0, -10.0]])
+    hill = np.zeros((5, 3, 6))
+    hill[:, :, 2] = z
+    assert 0.1 * 10.0 == 1.0
+    ev = {"objective": 0.25, "violations": {"a": 1.0, "b": 3.0, "c": 2.0}}
+    tol = {"a": 0.1, "b": 1.0, "c": 1.0}      # ratios 10, 3, 2: the worst is a, not b
+    res = SimpleNamespace(status=SolveStatus.NOT_CONVERGED)
+    m = api._advice(p, ScpOptions(), res, ev, tol, ["b", "a", "c"], 0.0, hill)
+    assert ("recomputed evidence outside tolerance for b, a, c (worst a = 1, 10 x its "
+            "tolerance)") in m
+    assert m.endswith("; to act: try warm_start='straight' or 'frozen'; more intervals or "
+                      "a longer duration may help; satellites 1 and 2 pass 0.9 m apart at "
+                      "the nodes: set min_distance (without it the optimum can pass "
+                      "satellites through each other, where the SCP stalls)")
+    # with min_distance, or a lone satellite: no such tip
+    q = ReconfigurationProblem(three, three, ORB.period, intervals=4, min_distance=0.5)
+    assert "set min_distance" not in api._advice(q, ScpOptions(), res, ev, tol, [], 0.0, hill)
+    lone = chain_equilibrium([100.0], [], ORB)
+    r = ReconfigurationProblem(lone, lone, ORB.period, intervals=4)
+    m1 = api._advice(r, ScpOptions(), res, ev, tol, [], 0.0, np.zeros((5, 1, 6)))
+    assert "set min_distance" not in m1 and m1.count("; to act: ") == 1
+    # each pair's own start and end distance sets its threshold: (0,1) passes 1.2 m
+    # apart, against 0.1 x min(10 at the start, 40 at the end); (1,2) 1.2 m, against
+    # 0.1 x min(30, 10): neither is below, so no tip (another node or another
+    # satellite's end would raise the threshold above 1.2 m)
+    z2 = np.array([[10.0, 0.0, -30.0], [30.0, 0.0, -30.0], [40.0, 0.0, -1.2],
+                   [21.2, 20.0, -30.0], [40.0, 0.0, -10.0]])
+    h2 = np.zeros((5, 3, 6))
+    h2[:, :, 2] = z2
+    assert "set min_distance" not in api._advice(p, ScpOptions(), res, ev, tol, [], 0.0, h2)
+    # a diverged iterate (infinite, or so large its squares overflow): no warning
+    import warnings
+    for bad_node in (np.inf, 1e300):
+        h = hill.copy()
+        h[2, 1:, 2] = bad_node
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            api._advice(p, ScpOptions(), res, ev, tol, [], 0.0, h)

@@ -109,7 +109,7 @@ def test_solution_respects_the_first_step_and_the_free_one_did_not():
     v = evidence.evaluate(sol.problem, sol.hill, al, sol.thrust)["violations"]
     want = max(float(((np.abs(al[0] - A.alpha) / dt) - rate).max()),
                float((np.abs(al[1] - al[0]) / dt - rate).max()))
-    assert v["alpha_rate_N_s"] == pytest.approx(max(want, 0.0), rel=1e-9)
+    assert v["alpha_rate_N_s"] == pytest.approx(max(want, 0.0), rel=1e-9, abs=0)
     assert v["alpha_rate_N_s"] > sol.tolerances["alpha_rate_N_s"]
     assert later.shape == rate.shape
 
@@ -158,7 +158,7 @@ def test_rate_tolerance_has_a_rounding_floor_and_a_tiny_rate_can_be_met():
     big = max(float(np.max(A.alpha)), __import__("momex_opt.ocp.models", fromlist=["x"])
               .Scaling.of(p).force)
     assert tol == pytest.approx(evidence.RATE_ROUNDING_ULPS * np.finfo(float).eps * big / p.dt,
-                                rel=1e-12)
+                                rel=1e-12, abs=0)
     assert tol > 1e-6 * 1e-20
     sol = solve_reconfiguration(p)
     assert sol.success, sol.message
@@ -166,7 +166,7 @@ def test_rate_tolerance_has_a_rounding_floor_and_a_tiny_rate_can_be_met():
     q = ReconfigurationProblem(A, B, 0.5 * ORB.period, intervals=12, alpha_rate_max=1e-3)
     assert evidence.tolerances(q)["alpha_rate_N_s"] == pytest.approx(
         1e-6 * min(1e-3, __import__("momex_opt.ocp.models", fromlist=["x"]).Scaling.of(q).force
-                   * ORB.n), rel=1e-12)
+                   * ORB.n), rel=1e-12, abs=0)
 
 
 def test_a_huge_rate_bounds_nothing_and_solves():
@@ -197,3 +197,36 @@ def test_check_rate_allowances_at_their_exact_edge():
     with pytest.raises(InputError, match="may fall by at most"):
         _check_rate(np.array([d]), np.array([2 * d]), np.array([2 * d]),
                     np.array([np.nextafter(1.0, 0)]), 1.0, 4, links)
+
+
+def test_rate_floor_uses_the_largest_of_the_force_scale_start_target_and_alpha_max():
+    # the floor binds only for a rate far below the forces' own scale, so only when
+    # start.alpha ~ target.alpha (a rate must reach one from the other): the start and
+    # target terms then agree. Told apart here: alpha_max above the forces, the force
+    # scale above them (a heavy and a light satellite), neither (the forces themselves)
+    from momex_opt.ocp import evidence
+    from momex_opt.ocp.models import Scaling
+    eps, ulps = np.finfo(float).eps, evidence.RATE_ROUNDING_ULPS
+    T = 0.5 * ORB.period
+
+    def floor_of(e, **kw):
+        p = ReconfigurationProblem(e, e, T, intervals=4, alpha_rate_max=1e-30, **kw)
+        return evidence.tolerances(p)["alpha_rate_N_s"], p, Scaling.of(p).force
+
+    light = chain_equilibrium([5e4, 5e4, 5e4], [4.0, 4.0], ORB)      # alpha = force scale
+    a = float(np.max(light.alpha))
+    tol, p, force = floor_of(light, alpha_max=0.5)
+    assert a < 0.5 and force < 0.5
+    assert tol == pytest.approx(ulps * eps * 0.5 / p.dt, rel=1e-12, abs=0)
+    tol, p, force = floor_of(light)
+    assert max(a, force) < 1.0
+    assert tol == pytest.approx(ulps * eps * max(a, force) / p.dt, rel=1e-12, abs=0)
+    lopsided = chain_equilibrium([1e4, 1.0], [4.0], ORB)             # force >> alpha
+    tol, p, force = floor_of(lopsided)
+    assert force > 1e3 * float(np.max(lopsided.alpha)) and force < 1.0
+    assert tol == pytest.approx(ulps * eps * force / p.dt, rel=1e-12, abs=0)
+    # a lone satellite: no links, so the rate bounds nothing (the relative tolerance
+    # of the force scale stays), and an empty alpha_max is no error
+    lone = chain_equilibrium([100.0], [], ORB)
+    tol, p, force = floor_of(lone, alpha_max=1.0)
+    assert tol == pytest.approx(1e-6 * force * p.n, rel=1e-12, abs=0)
