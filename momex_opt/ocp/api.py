@@ -344,8 +344,8 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
             and not run["status"].ok):
         # the default start did not give a solution: the same problem once more from
         # the straight-line guess, and the better of the two kept (a red-team sweep of
-        # 44 problems: 3 of the 4 feasible ones the frozen start left unsolved solved
-        # from the straight guess, and the fourth reached a feasible point there)
+        # 44 problems: of 5 feasible ones the frozen start left unsolved, 4 solved from
+        # the straight guess and the fifth reached a feasible point there)
         again = _exact_stage(problem, sc, options, *straight_guess(problem, sc), None,
                              None, progress)
         for h in again["res"].history:
@@ -399,7 +399,9 @@ def _exact_stage(problem, sc, options, X0, U0, trf, proof, progress):
 
     Returns a dict: ``res`` (ScpResult), ``tr`` (its transcription), ``si`` (hill, alpha,
     thrust in SI), ``ev`` (:func:`evidence.evaluate`), ``tol``, ``bad`` (the evidence's
-    keys outside tolerance), ``status``, ``message``.
+    keys outside tolerance), ``status``, ``message``, ``own_defect`` (the SCP's largest
+    interval defect, nondimensional, for an unsolved run; else None) and ``binding``
+    (bounds active at the last iterate were named in the message).
     """
     tr = _Transcription(problem, sc, options)
     if trf is not None:       # same variables and rows: the simplex basis carries over
