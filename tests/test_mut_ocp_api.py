@@ -470,7 +470,9 @@ def test_proven_infeasible_thrust_returns_the_straight_guess_unsolved():
     with pytest.raises(SolveFailed) as e:
         solve_reconfiguration(p, check=True)
     assert e.value.result.status is SolveStatus.INFEASIBLE
-    assert str(e.value) == f"reconfiguration not solved: infeasible: {proof}"
+    # the proof already opens with its status: not said twice
+    assert proof.startswith("infeasible: ")
+    assert str(e.value) == f"reconfiguration not solved: {proof}"
 
 
 def test_check_true_returns_a_solved_solution(problem, solved):

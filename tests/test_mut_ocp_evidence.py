@@ -33,6 +33,17 @@ KEYS = ["dynamics_position_m", "dynamics_velocity_m_s", "initial_position_m",
         "thrust_max_m_s2", "min_distance_m", "beam_clearance_m", "link_length_m"]
 
 
+def _lengths(eq):
+    """Each link's length, m, from the positions (links 0-1 and 1-2 of a chain)."""
+    return np.array([np.linalg.norm(eq.positions[1] - eq.positions[0]),
+                     np.linalg.norm(eq.positions[2] - eq.positions[1])])
+
+
+#: the link floors of _problem: 1e-3 of the shorter of each link's start and target
+#: lengths (24 m and 30 m at the start, 48 m and 60 m at the target)
+FLOORS = 1e-3 * np.minimum(_lengths(START), _lengths(TARGET))
+
+
 def _problem(K=4, **kw):
     return ReconfigurationProblem(START, TARGET, 0.3 * ORB.period, intervals=K, **kw)
 
@@ -64,7 +75,9 @@ def test_tolerances_are_one_millionth_of_each_scale():
             "alpha_negative_N": mref * ell * n * n, "alpha_max_N": mref * ell * n * n,
             "alpha_final_N": mref * ell * n * n, "alpha_rate_N_s": mref * ell * n ** 3,
             "thrust_max_m_s2": ell * n * n, "min_distance_m": ell,
-            "beam_clearance_m": ell, "link_length_m": ell}
+            "beam_clearance_m": ell, "link_length_m": FLOORS.min()}
+    # the link floors are bounds: 24 mm (1e-3 of the 24 m link) sets the tolerance
+    assert FLOORS.min() == pytest.approx(0.024, rel=1e-12)
     tol = evidence.tolerances(p)
     assert list(tol) == KEYS
     for k in KEYS:
@@ -473,16 +486,27 @@ def test_a_collapsed_link_reports_the_whole_minimum_link_length():
     hill[1, 1, :3] = hill[1, 0, :3]                       # node 1: beam 0-1 of zero length
     ev = evidence.evaluate(p, hill, alpha, np.zeros((3, 3, 3)))
     v = ev["violations"]
-    ell = Scaling.of(p).ell
-    assert v["link_length_m"] == pytest.approx(1e-3 * ell, rel=1e-12)
+    # the interval cannot be integrated: every link counts as collapsed, and the
+    # violation is the largest floor (30 mm, of the 30 m link)
+    assert v["link_length_m"] == pytest.approx(FLOORS.max(), rel=1e-12)
+    assert FLOORS.max() == pytest.approx(0.030, rel=1e-12)
     assert v["dynamics_position_m"] == np.inf and v["dynamics_velocity_m_s"] == np.inf
     assert np.isfinite(ev["open_loop_terminal_position_m"])   # flown from the start
-    # held equilibria whose shortest link is 12 mm (below 1e-3 length scales, 60 mm)
-    # and 120 mm (above): at rest, so the sampled length is the link's own
+    # held equilibria whose links are 12 and 15 mm (below their floors, 24 and 30 mm)
+    # and 120 and 150 mm (above): at rest, so the sampled length is the link's own;
+    # the worst link's shortfall is reported
     short = mx.chain_equilibrium_from_positions(M3, [0.012, 0.0, -0.015], ORB)
     hill, alpha = _held(p, [short] * 4)
     ev = evidence.evaluate(p, hill, alpha, np.zeros((3, 3, 3)))
-    assert ev["violations"]["link_length_m"] == pytest.approx(1e-3 * ell - 0.012, rel=1e-9)
+    assert ev["violations"]["link_length_m"] == pytest.approx(
+        max(FLOORS[0] - 0.012, FLOORS[1] - 0.015), rel=1e-9)
+    # one link short: its own shortfall (the other link is long)
+    z1 = -(100.0 * 24.0 - 80.0 * 0.015) / 230.0     # links 24 m and 15 mm, sum m z = 0
+    one = mx.chain_equilibrium_from_positions(M3, [z1 + 24.0, z1, z1 - 0.015], ORB)
+    np.testing.assert_allclose(_lengths(one), [24.0, 0.015], rtol=1e-9)
+    hill, alpha = _held(p, [one] * 4)
+    ev = evidence.evaluate(p, hill, alpha, np.zeros((3, 3, 3)))
+    assert ev["violations"]["link_length_m"] == pytest.approx(FLOORS[1] - 0.015, rel=1e-9)
     longer = mx.chain_equilibrium_from_positions(M3, [0.12, 0.0, -0.15], ORB)
     hill, alpha = _held(p, [longer] * 4)
     ev = evidence.evaluate(p, hill, alpha, np.zeros((3, 3, 3)))
@@ -506,8 +530,7 @@ def test_one_interval_that_cannot_be_integrated_leaves_the_others_measured():
     assert ev["min_pair_distance_m"] == pytest.approx(close, rel=1e-9)
     assert ev["min_beam_distance_m"] == pytest.approx(12.0, rel=1e-9)
     assert ev["violations"]["min_distance_m"] == 0.0
-    assert ev["violations"]["link_length_m"] == pytest.approx(1e-3 * Scaling.of(p).ell,
-                                                               rel=1e-12)
+    assert ev["violations"]["link_length_m"] == pytest.approx(FLOORS.max(), rel=1e-12)
     assert ev["violations"]["dynamics_position_m"] == np.inf
     # a plan that moves (satellite 1 pushed 0.5 m up at node 2): a curvature from real
     # accelerations. The same plan with interval 0 collapsed is measured one interval

@@ -367,7 +367,8 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
                            run["si"][0], tried_both=(again is not None
                                                      or problem.dynamics == "frozen"
                                                      or bool(frozen_note)),
-                           binding=run["binding"])
+                           binding=run["binding"],
+                           extra=_end_margin_tips(problem, tr, res, sc))
     drift = ev["open_loop_terminal_position_m"]
     if status.ok and not drift <= OPEN_LOOP_NOTE * sc.ell:
         # the plan is feasible interval by interval (multiple shooting), but the in-plane
@@ -376,6 +377,8 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         message += (f"; note: flown open loop from the initial state (no feedback), these "
                     f"controls end {drift:.3g} m from the target (the in-plane motion is "
                     f"unstable): fly the plan with replay(solution, tracking=...)")
+    if status.ok:
+        message += _nonlinear_target_note(problem, tol)
     hill, alpha, thrust = run["si"]
     sol = ReconfigurationSolution(
         success=status.ok, status=status, message=message,
@@ -389,7 +392,10 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
                "min_beam_distance_m": ev["min_beam_distance_m"],
                "penalty": res.penalty, "substeps": tr.M})
     if check and not sol.success:
-        raise SolveFailed(f"reconfiguration not solved: {sol.status.value}: {sol.message}",
+        said = sol.message
+        head = f"{sol.status.value}: "
+        raise SolveFailed(f"reconfiguration not solved: "
+                          f"{said if said.startswith(head) else head + said}",
                           result=sol)
     return sol
 
@@ -481,10 +487,11 @@ def _worst_ratio(run):
 
 
 def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=False,
-            binding=False):
+            binding=False, extra=()):
     """What the last iterate is and what to try, for an unsolved result's message
     (``hill``: its nodes, SI; ``tried_both``: the frozen and the straight-line starts
-    were both run, or are the same start; ``binding``: bounds were named active)."""
+    were both run, or are the same start; ``binding``: bounds were named active;
+    ``extra``: more tips, first in the list)."""
     parts = [f"last iterate: objective {ev['objective']:.6g} {problem.objective_unit()}, "
              f"largest interval defect {own_defect:.3g} (feas_tol {options.feas_tol:g}, "
              f"nondimensional)"]
@@ -493,7 +500,13 @@ def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=Fa
         parts.append(f"recomputed evidence outside tolerance for {', '.join(bad)} (worst "
                      f"{worst} = {ev['violations'][worst]:.3g}, "
                      f"{_ratio(ev['violations'][worst], tol[worst]):.3g} x its tolerance)")
-    tips = []
+    tips = list(extra)
+    if options.substeps is not None and ({"dynamics_position_m", "dynamics_velocity_m_s"}
+                                         & set(bad)):
+        # the transcription's own accuracy: the user's substeps, not the manoeuvre
+        tips.append(f"the interval defects exceed their tolerance with "
+                    f"solver_options['substeps'] = {options.substeps}: raise it, or leave "
+                    f"it None (enough substeps for the evidence's tolerance)")
     if res.status is SolveStatus.MAX_ITER:
         tips.append("continue from this point with warm_start=<this solution> and a "
                     "larger solver_options['max_iter']")
@@ -515,6 +528,77 @@ def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=Fa
                         f"apart at the nodes: set min_distance (without it the optimum "
                         f"can pass satellites through each other, where the SCP stalls)")
     return "; " + "; ".join(parts) + "; to act: " + "; ".join(tips)
+
+
+def _nonlinear_target_note(problem, tol):
+    """A note for ``dynamics="nonlinear"``: the target is an equilibrium of the Hill
+    model (Eq. 3), not of two-body motion, so held there with ``target.alpha`` the
+    formation accelerates away (a red-team 100 km pair drifted 1.4e5 m in an orbit).
+    Empty when that residual, over n^2, is within the terminal position tolerance."""
+    if problem.dynamics != "nonlinear":
+        return ""
+    from .models import rhs_numpy
+    N = problem.nsats
+    y = problem.final_state().ravel()
+    with np.errstate(all="ignore"):
+        acc = rhs_numpy(problem)(0.0, y, np.asarray(problem.target.alpha, float),
+                                 np.zeros((N, 3))).reshape(N, 6)[:, 3:]
+        worst = float(np.linalg.norm(acc, axis=1).max(initial=0.0))
+    n2 = problem.n ** 2
+    if worst / n2 <= tol["terminal_position_m"]:
+        return ""
+    return (f"; note: under dynamics='nonlinear' the target is not an equilibrium (it is "
+            f"one of the Hill model, Eq. (3)): held there with target.alpha the formation "
+            f"accelerates by up to {worst:.3g} m/s^2 (over n^2: {worst / n2:.3g} m), so it "
+            f"does not stay at the target after the manoeuvre without thrust or a tracking "
+            f"law")
+
+
+def _end_margin_tips(problem, tr, res, sc):
+    """Tips for a distance bound that the fixed first or last node leaves no room for.
+
+    Between nodes the distance bounds carry a curvature margin (``scp._margins``); at
+    the fixed start and target nodes the distance is given, so a start or target
+    spacing within that margin of ``min_distance`` (or a clearance within it of
+    ``beam_clearance``) cannot be certified on the first or last interval, whatever the
+    controls (a pair starting at exactly its bound ended "locally infeasible", red
+    team, issue 9). The margin falls with the square of the interval.
+    """
+    if not tr.paths or res.X.shape[0] < 2:
+        return []
+    P, dp, db = tr._margins(res.X, res.U)
+    tips = []
+    ends = ((0, 0, "start"), (-1, -1, "target"))
+    if dp is not None:
+        gap = np.linalg.norm(P[:, tr.pi] - P[:, tr.pj], axis=2)       # (K+1, pairs)
+        for node, k, name in ends:
+            short = gap[node] < tr.dmin + dp[k]
+            if short.any():
+                m = int(np.argmax(short))
+                tips.append(
+                    f"satellites {tr.pi[m]} and {tr.pj[m]} are {gap[node, m] * sc.ell:.6g} m "
+                    f"apart at the {name}, within the between-node margin "
+                    f"({dp[k, m] * sc.ell:.3g} m at the last iterate) of min_distance = "
+                    f"{problem.min_distance:g} m: "
+                    f"the bound cannot be certified on the {name}'s interval; lower "
+                    f"min_distance below the {name} spacing by more than that margin "
+                    f"(it grows with the relative accelerations on that interval) or use "
+                    f"more intervals (it falls with the square of the interval)")
+    if db is not None:
+        _, dist = tr._beam_geometry(P)                                 # (K+1, Pb)
+        for node, k, name in ends:
+            short = dist[node] < tr.clear + db[k]
+            if short.any():
+                m = int(np.argmax(short))
+                tips.append(
+                    f"satellite {tr.bk[m]} is {dist[node, m] * sc.ell:.6g} m from the beam "
+                    f"of link {tr.bl[m]} at the {name}, within the between-node margin "
+                    f"({db[k, m] * sc.ell:.3g} m at the last iterate) of beam_clearance = "
+                    f"{problem.beam_clearance:g} m: the bound cannot be certified on the "
+                    f"{name}'s interval; lower beam_clearance below that clearance by "
+                    f"more than the margin or use more intervals (it falls with the "
+                    f"square of the interval)")
+    return tips
 
 
 def _binding(problem, tr, res, message):

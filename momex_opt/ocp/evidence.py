@@ -21,9 +21,10 @@ measures:
   ``2.2 a_max h^2 / 8`` of its chord (a_max the largest sampled acceleration), so the
   chord's distance (pairs) or a separating plane's margin (beams) minus that bounds the
   true distance from below, and a pass between samples is caught;
-* ``link_length_m``: linked satellites closer than ``LINK_LENGTH_MIN`` times the
-  length scale (a beam of zero length has no direction: the model is singular there;
-  not checked for ``"frozen"``, whose directions are fixed);
+* ``link_length_m``: a link shorter than its floor, ``LINK_LENGTH_MIN`` times the
+  shorter of its start and target lengths (:func:`link_floors`; a beam of zero length
+  has no direction: the model is singular there; not checked for ``"frozen"``, whose
+  directions are fixed);
 * a non-finite input or right-hand side makes every check infinite (never a hang);
 
 and the objective, delta-v and propellant from the controls. A solution is accepted
@@ -64,6 +65,9 @@ def tolerances(problem):
             "alpha_final_N": r * sc.force, "alpha_rate_N_s": r * sc.force * sc.n,
             "thrust_max_m_s2": r * sc.accel, "min_distance_m": r * sc.ell,
             "beam_clearance_m": r * sc.ell, "link_length_m": r * sc.ell}
+    # the link floors are bounds too (a 0.1 mm floor with a tolerance of 0.2 mm would
+    # let a link collapse to zero)
+    out["link_length_m"] = low(out["link_length_m"], link_floors(problem))
     out["thrust_max_m_s2"] = low(out["thrust_max_m_s2"], problem.thrust_max)
     out["alpha_max_N"] = low(out["alpha_max_N"], problem.alpha_max)
     out["alpha_rate_N_s"] = low(out["alpha_rate_N_s"], problem.alpha_rate_max)
@@ -78,8 +82,9 @@ def tolerances(problem):
                                 RATE_ROUNDING_ULPS * np.finfo(float).eps * big / problem.dt)
     return out
 
-#: Shortest link the evidence accepts, in units of the length scale: at zero length a
-#: beam has no direction (the model is singular), so a trajectory through it is refused.
+#: Shortest link the evidence accepts, in units of the link's own start and target
+#: lengths (the shorter): at zero length a beam has no direction (the model is
+#: singular), so a trajectory through it is refused.
 LINK_LENGTH_MIN = 1e-3
 
 
@@ -184,8 +189,8 @@ def _curvature(amax, h):
     return 2.2 * amax * h * h / 8.0
 
 
-def _pair_lower(pos, pairs, amax, h):
-    """Lower bound of each pair's distance over the sampled span, m (min over pairs).
+def _pair_lower_each(pos, pairs, amax, h):
+    """Lower bound of each pair's distance over the sampled span, m, shape (P,).
 
     Between consecutive samples r_i - r_j stays within :func:`_curvature` of its chord,
     so the chord's distance from 0 minus that bounds the true distance from below.
@@ -195,7 +200,25 @@ def _pair_lower(pos, pairs, amax, h):
     p0, d = p[:-1], p[1:] - p[:-1]
     s = np.clip(-np.sum(p0 * d, axis=2) / np.maximum(np.sum(d * d, axis=2), 1e-300), 0, 1)
     chord = np.linalg.norm(p0 + s[..., None] * d, axis=2)
-    return float(chord.min()) - _curvature(amax, h)
+    return chord.min(axis=0) - _curvature(amax, h)
+
+
+def _pair_lower(pos, pairs, amax, h):
+    """Lower bound of the pairs' distances over the sampled span, m (min over pairs)."""
+    return float(_pair_lower_each(pos, pairs, amax, h).min())
+
+
+def link_floors(problem):
+    """Shortest length each link may take, m, shape (L,): :data:`LINK_LENGTH_MIN` times
+    the shorter of its start and target lengths.
+
+    Relative to the link itself, not to the formation's length scale: that scale is
+    the largest coordinate, along-track offsets included, and a floor of 1e-3 of it
+    refused every trajectory of a 10 m pair placed 20 km along-track, or of a 0.1 m
+    link beside a 200 m one (red team, issue 9).
+    """
+    return LINK_LENGTH_MIN * np.minimum(problem.start.separations,
+                                        problem.target.separations)
 
 
 def _beam_lower(pos, links, amax, h):
@@ -275,7 +298,7 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
     worst_pos = worst_vel = 0.0
     dmin = np.inf
     bmin = np.inf
-    lmin = np.inf
+    lmin = np.full(len(links), np.inf)        # lower bound of each link's length
     h = dt / samples_per_interval
     for k0 in range(0, K, BATCH):
         k1 = min(K, k0 + BATCH)
@@ -302,7 +325,7 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
         for j, k in enumerate(range(k0, k1)):
             if ends[j] is None:
                 worst_pos = worst_vel = float("inf")
-                lmin = 0.0
+                lmin[:] = 0.0
                 continue
             d = ends[j] - hill[k + 1]
             worst_pos = max(worst_pos, float(np.abs(d[:, :3]).max()))
@@ -313,7 +336,8 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
                 if problem.min_distance is not None:
                     dmin = min(dmin, _pair_lower(pos, np.triu_indices(N, 1), amax, h))
                 if len(links) and problem.dynamics != "frozen":   # frozen: fixed directions
-                    lmin = min(lmin, _pair_lower(pos, (links[:, 0], links[:, 1]), amax, h))
+                    lmin = np.minimum(lmin, _pair_lower_each(pos, (links[:, 0], links[:, 1]),
+                                                             amax, h))
             if problem.beam_clearance is not None and len(links):
                 bmin = min(bmin, _beam_lower(pos, links, amax, h))
     y = problem.initial_state().ravel()
@@ -348,9 +372,8 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
         viol["min_distance_m"] = max(0.0, problem.min_distance - dmin)
     if problem.beam_clearance is not None and np.isfinite(bmin):
         viol["beam_clearance_m"] = max(0.0, problem.beam_clearance - bmin)
-    sc = Scaling.of(problem)
-    if np.isfinite(lmin) or lmin == 0.0:
-        viol["link_length_m"] = max(0.0, LINK_LENGTH_MIN * sc.ell - lmin)
+    if np.isfinite(lmin).any():
+        viol["link_length_m"] = max(0.0, float(np.max(link_floors(problem) - lmin)))
     norms = thrust_norms(problem, thrust)
     delta_v = norms.sum(axis=0) * dt
     w = problem.propellant_weights()

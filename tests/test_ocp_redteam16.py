@@ -1,0 +1,174 @@
+"""Defects a red-team sweep of ``solve_reconfiguration`` found (sixteenth session,
+issue 9), pinned.
+
+References, none of them the code under test: link lengths from the positions; the
+relative two-body acceleration of a satellite at rest in the rotating frame written
+out here, ``-mu (R + r)/|R + r|^3 + mu/R^2 e_x + n^2 (x, y, 0) + F/m``; the geometry
+of the start (two satellites exactly ``min_distance`` apart).
+"""
+
+import re
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt import chain_equilibrium
+from momex_opt.exceptions import SolveFailed
+from momex_opt.ocp import ReconfigurationProblem, evidence, solve_reconfiguration
+from momex_opt.ocp import api
+from momex_opt.status import SolveStatus
+
+ORB = mx.Orbit(radius=6800e3)
+
+
+def _lengths(eq):
+    i, j = np.asarray(eq.links).T
+    return np.linalg.norm(eq.positions[i] - eq.positions[j], axis=1)
+
+
+# ------------------------------------------------------------ link floors
+def test_a_pair_far_along_track_is_solved_and_its_floor_is_its_own():
+    # 10 m -> 20 m, 20 km along-track: the length scale is 20 km, and a floor of 1e-3
+    # of it (20 m) refused every trajectory of this pair ("solved_inaccurate",
+    # link_length_m = 14.9 m)
+    a = chain_equilibrium([1000.0, 100.0], [10.0], ORB, y=20000.0)
+    b = chain_equilibrium([1000.0, 100.0], [20.0], ORB, y=20000.0)
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=40, min_distance=5.0)
+    np.testing.assert_allclose(evidence.link_floors(p), [0.010], rtol=1e-12)
+    assert evidence.tolerances(p)["link_length_m"] == pytest.approx(1e-8, rel=1e-12)
+    sol = solve_reconfiguration(p)
+    assert sol.success and sol.status is SolveStatus.SOLVED
+    assert sol.violations["link_length_m"] == 0.0
+    gap = np.linalg.norm(sol.hill[:, 0, :3] - sol.hill[:, 1, :3], axis=1)
+    assert gap.min() >= 5.0 - 1e-6
+
+
+def test_a_short_link_beside_a_long_one_is_held_without_a_violation():
+    # a 0.1 m link and a 200 m link: the length scale is 133 m and the old floor
+    # (0.133 m) was longer than the short link itself
+    eq = chain_equilibrium([100.0, 100.0, 100.0], [0.1, 200.0], ORB)
+    tgt = chain_equilibrium([100.0, 100.0, 100.0], [0.2, 200.0], ORB)
+    p = ReconfigurationProblem(eq, tgt, ORB.period, intervals=4, min_distance=0.05)
+    np.testing.assert_allclose(evidence.link_floors(p),
+                               1e-3 * np.minimum(_lengths(eq), _lengths(tgt)), rtol=1e-12)
+    np.testing.assert_allclose(evidence.link_floors(p), [1e-4, 0.2], rtol=1e-9)
+    hill = np.zeros((5, 3, 6))
+    hill[:, :, :3] = eq.positions
+    alpha = np.tile(np.asarray(eq.alpha, float), (4, 1))
+    v = evidence.evaluate(p, hill, alpha, np.zeros((4, 3, 3)))["violations"]
+    assert v["link_length_m"] == 0.0
+    # the same held plan with the short link at a fifth of its floor: refused, by
+    # the floor minus the link's length (held at rest, the sampled length is its own)
+    z = eq.positions[:, 2].copy()
+    m = np.array([100.0, 100.0, 100.0])
+    z[1] = z[0] - 2e-5                                   # a 20 um link ...
+    z -= np.dot(m, z) / m.sum()                          # ... centre of mass kept at 0
+    short = mx.chain_equilibrium_from_positions(m, z, ORB)
+    hill[:, :, :3] = short.positions
+    alpha = np.tile(np.asarray(short.alpha, float), (4, 1))
+    v = evidence.evaluate(p, hill, alpha, np.zeros((4, 3, 3)))["violations"]
+    assert v["link_length_m"] == pytest.approx(1e-4 - 2e-5, rel=1e-6)
+    assert "link_length_m" in evidence.within(p, v)
+
+
+# ------------------------------------------------------------ bounds at the end nodes
+def _pair(md, K=20):
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORB, y=10.0)
+    b = chain_equilibrium([1000.0, 100.0], [220.0], ORB, y=10.0)
+    return ReconfigurationProblem(a, b, ORB.period, intervals=K, min_distance=md)
+
+
+def test_a_start_at_min_distance_names_the_between_node_margin():
+    p = _pair(110.0)
+    assert _lengths(p.start)[0] == pytest.approx(110.0, rel=1e-12)   # exactly on it
+    sol = solve_reconfiguration(p)
+    assert not sol.success
+    tip = re.search(r"satellites 0 and 1 are ([0-9.]+) m apart at the start, within the "
+                    r"between-node margin \(([0-9.e+-]+) m at the last iterate\) of "
+                    r"min_distance = 110 m: the bound cannot be certified on the start's "
+                    r"interval", sol.message)
+    assert tip, sol.message
+    assert float(tip.group(1)) == pytest.approx(110.0, rel=1e-6)
+    assert float(tip.group(2)) > 0.0
+    assert "more intervals (it falls with the square of the interval)" in sol.message
+    assert "at the target" not in sol.message            # the target is 220 m apart
+
+
+def test_room_below_the_start_spacing_solves_without_the_tip():
+    # at 20 intervals a 1 m gap is less than the margin (~4 m), which the tip says; at
+    # 60 intervals (a ninth of the margin) the same bound solves
+    short = solve_reconfiguration(_pair(109.0, K=20))
+    assert not short.success and "within the between-node margin" in short.message
+    sol = solve_reconfiguration(_pair(109.0, K=60))
+    assert sol.success, sol.message
+    assert "between-node margin" not in sol.message
+
+
+# ------------------------------------------------------------ nonlinear target
+def _two_body_residual(eq, alpha):
+    """Largest acceleration of the satellites at rest at eq.positions, two-body
+    gravity about the circular reference, with link forces alpha (m/s^2)."""
+    mu, R, n = eq.orbit.mu, eq.orbit.radius, eq.orbit.n
+    r = eq.positions
+    Rv = r + np.array([R, 0.0, 0.0])
+    acc = (-mu * Rv / np.linalg.norm(Rv, axis=1)[:, None] ** 3
+           + np.array([mu / R ** 2, 0.0, 0.0]) + n ** 2 * r * np.array([1.0, 1.0, 0.0]))
+    m = np.asarray(eq.masses, float)
+    for (i, j), a in zip(np.asarray(eq.links), alpha):
+        e = (r[i] - r[j]) / np.linalg.norm(r[i] - r[j])
+        acc[i] += a * e / m[i]
+        acc[j] -= a * e / m[j]
+    return float(np.linalg.norm(acc, axis=1).max())
+
+
+def test_nonlinear_dynamics_notes_that_the_target_is_no_two_body_equilibrium():
+    a = chain_equilibrium([1000.0, 100.0], [100e3], ORB, y=10.0)
+    b = chain_equilibrium([1000.0, 100.0], [50e3], ORB, y=10.0)
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=20, min_distance=4545.0,
+                               dynamics="nonlinear")
+    note = api._nonlinear_target_note(p, evidence.tolerances(p))
+    want = _two_body_residual(b, b.alpha)
+    assert want == pytest.approx(5.78e-4, rel=1e-2)       # the red team's figure
+    got = re.search(r"accelerates by up to ([0-9.e+-]+) m/s\^2 \(over n\^2: ([0-9.e+-]+) m\)",
+                    note)
+    assert got, note
+    assert float(got.group(1)) == pytest.approx(want, rel=2e-3)
+    assert float(got.group(2)) == pytest.approx(want / ORB.n ** 2, rel=2e-3)
+    # the Hill model: the target is its equilibrium, no note
+    import dataclasses
+    assert api._nonlinear_target_note(dataclasses.replace(p, dynamics="hill"),
+                                      evidence.tolerances(p)) == ""
+    # a residual within the terminal tolerance (over n^2): no note
+    tol = dict(evidence.tolerances(p), terminal_position_m=1.01 * want / ORB.n ** 2)
+    assert api._nonlinear_target_note(p, tol) == ""
+    tol["terminal_position_m"] = 0.99 * want / ORB.n ** 2
+    assert api._nonlinear_target_note(p, tol) != ""
+
+
+# ------------------------------------------------------------ messages
+def test_substeps_set_too_low_are_named_in_the_advice():
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORB, y=10.0)
+    b = chain_equilibrium([1000.0, 100.0], [220.0], ORB, y=10.0)
+    d = np.zeros((2, 6))
+    d[0, 0] = 1.0
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=20, initial_deviation=d,
+                               min_distance=5.0)
+    sol = solve_reconfiguration(p, solver_options={"substeps": 1})
+    assert not sol.success
+    assert sol.violations["dynamics_position_m"] > sol.tolerances["dynamics_position_m"]
+    assert ("the interval defects exceed their tolerance with "
+            "solver_options['substeps'] = 1: raise it, or leave it None") in sol.message
+    # the default substeps: solved, no such tip
+    ok = solve_reconfiguration(p)
+    assert ok.success and "substeps" not in ok.message
+
+
+def test_solve_failed_states_the_status_once():
+    p = _pair(60.0, K=20)
+    with pytest.raises(SolveFailed) as e:
+        solve_reconfiguration(p, solver_options={"max_iter": 1}, check=True)
+    sol = e.value.result
+    assert sol.status is SolveStatus.MAX_ITER
+    assert not sol.message.startswith("max_iter: ")
+    assert str(e.value) == f"reconfiguration not solved: max_iter: {sol.message}"
