@@ -75,9 +75,16 @@ def test_tolerances_are_one_millionth_of_each_scale():
             "alpha_negative_N": mref * ell * n * n, "alpha_max_N": mref * ell * n * n,
             "alpha_final_N": mref * ell * n * n, "alpha_rate_N_s": mref * ell * n ** 3,
             "thrust_max_m_s2": ell * n * n, "min_distance_m": ell,
-            "beam_clearance_m": ell, "link_length_m": FLOORS.min()}
-    # the link floors are bounds: 24 mm (1e-3 of the 24 m link) sets the tolerance
-    assert FLOORS.min() == pytest.approx(0.024, rel=1e-12)
+            "beam_clearance_m": ell, "link_length_m": None}
+    # the link floors are bounds; from the initial state: satellite 0 is moved 70 m
+    # radially, so link 0-1 starts sqrt(70^2 + 24^2) = 74 m long (floor 1e-3 x 48 m,
+    # its target length) and link 1-2 sets the tolerance, 1e-3 x its 30 m start
+    z = START.positions[:, 2]
+    start = np.array([np.hypot(70.0, z[0] - z[1]), abs(z[1] - z[2])])
+    floors = 1e-3 * np.minimum(start, _lengths(TARGET))
+    np.testing.assert_allclose(floors, [0.048, 0.030], rtol=1e-12)
+    np.testing.assert_allclose(evidence.link_floors(p), floors, rtol=1e-12)
+    want["link_length_m"] = floors.min()
     tol = evidence.tolerances(p)
     assert list(tol) == KEYS
     for k in KEYS:

@@ -125,7 +125,7 @@ def _chord_min(p0, p1, n=20001):
     return float(np.linalg.norm(p0 + s * (p1 - p0), axis=1).min())
 
 
-def test_the_distance_bound_is_the_sampled_chords_minus_the_largest_acceleration_bound():
+def test_the_distance_bound_is_the_sampled_chords_minus_each_pairs_acceleration_bound():
     p = ReconfigurationProblem(START, TARGET, 0.3 * ORB.period, intervals=3,
                                min_distance=11.9)
     hill, alpha, thrust = _moving_plan(p)
@@ -138,11 +138,13 @@ def test_the_distance_bound_is_the_sampled_chords_minus_the_largest_acceleration
                       atol=1e-13, dense_output=True, args=(alpha[k], thrust[k]))
         Y = r.sol(np.linspace(0.0, p.dt, S + 1)).T
         acc = np.array([g(0.0, y, alpha[k], thrust[k]).reshape(3, 6)[:, 3:] for y in Y])
-        amax = max(float(np.sqrt(a @ a)) for a in acc.reshape(-1, 3))
         pos = Y.reshape(S + 1, 3, 6)[:, :, :3]
-        d = min(_chord_min(pos[s, i] - pos[s, j], pos[s + 1, i] - pos[s + 1, j])
-                for s in range(S) for i, j in ((0, 1), (0, 2), (1, 2)))
-        want = min(want, d - 1.1 * 2 * amax * h * h / 8)
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            # this pair's own relative acceleration, largest over the samples
+            rel = max(float(np.sqrt((a[i] - a[j]) @ (a[i] - a[j]))) for a in acc)
+            d = min(_chord_min(pos[s, i] - pos[s, j], pos[s + 1, i] - pos[s + 1, j])
+                    for s in range(S))
+            want = min(want, d - 1.1 * rel * h * h / 8)
     ev = evidence.evaluate(p, hill, alpha, thrust)
     assert ev["min_pair_distance_m"] == pytest.approx(want, rel=1e-8)
     assert ev["violations"]["min_distance_m"] == pytest.approx(11.9 - want, rel=1e-6)

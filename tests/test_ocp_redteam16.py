@@ -85,13 +85,14 @@ def test_a_start_at_min_distance_names_the_between_node_margin():
     sol = solve_reconfiguration(p)
     assert not sol.success
     tip = re.search(r"satellites 0 and 1 are ([0-9.]+) m apart at the start, within the "
-                    r"between-node margin \(([0-9.e+-]+) m at the last iterate\) of "
-                    r"min_distance = 110 m: the bound cannot be certified on the start's "
-                    r"interval", sol.message)
+                    r"between-node margin \(([0-9.e+-]+) m\) of min_distance = 110 m: "
+                    r"at the last iterate's accelerations on that interval the bound "
+                    r"cannot be certified there", sol.message)
     assert tip, sol.message
     assert float(tip.group(1)) == pytest.approx(110.0, rel=1e-6)
     assert float(tip.group(2)) > 0.0
-    assert "more intervals (it falls with the square of the interval)" in sol.message
+    assert "or use more intervals (the margin falls with the square of the interval)" \
+        in sol.message
     assert "at the target" not in sol.message            # the target is 220 m apart
 
 
@@ -172,3 +173,122 @@ def test_solve_failed_states_the_status_once():
     assert sol.status is SolveStatus.MAX_ITER
     assert not sol.message.startswith("max_iter: ")
     assert str(e.value) == f"reconfiguration not solved: max_iter: {sol.message}"
+
+
+# ------------------------------------------------------------ second red team on the fixes
+def test_link_floors_start_from_the_initial_state():
+    # a deviation that starts a 100 m link at 5 cm: its floor is 50 um, not 0.1 m (every
+    # plan was "too short"); one that spreads a 1 mm link to 10 m: floor 10 mm, not 1 um
+    a = chain_equilibrium([100.0, 100.0], [100.0], ORB)
+    b = chain_equilibrium([100.0, 100.0], [100.0], ORB, y=5.0)
+    d = np.zeros((2, 6))
+    d[0, 2] = -(100.0 - 0.05)                    # satellite 0 (top) moved down 99.95 m
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=4, initial_deviation=d)
+    start = np.linalg.norm(p.initial_state()[0, :3] - p.initial_state()[1, :3])
+    assert start == pytest.approx(0.05, rel=1e-9)
+    np.testing.assert_allclose(evidence.link_floors(p), [5e-5], rtol=1e-9)
+    a = chain_equilibrium([100.0, 100.0], [1e-3], ORB)
+    b = chain_equilibrium([100.0, 100.0], [10.0], ORB)
+    d = np.zeros((2, 6))
+    d[0, 2], d[1, 2] = 5.0 - 5e-4, -(5.0 - 5e-4)     # spread to 10 m
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=4, initial_deviation=d)
+    np.testing.assert_allclose(evidence.link_floors(p), [0.01], rtol=1e-9)
+
+
+def test_a_link_held_still_beside_a_thrusting_satellite_is_not_short():
+    from scipy.integrate import solve_ivp
+    from momex_opt.formation import Equilibrium, combine_equilibria
+    from momex_opt.ocp.models import rhs_numpy
+    pair = chain_equilibrium([100.0, 100.0], [0.01], ORB)
+    lone = lambda y: Equilibrium(np.array([50.0]), np.array([[0.0, y, 0.0]]),
+                                 np.zeros((0, 2), int), np.zeros(0), ORB)
+    a, b = combine_equilibria([pair, lone(500.0)]), combine_equilibria([pair, lone(1500.0)])
+    K = 10
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=K)
+    alpha = np.tile(np.asarray(a.alpha, float), (K, 1))
+    thrust = np.zeros((K, 3, 3))
+    thrust[:2, 2, 1] = 1e-3                      # only the unlinked satellite thrusts
+    g = rhs_numpy(p)
+    X = np.zeros((K + 1, 3, 6))
+    X[0] = p.initial_state()
+    for k in range(K):
+        r = solve_ivp(g, (0.0, p.dt), X[k].ravel(), method="DOP853", rtol=1e-13,
+                      atol=1e-15, args=(alpha[k], thrust[k]))
+        X[k + 1] = r.y[:, -1].reshape(3, 6)
+    length = np.linalg.norm(X[:, 0, :3] - X[:, 1, :3], axis=1)
+    np.testing.assert_allclose(length, 0.01, rtol=1e-9)         # the link never moves
+    v = evidence.evaluate(p, X, alpha, thrust)["violations"]
+    assert v["link_length_m"] == 0.0                             # was 0.197 m "short"
+
+
+def _chain(spacing_start, spacing_target, K=20, **kw):
+    a = chain_equilibrium([1000.0] * 3, spacing_start, ORB, y=10.0)
+    b = chain_equilibrium([1000.0] * 3, spacing_target, ORB, y=10.0)
+    return ReconfigurationProblem(a, b, ORB.period, intervals=K, **kw)
+
+
+def test_the_tip_names_the_deepest_pair_and_the_target_end():
+    # pairs (0,1) 12 m, (0,2) 22 m, (1,2) 10 m at the target (20 -> 12, 20 -> 10):
+    # (1,2) sits exactly on min_distance = 10 m there; the start (20 m) is clear
+    sol = solve_reconfiguration(_chain([20.0, 20.0], [12.0, 10.0], min_distance=10.0))
+    assert not sol.success
+    got = re.findall(r"satellites (\d) and (\d) are ([0-9.]+) m apart at the (\w+), within",
+                     sol.message)
+    assert got and got[0][:2] == ("1", "2") and got[0][3] == "target", sol.message
+    assert float(got[0][2]) == pytest.approx(10.0, rel=1e-6)
+    assert all(g[3] == "target" for g in got)
+
+
+def test_the_tip_names_the_satellite_and_beam_at_the_start():
+    # the beam of link 1 (satellites 1-2) is 10 m from satellite 0 at the start, that of
+    # link 0 is 12 m from satellite 2: beam_clearance = 10 m sits on the first
+    sol = solve_reconfiguration(_chain([10.0, 12.0], [20.0, 24.0], beam_clearance=10.0))
+    assert not sol.success
+    got = re.search(r"satellite (\d) is ([0-9.]+) m from the beam of link (\d) at the "
+                    r"(\w+), within the between-node margin \(([0-9.e+-]+) m\) of "
+                    r"beam_clearance = 10 m", sol.message)
+    assert got, sol.message
+    assert (got.group(1), got.group(3), got.group(4)) == ("0", "1", "start")
+    assert float(got.group(2)) == pytest.approx(10.0, rel=1e-6)
+    assert float(got.group(5)) > 0.0
+    assert "at the target, within" not in sol.message
+
+
+def test_the_tips_come_after_the_max_iter_advice():
+    sol = solve_reconfiguration(_pair(110.0), solver_options={"max_iter": 3})
+    assert sol.status is SolveStatus.MAX_ITER
+    act = sol.message.split("; to act: ", 1)[1]
+    assert act.index("continue from this point") < act.index("within the between-node")
+
+
+def test_no_substeps_tip_when_the_defects_are_within_tolerance():
+    # unsolved for its distance bound, with substeps set and every defect inside
+    sol = solve_reconfiguration(_pair(110.0), solver_options={"substeps": 12})
+    assert not sol.success
+    assert sol.violations["dynamics_position_m"] <= sol.tolerances["dynamics_position_m"]
+    assert sol.violations["dynamics_velocity_m_s"] <= sol.tolerances["dynamics_velocity_m_s"]
+    assert "solver_options['substeps']" not in sol.message
+
+
+def test_the_note_takes_each_satellites_acceleration_and_its_exact_threshold():
+    import dataclasses
+    from momex_opt.ocp.models import rhs_numpy
+    # equal masses: both satellites leave with the same acceleration (the norm over
+    # the whole array would say sqrt(2) times more)
+    a = chain_equilibrium([100.0, 100.0], [100e3], ORB)
+    b = chain_equilibrium([100.0, 100.0], [50e3], ORB)
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=20, min_distance=4545.0,
+                               dynamics="nonlinear")
+    want = _two_body_residual(b, b.alpha)
+    note = api._nonlinear_target_note(p, evidence.tolerances(p))
+    got = float(re.search(r"accelerates by up to ([0-9.e+-]+) m/s\^2", note).group(1))
+    assert got == pytest.approx(want, rel=2e-3)
+    # at exactly the threshold: no note (the model's own right-hand side gives it)
+    acc = rhs_numpy(p)(0.0, p.final_state().ravel(), np.asarray(b.alpha, float),
+                       np.zeros((2, 3))).reshape(2, 6)[:, 3:]
+    edge = float(np.linalg.norm(acc, axis=1).max()) / ORB.n ** 2
+    tol = dict(evidence.tolerances(p), terminal_position_m=edge)
+    assert api._nonlinear_target_note(p, tol) == ""
+    tol["terminal_position_m"] = np.nextafter(edge, 0.0)
+    assert api._nonlinear_target_note(p, tol) != ""
+    assert api._nonlinear_target_note(dataclasses.replace(p, dynamics="frozen"), tol) == ""

@@ -491,7 +491,7 @@ def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=Fa
     """What the last iterate is and what to try, for an unsolved result's message
     (``hill``: its nodes, SI; ``tried_both``: the frozen and the straight-line starts
     were both run, or are the same start; ``binding``: bounds were named active;
-    ``extra``: more tips, first in the list)."""
+    ``extra``: more tips, after those on max_iter and binding bounds)."""
     parts = [f"last iterate: objective {ev['objective']:.6g} {problem.objective_unit()}, "
              f"largest interval defect {own_defect:.3g} (feas_tol {options.feas_tol:g}, "
              f"nondimensional)"]
@@ -500,7 +500,7 @@ def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=Fa
         parts.append(f"recomputed evidence outside tolerance for {', '.join(bad)} (worst "
                      f"{worst} = {ev['violations'][worst]:.3g}, "
                      f"{_ratio(ev['violations'][worst], tol[worst]):.3g} x its tolerance)")
-    tips = list(extra)
+    tips = []
     if options.substeps is not None and ({"dynamics_position_m", "dynamics_velocity_m_s"}
                                          & set(bad)):
         # the transcription's own accuracy: the user's substeps, not the manoeuvre
@@ -512,6 +512,7 @@ def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=Fa
                     "larger solver_options['max_iter']")
     if binding:
         tips.append("loosen the bounds named binding, or give the manoeuvre more time")
+    tips += list(extra)
     tips.append(("" if tried_both else "try warm_start='straight' or 'frozen'; ")
                 + "more intervals or a longer duration may help")
     if problem.min_distance is None and problem.nsats > 1:
@@ -557,47 +558,47 @@ def _nonlinear_target_note(problem, tol):
 def _end_margin_tips(problem, tr, res, sc):
     """Tips for a distance bound that the fixed first or last node leaves no room for.
 
-    Between nodes the distance bounds carry a curvature margin (``scp._margins``); at
-    the fixed start and target nodes the distance is given, so a start or target
-    spacing within that margin of ``min_distance`` (or a clearance within it of
-    ``beam_clearance``) cannot be certified on the first or last interval, whatever the
-    controls (a pair starting at exactly its bound ended "locally infeasible", red
-    team, issue 9). The margin falls with the square of the interval.
+    Between nodes the distance bounds carry a curvature margin (``scp._margins``, from
+    the iterate's accelerations); at the fixed start and target nodes the distance is
+    given, so a start or target spacing within that margin of ``min_distance`` (or a
+    clearance within it of ``beam_clearance``) cannot be certified on the first or
+    last interval with those accelerations (a pair starting at exactly its bound ended
+    "locally infeasible", red team, issue 9). The margin falls with the square of the
+    interval; the tip names the pair (or satellite and beam) deepest inside it.
     """
     if not tr.paths or res.X.shape[0] < 2:
         return []
     P, dp, db = tr._margins(res.X, res.U)
     tips = []
     ends = ((0, 0, "start"), (-1, -1, "target"))
+    ask = ("at the last iterate's accelerations on that interval the bound cannot be "
+           "certified there (a plan that moves less there needs less margin); lower {what} "
+           "below the {name} {kind} by more than the margin, or use more intervals (the "
+           "margin falls with the square of the interval)")
     if dp is not None:
         gap = np.linalg.norm(P[:, tr.pi] - P[:, tr.pj], axis=2)       # (K+1, pairs)
         for node, k, name in ends:
-            short = gap[node] < tr.dmin + dp[k]
-            if short.any():
-                m = int(np.argmax(short))
+            over = tr.dmin + dp[k] - gap[node]                         # > 0: inside
+            if (over > 0).any():
+                m = int(np.argmax(over))                               # the deepest
                 tips.append(
                     f"satellites {tr.pi[m]} and {tr.pj[m]} are {gap[node, m] * sc.ell:.6g} m "
                     f"apart at the {name}, within the between-node margin "
-                    f"({dp[k, m] * sc.ell:.3g} m at the last iterate) of min_distance = "
+                    f"({dp[k, m] * sc.ell:.3g} m) of min_distance = "
                     f"{problem.min_distance:g} m: "
-                    f"the bound cannot be certified on the {name}'s interval; lower "
-                    f"min_distance below the {name} spacing by more than that margin "
-                    f"(it grows with the relative accelerations on that interval) or use "
-                    f"more intervals (it falls with the square of the interval)")
+                    + ask.format(what="min_distance", name=name, kind="spacing"))
     if db is not None:
         _, dist = tr._beam_geometry(P)                                 # (K+1, Pb)
         for node, k, name in ends:
-            short = dist[node] < tr.clear + db[k]
-            if short.any():
-                m = int(np.argmax(short))
+            over = tr.clear + db[k] - dist[node]
+            if (over > 0).any():
+                m = int(np.argmax(over))
                 tips.append(
                     f"satellite {tr.bk[m]} is {dist[node, m] * sc.ell:.6g} m from the beam "
                     f"of link {tr.bl[m]} at the {name}, within the between-node margin "
-                    f"({db[k, m] * sc.ell:.3g} m at the last iterate) of beam_clearance = "
-                    f"{problem.beam_clearance:g} m: the bound cannot be certified on the "
-                    f"{name}'s interval; lower beam_clearance below that clearance by "
-                    f"more than the margin or use more intervals (it falls with the "
-                    f"square of the interval)")
+                    f"({db[k, m] * sc.ell:.3g} m) of beam_clearance = "
+                    f"{problem.beam_clearance:g} m: "
+                    + ask.format(what="beam_clearance", name=name, kind="clearance"))
     return tips
 
 

@@ -189,36 +189,48 @@ def _curvature(amax, h):
     return 2.2 * amax * h * h / 8.0
 
 
-def _pair_lower_each(pos, pairs, amax, h):
+def _pair_lower_each(pos, pairs, amax, h, acc=None):
     """Lower bound of each pair's distance over the sampled span, m, shape (P,).
 
     Between consecutive samples r_i - r_j stays within :func:`_curvature` of its chord,
     so the chord's distance from 0 minus that bounds the true distance from below.
+    With ``acc`` (the sampled accelerations, shape (samples, N, 3)) each pair's own
+    relative acceleration sets its margin, ``1.1 max|a_i - a_j| h^2 / 8`` (at most the
+    ``2 amax`` of :func:`_curvature`): with the largest acceleration of any satellite,
+    a 1 cm link at rest beside a thrusting satellite was "0.2 m short" (red team).
     """
     i, j = pairs
     p = pos[:, i] - pos[:, j]
     p0, d = p[:-1], p[1:] - p[:-1]
     s = np.clip(-np.sum(p0 * d, axis=2) / np.maximum(np.sum(d * d, axis=2), 1e-300), 0, 1)
     chord = np.linalg.norm(p0 + s[..., None] * d, axis=2)
-    return chord.min(axis=0) - _curvature(amax, h)
+    margin = _curvature(amax, h)
+    if acc is not None:
+        rel = np.linalg.norm(acc[:, i] - acc[:, j], axis=2).max(axis=0, initial=0.0)
+        margin = np.minimum(margin, 1.1 * rel * h * h / 8.0)
+    return chord.min(axis=0) - margin
 
 
-def _pair_lower(pos, pairs, amax, h):
+def _pair_lower(pos, pairs, amax, h, acc=None):
     """Lower bound of the pairs' distances over the sampled span, m (min over pairs)."""
-    return float(_pair_lower_each(pos, pairs, amax, h).min())
+    return float(_pair_lower_each(pos, pairs, amax, h, acc).min())
 
 
 def link_floors(problem):
     """Shortest length each link may take, m, shape (L,): :data:`LINK_LENGTH_MIN` times
-    the shorter of its start and target lengths.
+    the shorter of its lengths at the initial state (``initial_deviation`` included: a
+    deviation that starts a 100 m link at 5 cm made every plan "too short") and at the
+    target.
 
     Relative to the link itself, not to the formation's length scale: that scale is
     the largest coordinate, along-track offsets included, and a floor of 1e-3 of it
     refused every trajectory of a 10 m pair placed 20 km along-track, or of a 0.1 m
     link beside a 200 m one (red team, issue 9).
     """
-    return LINK_LENGTH_MIN * np.minimum(problem.start.separations,
-                                        problem.target.separations)
+    i, j = np.asarray(problem.start.links).reshape(-1, 2).T
+    p0 = problem.initial_state()[:, :3]                 # initial_deviation included
+    start = np.linalg.norm(p0[i] - p0[j], axis=1)
+    return LINK_LENGTH_MIN * np.minimum(start, problem.target.separations)
 
 
 def _beam_lower(pos, links, amax, h):
@@ -334,10 +346,11 @@ def evaluate(problem, hill, alpha, thrust, samples_per_interval=16):
             amax = float(np.linalg.norm(acc[j], axis=2).max())       # relative <= 2 amax
             if N > 1:
                 if problem.min_distance is not None:
-                    dmin = min(dmin, _pair_lower(pos, np.triu_indices(N, 1), amax, h))
+                    dmin = min(dmin, _pair_lower(pos, np.triu_indices(N, 1), amax, h,
+                                                 acc[j]))
                 if len(links) and problem.dynamics != "frozen":   # frozen: fixed directions
                     lmin = np.minimum(lmin, _pair_lower_each(pos, (links[:, 0], links[:, 1]),
-                                                             amax, h))
+                                                             amax, h, acc[j]))
             if problem.beam_clearance is not None and len(links):
                 bmin = min(bmin, _beam_lower(pos, links, amax, h))
     y = problem.initial_state().ravel()
