@@ -79,6 +79,21 @@ def _pair(md, K=20):
     return ReconfigurationProblem(a, b, ORB.period, intervals=K, min_distance=md)
 
 
+def _margin(p, sol, k, i, j):
+    """The SCP's between-node margin of pair (i, j) on interval k, m, from the returned
+    nodes and controls: 2 dt^2/8 times the larger relative acceleration at its two
+    nodes (node n with the controls of interval n, the last node with the last's)."""
+    from momex_opt.ocp.models import rhs_numpy
+    g = rhs_numpy(p)
+    K = p.intervals
+
+    def rel(n):
+        c = min(n, K - 1)
+        a = g(0.0, sol.hill[n].ravel(), sol.alpha[c], sol.thrust[c]).reshape(-1, 6)[:, 3:]
+        return float(np.linalg.norm(a[i] - a[j]))
+    return 2.0 * p.dt ** 2 / 8.0 * max(rel(k), rel(k + 1))
+
+
 def test_a_start_at_min_distance_names_the_between_node_margin():
     p = _pair(110.0)
     assert _lengths(p.start)[0] == pytest.approx(110.0, rel=1e-12)   # exactly on it
@@ -91,8 +106,12 @@ def test_a_start_at_min_distance_names_the_between_node_margin():
     assert tip, sol.message
     assert float(tip.group(1)) == pytest.approx(110.0, rel=1e-6)
     assert float(tip.group(2)) > 0.0
-    assert "or use more intervals (the margin falls with the square of the interval)" \
-        in sol.message
+    # the first interval's margin (3 digits in the message)
+    assert float(tip.group(2)) == pytest.approx(_margin(p, sol, 0, 0, 1), rel=6e-3)
+    assert ("at the last iterate's accelerations on that interval the bound cannot be "
+            "certified there (a plan that moves less there needs less margin); lower "
+            "min_distance below the start spacing by more than the margin, or use more "
+            "intervals (the margin falls with the square of the interval)") in sol.message
     assert "at the target" not in sol.message            # the target is 220 m apart
 
 
@@ -187,10 +206,18 @@ def test_link_floors_start_from_the_initial_state():
     start = np.linalg.norm(p.initial_state()[0, :3] - p.initial_state()[1, :3])
     assert start == pytest.approx(0.05, rel=1e-9)
     np.testing.assert_allclose(evidence.link_floors(p), [5e-5], rtol=1e-9)
+    # its initial velocities do not lengthen it
+    d[0, 3:] = [0.03, -0.02, 0.01]
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=4, initial_deviation=d)
+    np.testing.assert_allclose(evidence.link_floors(p), [5e-5], rtol=1e-9)
     a = chain_equilibrium([100.0, 100.0], [1e-3], ORB)
     b = chain_equilibrium([100.0, 100.0], [10.0], ORB)
     d = np.zeros((2, 6))
     d[0, 2], d[1, 2] = 5.0 - 5e-4, -(5.0 - 5e-4)     # spread to 10 m
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=4, initial_deviation=d)
+    np.testing.assert_allclose(evidence.link_floors(p), [0.01], rtol=1e-9)
+    # initial velocities do not lengthen a link
+    d[0, 3:] = [1e-3, -2e-3, 3e-3]
     p = ReconfigurationProblem(a, b, ORB.period, intervals=4, initial_deviation=d)
     np.testing.assert_allclose(evidence.link_floors(p), [0.01], rtol=1e-9)
 
@@ -204,7 +231,7 @@ def test_a_link_held_still_beside_a_thrusting_satellite_is_not_short():
                                  np.zeros((0, 2), int), np.zeros(0), ORB)
     a, b = combine_equilibria([pair, lone(500.0)]), combine_equilibria([pair, lone(1500.0)])
     K = 10
-    p = ReconfigurationProblem(a, b, ORB.period, intervals=K)
+    p = ReconfigurationProblem(a, b, ORB.period, intervals=K, min_distance=0.005)
     alpha = np.tile(np.asarray(a.alpha, float), (K, 1))
     thrust = np.zeros((K, 3, 3))
     thrust[:2, 2, 1] = 1e-3                      # only the unlinked satellite thrusts
@@ -217,8 +244,12 @@ def test_a_link_held_still_beside_a_thrusting_satellite_is_not_short():
         X[k + 1] = r.y[:, -1].reshape(3, 6)
     length = np.linalg.norm(X[:, 0, :3] - X[:, 1, :3], axis=1)
     np.testing.assert_allclose(length, 0.01, rtol=1e-9)         # the link never moves
-    v = evidence.evaluate(p, X, alpha, thrust)["violations"]
-    assert v["link_length_m"] == 0.0                             # was 0.197 m "short"
+    ev = evidence.evaluate(p, X, alpha, thrust)
+    assert ev["violations"]["link_length_m"] == 0.0              # was 0.197 m "short"
+    # the closest pair is the still one: its own (zero) relative acceleration sets its
+    # margin, not the thrusting satellite's
+    assert ev["min_pair_distance_m"] == pytest.approx(0.01, rel=1e-9)
+    assert ev["violations"]["min_distance_m"] == 0.0
 
 
 def _chain(spacing_start, spacing_target, K=20, **kw):
@@ -230,27 +261,36 @@ def _chain(spacing_start, spacing_target, K=20, **kw):
 def test_the_tip_names_the_deepest_pair_and_the_target_end():
     # pairs (0,1) 12 m, (0,2) 22 m, (1,2) 10 m at the target (20 -> 12, 20 -> 10):
     # (1,2) sits exactly on min_distance = 10 m there; the start (20 m) is clear
-    sol = solve_reconfiguration(_chain([20.0, 20.0], [12.0, 10.0], min_distance=10.0))
+    p = _chain([20.0, 20.0], [12.0, 10.0], min_distance=10.0)
+    sol = solve_reconfiguration(p)
     assert not sol.success
-    got = re.findall(r"satellites (\d) and (\d) are ([0-9.]+) m apart at the (\w+), within",
-                     sol.message)
+    got = re.findall(r"satellites (\d) and (\d) are ([0-9.]+) m apart at the (\w+), within "
+                     r"the between-node margin \(([0-9.e+-]+) m\)", sol.message)
     assert got and got[0][:2] == ("1", "2") and got[0][3] == "target", sol.message
     assert float(got[0][2]) == pytest.approx(10.0, rel=1e-6)
+    # the last interval's margin
+    assert float(got[0][4]) == pytest.approx(_margin(p, sol, p.intervals - 1, 1, 2), rel=6e-3)
     assert all(g[3] == "target" for g in got)
 
 
 def test_the_tip_names_the_satellite_and_beam_at_the_start():
-    # the beam of link 1 (satellites 1-2) is 10 m from satellite 0 at the start, that of
-    # link 0 is 12 m from satellite 2: beam_clearance = 10 m sits on the first
-    sol = solve_reconfiguration(_chain([10.0, 12.0], [20.0, 24.0], beam_clearance=10.0))
+    # the beam of link 1 (satellites 1-2) is 12 m from satellite 0 at the start, that of
+    # link 0 (satellites 0-1) is 10 m from satellite 2: beam_clearance = 10 m sits on
+    # the second (the first in index order is less deep)
+    p = _chain([12.0, 10.0], [24.0, 20.0], beam_clearance=10.0)
+    sol = solve_reconfiguration(p)
     assert not sol.success
     got = re.search(r"satellite (\d) is ([0-9.]+) m from the beam of link (\d) at the "
                     r"(\w+), within the between-node margin \(([0-9.e+-]+) m\) of "
                     r"beam_clearance = 10 m", sol.message)
     assert got, sol.message
-    assert (got.group(1), got.group(3), got.group(4)) == ("0", "1", "start")
+    assert (got.group(1), got.group(3), got.group(4)) == ("2", "0", "start")
+    assert ("lower beam_clearance below the start clearance by more than the margin, or "
+            "use more intervals") in sol.message
     assert float(got.group(2)) == pytest.approx(10.0, rel=1e-6)
-    assert float(got.group(5)) > 0.0
+    # the first interval's margin: satellite 2 against both ends of link 0
+    want = max(_margin(p, sol, 0, 2, 0), _margin(p, sol, 0, 2, 1))
+    assert float(got.group(5)) == pytest.approx(want, rel=6e-3)
     assert "at the target, within" not in sol.message
 
 
@@ -292,3 +332,28 @@ def test_the_note_takes_each_satellites_acceleration_and_its_exact_threshold():
     tol["terminal_position_m"] = np.nextafter(edge, 0.0)
     assert api._nonlinear_target_note(p, tol) != ""
     assert api._nonlinear_target_note(dataclasses.replace(p, dynamics="frozen"), tol) == ""
+
+
+def test_the_pair_bound_finds_the_closest_chord_in_any_segment():
+    # samples of r_i - r_j: far at first, closest (1.0 from 0) between samples 2 and 3
+    path = np.array([[5.0, 5.0, 0.0], [3.0, 3.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0]])
+    pos = np.zeros((4, 2, 3))
+    pos[:, 0] = path
+    acc = np.zeros((4, 2, 3))
+    got = evidence._pair_lower_each(pos, (np.array([0]), np.array([1])), 0.0, 1.0, acc)
+    np.testing.assert_allclose(got, [1.0], rtol=1e-12)
+    # with a relative acceleration of 8 on the samples: minus 1.1 * 8 * h^2 / 8
+    acc[2, 0] = [8.0, 0.0, 0.0]
+    got = evidence._pair_lower_each(pos, (np.array([0]), np.array([1])), 100.0, 0.5, acc)
+    np.testing.assert_allclose(got, [1.0 - 1.1 * 8.0 * 0.25 / 8.0], rtol=1e-12)
+
+
+def test_one_interval_gets_the_tip_too():
+    # K = 1: two nodes, both fixed; the pair starts exactly on min_distance
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORB, y=10.0)
+    b = chain_equilibrium([1000.0, 100.0], [112.0], ORB, y=10.0)
+    p = ReconfigurationProblem(a, b, 0.02 * ORB.period, intervals=1, min_distance=110.0)
+    sol = solve_reconfiguration(p)
+    assert not sol.success
+    assert "satellites 0 and 1 are 110 m apart at the start, within" in sol.message, \
+        sol.message
