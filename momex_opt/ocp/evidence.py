@@ -18,11 +18,14 @@ measures:
 * ``min_distance_m``, ``beam_clearance_m``: the worst shortfall of a *lower bound* of
   the distance over every interval, from ``samples_per_interval`` points (dense
   output): between two samples a relative position stays within
-  ``2.2 a_max h^2 / 8`` of its chord (a_max the largest sampled acceleration), so the
-  chord's distance (pairs) or a separating plane's margin (beams) minus that bounds the
-  true distance from below, and a pass between samples is caught;
+  ``1.1 a_rel h^2 / 8`` of its chord (a_rel the pair's largest sampled relative
+  acceleration; for beams ``2 a_max``, a_max the largest sampled acceleration of any
+  satellite), so the chord's distance (pairs) or a separating plane's margin (beams)
+  minus that bounds the true distance from below, and a pass between samples is
+  caught;
 * ``link_length_m``: a link shorter than its floor, ``LINK_LENGTH_MIN`` times the
-  shorter of its start and target lengths (:func:`link_floors`; a beam of zero length
+  shorter of its lengths at the initial state and at the target (:func:`link_floors`,
+  with the pair margin above; a beam of zero length
   has no direction: the model is singular there; not checked for ``"frozen"``, whose
   directions are fixed);
 * a non-finite input or right-hand side makes every check infinite (never a hang);
