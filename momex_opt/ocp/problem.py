@@ -65,23 +65,23 @@ def _check_rate(rate, a0, a1, amax, dt, K, links):
         step = rate * dt
         gap = np.abs(np.asarray(a1, float) - np.asarray(a0, float))
         short = gap > K * step * (1 + 1e-12)
+    def refuse(l, why):
+        # both refusals name the link and its rate the same way
+        raise InputError(f"alpha_rate_max[{l}] = {rate[l]:.6g} N/s is too small: link "
+                         f"{tuple(np.asarray(links)[l].tolist())} {why}",
+                         field="alpha_rate_max")
     if short.any():
         l = int(np.argmax(short))
-        raise InputError(f"alpha_rate_max[{l}] = {rate[l]:.6g} N/s is too small: link "
-                         f"{tuple(np.asarray(links)[l].tolist())} must go from start.alpha "
-                         f"= {a0[l]:.6g} N (held before t = 0) to target.alpha = "
-                         f"{a1[l]:.6g} N (the last interval), {gap[l]:.10g} N, but "
-                         f"{K} interval(s) of {dt:.6g} s allow at most {K * step[l]:.10g} N",
-                         field="alpha_rate_max")
+        refuse(l, f"must go from start.alpha = {a0[l]:.6g} N (held before t = 0) to "
+                  f"target.alpha = {a1[l]:.6g} N (the last interval), {gap[l]:.10g} N, but "
+                  f"{K} interval(s) of {dt:.6g} s allow at most {K * step[l]:.10g} N")
     if amax is not None:
         over = np.asarray(a0, float) - step > amax * (1 + 1e-12)
         if over.any():
             l = int(np.argmax(over))
-            raise InputError(f"alpha_rate_max[{l}] = {rate[l]:.6g} N/s is too small: link "
-                             f"{tuple(np.asarray(links)[l].tolist())} starts at start.alpha "
-                             f"= {a0[l]:.6g} N and may fall by at most {step[l]:.6g} N in "
-                             f"the first interval ({dt:.6g} s), but alpha_max[{l}] = "
-                             f"{amax[l]:.6g} N", field="alpha_rate_max")
+            refuse(l, f"starts at start.alpha = {a0[l]:.6g} N and may fall by at most "
+                      f"{step[l]:.6g} N in the first interval ({dt:.6g} s), but "
+                      f"alpha_max[{l}] = {amax[l]:.6g} N")
 
 
 def _pair_distances(pos):
