@@ -73,7 +73,9 @@ class Orbit:
     @property
     def n(self):
         """Mean motion, rad/s."""
-        return math.sqrt(self.mu / self.radius**3)   # in range: checked on construction
+        # as in __post_init__: r^3 not formed (Orbit(radius=1e103, mu=1e300) is in range
+        # but radius**3 overflows a float)
+        return math.sqrt(self.mu / self.radius) / self.radius
 
     @property
     def period(self):

@@ -115,6 +115,15 @@ def test_mean_motion_range_both_sides():
         mx.Orbit(radius=1e300)
 
 
+def test_mean_motion_of_an_orbit_whose_cube_overflows():
+    # in range (n = 1e-4.5 rad/s) although radius**3 is not a float: the constructor
+    # accepted it and .n raised OverflowError (sixteenth-session red team)
+    o = mx.Orbit(radius=1e103, mu=1e300)
+    assert o.n == pytest.approx(10.0 ** -4.5, rel=1e-14, abs=0)
+    assert o.period == pytest.approx(2 * np.pi * 10.0 ** 4.5, rel=1e-14, abs=0)
+    assert o.exchange_rate == pytest.approx(1e-9, rel=1e-14, abs=0)
+
+
 def test_subnormal_masses_refused():
     # a 1e-320 kg pair: alpha = m n^2 z underflows to 0 and the pair loses its n^2 tilt
     # mode, so critical_gain would say 3 n^2 instead of 4 n^2 (Eq. 32) -- refused instead

@@ -175,7 +175,16 @@ def test_positive_finite_numbers_accepted(name, v):
     if opts.get("trust_min", 0) is None:          # nothing is below the least subnormal
         assert _refused(opts).startswith("solver_options['trust_min'] = None")
         return
+    if name == "tol" and v >= 1:                   # a relative decrease: below 1
+        assert _refused(opts) == (f"solver_options['tol'] = {float(v)!r}: must be below 1 (a "
+                                  f"relative objective decrease of 1 or more accepts every "
+                                  f"feasible point as optimal)")
+        return
     assert getattr(ScpOptions.from_dict(opts), name) == v
+
+
+def test_tol_just_below_one_is_accepted():
+    assert ScpOptions.from_dict({"tol": 0.9999999999999999}).tol == 0.9999999999999999
 
 
 def test_penalty_max_at_least_penalty():

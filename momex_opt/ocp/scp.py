@@ -76,6 +76,10 @@ SUBSOLVERS = ("highs-simplex", "highs", "clarabel")
 _HIGHS_METHOD = "highs-ipm"
 #: Largest number of RK4 substeps per interval chosen automatically (memory, time).
 MAX_SUBSTEPS = 200
+#: Largest relative merit decrease at which an infeasible iterate whose step was not
+#: accepted counts as stationary (the penalty is raised, at its limit the run ends
+#: "locally infeasible"): the user's ``tol`` only tightens it.
+INFEASIBLE_TOL = 1e-6
 #: Largest ``max_iter``: a million subproblems is days of solving at a few ms each.
 MAX_ITER_LIMIT = 1_000_000
 #: Trust radius of the final optimality check (nondimensional: 0.1 % of the length scale).
@@ -111,7 +115,9 @@ class ScpOptions:
         Largest number of subproblems solved (the final certificate solve included),
         1 to :data:`MAX_ITER_LIMIT` (1,000,000).
     tol : float
-        Convergence: predicted decrease of the merit below ``tol * (1 + |J|)``.
+        Convergence: predicted decrease of the merit below ``tol * (1 + |J|)``; in
+        (0, 1). The test that raises the penalty at an infeasible iterate uses
+        ``min(tol, INFEASIBLE_TOL)``.
     feas_tol : float
         Largest defect and distance violation of a converged point.
     penalty : float
@@ -201,6 +207,12 @@ class ScpOptions:
                 raise InputError(f"solver_options['{name}'] = {shown(v)!r}: must be a finite "
                                  f"number > 0", field="solver_options")
             setattr(out, name, f)
+        if out.tol >= 1.0:
+            # J - J_lin <= tol (1 + |J|) holds at every feasible point once tol >= 1
+            # (J_lin >= 0): every feasible iterate would pass as optimal
+            raise InputError(f"solver_options['tol'] = {out.tol!r}: must be below 1 (a relative "
+                             f"objective decrease of 1 or more accepts every feasible point as "
+                             f"optimal)", field="solver_options")
         if out.penalty_max < out.penalty:
             raise InputError(f"solver_options['penalty_max'] = {out.penalty_max!r} is below "
                              f"penalty = {out.penalty!r}: must be >= penalty",
@@ -1364,8 +1376,11 @@ def run_scp(tr, X0, U0, options, progress=None):
             X, U, phi, J, dmax, pmax = Xn, Un, phin, Jn, dn, pn
             kkt = res["kkt"]
             cert_failed = False
-        elif not feasible and pred <= options.tol * scale:
-            # the model cannot reduce the infeasibility: raise the penalty, or give up
+        elif not feasible and pred <= min(options.tol, INFEASIBLE_TOL) * scale:
+            # the model cannot reduce the infeasibility: raise the penalty, or give up.
+            # A loose user tol (it is the objective's) must not loosen this test: it
+            # would turn "shrink the radius and go on" into "locally infeasible" (tol =
+            # 0.5 read a rejected step near a feasible point as stationary)
             if lam < options.penalty_max:
                 lam *= 10.0
                 phi, J, dmax, pmax = tr.merit(X, U, lam)

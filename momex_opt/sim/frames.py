@@ -84,7 +84,7 @@ def reference_initial_state(radius, inclination, raan=0.0, start="j2_mean", j2=T
     elif start == "j2_circular":
         v = math.sqrt(mu / r * (1.0 + k))
     else:
-        w = math.sqrt(mu / r**3 * (1.0 + k * (1.0 - 1.5 * s2)))
+        w = math.sqrt(mu / r * (1.0 + k * (1.0 - 1.5 * s2))) / r     # r^3 not formed
         X = r * k * s2 / 6.0
         Y = r * k * s2 / 12.0
         r_start = r + X

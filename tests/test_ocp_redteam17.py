@@ -1,0 +1,61 @@
+"""Defects left open by the sixteenth session's red-team sweeps, fixed and pinned
+(seventeenth session, issue 9).
+
+References, none of them the code under test: Kepler's third law written out here;
+the penalty weights a run records in its own history; the same problem solved with
+the default tolerance.
+"""
+
+import numpy as np
+import pytest
+
+import momex_opt as mx
+from momex_opt import chain_equilibrium
+from momex_opt.exceptions import InputError
+from momex_opt.ocp import ReconfigurationProblem, solve_reconfiguration
+from momex_opt.ocp.scp import ScpOptions
+from momex_opt.status import SolveStatus
+
+ORB = mx.Orbit(radius=6800e3)
+
+
+def _pair(K):
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORB, y=10.0)
+    b = chain_equilibrium([1000.0, 100.0], [220.0], ORB, y=10.0)
+    dev = np.zeros((2, 6))
+    dev[0, 0] = 1.0
+    return ReconfigurationProblem(a, b, ORB.period, intervals=K, initial_deviation=dev,
+                                  min_distance=5.0)
+
+
+# ------------------------------------------------------------ tol
+@pytest.mark.parametrize("tol", [1.0, 1.5, 1e3, 1e300])
+def test_a_relative_tolerance_of_one_or_more_is_refused(tol):
+    # at tol >= 1 every feasible point passes the objective test (J - J_lin <= J <
+    # tol (1 + J)); tol = 1e3 also read an infeasible iterate as stationary and ended
+    # "locally infeasible" on a solvable pair
+    with pytest.raises(InputError, match=r"solver_options\['tol'\] = .*must be below 1") as e:
+        ScpOptions.from_dict({"tol": tol})
+    assert e.value.field == "solver_options"
+    with pytest.raises(InputError, match="must be below 1"):
+        solve_reconfiguration(_pair(8), solver_options={"tol": tol})
+
+
+def test_a_loose_tolerance_does_not_raise_the_penalty_on_a_solvable_pair():
+    # tol = 0.9 made every rejected step near feasibility look stationary: the penalty
+    # went 100 -> 1e8 (one step from penalty_max) on this pair before it converged
+    loose = solve_reconfiguration(_pair(20), solver_options={"tol": 0.9})
+    tight = solve_reconfiguration(_pair(20))
+    assert tight.status is SolveStatus.SOLVED and loose.status is SolveStatus.SOLVED
+    pen = {h["penalty"] for h in loose.history if "penalty" in h}
+    assert pen == {h["penalty"] for h in tight.history if "penalty" in h} == {100.0}
+    assert loose.objective == pytest.approx(tight.objective, rel=1e-9, abs=0)
+
+
+# ------------------------------------------------------------ orbit
+def test_mean_motion_does_not_form_the_cube_of_the_radius():
+    o = mx.Orbit(radius=1e103, mu=1e300)
+    assert o.n == pytest.approx(np.sqrt(1e300 / 1e103) / 1e103, rel=1e-15, abs=0)
+    r = 7.1e6
+    assert mx.Orbit(radius=r).n == pytest.approx(np.sqrt(mx.constants.MU_EARTH / r ** 3),
+                                                 rel=1e-15, abs=0)
