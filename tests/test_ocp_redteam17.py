@@ -59,3 +59,36 @@ def test_mean_motion_does_not_form_the_cube_of_the_radius():
     r = 7.1e6
     assert mx.Orbit(radius=r).n == pytest.approx(np.sqrt(mx.constants.MU_EARTH / r ** 3),
                                                  rel=1e-15, abs=0)
+
+
+# ------------------------------------------------------------ short manoeuvres
+@pytest.mark.parametrize("T", [1e-3, 1.0])
+def test_a_manoeuvre_far_shorter_than_an_orbit_is_solved_to_its_closed_form(T):
+    # the trust radius was capped at 1e3 orbital units, and a rest-to-rest move of
+    # 110 m in 1 s needs ~4 / (n T)^2 ~ 3e6 of them: max_iter with defects 0.45 (1 s)
+    # and 3e5 (1 ms). Closed form (n T <= 1e-3: Hill's terms change it by ~(n T)^2):
+    # alpha pushes the pair apart for free in the first interval, the thrusters brake
+    # in the last; each satellite coasts at v_i = d_i / (T - h), and the braking costs
+    # sum_i m_i v_i
+    K = 10
+    p = ReconfigurationProblem(_pair(K).start, _pair(K).target, T, intervals=K,
+                               min_distance=5.0)
+    sol = solve_reconfiguration(p)
+    assert sol.status is SolveStatus.SOLVED, sol.message
+    d = np.linalg.norm(p.target.positions - p.start.positions, axis=1)
+    want = float(np.sum(p.start.masses * d / (T - T / K)))
+    assert sol.objective == pytest.approx(want, rel=1e-5, abs=0)
+    # the braking is the last interval's thrust; nothing else is spent
+    assert np.abs(sol.thrust[:-1]).max() <= 1e-6 * np.abs(sol.thrust[-1]).max()
+
+
+def test_the_trust_radius_cap_grows_only_below_one_over_n():
+    from momex_opt.ocp import scp
+    from momex_opt.ocp.models import Scaling
+    a, b = _pair(4).start, _pair(4).target
+    n = ORB.n
+    for T, want in [(ORB.period, 1e3), (1.0 / n, 1e3), (0.1 / n, 1e5), (1e-6 / n, 1e12),
+                    (4e-9 / n, 1e12)]:      # the shortest the problem takes (1e-9 / n an interval)
+        p = ReconfigurationProblem(a, b, T, intervals=4)
+        tr = scp._Transcription(p, Scaling.of(p), ScpOptions.from_dict({"substeps": 1}))
+        assert tr.trust_max == pytest.approx(want, rel=1e-12, abs=0), T
