@@ -1,12 +1,14 @@
 """replay() on hand-made plans (mutation survivors of issue 13, momex_opt.ocp.replay).
 
-No optimizer runs here: the plan is built in the test (the Eq. 45 pair held at its
-start equilibrium, random feedforward thrust, a tenth of an orbit in four intervals,
-some of unequal length), so each figure of the result is checked against a reference
-computed here: the feedforward delta-v by hand (Euclidean norm times interval length,
-plain loops), the terminal and tracking errors from the simulation's own samples (a
-held plan's reference is the node itself), the default gains from the documented
-``8 n^2`` and ``2 * 0.7 * sqrt(kp)``, and each refusal by its field and message.
+No optimizer runs here: the plan is built in the test (the Eq. 45 pair kept at its
+start equilibrium, a problem whose target is its start: the first node is the
+deviated initial state, the others the equilibrium; random feedforward thrust, a
+tenth of an orbit in four intervals), so each figure of the result is checked against
+a reference computed here: the feedforward delta-v by hand (Euclidean norm times
+interval length, plain loops), the terminal and tracking errors from the simulation's
+own samples (the reference is the cubic Hermite interpolant of the nodes, written out
+here), the default gains from the documented ``8 n^2`` and ``2 * 0.7 * sqrt(kp)``,
+and each refusal by its field and message.
 """
 
 import importlib
@@ -31,10 +33,11 @@ DEV = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.5, 0.0, -0.2, 0.0, 1e-4, 0.0]
 
 
 def _solution(t=None, thrust_scale=1e-6, deviation=DEV):
-    p = ReconfigurationProblem(START, TARGET, DURATION, intervals=K,
+    p = ReconfigurationProblem(START, START, DURATION, intervals=K,
                                initial_deviation=deviation)
     hill = np.zeros((K + 1, 2, 6))
-    hill[:, :, :3] = START.positions                     # held at the start
+    hill[:, :, :3] = START.positions                     # kept at the start
+    hill[0] += deviation                                 # from the initial state
     thrust = np.random.default_rng(1).normal(0.0, thrust_scale, (K, 2, 3))
     return ReconfigurationSolution(
         status=SolveStatus.SOLVED, success=True, message="hand-made",
@@ -45,6 +48,21 @@ def _solution(t=None, thrust_scale=1e-6, deviation=DEV):
 
 
 UNEVEN = [0.0, 100.0, 250.0, 400.0, DURATION]
+
+
+def _hermite_reference(sol, tau):
+    """Node-interpolating cubic Hermite positions at time tau (the controller's
+    documented reference), written out here; the last node from t[-1] on."""
+    t = np.asarray(sol.t, float)
+    if tau >= t[-1]:
+        return sol.hill[-1][:, :3]
+    k = max(0, int(np.searchsorted(t, tau, side="right")) - 1)
+    h = t[k + 1] - t[k]
+    s = (tau - t[k]) / h
+    p0, v0 = sol.hill[k][:, :3], sol.hill[k][:, 3:]
+    p1, v1 = sol.hill[k + 1][:, :3], sol.hill[k + 1][:, 3:]
+    return ((2 * s ** 3 - 3 * s ** 2 + 1) * p0 + h * (s ** 3 - 2 * s ** 2 + s) * v0
+            + (-2 * s ** 3 + 3 * s ** 2) * p1 + h * (s ** 3 - s ** 2) * v1)
 
 
 def _hand_feedforward(sol):
@@ -65,7 +83,7 @@ def test_feedforward_delta_v_is_the_euclidean_thrust_times_each_interval():
 
 @pytest.mark.parametrize("tracking", ["pd", "none"])
 def test_replay_accounting_against_the_simulation_samples(tracking):
-    sol = _solution(UNEVEN)
+    sol = _solution()
     r = replay(sol, j2=False, tracking=tracking)
     sim = r.simulation
     assert isinstance(r, ReplayResult) and r.success and r.tracking == tracking
@@ -75,19 +93,19 @@ def test_replay_accounting_against_the_simulation_samples(tracking):
     np.testing.assert_allclose(sim.hill[0][:, 3:], DEV[:, 3:], atol=1e-15)
     assert r.duration == DURATION and sim.t[-1] == pytest.approx(DURATION, rel=1e-14)
     assert sim.settings["j2"] is False
-    # default control period: the shortest interval (100 s of the uneven grid)
-    assert r.control_period == 100.0 and sim.settings["control_period"] == 100.0
+    # default control period: the plan's interval, duration / K
+    assert r.control_period == DURATION / K == sim.settings["control_period"]
     assert sim.settings["inclination"] == pytest.approx(np.pi / 4)
     final = sim.hill[-1]
     for i in range(2):
-        d = final[i, :3] - TARGET.positions[i]
+        d = final[i, :3] - START.positions[i]          # the problem's target
         assert r.terminal_position_error_m[i] == pytest.approx(np.sqrt(d @ d), rel=1e-13)
         v = final[i, 3:]
         assert r.terminal_velocity_error_m_s[i] == pytest.approx(np.sqrt(v @ v), rel=1e-13)
-        # the plan is held at the start: its reference is the start position throughout
-        err = max(float(np.linalg.norm(h[i, :3] - START.positions[i])) for h in sim.hill)
+        err = max(float(np.linalg.norm(h[i, :3] - _hermite_reference(sol, tk)[i]))
+                  for tk, h in zip(sim.t, sim.hill))
         assert r.max_tracking_error_m[i] == pytest.approx(err, rel=1e-9)
-    assert r.max_tracking_error_m[1] >= np.linalg.norm(DEV[1, :3]) - 1e-12
+    assert r.max_tracking_error_m[1] > 0
     ff = _hand_feedforward(sol)
     np.testing.assert_allclose(r.feedforward_delta_v, ff, rtol=1e-13)
     np.testing.assert_allclose(r.tracking_delta_v, sim.delta_v - ff, rtol=1e-12, atol=1e-18)
@@ -129,7 +147,8 @@ def test_summary_str_and_repr():
     r = replay(sol, j2=False, orbits_after=0.1)
     s = r.summary()
     sim = r.simulation
-    assert list(s) == ["success", "status", "tracking", "j2", "duration_s",
+    assert list(s) == ["success", "status", "tracking", "plan_status", "plan_success",
+                       "j2", "duration_s",
                        "control_period_s", "kp_1_s2", "kd_1_s", "terminal_position_error_m",
                        "terminal_velocity_error_m_s", "max_tracking_error_m",
                        "feedforward_delta_v_m_s", "total_delta_v_m_s",

@@ -223,27 +223,36 @@ def test_replay_refuses_a_solution_without_its_problem(small_solution):
                                        f"ReconfigurationProblem the solution solves")
 
 
-@pytest.mark.parametrize("end", ["rel 1e-8", "abs 1e-8", "abs 0.5", "short", "empty"])
+@pytest.mark.parametrize("end", ["rel 1e-8", "abs 1e-8", "abs 0.5", "short", "empty", "mid"])
 def test_replay_refuses_times_that_do_not_span_the_problem(small_solution, end):
-    # the end time must be the duration to 1e-12 relative (no absolute slack): 1e-8
-    # relative, 10 ns (above 1e-12 of a duration below 1e4 s) or half a second off are
-    # another problem; so is one node less
+    # every node must be the problem's grid value to 1e-12 of the duration (no other
+    # slack): 1e-8 relative, 10 ns (above 1e-12 of a duration below 1e4 s) or half a
+    # second off are another problem or an edit; so is one node less, or a moved node
     p = small_solution.problem
     t = small_solution.t.copy()
     if end == "short":
         t = t[:-1]
     elif end == "empty":
         t = t[:0]
+    elif end == "mid":
+        t[7] += 1e-3
     else:
         kind, size = end.split()
         t[-1] = p.duration * (1 + float(size)) if kind == "rel" else p.duration + float(size)
     with pytest.raises(InputError) as e:
         replay(dataclasses.replace(small_solution, t=t))
-    assert e.value.field == "solution.problem"
-    last = t[-1] if t.size else None
-    assert str(e.value) == (f"solution.t (shape {t.shape}, ending at {last} s) does not span "
-                            f"solution.problem ({p.intervals} intervals, {p.duration:g} s): the "
-                            f"solution belongs to another problem")
+    assert e.value.field == "solution.t"
+    if end in ("short", "empty"):
+        assert str(e.value) == (f"solution.t has {t.size} nodes: solution.problem has "
+                                f"{p.intervals} intervals ({p.intervals + 1} nodes); the "
+                                f"solution belongs to another problem or was edited")
+    else:
+        k = 7 if end == "mid" else p.intervals
+        grid = np.linspace(0.0, p.duration, p.intervals + 1)
+        assert str(e.value) == (
+            f"solution.t[{k}] = {float(t[k])!r} s: not solution.problem's node grid "
+            f"({p.intervals} intervals of {p.dt:.6g} s, node {k} at {float(grid[k])!r} s, to "
+            f"1e-12 of the duration); the solution belongs to another problem or was edited")
 
 
 def _own_check(p, sol):
@@ -384,7 +393,7 @@ def test_replay_refuses_a_solution_carrying_another_problem(small_solution):
     other = dataclasses.replace(small_solution.problem, duration=0.5 * P)
     with pytest.raises(InputError) as e:
         replay(dataclasses.replace(small_solution, problem=other))
-    assert e.value.field == "solution.problem" and "another problem" in str(e.value)
+    assert e.value.field == "solution.t" and "another problem" in str(e.value)
     other = dataclasses.replace(small_solution.problem, intervals=21)
     with pytest.raises(InputError, match="another problem"):
         replay(dataclasses.replace(small_solution, problem=other))

@@ -105,6 +105,91 @@ def _pd_rate(kp, kd):
     return float(lam[k]), ("kd" if over[k] else "kp")
 
 
+#: Largest error growth per orbit of a held PD law whose continuous version is stable
+#: (:func:`check_held_pd`): beyond it the sampling, not the physics, ruins the run.
+HELD_GROWTH_MAX = 10.0
+
+
+def _hill_blocks(n):
+    """(A, B) of the in-plane (x, y) and out-of-plane (z) Hill equations, Eq. (1)."""
+    Ai = np.zeros((4, 4))
+    Ai[:2, 2:] = np.eye(2)
+    Ai[2, 0], Ai[2, 3], Ai[3, 2] = 3.0 * n * n, 2.0 * n, -2.0 * n
+    Bi = np.zeros((4, 2))
+    Bi[2:] = np.eye(2)
+    Az = np.array([[0.0, 1.0], [-n * n, 0.0]])
+    Bz = np.array([[0.0], [1.0]])
+    return (Ai, Bi), (Az, Bz)
+
+
+def check_held_pd(kp, kd, period, n, law, z=True):
+    """Refuse PD gains that the sample-and-hold makes diverge within an orbit.
+
+    Per satellite and per decoupled block of Eq. (1) (in-plane x-y; out-of-plane z,
+    only if the law acts on z), the continuous closed loop ``A - B [kp, kd]`` and its
+    zero-order-hold map over one control period T, ``M = e^{A T} - G [kp, kd]`` with
+    ``G = int_0^T e^{A s} ds B`` (the exact held Hill dynamics, no approximation), are
+    compared: if the continuous loop is stable (every eigenvalue in the left half
+    plane) but ``M`` has a spectral radius ``rho`` with ``rho^(orbit / T)`` above
+    :data:`HELD_GROWTH_MAX`, the sampling itself makes the law diverge (without the
+    orbital terms, Jury's test of the held double integrator gives the boundary
+    ``kd T = 2`` and ``kp T = 2 kd``; at damping 0.7 ``sqrt(kp) T = 1 / 0.7``), and
+    :class:`InputError` names the gain. A slower drift of a held law (weak damping
+    over long samples) is left to the user, as is a continuous law that is itself
+    unstable (``kp`` below ``3 n^2``).
+
+    Parameters
+    ----------
+    kp, kd : ndarray, shape (N,)
+        Gains per satellite, 1/s^2 and 1/s (finite, >= 0).
+    period : float or None
+        Control period, s (None: continuous control, nothing to check).
+    n : float
+        Mean motion, rad/s.
+    law : str
+        Name of the law for the message.
+    z : bool
+        The law acts on the orbit-normal axis too.
+    """
+    if period is None:
+        return
+    import scipy.linalg
+    kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+    T = float(period)
+    per_orbit = 2.0 * np.pi / (n * T)
+    blocks = _hill_blocks(n)[: 2 if z else 1]
+    maps = []
+    for A, B in blocks:
+        m, r = A.shape[0], B.shape[1]
+        E = scipy.linalg.expm(np.block([[A, B], [np.zeros((r, m + r))]]) * T)
+        maps.append((A, B, E[:m, :m], E[:m, m:]))
+    for i in range(kp.size):
+        for A, B, Phi, G in maps:
+            r = B.shape[1]
+            K = np.hstack([kp[i] * np.eye(r), kd[i] * np.eye(r)])
+            with np.errstate(all="ignore"):
+                lam = np.linalg.eigvals(A - B @ K)
+                # stable with a margin: an undamped law (kd = 0) is marginal, and its
+                # eigenvalues' real parts come out as +-1e-17 of rounding
+                cont = lam.real.max() + 1e-9 * np.abs(lam).max()
+                M = Phi - G @ K
+                rho = (float(np.abs(np.linalg.eigvals(M)).max())
+                       if np.isfinite(M).all() else np.inf)
+            if not cont < 0.0 or not rho > 1.0:
+                continue
+            growth = np.log10(rho) * per_orbit if np.isfinite(rho) else np.inf
+            if growth > np.log10(HELD_GROWTH_MAX):
+                name = "kd" if kd[i] * T > 2.0 else "kp"
+                raise InputError(
+                    f"{name} = {(kd if name == 'kd' else kp)[i]:.6g} "
+                    f"{'1/s' if name == 'kd' else '1/s^2'} (satellite {i}; kp = {kp[i]:.6g} "
+                    f"1/s^2, kd = {kd[i]:.6g} 1/s) held for control_period = {T:.6g} s: the "
+                    f"sampled {law} law diverges (its error grows by {rho:.3g} a sample, "
+                    f"10^{min(growth, 1e300):.3g} an orbit, above HELD_GROWTH_MAX = "
+                    f"{HELD_GROWTH_MAX:g}), although the continuous law is stable; lower "
+                    f"the gains or the control_period", field=name)
+
+
 class Controller:
     """Base class of simulator controllers (see the module docstring for the rules)."""
 
@@ -156,6 +241,9 @@ class PDController(Controller):
     target : array_like, shape (N, 3), optional
         Positions to hold, m (default: the equilibrium positions).
 
+    Under a ``control_period`` the gains are checked in ``setup`` by
+    :func:`check_held_pd` (in-plane block only: the law leaves z alone).
+
     References
     ----------
     Eq. (28)-(29), (34).
@@ -174,6 +262,7 @@ class PDController(Controller):
         self.kd = gain("kd", self.kd_in, N, nonnegative=True)
         self.target = _target(self.target_in, eq)
         self.P = along_track_projector(eq.masses, eq.chains(), self.along_track)
+        check_held_pd(self.kp, self.kd, context.control_period, context.n, "PD", z=False)
         return super().setup(context)
 
     def fastest_rate(self):
@@ -404,8 +493,9 @@ class TrajectoryController(Controller):
     ------
     InputError, DimensionError
         Non-finite or mis-shaped arrays, times not strictly increasing, negative forces
-        or gains (here); a plan for another number of satellites or links, or one
-        starting after the run (in ``setup``).
+        or gains (here); a plan for another number of satellites or links, one
+        starting after the run, or gains that the run's control period makes diverge
+        (:func:`check_held_pd`) (in ``setup``).
     """
 
     def __init__(self, t, hill, alpha, thrust, kp=None, kd=None, along_track="absolute",
@@ -454,6 +544,7 @@ class TrajectoryController(Controller):
         kd = 2.0 * TRACKING_DAMPING * np.sqrt(self.kp) if self.kd_in is None else self.kd_in
         self.kd = gain("kd", kd, N, nonnegative=True)
         self.P = along_track_projector(eq.masses, eq.chains(), self.along_track)
+        check_held_pd(self.kp, self.kd, context.control_period, context.n, "tracking")
         return super().setup(context)
 
     def interval(self, t):
