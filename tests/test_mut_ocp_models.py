@@ -105,13 +105,19 @@ def test_substeps_for_both_sides_of_the_step_bound():
     assert models.substeps_for(p, sc, target=h / 3 * (1 + 1e-9)) == 3
     assert models.substeps_for(p, sc, target=h / 3 * (1 - 1e-9)) == 4
     # an interval shorter than one step: one substep, never zero
+    assert models.substeps_for(p, sc, target=2.5 * h) == 1
+    # a manoeuvre shorter than 1/n is timed in its own duration (Scaling.of): its one
+    # interval of 1 s is one time unit, 200 steps of 5e-3
     q = ReconfigurationProblem(SHORT, SHORT, 1.0, intervals=1)
-    assert q.dt * q.n < 5e-3 and models.substeps_for(q, Scaling.of(q)) == 1
-    # exactly at the default bound, and just past it
+    assert q.dt * q.n < 5e-3 and Scaling.of(q).n == 1.0
+    assert models.substeps_for(q, Scaling.of(q)) == 200
+    # exactly at the default bound, and just past it (manoeuvres of at least 1/n:
+    # timed in 1/n)
     n = p.n
-    for k, dur in ((2, 2 * 2 * 5e-3 / n), (3, 2 * 2 * 5e-3 * (1 + 1e-6) / n)):
-        r = ReconfigurationProblem(SHORT, SHORT, dur, intervals=2)
-        assert models.substeps_for(r, Scaling.of(r)) == math.ceil(r.dt * r.n / 5e-3) == k
+    for k, dur in ((2, 200 * 2 * 5e-3 / n), (3, 200 * 2 * 5e-3 * (1 + 1e-6) / n)):
+        r = ReconfigurationProblem(SHORT, SHORT, dur, intervals=200)
+        assert Scaling.of(r).n == n
+        assert models.substeps_for(r, Scaling.of(r)) == math.ceil(r.dt * n / 5e-3) == k
 
 
 # ------------------------------------------------------------------ CasADi names

@@ -114,7 +114,7 @@ def test_trust_radius_and_penalty_follow_the_documented_rules(run):
                 if r.get("certificate_gain", np.inf) <= o.tol * scale:
                     assert r is recs[-1] and r["accepted"] and r["ratio"] == 1.0
                     break
-                radius = min(max(radius, 1e-3) * 4.0, scp.TRUST_MAX)   # runs >= 1/n
+                radius = min(max(radius, 1e-3) * 4.0, 1e3)
             if not r["accepted"] and not feasible and \
                     r["predicted"] <= min(o.tol, scp.INFEASIBLE_TOL) * scale \
                     and lam < o.penalty_max:
@@ -135,7 +135,7 @@ def test_trust_radius_and_penalty_follow_the_documented_rules(run):
                 radius *= 0.5
             elif (r["ratio"] > 0.75 and r["step"] >= 0.9 * radius
                   and not (rejected_at is not None and radius <= rejected_at)):
-                radius = min(radius * 2.0, scp.TRUST_MAX)
+                radius = min(radius * 2.0, 1e3)
     if name == "small_penalty":
         # lambda went from 1e-3 up by factors of ten
         assert raised >= 3

@@ -63,7 +63,6 @@ class Scripted:
         self.alpha_target = np.full(L, 0.375)
         self.alpha_start = np.full(L, 0.25)     # held before t = 0 (the rate's first step)
         self.amax, self.tmax, self.rate = amax, tmax, rate
-        self.trust_max = 1e3            # scp.TRUST_MAX: a manoeuvre of at least 1/n
         self.merits, self.answers = [], []
         self.merit_calls, self.sub_calls = [], []
         self.remainder = None
@@ -350,18 +349,6 @@ def test_tiny_ratio_is_rejected_and_the_radius_is_capped_at_1e3():
     assert [c["radius"] for c in tr.sub_calls] == [600.0, 1e3]
 
 
-@pytest.mark.parametrize("cap,after", [(4e3, 4e3), (1e12, 6e3)])
-def test_the_radius_grows_up_to_the_transcriptions_own_cap(cap, after):
-    # a manoeuvre shorter than 1/n has a larger cap (_Transcription.trust_max)
-    tr = Scripted()
-    tr.trust_max = cap
-    tr.merits = [(10.0, 5.0, 1.0, 0.0), (6.0, 5.0, 1.0, 0.0)]
-    tr.answers += [answer(6.0), answer(1.0)]
-    tr.merits.append((9.0, 5.0, 1.0, 0.0))
-    _run(tr, _opts(max_iter=2, trust_radius=3e3))
-    assert [c["radius"] for c in tr.sub_calls] == [3e3, after]
-
-
 def test_radius_below_trust_min_ends_the_run():
     tr = Scripted()
     tr.merits = [(10.0, 5.0, 1.0, 0.0)]
@@ -507,12 +494,9 @@ def test_certificate_without_gain_ends_solved():
     assert len(tr.merit_calls) == 1
 
 
-@pytest.mark.parametrize("radius,widened,cap", [(1.0, 4.0, 1e3), (2.0 ** -20, 4e-3, 1e3),
-                                               (400.0, 1e3, 1e3), (400.0, 1600.0, 1e12)])
-def test_certificate_with_gain_widens_the_radius_and_waits_for_an_accepted_step(radius, widened,
-                                                                              cap):
+@pytest.mark.parametrize("radius,widened", [(1.0, 4.0), (2.0 ** -20, 4e-3), (400.0, 1e3)])
+def test_certificate_with_gain_widens_the_radius_and_waits_for_an_accepted_step(radius, widened):
     tr = Scripted()
-    tr.trust_max = cap
     _feasible(tr)
     scale = 2.0 ** -20 * 6.0
     tr.answers.append(answer(5.5, J_lin=5.0))              # no decrease in the trust region

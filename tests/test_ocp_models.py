@@ -32,7 +32,12 @@ from momex_opt.sim.frames import reference_initial_state
 ORBIT = Orbit(radius=6800e3)
 
 
-def _problem(dynamics_name="hill", offset=True):
+#: A one-orbit manoeuvre (time unit 1/n) and a 1 s one (time unit 1 s: the Hill terms
+#: carry the mean motion in those units, n x 1 s = 1.1e-3; Scaling.of).
+DURATIONS = [ORBIT.period, 1.0]
+
+
+def _problem(dynamics_name="hill", offset=True, duration=ORBIT.period):
     """A five-craft formation with a branch: a three-craft chain and a pair side by side,
     perturbed out of its line so that no beam is along an axis."""
     chain = chain_equilibrium([1000.0, 500.0, 800.0], [10.0, 15.0], ORBIT, y=10.0)
@@ -41,7 +46,7 @@ def _problem(dynamics_name="hill", offset=True):
     dev = np.zeros((5, 6))
     if offset:
         dev[:, :3] = np.random.default_rng(7).normal(size=(5, 3))
-    return ReconfigurationProblem(start, start, ORBIT.period, intervals=10,
+    return ReconfigurationProblem(start, start, duration, intervals=10,
                                   initial_deviation=dev, dynamics=dynamics_name)
 
 
@@ -159,11 +164,12 @@ def _compare(a, b, size, rtol):
     return acc_err
 
 
+@pytest.mark.parametrize("duration", DURATIONS)
 @pytest.mark.parametrize("seed", range(5))
-def test_nonlinear_casadi_matches_simulator_rhs(seed):
+def test_nonlinear_casadi_matches_simulator_rhs(seed, duration):
     # independent reference: the simulator's encke_rhs (ECI, Battin's f(q)), J2 off.
     # Measured: relative error ~1e-12 to 1e-11 of the largest term; asserted 1e-9.
-    p = _problem("nonlinear")
+    p = _problem("nonlinear", duration=duration)
     rng = np.random.default_rng(seed)
     hill, alpha, thrust = _random_inputs(p, rng)
     ref = _encke_in_hill(p, hill, alpha, thrust)
@@ -188,9 +194,10 @@ def test_nonlinear_differs_from_hill_by_the_second_order_terms():
     assert second / size > 1e3 * 1e-9
 
 
+@pytest.mark.parametrize("duration", DURATIONS)
 @pytest.mark.parametrize("seed", range(5))
-def test_hill_casadi_matches_eq_1_2(seed):
-    p = _problem("hill")
+def test_hill_casadi_matches_eq_1_2(seed, duration):
+    p = _problem("hill", duration=duration)
     hill, alpha, thrust = _random_inputs(p, np.random.default_rng(seed))
     ref = _hill_by_hand(p, hill, alpha, thrust)
     size = _size(p, hill, alpha, thrust)
@@ -198,9 +205,10 @@ def test_hill_casadi_matches_eq_1_2(seed):
     _compare(rhs_numpy(p)(0.0, hill.ravel(), alpha, thrust).reshape(-1, 6), ref, size, 1e-12)
 
 
+@pytest.mark.parametrize("duration", DURATIONS)
 @pytest.mark.parametrize("seed", range(5))
-def test_frozen_casadi_matches_its_formula(seed):
-    p = _problem("frozen")
+def test_frozen_casadi_matches_its_formula(seed, duration):
+    p = _problem("frozen", duration=duration)
     hill, alpha, thrust = _random_inputs(p, np.random.default_rng(seed))
     ref = _frozen_by_hand(p, hill, alpha, thrust)
     size = _size(p, hill, alpha, thrust)

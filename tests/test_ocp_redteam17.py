@@ -64,12 +64,12 @@ def test_mean_motion_does_not_form_the_cube_of_the_radius():
 # ------------------------------------------------------------ short manoeuvres
 @pytest.mark.parametrize("T", [1e-3, 1.0])
 def test_a_manoeuvre_far_shorter_than_an_orbit_is_solved_to_its_closed_form(T):
-    # the trust radius was capped at 1e3 orbital units, and a rest-to-rest move of
-    # 110 m in 1 s needs ~4 / (n T)^2 ~ 3e6 of them: max_iter with defects 0.45 (1 s)
-    # and 3e5 (1 ms). Closed form (n T <= 1e-3: Hill's terms change it by ~(n T)^2):
-    # alpha pushes the pair apart for free in the first interval, the thrusters brake
-    # in the last; each satellite coasts at v_i = d_i / (T - h), and the braking costs
-    # sum_i m_i v_i
+    # in orbital units (time 1/n) a rest-to-rest move of 110 m in 1 s needs ~4 / (n T)^2
+    # ~ 3e6 units of acceleration: with the trust radius capped at 1e3 the pair ended
+    # max_iter with defects 0.45 (1 s) and 3e5 (1 ms). Closed form (n T <= 1e-3: Hill's
+    # terms change it by ~(n T)^2): alpha pushes the pair apart for free in the first
+    # interval, the thrusters brake in the last; each satellite coasts at
+    # v_i = d_i / (T - h), and the braking costs sum_i m_i v_i
     K = 10
     p = ReconfigurationProblem(_pair(K).start, _pair(K).target, T, intervals=K,
                                min_distance=5.0)
@@ -82,13 +82,34 @@ def test_a_manoeuvre_far_shorter_than_an_orbit_is_solved_to_its_closed_form(T):
     assert np.abs(sol.thrust[:-1]).max() <= 1e-6 * np.abs(sol.thrust[-1]).max()
 
 
-def test_the_trust_radius_cap_grows_only_below_one_over_n():
-    from momex_opt.ocp import scp
+def test_a_short_approach_is_certified_at_its_optimum_not_above_it():
+    # the pair brought together, 220 m -> 110 m in 1 ms over 40 intervals (along the
+    # orbit normal, where the problem is a linear program): with the time unit 1/n
+    # and a trust box scaled instead, the run was certified "solved" 48 % above the
+    # optimum (the linearizations' constants lost to rounding at ~1e12 units). The
+    # optimum: thrust towards each other in the first interval, the free beam brakes
+    # in the second-last, the last holds target.alpha: sum_i m_i d_i / (T - 2 T / K)
+    T, K = 1e-3, 40
+    wide = chain_equilibrium([1000.0, 100.0], [220.0], ORB, y=10.0)
+    near = chain_equilibrium([1000.0, 100.0], [110.0], ORB, y=10.0)
+    p = ReconfigurationProblem(wide, near, T, intervals=K)
+    sol = solve_reconfiguration(p)
+    assert sol.status is SolveStatus.SOLVED, sol.message
+    d = np.linalg.norm(p.target.positions - p.start.positions, axis=1)
+    want = float(np.sum(p.start.masses * d) / (T - 2 * T / K))
+    assert sol.objective == pytest.approx(want, rel=1e-6, abs=0)
+
+
+@pytest.mark.parametrize("T_over", [0.1, 1.0, 2 * np.pi])
+def test_the_time_unit_is_the_duration_below_one_over_n(T_over):
     from momex_opt.ocp.models import Scaling
-    a, b = _pair(4).start, _pair(4).target
     n = ORB.n
-    for T, want in [(ORB.period, 1e3), (1.0 / n, 1e3), (0.1 / n, 1e5), (1e-6 / n, 1e12),
-                    (4e-9 / n, 1e12)]:      # the shortest the problem takes (1e-9 / n an interval)
-        p = ReconfigurationProblem(a, b, T, intervals=4)
-        tr = scp._Transcription(p, Scaling.of(p), ScpOptions.from_dict({"substeps": 1}))
-        assert tr.trust_max == pytest.approx(want, rel=1e-12, abs=0), T
+    p = ReconfigurationProblem(_pair(4).start, _pair(4).target, T_over / n, intervals=4)
+    sc = Scaling.of(p)
+    if T_over >= 1.0:
+        assert sc.n == n and sc.w == 1.0
+    else:
+        assert sc.n == pytest.approx(n / T_over, rel=1e-15, abs=0)
+        assert sc.w == pytest.approx(T_over, rel=1e-15, abs=0)
+    assert sc.speed == pytest.approx(sc.ell * sc.n, rel=1e-15, abs=0)
+    assert sc.accel == pytest.approx(sc.ell * sc.n ** 2, rel=1e-15, abs=0)

@@ -67,7 +67,9 @@ def test_many_intervals_are_each_flown_with_their_own_controls():
 
 
 @pytest.mark.parametrize("extra", [dict(max_thrust=3e-9), dict(control_period="1.5 dt"),
-                                   dict(max_thrust=3e-9, control_period="1.5 dt")])
+                                   dict(max_thrust=3e-9, control_period="1.5 dt"),
+                                   dict(control_period="dt - 1e-10 dt"),
+                                   dict(orbits_after=0.05)])
 def test_open_loop_spends_exactly_the_held_feedforward(extra):
     # tracking = "none" has no feedback: its "tracking" delta-v must be zero whatever
     # the saturation and the sampling (it read -1.59 and +1.21 kg m/s before)
@@ -79,10 +81,14 @@ def test_open_loop_spends_exactly_the_held_feedforward(extra):
     kw = dict(extra)
     if kw.get("control_period") == "1.5 dt":
         kw["control_period"] = 1.5 * dt
+    elif kw.get("control_period") == "dt - 1e-10 dt":
+        # each sample k.Tc lands k 1e-10 dt below node k: within the controller's snap
+        # (1e-9 of the shortest interval) it is node k's, and so is its feedforward
+        kw["control_period"] = dt * (1.0 - 1e-10)
     r = replay(sol, j2=False, tracking="none", rtol=1e-11, **kw)
     Tc = kw.get("control_period", dt)
     cap = kw.get("max_thrust", np.inf)
-    want = np.zeros(2)
+    want = np.zeros(2)                 # after t[-1] the hold flies no feedforward
     s = 0.0
     while s < sol.t[-1] - 1e-9 * dt:                      # the held segments, by hand
         end = min(s + Tc, sol.t[-1])
@@ -144,6 +150,47 @@ def test_a_plan_is_refused_against_a_problem_it_does_not_solve():
         replay(dataclasses.replace(sol, hill=hill), j2=False, orbits_after=1)
 
 
+def test_the_node_times_may_differ_by_exactly_1e_12_of_the_duration():
+    sol = _held(40, np.zeros((40, 2, 3)))
+    bound = 1e-12 * sol.problem.duration
+    t = sol.t.copy()
+    t[0] = bound                               # |t[0] - 0| is exactly the bound
+    assert replay(dataclasses.replace(sol, t=t), j2=False, tracking="none").success
+    t[0] = np.nextafter(bound, 1.0)
+    with pytest.raises(InputError) as e:
+        replay(dataclasses.replace(sol, t=t), j2=False, tracking="none")
+    assert e.value.field == "solution.t" and str(e.value).startswith("solution.t[0] = ")
+
+
+@pytest.mark.parametrize("node", [0, -1])
+@pytest.mark.parametrize("which", ["position", "velocity"])
+def test_the_end_states_may_differ_by_exactly_their_tolerance(monkeypatch, node, which):
+    import importlib
+    replay_module = importlib.import_module("momex_opt.ocp.replay")
+    sol = _held(40, np.zeros((40, 2, 3)))
+    hill = sol.hill.copy()
+    c = 0 if which == "position" else 3
+    hill[node, 1, c] += 1e-4 if which == "position" else 1e-7
+    want = (sol.problem.initial_state() if node == 0 else sol.problem.final_state())
+    d = abs(float(hill[node, 1, c]) - float(want[1, c]))         # the offset, as computed
+    keys = (("initial_position_m", "initial_velocity_m_s") if node == 0 else
+            ("terminal_position_m", "terminal_velocity_m_s"))
+    key = keys[0] if which == "position" else keys[1]
+    edited = dataclasses.replace(sol, hill=hill)
+    for tol, ok in ((d, True), (np.nextafter(d, 0.0), False)):
+        monkeypatch.setattr(replay_module.evidence, "tolerances",
+                            lambda p, tol=tol: {**dict.fromkeys(
+                                ("initial_position_m", "initial_velocity_m_s",
+                                 "terminal_position_m", "terminal_velocity_m_s"), 1.0),
+                                key: tol})
+        if ok:
+            assert replay(edited, j2=False, tracking="none").success
+        else:
+            with pytest.raises(InputError) as e:
+                replay(edited, j2=False, tracking="none")
+            assert e.value.field == "solution.hill"
+
+
 @pytest.mark.parametrize("field, value, message", [
     ("t", np.array(5.0), "solution.t has shape ()"),
     ("t", ["x"] * 11, "must be numbers, not strings"),
@@ -153,6 +200,10 @@ def test_a_plan_is_refused_against_a_problem_it_does_not_solve():
     ("hill", "nan", "solution.hill[3, 0, 0] = nan: must be finite"),
     ("alpha", "neg", "solution.alpha[2, 0] = -0.001: must be >= 0"),
     ("thrust", np.zeros((10, 2, 2)), "solution.thrust has shape (10, 2, 2)"),
+    ("hill", np.zeros((11, 2, 5)), "solution.hill has shape (11, 2, 5)"),
+    ("hill", np.zeros((11, 3, 6)), "solution.hill has shape (11, 3, 6)"),
+    ("alpha", np.zeros((10, 2)), "solution.alpha has shape (10, 2)"),
+    ("alpha", np.zeros((9, 1)), "solution.alpha has shape (9, 1)"),
 ])
 def test_edited_arrays_are_refused_under_their_own_names(field, value, message):
     sol = _held(10, np.zeros((10, 2, 3)))
@@ -269,3 +320,96 @@ def test_a_slow_held_drift_is_left_to_the_user_and_its_rate_is_the_held_hill_loo
     # a continuous law that is itself unstable (kp below 3 n^2, no damping) is the
     # user's: not refused however it is sampled
     check_held_pd(np.array([n * n]), np.array([0.0]), T5, n, "PD")
+
+
+# ------------------------------------------------------------ second sweep
+def test_an_undamped_law_held_too_long_is_refused():
+    # kd = 0 is only marginal when continuous, so the first rule skipped it, while the
+    # held loop grew by 1.28 a sample (the run left the Hill limits after 710 s)
+    n = ORB.n
+    kp = 1e4 * n * n
+    for kd in (0.0, 1e-9):
+        with pytest.raises(InputError) as e:
+            mx.simulate(PAIR, orbits=1, controller=mx.sim.PDController(kp, kd),
+                        control_period=10.0, j2=False)
+        assert e.value.field == "kp" and "the sampled PD law diverges" in str(e.value)
+    # the same gain held 100 x shorter: kp T^2 / 2 = 6e-5 a sample, 10^0.5 a run
+    mx.simulate(PAIR, orbits=0.05, controller=mx.sim.PDController(kp, 0.0),
+                control_period=0.1, j2=False)
+
+
+@pytest.mark.parametrize("T", [1e-10, 1e-12, 1e-14, 5e-324])
+def test_tiny_periods_are_the_continuous_law(T):
+    # the spectral radius came out 1 + rounding, raised to ~1e16 samples an orbit: a
+    # well-damped law was refused at 1e-12 s, and 5e-324 s raised ZeroDivisionError
+    n = ORB.n
+    kp = np.array([8 * n * n] * 2)
+    check_held_pd(kp, 1.4 * np.sqrt(kp), T, n, "tracking")
+    check_held_pd(kp, 1.4 * np.sqrt(kp), T, n, "tracking", duration=ORB.period)
+
+
+def test_the_relative_along_track_law_is_judged_as_coupled():
+    # per-satellite gains with along_track="relative": judged satellite by satellite
+    # as absolute laws it was refused (1.09 a sample), while the coupled held map's
+    # spectral radius is 1 (the chain's free along-track drift); flown, the deviations
+    # shrink. The reference map is built here from Eq. (1) with scipy's expm
+    import scipy.linalg
+    from momex_opt.linear import along_track_projector
+    n = ORB.n
+    eq = mx.chain_equilibrium_from_positions([1000.0, 100.0], [10.0, -100.0], ORB)
+    T = 208.6
+    kp = np.array([42.34931917, 5.05610437]) * n * n
+    kd = np.array([1.28779064, 0.93887151]) * np.sqrt(kp)
+    P = along_track_projector(eq.masses, eq.chains(), "relative")
+    A = np.zeros((8, 8))
+    A[:4, 4:] = np.eye(4)
+    for i in range(2):
+        A[4 + i, i], A[4 + i, 6 + i], A[6 + i, 4 + i] = 3 * n * n, 2 * n, -2 * n
+    B = np.zeros((8, 4))
+    B[4:] = np.eye(4)
+    K = np.zeros((4, 8))
+    K[:2, :2], K[:2, 4:6] = np.diag(kp), np.diag(kd)
+    K[2:, 2:4], K[2:, 6:8] = np.diag(kp) @ P, np.diag(kd) @ P
+    E = scipy.linalg.expm(np.block([[A, B], [np.zeros((4, 12))]]) * T)
+    rho = np.abs(np.linalg.eigvals(E[:8, :8] - E[:8, 8:] @ K)).max()
+    assert rho == pytest.approx(1.0, abs=1e-7)     # a Jordan pair at 1: ~sqrt(eps)
+    pert = np.zeros((2, 6))
+    pert[:, 0] = [0.01, -0.02]
+    r = mx.simulate(eq, orbits=3, controller=mx.sim.PDController(kp, kd, along_track="relative"),
+                    control_period=T, perturbation=pert, j2=False)
+    dx = np.abs(r.hill[:, :, 0] - eq.positions[:, 0])
+    third = len(r.t) // 3
+    assert dx[-third:].max() < 0.5 * dx[:third].max()
+    # the same gains with the absolute law: per satellite, as the coupled check sees it
+    with pytest.raises(InputError, match="diverges"):
+        check_held_pd(kp, kd, T, n, "PD", z=False, duration=3 * ORB.period)
+
+
+def test_a_run_that_stops_early_reports_zero_tracking_delta_v_open_loop():
+    # the feedforward was integrated over the planned run, the simulator's delta-v up
+    # to where it stopped: -0.89 kg m/s "tracking" with no tracking at all
+    K = 20
+    d = PAIR.positions[0] - PAIR.positions[1]
+    thrust = np.zeros((K, 2, 3))
+    thrust[:, 1] = 2e-4 * d / np.linalg.norm(d)  # drives satellite 1 into satellite 0
+    sol = _held(K, thrust, duration=0.2 * ORB.period)
+    r = replay(sol, j2=False, tracking="none", collision_distance=100.0)
+    assert r.success is False and r.simulation.t[-1] < sol.t[-1]
+    stop = float(r.simulation.t[-1])
+    # by hand: |thrust| of satellite 1 times the time flown
+    want = np.array([0.0, 2e-4 * stop])          # |thrust| = 2e-4 m/s^2
+    np.testing.assert_allclose(r.feedforward_delta_v, want, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(r.simulation.delta_v, want, rtol=1e-8, atol=1e-18)
+    assert abs(r.tracking_propellant_kg_m_s) <= 1e-8 * float(PAIR.masses @ want)
+
+
+def test_the_campaign_default_period_is_the_plans_interval():
+    # campaign/runner.py took min(diff(t)) like replay did (3666 of 5000 samples on the
+    # previous interval); on a uniform grid the period is now (t[-1] - t[0]) / K
+    import inspect
+    from momex_opt.campaign import runner
+    src = inspect.getsource(runner)
+    assert "float(np.diff(plan[\"t\"]).min())" not in src
+    t = np.linspace(0.0, ORB.period, 5001)
+    step = float(t[-1] - t[0]) / 5000
+    assert np.array_equal(np.arange(5000) * step, t[:-1])

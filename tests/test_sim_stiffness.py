@@ -85,14 +85,20 @@ def test_the_budget_on_both_sides(small_budget, factor, refused):
 def test_only_explicit_methods_and_continuous_control_are_checked(small_budget, method,
                                                                     checked):
     kp = (1.5 * math.pi * small_budget) ** 2
-    run = lambda **kw: mx.simulate(PAIR, t_span=1.0, controller=PDController(kp),
+    kd = 1.4 * math.sqrt(kp)                   # oscillatory: the rate is sqrt(kp)
+    run = lambda **kw: mx.simulate(PAIR, t_span=1.0, controller=PDController(kp, kd),
                                    method=method, **kw)
     if checked:
         with pytest.raises(mx.InputError, match="continuous control this stiff"):
             run()
     else:
         assert run().status.name == "COMPLETED"
-    assert run(control_period=0.5).status is not None           # sampled: never checked
+    # sampled: never checked for stiffness (held commands are not in the right-hand
+    # side); 0.02 s keeps the held law stable (kd T = 1.3 <= 2, kp T = 44 <= 2 kd = 132)
+    assert run(control_period=0.02).status.name == "COMPLETED"
+    # held for 0.5 s the same law diverges (kd T = 33 > 2): the held rule refuses it
+    with pytest.raises(mx.InputError, match="the sampled PD law diverges"):
+        run(control_period=0.5)
 
 
 def test_a_run_beyond_max_steps_is_refused_naming_the_gain():
@@ -116,10 +122,12 @@ def test_a_run_beyond_max_steps_is_refused_naming_the_gain():
 def test_the_same_gain_is_flown_sampled_or_within_the_budget():
     T = 0.01 * ORBIT.period
     kp = (math.pi * MAX_STIFF_STEPS / T * 1.01) ** 2
-    # held commands are not in the right-hand side: no stiffness (the loop is unstable
-    # at this gain and leaves the Hill limits, which is the run's answer)
-    r = mx.simulate(PAIR, orbits=0.01, controller=PDController(kp), control_period=1.0)
-    assert r.status is not None
+    # held commands are not in the right-hand side: no stiffness; but the undamped loop
+    # held for 1 s at this gain diverges (it left the Hill limits), which the held rule
+    # refuses before the run (check_held_pd)
+    with pytest.raises(mx.InputError, match="the sampled PD law diverges") as e:
+        mx.simulate(PAIR, orbits=0.01, controller=PDController(kp), control_period=1.0)
+    assert e.value.field == "kp"
     # the paper's gain is nowhere near the budget
     r = mx.simulate(PAIR, orbits=1, controller=PDController(4.01 * PAIR.n**2))
     assert r.status.name == "COMPLETED"

@@ -119,7 +119,14 @@ def build_controller(campaign, point, eq, inputs):
                                     kp=s.get("kp"), kd=s.get("kd"),
                                     along_track=s["along_track"])
         if period is None:
-            period = float(np.diff(plan["t"]).min())
+            # the plan's interval: on its uniform grid (t = linspace(0, T, K + 1)) the
+            # samples k T / K are its nodes exactly; min(diff(t)) was one rounding step
+            # short at K = 5000 and drifted the samples off the nodes, so most
+            # intervals flew the previous interval's controls (red team, as replay)
+            t = np.asarray(plan["t"], float)
+            dt = np.diff(t)
+            step = float(t[-1] - t[0]) / dt.size
+            period = step if np.abs(dt - step).max() <= 1e-9 * step else float(dt.min())
     d = campaign.dispersions
     if d.actuator_noise:
         ctrl = NoisyController(ctrl, noise_stream(campaign.seed, inputs.sample),

@@ -8,7 +8,8 @@ State and control layout
   accelerations ``thrust.ravel()`` of a (N, 3) array.
 
 Everything inside the optimizer is nondimensional (:class:`Scaling`): time in units of
-1/n, lengths in units of the formation's length scale ``ell``, accelerations in
+1/n (of the duration for a manoeuvre shorter than that), lengths in units of the
+formation's length scale ``ell``, accelerations in
 ``ell n^2`` and forces in ``m_ref ell n^2`` (``m_ref`` the largest mass), so the
 subproblems are well scaled whatever the orbit and the formation size.
 
@@ -48,16 +49,21 @@ class Scaling:
     Attributes
     ----------
     n : float
-        Mean motion, rad/s (time unit 1/n).
+        Inverse time unit, 1/s (time unit 1/n): the mean motion, or ``1 / duration``
+        for a manoeuvre shorter than ``1 / n`` (see :meth:`of`).
     ell : float
         Length unit, m.
     m_ref : float
         Mass unit, kg.
+    w : float
+        Mean motion in these units, ``n_orbit / n``: 1, or ``n_orbit duration`` for a
+        short manoeuvre (the Hill terms of the dynamics carry it).
     """
 
     n: float
     ell: float
     m_ref: float
+    w: float = 1.0
 
     @property
     def time(self):
@@ -81,10 +87,20 @@ class Scaling:
 
     @classmethod
     def of(cls, problem):
-        """The scaling of a :class:`~momex_opt.ocp.ReconfigurationProblem`."""
+        """The scaling of a :class:`~momex_opt.ocp.ReconfigurationProblem`.
+
+        Time is in units of ``1 / n`` for a manoeuvre of at least that long, else of its
+        duration T: a rest-to-rest move of the formation's size in T << 1/n has speeds
+        of ``~1 / (n T)`` and accelerations of ``~4 / (n T)^2`` orbital units, which the
+        trust region (a radius of at most 1e3) could not reach (a pair moved 110 m in
+        1 s ended ``max_iter``), and whose linearizations lost their constants to
+        rounding (a 1 ms manoeuvre was certified 48 % above its optimum with a
+        box scaled instead; red team). In units of T every quantity is ~1.
+        """
         ell = max(problem.start.length_scale, problem.target.length_scale,
                   float(np.abs(problem.initial_deviation[:, :3]).max(initial=0.0)), 1e-3)
-        return cls(n=problem.n, ell=ell, m_ref=float(problem.start.masses.max()))
+        n = max(problem.n, 1.0 / problem.duration)
+        return cls(n=n, ell=ell, m_ref=float(problem.start.masses.max()), w=problem.n / n)
 
     def state(self, hill):
         """SI Hill states (..., N, 6) -> nondimensional (..., N, 6)."""
@@ -110,15 +126,19 @@ def _link_signs(nsats, links):
     return S
 
 
-def _hill_gravity(r, v):
-    """Gravity-gradient and Coriolis accelerations of Eq. (1), nondimensional."""
-    return ca.vertcat(3 * r[0] + 2 * v[1], -2 * v[0], -r[2])
+def _hill_gravity(r, v, w=1.0):
+    """Gravity-gradient and Coriolis accelerations of Eq. (1), nondimensional, with the
+    mean motion ``w`` in time units (1 unless the manoeuvre is shorter than 1/n)."""
+    if w == 1.0:
+        return ca.vertcat(3 * r[0] + 2 * v[1], -2 * v[0], -r[2])
+    return ca.vertcat(3 * w * w * r[0] + 2 * w * v[1], -2 * w * v[0], -w * w * r[2])
 
 
-def _kepler_relative(r, v, R):
+def _kepler_relative(r, v, R, w=1.0):
     """Relative two-body acceleration in the rotating frame, nondimensional.
 
-    ``R`` is the reference radius in length units; mu = R^3 in these units (n = 1).
+    ``R`` is the reference radius in length units; mu = w^2 R^3 in these units (the
+    frame turns at ``w``, 1 unless the manoeuvre is shorter than 1/n).
     Differential gravity in Battin's form: ``-R^3/|R e + r|^3 (r - f(q) R e)`` with
     ``q = r.(2 R e + r)/R^2`` and ``f(q) = q (3 + 3q + q^2) / (1 + (1+q)^(3/2))``.
     """
@@ -127,7 +147,11 @@ def _kepler_relative(r, v, R):
     s32 = s * ca.sqrt(s)
     f = q * (3 + q * (3 + q)) / (1 + s32)
     g = -(1 / s32) * ca.vertcat(r[0] - f * R, r[1], r[2])
-    return ca.vertcat(g[0] + r[0] + 2 * v[1], g[1] + r[1] - 2 * v[0], g[2])
+    if w == 1.0:
+        return ca.vertcat(g[0] + r[0] + 2 * v[1], g[1] + r[1] - 2 * v[0], g[2])
+    w2 = w * w
+    return ca.vertcat(w2 * (g[0] + r[0]) + 2 * w * v[1], w2 * (g[1] + r[1]) - 2 * w * v[0],
+                      w2 * g[2])
 
 
 def rhs_function(problem, scaling):
@@ -178,9 +202,9 @@ def rhs_function(problem, scaling):
             if S[i, l] != 0.0:
                 acc = acc + (S[i, l] * inv_m[i]) * dirs[l]
         if problem.dynamics == "nonlinear":
-            acc = acc + _kepler_relative(pos[i], vel[i], R)
+            acc = acc + _kepler_relative(pos[i], vel[i], R, scaling.w)
         else:
-            acc = acc + _hill_gravity(pos[i], vel[i])
+            acc = acc + _hill_gravity(pos[i], vel[i], scaling.w)
         out += [vel[i], acc]
     return ca.Function("rhs", [x, u], [ca.vertcat(*out)], ["x", "u"], ["xdot"])
 

@@ -174,12 +174,15 @@ def feedforward_delta_v(solution):
     return np.sum(np.linalg.norm(solution.thrust, axis=2) * dt[:, None], axis=0)
 
 
-def _held_feedforward(t, thrust, run, period, max_thrust):
+def _held_feedforward(t, thrust, run, period, max_thrust, stop=None):
     """Delta-v of the plan's thrust alone as the simulator holds it (module docstring):
     per held segment of ``[0, run]``, the thrust of the interval its start falls in
     (within the controller's node snap; none from ``t[-1]`` on), its norm saturated at
-    ``max_thrust``, times the segment. Shape (N,)."""
+    ``max_thrust``, times the segment, up to ``stop`` (the time a run that ended early
+    stopped; default ``run``). Shape (N,)."""
     edges = _segments(run, period)
+    if stop is not None:
+        edges = np.minimum(edges, stop)
     starts, lengths = edges[:-1], np.diff(edges)
     snap = 1e-9 * float(np.diff(t).min())          # as TrajectoryController.interval
     k = np.clip(np.searchsorted(t, starts + snap, side="right") - 1, 0, t.size - 1)
@@ -337,7 +340,8 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
         control_period = real_scalar("control_period", control_period, positive=True)
     if simulate_kwargs.get("t_eval") is not None:
         te = real_array("t_eval", simulate_kwargs["t_eval"], ndim=1)
-        if te.size == 0 or not abs(te[-1] - duration) <= 1e-9 * problem.dt:
+        if te.size == 0 or not abs(te[-1] - duration) <= max(1e-9 * problem.dt,
+                                                              1e-12 * duration):
             raise InputError(f"t_eval ends at {float(te[-1]) if te.size else None!r} s: it must end at "
                              f"the end of the run, {duration!r} s (the manoeuvre plus "
                              f"orbits_after), where the terminal errors and the delta-v are "
@@ -354,8 +358,10 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
     for tk, hk in zip(sim.t, sim.hill):
         ref, _ = ctrl.reference(tk)
         track = np.maximum(track, np.linalg.norm(hk[:, :3] - ref, axis=1))
+    # up to the last sample: the end of the run, or where it stopped (a collision, the
+    # Hill-frame limit): the simulator's delta-v is integrated that far
     ff = _held_feedforward(t, thrust, duration, control_period,
-                           sim.settings.get("max_thrust"))
+                           sim.settings.get("max_thrust"), stop=float(sim.t[-1]))
     tdv = sim.delta_v - ff
     return ReplayResult(
         simulation=sim, terminal_position_error_m=pos_err, terminal_velocity_error_m_s=vel_err,

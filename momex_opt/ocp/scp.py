@@ -87,15 +87,9 @@ CERTIFICATE_RADIUS = 1e-3
 #: The distance rows ask for this multiple of the iterate's curvature margin (the merit
 #: for 1x that of the new point; see ``_Transcription._path_rows``).
 MARGIN_FACTOR = 1.5
-#: Largest trust radius (nondimensional) of a manoeuvre of at least 1/n.
-TRUST_MAX = 1e3
-#: Largest trust radius of any manoeuvre: a shorter one's cap is ``TRUST_MAX / (n
-#: duration)^2`` up to this (see ``_Transcription.trust_max``).
-TRUST_MAX_LIMIT = 1e12
 #: Largest alpha step per interval in the rate rows (nondimensional): a larger
 #: alpha_rate_max (1e300 N/s overflowed the rows to inf) is held at it, which no
-#: subproblem can reach (alpha moves by at most the trust radius, <= TRUST_MAX_LIMIT,
-#: in each).
+#: subproblem can reach (alpha moves by at most the trust radius, <= 1e3, in each).
 RATE_STEP_MAX = 1e15
 #: Price (times the penalty lambda) of the slack that gives up the extra margin.
 EXTRA_MARGIN_WEIGHT = 0.01
@@ -282,13 +276,6 @@ class _Transcription:
         self.ns = 3 * self.N if self.axis else self.N
         self.dtau = problem.dt * scaling.n
         self.M = check_substeps(problem, scaling, options.substeps)
-        # the units are orbital (time 1/n, accelerations ell n^2): a rest-to-rest move
-        # of the formation's size in a duration T << 1/n needs accelerations of
-        # ~4 / (n T)^2 units, which a radius capped at TRUST_MAX could never reach (a
-        # pair moved 110 m in 1 s ended max_iter with defects of 0.45, 1 ms with
-        # 3e5); the cap grows with that need, and is TRUST_MAX from T = 1/n on
-        nT2 = (self.dtau * self.K) ** 2                     # (n duration)^2, may underflow
-        self.trust_max = TRUST_MAX / min(1.0, max(nT2, TRUST_MAX / TRUST_MAX_LIMIT))
         f = rhs_function(problem, scaling)
         F = interval_function(f, self.dtau, self.M)
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
@@ -321,8 +308,7 @@ class _Transcription:
         self.tmax = None if problem.thrust_max is None else problem.thrust_max / scaling.accel
         with np.errstate(over="ignore"):
             # a step per interval above RATE_STEP_MAX (nondimensional) never binds (the
-            # trust radius is at most TRUST_MAX_LIMIT a subproblem) and would overflow
-            # the rows
+            # trust radius is at most 1e3 a subproblem) and would overflow the rows
             self.rate = (None if problem.alpha_rate_max is None else np.minimum(
                 np.asarray(problem.alpha_rate_max, float) * problem.dt / scaling.force,
                 RATE_STEP_MAX))
@@ -1344,7 +1330,7 @@ def run_scp(tr, X0, U0, options, progress=None):
                         f"linearized problem within radius {CERTIFICATE_RADIUS:g} ({gain:.2e}), largest "
                         f"defect {dmax:.2e}, distance violation {pmax:.2e} (nondimensional)")
                     break
-            radius = min(max(radius, 1e-3) * 4.0, tr.trust_max)
+            radius = min(max(radius, 1e-3) * 4.0, 1e3)
             cert_failed = True     # re-check only after the next accepted step
         phin, Jn, dn, pn = tr.merit(Xn, Un, lam)
         actual = phi - phin
@@ -1428,7 +1414,7 @@ def run_scp(tr, X0, U0, options, progress=None):
             radius *= 0.5
         elif (rho > 0.75 and step >= 0.9 * radius
               and not (rejected_at is not None and radius <= rejected_at)):
-            radius = min(radius * 2.0, tr.trust_max)
+            radius = min(radius * 2.0, 1e3)
         if radius < options.trust_min:
             status, message = SolveStatus.NOT_CONVERGED, (
                 f"trust radius fell below {options.trust_min:g} after {it} subproblems")

@@ -53,6 +53,8 @@ class SimContext:
         Thruster saturation of the run, m/s^2 (None: none).
     max_alpha : float, ndarray of shape (L,), or None
         Upper limit of the exchange forces, N (None: none; alpha >= 0 always).
+    duration : float or None
+        Length of the run, s (None: not known to the controller).
     """
 
     equilibrium: Equilibrium
@@ -61,6 +63,7 @@ class SimContext:
     control_period: Optional[float] = None
     max_thrust: Optional[float] = None
     max_alpha: Optional[object] = None
+    duration: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -105,38 +108,56 @@ def _pd_rate(kp, kd):
     return float(lam[k]), ("kd" if over[k] else "kp")
 
 
-#: Largest error growth per orbit of a held PD law whose continuous version is stable
-#: (:func:`check_held_pd`): beyond it the sampling, not the physics, ruins the run.
+#: Largest factor by which the sampling may multiply the error growth of a PD law over
+#: the run (:func:`check_held_pd`): beyond it the sampling, not the physics, ruins it.
 HELD_GROWTH_MAX = 10.0
+#: Below this ``rate x period`` a held law is its continuous self to ``(rate T)^2``:
+#: nothing to check (and ``rho - 1`` would be rounding, multiplied by ~1e16 samples).
+HELD_CHECK_MIN = 1e-6
 
 
-def _hill_blocks(n):
-    """(A, B) of the in-plane (x, y) and out-of-plane (z) Hill equations, Eq. (1)."""
-    Ai = np.zeros((4, 4))
-    Ai[:2, 2:] = np.eye(2)
-    Ai[2, 0], Ai[2, 3], Ai[3, 2] = 3.0 * n * n, 2.0 * n, -2.0 * n
-    Bi = np.zeros((4, 2))
-    Bi[2:] = np.eye(2)
-    Az = np.array([[0.0, 1.0], [-n * n, 0.0]])
-    Bz = np.array([[0.0], [1.0]])
-    return (Ai, Bi), (Az, Bz)
+def _held_loop(kp, kd, T, n, P, z):
+    """Continuous closed loop and its zero-order-hold map over T: a list of (Acl, M),
+    the coupled in-plane block (4N states, the along-track law through P) and, if
+    ``z``, one out-of-plane block (2 states) per satellite. Eq. (1), no forces."""
+    import scipy.linalg
+    N = kp.size
+    I, Z = np.eye(N), np.zeros((N, N))
+    A = np.block([[Z, Z, I, Z], [Z, Z, Z, I],
+                  [3.0 * n * n * I, Z, Z, 2.0 * n * I], [Z, Z, -2.0 * n * I, Z]])
+    B = np.block([[Z, Z], [Z, Z], [I, Z], [Z, I]])
+    Kx = np.block([[np.diag(kp), Z, np.diag(kd), Z],
+                   [Z, np.diag(kp) @ P, Z, np.diag(kd) @ P]])
+    blocks = [(A, B, Kx)]
+    if z:
+        Az, Bz = np.array([[0.0, 1.0], [-n * n, 0.0]]), np.array([[0.0], [1.0]])
+        blocks += [(Az, Bz, np.array([[kp[i], kd[i]]])) for i in range(N)]
+    out = []
+    for A_, B_, K_ in blocks:
+        m, r = B_.shape
+        E = scipy.linalg.expm(np.block([[A_, B_], [np.zeros((r, m + r))]]) * T)
+        with np.errstate(all="ignore"):
+            out.append((A_ - B_ @ K_, E[:m, :m] - E[:m, m:] @ K_))
+    return out
 
 
-def check_held_pd(kp, kd, period, n, law, z=True):
-    """Refuse PD gains that the sample-and-hold makes diverge within an orbit.
+def check_held_pd(kp, kd, period, n, law, z=True, P=None, duration=None):
+    """Refuse PD gains that the sample-and-hold makes diverge faster than the law would.
 
-    Per satellite and per decoupled block of Eq. (1) (in-plane x-y; out-of-plane z,
-    only if the law acts on z), the continuous closed loop ``A - B [kp, kd]`` and its
-    zero-order-hold map over one control period T, ``M = e^{A T} - G [kp, kd]`` with
-    ``G = int_0^T e^{A s} ds B`` (the exact held Hill dynamics, no approximation), are
-    compared: if the continuous loop is stable (every eigenvalue in the left half
-    plane) but ``M`` has a spectral radius ``rho`` with ``rho^(orbit / T)`` above
-    :data:`HELD_GROWTH_MAX`, the sampling itself makes the law diverge (without the
-    orbital terms, Jury's test of the held double integrator gives the boundary
-    ``kd T = 2`` and ``kp T = 2 kd``; at damping 0.7 ``sqrt(kp) T = 1 / 0.7``), and
-    :class:`InputError` names the gain. A slower drift of a held law (weak damping
-    over long samples) is left to the user, as is a continuous law that is itself
-    unstable (``kp`` below ``3 n^2``).
+    The continuous closed loop of Eq. (1) with the law (``u = -kp e - kd e'`` per axis,
+    the along-track error through the projector ``P`` of ``along_track``, coupled over
+    the satellites) and its zero-order-hold map over one control period T are
+    computed exactly (matrix exponentials; the exchange forces are feedforward and
+    left out). If the held map's spectral radius, raised to the samples of the run,
+    exceeds the continuous loop's growth over the run by more than
+    :data:`HELD_GROWTH_MAX`, the sampling itself ruins the law, and
+    :class:`InputError` names the gain: an undamped law held too long (``kd = 0``:
+    marginal when continuous, growing by ``kp T^2 / 2`` a sample), a derivative gain
+    over ``2 / T`` or a ``kp T`` over ``2 kd`` (Jury's test of the held double
+    integrator, the boundary without the orbital terms; at damping 0.7 ``sqrt(kp) T =
+    1 / 0.7``). A slower drift, and the growth of a law that is itself unstable
+    (``kp`` below ``3 n^2``), are left to the user; a period with ``rate T`` below
+    :data:`HELD_CHECK_MIN` is not checked (the held law is the continuous one).
 
     Parameters
     ----------
@@ -150,44 +171,39 @@ def check_held_pd(kp, kd, period, n, law, z=True):
         Name of the law for the message.
     z : bool
         The law acts on the orbit-normal axis too.
+    P : ndarray, shape (N, N), optional
+        Along-track projector (default: the identity, ``along_track="absolute"``).
+    duration : float, optional
+        Length of the run, s (default: one orbit).
     """
     if period is None:
         return
-    import scipy.linalg
     kp, kd = np.asarray(kp, float), np.asarray(kd, float)
     T = float(period)
-    per_orbit = 2.0 * np.pi / (n * T)
-    blocks = _hill_blocks(n)[: 2 if z else 1]
-    maps = []
-    for A, B in blocks:
-        m, r = A.shape[0], B.shape[1]
-        E = scipy.linalg.expm(np.block([[A, B], [np.zeros((r, m + r))]]) * T)
-        maps.append((A, B, E[:m, :m], E[:m, m:]))
-    for i in range(kp.size):
-        for A, B, Phi, G in maps:
-            r = B.shape[1]
-            K = np.hstack([kp[i] * np.eye(r), kd[i] * np.eye(r)])
-            with np.errstate(all="ignore"):
-                lam = np.linalg.eigvals(A - B @ K)
-                # stable with a margin: an undamped law (kd = 0) is marginal, and its
-                # eigenvalues' real parts come out as +-1e-17 of rounding
-                cont = lam.real.max() + 1e-9 * np.abs(lam).max()
-                M = Phi - G @ K
-                rho = (float(np.abs(np.linalg.eigvals(M)).max())
-                       if np.isfinite(M).all() else np.inf)
-            if not cont < 0.0 or not rho > 1.0:
-                continue
-            growth = np.log10(rho) * per_orbit if np.isfinite(rho) else np.inf
-            if growth > np.log10(HELD_GROWTH_MAX):
-                name = "kd" if kd[i] * T > 2.0 else "kp"
-                raise InputError(
-                    f"{name} = {(kd if name == 'kd' else kp)[i]:.6g} "
-                    f"{'1/s' if name == 'kd' else '1/s^2'} (satellite {i}; kp = {kp[i]:.6g} "
-                    f"1/s^2, kd = {kd[i]:.6g} 1/s) held for control_period = {T:.6g} s: the "
-                    f"sampled {law} law diverges (its error grows by {rho:.3g} a sample, "
-                    f"10^{min(growth, 1e300):.3g} an orbit, above HELD_GROWTH_MAX = "
-                    f"{HELD_GROWTH_MAX:g}), although the continuous law is stable; lower "
-                    f"the gains or the control_period", field=name)
+    N = kp.size
+    rate = max(float(np.sqrt(kp).max(initial=0.0)), float(kd.max(initial=0.0)), n)
+    if not rate * T >= HELD_CHECK_MIN or not n * T > 0.0:
+        return
+    P = np.eye(N) if P is None else np.asarray(P, float)
+    orbit = 2.0 * np.pi / n if duration is None else max(float(duration), T)
+    for Acl, M in _held_loop(kp, kd, T, n, P, z):
+        with np.errstate(all="ignore"):
+            cont = float(np.linalg.eigvals(Acl).real.max()) * orbit / np.log(10.0)
+            rho = (float(np.abs(np.linalg.eigvals(M)).max())
+                   if np.isfinite(M).all() else np.inf)
+        held = np.log10(rho) * orbit / T if rho > 0 else -np.inf
+        if held > np.log10(HELD_GROWTH_MAX) + max(cont, 0.0):
+            i = int(np.argmax(kd * T + np.sqrt(kp) * T))
+            name = "kd" if kd[i] * T > 2.0 else "kp"
+            raise InputError(
+                f"{name} = {(kd if name == 'kd' else kp)[i]:.6g} "
+                f"{'1/s' if name == 'kd' else '1/s^2'} (satellite {i}; kp = {kp[i]:.6g} "
+                f"1/s^2, kd = {kd[i]:.6g} 1/s) held for control_period = {T:.6g} s: the "
+                f"sampled {law} law diverges (its error grows by {rho:.3g} a sample, "
+                f"10^{min(held, 1e300):.3g} over the {orbit:.6g} s run, against "
+                f"10^{max(cont, 0.0):.3g} for the continuous law: more than HELD_GROWTH_MAX "
+                f"= {HELD_GROWTH_MAX:g} times it); lower the gains or the control_period",
+                field=name)
 
 
 class Controller:
@@ -242,7 +258,7 @@ class PDController(Controller):
         Positions to hold, m (default: the equilibrium positions).
 
     Under a ``control_period`` the gains are checked in ``setup`` by
-    :func:`check_held_pd` (in-plane block only: the law leaves z alone).
+    :func:`check_held_pd` (in-plane only: the law leaves z alone).
 
     References
     ----------
@@ -262,7 +278,8 @@ class PDController(Controller):
         self.kd = gain("kd", self.kd_in, N, nonnegative=True)
         self.target = _target(self.target_in, eq)
         self.P = along_track_projector(eq.masses, eq.chains(), self.along_track)
-        check_held_pd(self.kp, self.kd, context.control_period, context.n, "PD", z=False)
+        check_held_pd(self.kp, self.kd, context.control_period, context.n, "PD", z=False,
+                      P=self.P, duration=context.duration)
         return super().setup(context)
 
     def fastest_rate(self):
@@ -544,7 +561,8 @@ class TrajectoryController(Controller):
         kd = 2.0 * TRACKING_DAMPING * np.sqrt(self.kp) if self.kd_in is None else self.kd_in
         self.kd = gain("kd", kd, N, nonnegative=True)
         self.P = along_track_projector(eq.masses, eq.chains(), self.along_track)
-        check_held_pd(self.kp, self.kd, context.control_period, context.n, "tracking")
+        check_held_pd(self.kp, self.kd, context.control_period, context.n, "tracking",
+                      P=self.P, duration=context.duration)
         return super().setup(context)
 
     def interval(self, t):

@@ -623,7 +623,7 @@ def _integrate(kernel, eq, y0, ctrl, act, settings, events, show_progress=None):
     :func:`scipy.integrate.solve_ivp` does. A progress bar (:func:`momex_opt.progress.progress`,
     ``show_progress``) counts simulated seconds, updated per accepted step.
     """
-    ctrl.setup(SimContext(equilibrium=eq, n=eq.n, t0=0.0,
+    ctrl.setup(SimContext(equilibrium=eq, n=eq.n, t0=0.0, duration=settings.T,
                           control_period=settings.control_period,
                           max_thrust=settings.max_thrust, max_alpha=settings.max_alpha))
     t_start = time.perf_counter()
