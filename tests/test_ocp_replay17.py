@@ -413,3 +413,111 @@ def test_the_campaign_default_period_is_the_plans_interval():
     t = np.linspace(0.0, ORB.period, 5001)
     step = float(t[-1] - t[0]) / 5000
     assert np.array_equal(np.arange(5000) * step, t[:-1])
+
+
+# ------------------------------------------------------------ mutation pass
+def test_the_held_loop_is_the_held_hill_dynamics():
+    # _held_loop against the same loop propagated with solve_ivp (_held_map_by_scipy)
+    # and Eq. (1) written out: the orbital terms matter here (n T = 0.25)
+    from momex_opt.sim.controllers import _held_loop
+    n = ORB.n
+    T = 0.25 / n
+    kp, kd = 8 * n * n, 1.4 * np.sqrt(8) * n
+    blocks = _held_loop(np.array([kp]), np.array([kd]), T, n, np.eye(1), z=True)
+    assert len(blocks) == 2 and blocks[0][1].shape == (4, 4) and blocks[1][1].shape == (2, 2)
+    np.testing.assert_allclose(blocks[0][1], _held_map_by_scipy(kp, kd, T, n), rtol=0,
+                               atol=1e-9)
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [3 * n * n - kp, 0, -kd, 2 * n],
+                  [0, -kp, -2 * n, -kd]])
+    np.testing.assert_allclose(blocks[0][0], A, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(blocks[1][0], [[0, 1], [-n * n - kp, -kd]], rtol=1e-14, atol=0)
+    # three satellites: one coupled in-plane block and three z blocks
+    assert len(_held_loop(np.ones(3) * kp, np.ones(3) * kd, T, n, np.eye(3), z=True)) == 4
+    assert len(_held_loop(np.ones(3) * kp, np.ones(3) * kd, T, n, np.eye(3), z=False)) == 1
+
+
+@pytest.mark.parametrize("log_growth, refused", [(1.5, True), (0.5, False)])
+def test_the_growth_limit_is_ten_over_the_run(log_growth, refused):
+    # an undamped law on the double integrator (n ~ 0): |lambda|^2 = 1 + kp T^2 / 2 a
+    # sample; the run is sized for a growth of 10^log_growth, against 10^0 continuous
+    n, T, kp = 1e-12, 1.0, 1e-4
+    rho = np.sqrt(1 + kp * T * T / 2)
+    duration = log_growth / np.log10(rho) * T
+    args = (np.array([kp]), np.array([0.0]), T, n, "PD")
+    if refused:
+        with pytest.raises(InputError, match="diverges"):
+            check_held_pd(*args, z=False, duration=duration)
+    else:
+        check_held_pd(*args, z=False, duration=duration)
+
+
+@pytest.mark.parametrize("T", [100.0, 0.01])
+def test_the_message_names_the_satellite_whose_law_diverges(T):
+    # satellite 0 is stable held (kd T = 1.9, kp = 0), satellite 1 is not (kp T > 2 kd)
+    n = 1e-12
+    kp = np.array([0.0, (5.0 / T) ** 2])
+    kd = np.array([1.9 / T, 1.0 / T])
+    with pytest.raises(InputError) as e:
+        check_held_pd(kp, kd, T, n, "PD")
+    assert e.value.field == "kp" and "(satellite 1; " in str(e.value)
+
+
+def test_the_held_interval_count_rule_and_its_number(monkeypatch):
+    import importlib
+    replay_module = importlib.import_module("momex_opt.ocp.replay")
+    # a plan of 0.1 s intervals: 1.01e7 of them over 11.2 days is over MAX_STEPS,
+    # though duration x period (1e5 s^2) is not
+    sol = _held(10, np.zeros((10, 2, 3)), duration=1.0)
+    orbits = (1.01e7 * 0.1 - 1.0) / ORB.period
+    with pytest.raises(InputError) as e:
+        replay(sol, j2=False, orbits_after=orbits)
+    assert e.value.field == "orbits_after"
+    assert "the default control_period) 1.01e+07 times, more than MAX_STEPS = 1e+07" in \
+        str(e.value)
+    # exactly MAX_STEPS intervals is allowed (8 of T/8: the ratio is exactly 8)
+    sol = _held(8, np.zeros((8, 2, 3)), duration=0.1 * ORB.period)
+    monkeypatch.setattr(replay_module, "MAX_STEPS", 8.0)
+    assert replay(sol, j2=False).success
+    monkeypatch.setattr(replay_module, "MAX_STEPS", 7.999)
+    with pytest.raises(InputError, match="more than MAX_STEPS = 7.999"):
+        replay(sol, j2=False)
+
+
+@pytest.mark.parametrize("period", [0.0, -5.0, "x", np.nan])
+def test_a_bad_control_period_is_refused_under_its_name(period):
+    sol = _held(10, np.zeros((10, 2, 3)))
+    with pytest.raises(InputError) as e:
+        replay(sol, j2=False, control_period=period)
+    assert e.value.field == "control_period"
+    assert str(e.value).startswith("control_period = ")
+
+
+@pytest.mark.parametrize("t_eval", [np.zeros((2, 3)), [0.0, np.nan], "abc"])
+def test_a_bad_t_eval_is_refused_under_its_name(t_eval):
+    sol = _held(40, np.zeros((40, 2, 3)))
+    with pytest.raises(InputError) as e:
+        replay(sol, j2=False, t_eval=t_eval)
+    assert e.value.field == "t_eval"
+    assert str(e.value).startswith(("t_eval ", "t_eval["))
+
+
+def test_the_refusal_message_states_the_gain_and_the_growth():
+    # the growth per sample against the held map propagated with solve_ivp
+    n, T = ORB.n, 100.0
+    kp, kd = (1.0 / T) ** 2, 2.5 / T                      # kd T = 2.5 > 2: named kd
+    rho = float(np.abs(np.linalg.eigvals(_held_map_by_scipy(kp, kd, T, n))).max())
+    with pytest.raises(InputError) as e:
+        check_held_pd(np.array([kp, kp]), np.array([kd, kd]), T, n, "PD", z=False,
+                      duration=ORB.period)
+    assert e.value.field == "kd"
+    assert str(e.value).startswith(
+        f"kd = {kd:.6g} 1/s (satellite 0; kp = {kp:.6g} 1/s^2, kd = {kd:.6g} 1/s) held for "
+        f"control_period = {T:.6g} s: the sampled PD law diverges (its error grows by "
+        f"{rho:.3g} a sample, 10^")
+    assert f"over the {ORB.period:.6g} s run, against 10^0 for the continuous law: more " \
+        f"than HELD_GROWTH_MAX = 10 times it); lower the gains or the control_period" in \
+        str(e.value)
+    # kd T exactly 2 is Jury's boundary for kd: a failure there is kp's (kp T = 5 > 2 kd)
+    with pytest.raises(InputError) as e:
+        check_held_pd(np.array([5.0]), np.array([2.0]), 1.0, 1e-12, "PD")
+    assert e.value.field == "kp" and str(e.value).startswith("kp = 5 1/s^2 (satellite 0; ")
