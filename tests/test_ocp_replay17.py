@@ -521,3 +521,58 @@ def test_the_refusal_message_states_the_gain_and_the_growth():
     with pytest.raises(InputError) as e:
         check_held_pd(np.array([5.0]), np.array([2.0]), 1.0, 1e-12, "PD")
     assert e.value.field == "kp" and str(e.value).startswith("kp = 5 1/s^2 (satellite 0; ")
+
+
+def test_the_t_eval_end_rule_at_its_edges():
+    sol = _held(40, np.zeros((40, 2, 3)))
+    T, dt = float(sol.t[-1]), sol.problem.dt
+    with pytest.raises(InputError) as e:
+        replay(sol, j2=False, t_eval=[])
+    assert e.value.field == "t_eval" and str(e.value).startswith("t_eval ends at None s")
+    # one sample, at the end: accepted
+    assert replay(sol, j2=False, t_eval=[T]).simulation.t.tolist() == [T]
+    # 1e-8 s early (below 1e-9 of the interval, 1.4e-7 s): accepted; 1e-6 dt early: not
+    assert replay(sol, j2=False, t_eval=[0.0, T - 1e-8]).success
+    with pytest.raises(InputError, match="it must end at the end of the run"):
+        replay(sol, j2=False, t_eval=[0.0, T - 1e-6 * dt])
+
+
+def test_an_unsolved_plan_with_a_plain_status_is_named_by_it():
+    sol = dataclasses.replace(_held(10, np.zeros((10, 2, 3))), status="max_iter",
+                              success=False)
+    with pytest.raises(InputError) as e:
+        replay(sol, j2=False)
+    assert str(e.value).startswith("solution.status = 'max_iter' (success False)")
+
+
+@pytest.mark.parametrize("kdT, refused", [(2.261, False), (2.2675, True)])
+def test_the_limit_is_relative_to_the_continuous_growth(kdT, refused):
+    # kp = 0: the continuous law grows radially (10^1.07 an orbit); held for 300 s
+    # with kd T just past Jury's 2 it grows 10^2.04 and 10^2.08 an orbit: within and
+    # past 10 times the continuous growth. The figures, from the held map propagated
+    # with solve_ivp and the continuous eigenvalues, are checked here first
+    n, T = ORB.n, 300.0
+    kd = kdT / T
+    orbit = 2 * np.pi / n
+    A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [3 * n * n, 0, -kd, 2 * n], [0, 0, -2 * n, -kd]])
+    cont = np.linalg.eigvals(A).real.max() * orbit / np.log(10)
+    held = np.log10(np.abs(np.linalg.eigvals(_held_map_by_scipy(0.0, kd, T, n))).max()) \
+        * orbit / T
+    assert (held > 1 + cont + 0.01) if refused else (held < 1 + cont - 0.01)
+    args = (np.array([0.0]), np.array([kd]), T, n, "PD")
+    if refused:
+        with pytest.raises(InputError, match="diverges"):
+            check_held_pd(*args, z=False)
+    else:
+        check_held_pd(*args, z=False)
+
+
+def test_the_default_horizon_is_one_orbit_and_overflow_is_refused():
+    # growth of 10^0.8 over one orbit: accepted (one and a half orbits would be 10^1.2)
+    n, T, kp = 1e-12, 1.0, 1e-4
+    rho = np.sqrt(1 + kp * T * T / 2)
+    n = 2 * np.pi / (0.8 / np.log10(rho) * T)
+    check_held_pd(np.array([kp]), np.array([0.0]), T, n, "PD", z=False)
+    # gains whose held map overflows to inf: refused, not a LinAlgError
+    with pytest.raises(InputError, match="diverges"):
+        check_held_pd(np.array([1e306]), np.array([1.4e153]), 1000.0, ORB.n, "PD")
