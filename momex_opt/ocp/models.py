@@ -93,9 +93,9 @@ class Scaling:
         duration T: a rest-to-rest move of the formation's size in T << 1/n has speeds
         of ``~1 / (n T)`` and accelerations of ``~4 / (n T)^2`` orbital units, which the
         trust region (a radius of at most 1e3) could not reach (a pair moved 110 m in
-        1 s ended ``max_iter``), and whose linearizations lost their constants to
-        rounding (a 1 ms manoeuvre was certified 48 % above its optimum with a
-        box scaled instead; red team). In units of T every quantity is ~1.
+        1 s ended ``max_iter``), and whose linearizations lose their constants to
+        rounding (with the radius cap raised instead, a 1 ms manoeuvre was certified
+        48 % above its optimum; red team). In units of T every quantity is ~1.
         """
         ell = max(problem.start.length_scale, problem.target.length_scale,
                   float(np.abs(problem.initial_deviation[:, :3]).max(initial=0.0)), 1e-3)
