@@ -174,17 +174,16 @@ def feedforward_delta_v(solution):
     return np.sum(np.linalg.norm(solution.thrust, axis=2) * dt[:, None], axis=0)
 
 
-def _held_feedforward(t, thrust, run, period, max_thrust, stop=None):
+def _held_feedforward(t, thrust, run, period, max_thrust, snap, stop=None):
     """Delta-v of the plan's thrust alone as the simulator holds it (module docstring):
     per held segment of ``[0, run]``, the thrust of the interval its start falls in
-    (within the controller's node snap; none from ``t[-1]`` on), its norm saturated at
-    ``max_thrust``, times the segment, up to ``stop`` (the time a run that ended early
-    stopped; default ``run``). Shape (N,)."""
+    (within ``snap``, the controller's node snap; none from ``t[-1]`` on), its norm
+    saturated at ``max_thrust``, times the segment, up to ``stop`` (the time a run that
+    ended early stopped; default ``run``). Shape (N,)."""
     edges = _segments(run, period)
     if stop is not None:
         edges = np.minimum(edges, stop)
     starts, lengths = edges[:-1], np.diff(edges)
-    snap = 1e-9 * float(np.diff(t).min())          # as TrajectoryController.interval
     k = np.clip(np.searchsorted(t, starts + snap, side="right") - 1, 0, t.size - 1)
     K = t.size - 1
     mag = np.zeros((starts.size, thrust.shape[1]))
@@ -361,7 +360,7 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
     # up to the last sample: the end of the run, or where it stopped (a collision, the
     # Hill-frame limit): the simulator's delta-v is integrated that far
     ff = _held_feedforward(t, thrust, duration, control_period,
-                           sim.settings.get("max_thrust"), stop=float(sim.t[-1]))
+                           sim.settings.get("max_thrust"), ctrl.snap, stop=float(sim.t[-1]))
     tdv = sim.delta_v - ff
     return ReplayResult(
         simulation=sim, terminal_position_error_m=pos_err, terminal_velocity_error_m_s=vel_err,
