@@ -234,7 +234,12 @@ def test_advice_names_the_pair_that_passes_close_and_the_worst_violation():
     m = api._advice(p, ScpOptions(), res, ev, tol, ["b", "a", "c"], 0.0, hill)
     assert ("recomputed evidence outside tolerance for b, a, c (worst a = 1, 10 x its "
             "tolerance)") in m
-    assert m.endswith("; to act: try warm_start='straight' or 'frozen'; more intervals or "
+    # four intervals an orbit: the chain's fastest mode (2.06 n) turns 3.24 a step
+    assert m.endswith("; to act: the formation's fastest mode at the start or target has "
+                      "rate 2.06 n, 3.24 per interval (it grows or turns that much in "
+                      "each), where the subproblems' linearization of an interval is poor: "
+                      "use at least 13 intervals; "
+                      "try warm_start='straight' or 'frozen'; more intervals or "
                       "a longer duration may help; satellites 1 and 2 pass 0.9 m apart at "
                       "the nodes: set min_distance (without it the optimum can pass "
                       "satellites through each other, where the SCP stalls)")

@@ -36,6 +36,13 @@ WARM_TOL = 1e-3
 #: An unsolved result without min_distance whose satellites pass closer than this
 #: fraction of their start and end distance is told to set min_distance.
 CLOSE_PASS = 0.1
+#: An unsolved result whose fastest mode (``models.fastest_rate``) grows or turns by
+#: more than this (rad, or e-folds) per interval is told to use more intervals: the
+#: linearization of one interval that the subproblems use holds only for a few tenths
+#: (a 1000/10/10/1000 kg chain, 3.3 per interval at 40 intervals: every subproblem's
+#: step was cut to 1e-3 of the length scale and the run ended max_iter; at 160
+#: intervals, 0.84, it was solved).
+FAST_MODE_STEP = 1.0
 #: A solved plan whose open-loop flight from the initial state ends farther than this
 #: fraction of the formation's length scale from the target says so in its message.
 OPEN_LOOP_NOTE = 0.01
@@ -513,6 +520,14 @@ def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=Fa
     if binding:
         tips.append("loosen the bounds named binding, or give the manoeuvre more time")
     tips += list(extra)
+    from .models import fastest_rate
+    f = fastest_rate(problem)
+    if f * problem.dt > FAST_MODE_STEP:
+        need = int(np.ceil(f * problem.duration / FAST_MODE_STEP))
+        tips.append(f"the formation's fastest mode at the start or target has rate "
+                    f"{f / problem.n:.3g} n, {f * problem.dt:.3g} per interval (it grows or "
+                    f"turns that much in each), where the subproblems' linearization of an "
+                    f"interval is poor: use at least {need} intervals")
     tips.append(("" if tried_both else "try warm_start='straight' or 'frozen'; ")
                 + "more intervals or a longer duration may help")
     if problem.min_distance is None and problem.nsats > 1:

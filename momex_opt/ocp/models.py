@@ -209,16 +209,50 @@ def rhs_function(problem, scaling):
     return ca.Function("rhs", [x, u], [ca.vertcat(*out)], ["x", "u"], ["xdot"])
 
 
-def substeps_for(problem, scaling, target=5e-3):
-    """Runge-Kutta substeps per interval: the step (in units of 1/n) at most ``target``.
+#: Fastest rate of the linearized dynamics (in the optimizer's time units) up to which
+#: :func:`substeps_for` keeps the plain step ``target``: the rates of the calibrated
+#: cases (the two-craft pair 1.41, the five-craft chain 3.38 orbital units) are below it.
+RATE_CALIBRATED = 4.0
 
-    A classical RK4 step of length h has a local error ~ h^5/120 on dynamics of unit
-    frequency; h = 5e-3 keeps the transcription error of an interval near 1e-10 of the
-    state (measured 7.4e-11 at random states, tests/test_ocp_models.py; the interval
-    defects recomputed with scipy in the evidence show it for each solution).
+
+def fastest_rate(problem):
+    """Largest ``|eigenvalue|`` of the dynamics linearized at the start and the target
+    equilibria (Eq. 24 in-plane with the exchange-force coupling, Eq. 21 out of plane),
+    1/s: the rate of the formation's fastest mode, oscillating or unstable.
+
+    A light satellite between heavy ones is pushed by the forces that hold the heavy
+    ones, so its in-plane mode is fast: 21.3 n for masses 1000/10/10/1000 kg in a chain,
+    against 1.41 n for the two-craft pair. The trajectory's own forces can exceed the
+    equilibria's, so this is an estimate, not a bound (the evidence recomputes every
+    interval with scipy whatever it is).
+    """
+    from ..linear import inplane_matrices, outofplane_matrices
+    rate = 0.0
+    for eq in (problem.start, problem.target):
+        for A in (inplane_matrices(eq)[0], outofplane_matrices(eq)[0]):
+            if A.size:
+                rate = max(rate, float(np.abs(np.linalg.eigvals(A)).max()))
+    return rate
+
+
+def substeps_for(problem, scaling, target=5e-3):
+    """Runge-Kutta substeps per interval: the step (in units of 1/n) at most ``target``,
+    shortened for fast dynamics.
+
+    A classical RK4 step of length h has a local error ~ (f h)^5/120 on dynamics of
+    rate f; h = 5e-3 keeps the transcription error of an interval near 1e-10 of the
+    state at rates up to ~1 (measured 7.4e-11 at random states, tests/test_ocp_models.py;
+    the interval defects recomputed with scipy in the evidence show it for each
+    solution). Above :data:`RATE_CALIBRATED` (:func:`fastest_rate` in these time units)
+    the step is cut by ``(f / RATE_CALIBRATED)^(5/4)``, which keeps ``f^5 h^4`` (the
+    error of an interval) at its value there: with the plain step, a chain of masses
+    1000/10/10/1000 kg (f = 21.3) had a transcription error of 9e-8 of its length
+    scale, nine times the defects the optimizer converges to (``feas_tol`` 1e-8).
     """
     h = problem.dt * scaling.n
-    return max(1, int(math.ceil(h / target)))
+    f = fastest_rate(problem) / scaling.n
+    step = target / max(1.0, f / RATE_CALIBRATED) ** 1.25
+    return max(1, int(math.ceil(h / step)))
 
 
 def interval_function(f, dt, substeps):

@@ -1,0 +1,149 @@
+"""Fast modes of a formation: the RK4 substeps and the advice follow the fastest rate.
+
+A light satellite between heavy ones in a chain carries the forces that hold the heavy
+ones, so its in-plane (buckling) mode is fast: 21.3 n for masses 1000/10/10/1000 kg,
+against 1.41 n for the two-craft pair. ``models.fastest_rate`` estimates it from the
+linearized dynamics at the start and the target; here it is checked against the
+eigenvalues of a finite-difference Jacobian of the numpy right-hand side (written
+independently of ``momex_opt.linear``), and its two uses are checked by what they are
+for: the transcription error of an interval against scipy, and the messages.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from momex_opt import InputError, Orbit, chain_equilibrium
+from momex_opt.ocp import ReconfigurationProblem, solve_reconfiguration
+from momex_opt.ocp import models
+from momex_opt.ocp.models import Scaling, interval_function, rhs_function, rhs_numpy
+from momex_opt.ocp.scp import check_substeps
+
+ORBIT = Orbit(radius=6800e3)
+LIGHT = [1000.0, 10.0, 10.0, 1000.0]
+
+
+def _chain(masses, s0, s1, K, **kw):
+    a = chain_equilibrium(masses, [s0] * (len(masses) - 1), ORBIT)
+    b = chain_equilibrium(masses, [s1] * (len(masses) - 1), ORBIT)
+    return ReconfigurationProblem(a, b, ORBIT.period, intervals=K, **kw)
+
+
+def _pair(K, **kw):
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+    b = chain_equilibrium([1000.0, 100.0], [220.0], ORBIT, y=10.0)
+    return ReconfigurationProblem(a, b, ORBIT.period, intervals=K, **kw)
+
+
+def _fd_rate(problem, eq):
+    """max |eig| of the central-difference Jacobian of rhs_numpy at the equilibrium eq
+    held with its own forces (1/s)."""
+    g = rhs_numpy(problem)
+    N = eq.nsats
+    y0 = np.concatenate([eq.positions, np.zeros((N, 3))], axis=1).ravel()
+    alpha = np.asarray(eq.alpha, float)
+    zero = np.zeros((N, 3))
+    J = np.empty((6 * N, 6 * N))
+    for k in range(6 * N):
+        h = 1e-4 if k % 6 < 3 else 1e-4 * eq.n
+        e = np.zeros(6 * N)
+        e[k] = h
+        J[:, k] = (g(0.0, y0 + e, alpha, zero) - g(0.0, y0 - e, alpha, zero)) / (2 * h)
+    return float(np.abs(np.linalg.eigvals(J)).max())
+
+
+@pytest.mark.parametrize("make", [lambda: _chain(LIGHT, 10.0, 20.0, 200),
+                                  lambda: _chain([300.0, 50.0, 800.0], 10.0, 25.0, 200),
+                                  lambda: _pair(50)])
+def test_fastest_rate_is_that_of_a_finite_difference_jacobian(make):
+    p = make()
+    ref = max(_fd_rate(p, p.start), _fd_rate(p, p.target))
+    assert models.fastest_rate(p) == pytest.approx(ref, rel=1e-6, abs=0)
+
+
+def test_the_light_chain_is_fast_and_the_pair_is_not():
+    # the figures quoted in the docstrings (in units of n)
+    assert models.fastest_rate(_chain(LIGHT, 10.0, 20.0, 200)) / ORBIT.n == pytest.approx(
+        21.2837, rel=1e-5, abs=0)
+    assert models.fastest_rate(_pair(50)) / ORBIT.n == pytest.approx(math.sqrt(2), rel=1e-9,
+                                                                     abs=0)
+
+
+def _interval_error(p, substeps, seed=5):
+    """RK4 interval map vs DOP853 at rtol 1e-13, relative to the state, nondimensional."""
+    sc = Scaling.of(p)
+    f = rhs_function(p, sc)
+    dtau = p.dt * sc.n
+    F = interval_function(f, dtau, substeps)
+    rng = np.random.default_rng(seed)
+    N = p.nsats
+    hill = p.initial_state() + np.concatenate(
+        [rng.normal(scale=0.3, size=(N, 3)), rng.normal(scale=1e-4, size=(N, 3))], axis=1)
+    alpha = np.asarray(p.start.alpha) * rng.uniform(0.5, 1.5, size=p.nlinks)
+    x = sc.state(hill).ravel()
+    u = np.concatenate([alpha / sc.force, np.zeros(3 * N)])
+    xn = np.array(F(x, u)[0]).ravel()
+    ref = solve_ivp(lambda t, y: np.array(f(y, u)).ravel(), (0.0, dtau), x,
+                    method="DOP853", rtol=1e-13, atol=1e-15)
+    return np.abs(xn - ref.y[:, -1]).max() / np.abs(ref.y[:, -1]).max()
+
+
+def test_substeps_of_a_fast_formation_keep_the_interval_error_of_a_slow_one():
+    p = _chain(LIGHT, 10.0, 20.0, 60)
+    sc = Scaling.of(p)
+    M = models.substeps_for(p, sc)
+    plain = math.ceil(p.dt * sc.n / 5e-3)          # the step of a rate-1 formation
+    assert M > 5 * plain
+    e_plain, e_M = _interval_error(p, plain), _interval_error(p, M)
+    # measured 1.3e-6 and 3.3e-10: the plain step misses the converged defects
+    # (feas_tol 1e-8) by two orders and the evidence's tolerance (1e-6), the shortened
+    # one is below the former
+    assert e_plain > 1e-7 and e_M < 1e-9, (e_plain, e_M)
+
+
+def test_calibrated_formations_keep_the_plain_step():
+    for p in (_pair(200), _chain([1000.0] * 5, 10.0, 20.0, 50)):
+        sc = Scaling.of(p)
+        assert models.fastest_rate(p) / sc.n < models.RATE_CALIBRATED
+        assert models.substeps_for(p, sc) == math.ceil(p.dt * sc.n / 5e-3)
+
+
+def test_too_few_intervals_for_a_fast_mode_are_refused_naming_it():
+    p = _chain(LIGHT, 10.0, 20.0, 40, min_distance=5.0)
+    with pytest.raises(InputError) as e:
+        solve_reconfiguration(p)
+    assert e.value.field == "intervals"
+    msg = str(e.value)
+    assert "fastest mode" in msg and "21.3 n" in msg
+    need = int(msg.split("use at least ")[1].split()[0])
+    # the advised count is enough, one fewer is not
+    sc = Scaling.of(p)
+    ok = _chain(LIGHT, 10.0, 20.0, need, min_distance=5.0)
+    assert check_substeps(ok, Scaling.of(ok)) <= 200
+    with pytest.raises(InputError):
+        check_substeps(_chain(LIGHT, 10.0, 20.0, need - 1), sc)
+    # a slow formation's refusal (too long intervals) does not blame a fast mode
+    slow = _pair(1)
+    slow = ReconfigurationProblem(slow.start, slow.target, 30 * ORBIT.period, intervals=1)
+    with pytest.raises(InputError) as e2:
+        solve_reconfiguration(slow)
+    assert e2.value.field == "intervals" and "fastest mode" not in str(e2.value)
+
+
+def test_an_unsolved_fast_formation_is_told_how_many_intervals():
+    p = _chain(LIGHT, 10.0, 20.0, 60, min_distance=5.0)
+    s = solve_reconfiguration(p, solver_options={"max_iter": 2})
+    assert not s.success
+    f = models.fastest_rate(p)
+    assert f * p.dt > 1.0
+    need = math.ceil(f * p.duration)
+    assert f"use at least {need} intervals" in s.message, s.message
+    assert "fastest mode" in s.message
+    # the pair, unsolved the same way, is not: its mode turns 0.18 per interval
+    dev = np.zeros((2, 6))
+    dev[0, 0] = 1.0
+    s2 = solve_reconfiguration(_pair(50, min_distance=5.0, initial_deviation=dev),
+                               solver_options={"max_iter": 2})
+    assert not s2.success and "fastest mode" not in s2.message
