@@ -269,7 +269,10 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
     **simulate_kwargs
         Further arguments of :func:`momex_opt.sim.simulate` (``rtol``, ``t_eval``,
         ``max_thrust``, ``reference_start``, ...), except those set here. A ``t_eval``
-        must end at the end of the run (the terminal figures are read there).
+        must end at the end of the run (the terminal figures are read there). Without
+        ``collision_distance``, simulate's default (0.1 m) is used, capped at half the
+        plan's closest pass at its nodes (a formation planned a few mm apart is not a
+        collision at t = 0).
 
     Returns
     -------
@@ -347,6 +350,15 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
                              f"read", field="t_eval")
     if inclination is not None:
         simulate_kwargs["inclination"] = inclination
+    if "collision_distance" not in simulate_kwargs and eq.nsats > 1:
+        # simulate's default (0.1 m) stops a formation planned closer than that at
+        # t = 0 ("start closer than collision_distance"): a collision is a pass much
+        # closer than the plan's own closest one, so the default is capped at half of it
+        i, j = np.triu_indices(eq.nsats, 1)
+        plan_min = float(np.linalg.norm(hill[:, i, :3] - hill[:, j, :3], axis=2).min())
+        default = params["collision_distance"].default
+        if default is not None and np.isfinite(plan_min) and plan_min < 2.0 * default:
+            simulate_kwargs["collision_distance"] = 0.5 * plan_min
     sim = simulate(eq, t_span=duration, controller=ctrl, j2=j2,
                    perturbation=problem.initial_deviation, control_period=control_period,
                    **simulate_kwargs)

@@ -846,7 +846,9 @@ def _assemble(eq, kernel, out, y0, hill0, act, ctrl, settings, method, j2, incli
                       inclination=float(inclination), raan=float(raan),
                       reference_start=reference_start, control_period=settings.control_period,
                       max_thrust=settings.max_thrust, isp=settings.isp, rtol=settings.rtol,
-                      atol=settings.atol, method=method, duration=settings.T))
+                      atol=settings.atol, method=method, duration=settings.T,
+                      collision_distance=settings.collision_distance,
+                      beam_clearance=settings.beam_clearance))
 
 
 # -------------------------------------------------------------------- simulate
