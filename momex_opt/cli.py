@@ -393,7 +393,7 @@ def cmd_reconfigure(args):
 
     from .results import file_record, write_manifest
     started = time.time()
-    r = load_reconfiguration(args.file)
+    r = load_reconfiguration(args.file, check_intervals=args.intervals is None)
     inputs, seeds = [file_record(r.path)], problem_seeds(r.path)   # as read, for the manifest
     check_out_dir(args.out)         # before the solve, as simulate and reproduce do
     problem = r.problem

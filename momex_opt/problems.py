@@ -758,7 +758,7 @@ def _maneuver_field(name, given):
     return f"maneuver.{name}"
 
 
-def load_reconfiguration(path):
+def load_reconfiguration(path, check_intervals=True):
     """Read and validate a reconfiguration file (minimum-propellant manoeuvre).
 
     The layout is documented key by key in ``docs/reconfiguration_files.md``: ``source``,
@@ -770,6 +770,11 @@ def load_reconfiguration(path):
     Parameters
     ----------
     path : str or pathlib.Path
+    check_intervals : bool
+        Refuse a ``maneuver.intervals`` too few for the automatic RK4 substeps (default).
+        False for a caller that replaces the intervals and checks its own value
+        (``momex reconfigure --intervals``: a 40-interval file solved at 160 was
+        refused for its 40).
 
     Returns
     -------
@@ -819,7 +824,8 @@ def load_reconfiguration(path):
                                          **options)
         # the file is solved with the automatic RK4 substeps: too few intervals for them
         # is a rule of the file too (momex reconfigure would only find it when solving)
-        check_substeps(problem, Scaling.of(problem))
+        if check_intervals:
+            check_substeps(problem, Scaling.of(problem))
     except InputError as e:
         raise _err(path, _maneuver_field(e.field, m), str(e)) from e
     return ReconfigurationFile(name=path.stem, path=path, source=top["source"],

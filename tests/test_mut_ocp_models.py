@@ -100,12 +100,18 @@ def test_substeps_for_both_sides_of_the_step_bound():
     sc = Scaling.of(p)
     h = p.dt * sc.n                                          # interval in units of 1/n
     assert models.substeps_for(p, sc) == math.ceil(h / 5e-3)
-    assert models.substeps_for(p, sc, target=h) == 1
-    assert models.substeps_for(p, sc, target=h / 3) == 3
-    assert models.substeps_for(p, sc, target=h / 3 * (1 + 1e-9)) == 3
-    assert models.substeps_for(p, sc, target=h / 3 * (1 - 1e-9)) == 4
+    assert models.plain_substeps(p, sc, target=h) == 1
+    assert models.plain_substeps(p, sc, target=h / 3) == 3
+    assert models.plain_substeps(p, sc, target=h / 3 * (1 + 1e-9)) == 3
+    assert models.plain_substeps(p, sc, target=h / 3 * (1 - 1e-9)) == 4
     # an interval shorter than one step: one substep, never zero
-    assert models.substeps_for(p, sc, target=2.5 * h) == 1
+    assert models.plain_substeps(p, sc, target=2.5 * h) == 1
+    # with so long a step the error estimate h f^5 step^4 / 120 <= INTERVAL_ERROR sets it
+    f = models.fastest_rate(p) / sc.n
+    step = (120 * models.INTERVAL_ERROR / (h * f ** 5)) ** 0.25
+    assert step < h / 3
+    assert models.substeps_for(p, sc, target=h) == math.ceil(h / step)
+    assert models.substeps_for(p, sc, target=2.5 * h) == math.ceil(h / step)
     # a manoeuvre shorter than 1/n is timed in its own duration (Scaling.of): its one
     # interval of 1 s is one time unit, 200 steps of 5e-3
     q = ReconfigurationProblem(SHORT, SHORT, 1.0, intervals=1)

@@ -146,3 +146,21 @@ def test_bad_intervals_option_exits_2(tmp_path, capsys):
 def test_missing_file_exits_2(tmp_path, capsys):
     assert main(["reconfigure", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 2
     assert "no such problem file" in capsys.readouterr().err
+
+
+def test_intervals_option_replaces_a_file_count_too_few_for_its_substeps(tmp_path, capsys):
+    # the file's own count is refused (one interval of an orbit needs 1257 RK4 substeps);
+    # --intervals replaces it before that check (red team: "maneuver.intervals: intervals
+    # = 40 ... use at least 51" for a run given --intervals 160), and is checked itself
+    f = _small(tmp_path, "reconf_eq45_pair.toml", intervals=1)
+    out = tmp_path / "res"
+    assert main(["reconfigure", str(f), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "maneuver.intervals" in err and "use at least 7 intervals" in err
+    assert main(["reconfigure", str(f), "--intervals", "2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--intervals 2" in err and "maneuver.intervals" not in err
+    assert main(["reconfigure", str(f), "--intervals", "10", "--out", str(out),
+                 "--quiet"]) == 0
+    (run,) = _runs(out)
+    assert json.loads((run / "solution.json").read_text())["problem"]["intervals"] == 10

@@ -104,10 +104,43 @@ def test_substeps_of_a_fast_formation_keep_the_interval_error_of_a_slow_one():
 
 
 def test_calibrated_formations_keep_the_plain_step():
-    for p in (_pair(200), _chain([1000.0] * 5, 10.0, 20.0, 50)):
+    for p in (_pair(25), _pair(200), _pair(400), _chain([1000.0] * 5, 10.0, 20.0, 25),
+              _chain([1000.0] * 5, 10.0, 20.0, 50)):
         sc = Scaling.of(p)
-        assert models.fastest_rate(p) / sc.n < models.RATE_CALIBRATED
-        assert models.substeps_for(p, sc) == math.ceil(p.dt * sc.n / 5e-3)
+        assert models.substeps_for(p, sc) == models.plain_substeps(p, sc) == math.ceil(
+            p.dt * sc.n / 5e-3)
+
+
+def test_the_estimate_is_met_near_the_threshold_and_at_short_intervals():
+    # 6.9/1/6.9 kg (4.03 n) at 7 intervals an orbit: the plain step left 4.0e-9 of the
+    # state (red team), above INTERVAL_ERROR; the shortened one meets it
+    p = _chain([6.9, 1.0, 6.9], 10.0, 20.0, 7)
+    sc = Scaling.of(p)
+    M, plain = models.substeps_for(p, sc), models.plain_substeps(p, sc)
+    assert M > plain
+    assert _interval_error(p, plain) > models.INTERVAL_ERROR > _interval_error(p, M)
+
+
+def test_large_formations_take_arpack_and_agree_with_the_dense_solve():
+    from momex_opt.linear import inplane_matrices
+    rng = np.random.default_rng(1)
+    N = 3 * models.DENSE_RATE_MAX
+    eq = chain_equilibrium(list(rng.uniform(10.0, 1000.0, N)), [10.0] * (N - 1), ORBIT)
+    dense = float(np.abs(np.linalg.eigvals(inplane_matrices(eq)[0])).max())
+    assert models._inplane_rate(eq) == pytest.approx(dense, rel=1e-6, abs=0)
+
+
+def test_frozen_dynamics_take_the_start_rate_alone():
+    # the frozen model is linearized at the start: a target whose rate is 18x the
+    # start's does not shorten its steps (red team: refused at 8 intervals)
+    a = chain_equilibrium([100.0] * 3, [10.0, 10.0], ORBIT)
+    b = chain_equilibrium([100.0] * 3, [0.01, 20.0], ORBIT)
+    hill = ReconfigurationProblem(a, b, ORBIT.period, intervals=8)
+    frozen = ReconfigurationProblem(a, b, ORBIT.period, intervals=8, dynamics="frozen")
+    assert models.fastest_rate(hill) > 10 * models.fastest_rate(frozen)
+    assert models.fastest_rate(frozen) == pytest.approx(_fd_rate(hill, a), rel=1e-6, abs=0)
+    assert check_substeps(frozen, Scaling.of(frozen)) == models.plain_substeps(
+        frozen, Scaling.of(frozen))
 
 
 def test_too_few_intervals_for_a_fast_mode_are_refused_naming_it():
@@ -118,18 +151,41 @@ def test_too_few_intervals_for_a_fast_mode_are_refused_naming_it():
     msg = str(e.value)
     assert "fastest mode" in msg and "21.3 n" in msg
     need = int(msg.split("use at least ")[1].split()[0])
-    # the advised count is enough, one fewer is not
-    sc = Scaling.of(p)
-    ok = _chain(LIGHT, 10.0, 20.0, need, min_distance=5.0)
+    # the advised count is the fewest: it is accepted, one fewer is not
+    ok = _chain(LIGHT, 10.0, 20.0, need)
     assert check_substeps(ok, Scaling.of(ok)) <= 200
+    short = _chain(LIGHT, 10.0, 20.0, need - 1)
     with pytest.raises(InputError):
-        check_substeps(_chain(LIGHT, 10.0, 20.0, need - 1), sc)
-    # a slow formation's refusal (too long intervals) does not blame a fast mode
-    slow = _pair(1)
-    slow = ReconfigurationProblem(slow.start, slow.target, 30 * ORBIT.period, intervals=1)
-    with pytest.raises(InputError) as e2:
-        solve_reconfiguration(slow)
-    assert e2.value.field == "intervals" and "fastest mode" not in str(e2.value)
+        check_substeps(short, Scaling.of(short))
+
+
+@pytest.mark.parametrize("masses, orbits", [([1e4, 1.0, 1e4], 3.0), ([6.9, 1.0, 6.9], 30.0),
+                                            ([1000.0, 100.0], 30.0)])
+def test_the_advised_count_is_the_fewest_whatever_the_count_tried(masses, orbits):
+    counts = set()
+    for K in (1, 3, 17):
+        a = chain_equilibrium(masses, [10.0] * (len(masses) - 1), ORBIT)
+        p = ReconfigurationProblem(a, a, orbits * ORBIT.period, intervals=K)
+        sc = Scaling.of(p)
+        with pytest.raises(InputError) as e:
+            check_substeps(p, sc)
+        counts.add(int(str(e.value).split("use at least ")[1].split()[0]))
+    (need,) = counts
+    import dataclasses
+    good, bad = (dataclasses.replace(p, intervals=k) for k in (need, need - 1))
+    assert check_substeps(good, sc) <= 200
+    with pytest.raises(InputError):
+        check_substeps(bad, sc)
+
+
+def test_the_mode_is_blamed_only_when_the_plain_step_would_fit():
+    # 30 orbits in one interval: the plain step alone needs thousands of substeps
+    for masses in ([6.9, 1.0, 6.9], [1000.0, 100.0]):
+        a = chain_equilibrium(masses, [10.0] * (len(masses) - 1), ORBIT)
+        p = ReconfigurationProblem(a, a, 30 * ORBIT.period, intervals=1)
+        with pytest.raises(InputError) as e:
+            solve_reconfiguration(p)
+        assert e.value.field == "intervals" and "fastest mode" not in str(e.value)
 
 
 def test_an_unsolved_fast_formation_is_told_how_many_intervals():
@@ -141,6 +197,11 @@ def test_an_unsolved_fast_formation_is_told_how_many_intervals():
     need = math.ceil(f * p.duration)
     assert f"use at least {need} intervals" in s.message, s.message
     assert "fastest mode" in s.message
+    # a frozen problem is linear (exact linearization): no such tip, whatever its rate
+    fr = _chain(LIGHT, 10.0, 20.0, 60, min_distance=5.0, dynamics="frozen")
+    s3 = solve_reconfiguration(fr, solver_options={"max_iter": 1}, warm_start="straight")
+    assert not s3.success and models.fastest_rate(fr) * fr.dt > 1.0
+    assert "fastest mode" not in s3.message
     # the pair, unsolved the same way, is not: its mode turns 0.18 per interval
     dev = np.zeros((2, 6))
     dev[0, 0] = 1.0

@@ -209,30 +209,83 @@ def rhs_function(problem, scaling):
     return ca.Function("rhs", [x, u], [ca.vertcat(*out)], ["x", "u"], ["xdot"])
 
 
-#: Fastest rate of the linearized dynamics (in the optimizer's time units) up to which
-#: :func:`substeps_for` keeps the plain step ``target``: the rates of the calibrated
-#: cases (the two-craft pair 1.41, the five-craft chain 3.38 orbital units) are below it.
-RATE_CALIBRATED = 4.0
+#: Estimated RK4 error of one interval (relative to the state) that
+#: :func:`substeps_for` allows at the formation's fastest rate, before shortening the
+#: plain step. The calibrated cases (the two-craft pair, 1.41 n, and the five-craft
+#: chain, 3.38 n, at 25 to 400 intervals an orbit) stay at the plain step under it.
+INTERVAL_ERROR = 1e-9
+#: Formations up to this many satellites get a dense eigenvalue solve in
+#: :func:`fastest_rate`; larger ones ARPACK's largest-magnitude eigenvalue.
+DENSE_RATE_MAX = 40
+
+
+def _inplane_rate(eq):
+    """Largest |eigenvalue| of Eq. (24) at ``eq`` (open loop), 1/s."""
+    from ..linear import inplane_matrices
+    N = eq.nsats
+    if N <= DENSE_RATE_MAX:
+        return float(np.abs(np.linalg.eigvals(inplane_matrices(eq)[0])).max())
+    import scipy.sparse as sps
+    from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
+    from ..linear import coupling_matrix
+    n = eq.n
+    G = coupling_matrix(eq, sparse=True)
+    eye = sps.identity(N, format="csr")
+    # state [x, y, x', y'] blocks (the order does not change the eigenvalues)
+    Z = sps.csr_matrix((N, N))
+    A = sps.block_array([[Z, Z, eye, Z], [Z, Z, Z, eye],
+                         [G + 3 * n ** 2 * eye, Z, Z, 2 * n * eye],
+                         [Z, G, -2 * n * eye, Z]], format="csr")
+    try:
+        lam = eigs(A, k=1, which="LM", return_eigenvectors=False, tol=1e-6,
+                   maxiter=20 * A.shape[0])
+        return float(np.abs(lam).max())
+    except (ArpackNoConvergence, ArpackError):
+        # an upper bound on every eigenvalue (the largest absolute row sum)
+        return float(abs(A).sum(axis=1).max())
+
+
+def _rate_key(eq):
+    return (eq.n, eq.nsats, np.asarray(eq.masses, float).tobytes(),
+            np.asarray(eq.positions, float).tobytes(), np.asarray(eq.alpha, float).tobytes(),
+            np.asarray(eq.links).tobytes())
+
+
+_RATES = {}
 
 
 def fastest_rate(problem):
     """Largest ``|eigenvalue|`` of the dynamics linearized at the start and the target
-    equilibria (Eq. 24 in-plane with the exchange-force coupling, Eq. 21 out of plane),
-    1/s: the rate of the formation's fastest mode, oscillating or unstable.
+    equilibria (Eq. 24 in-plane with the exchange-force coupling; out of plane, Eq. 21,
+    the rate is n), 1/s: the rate of the formation's fastest mode, oscillating or
+    unstable. For ``dynamics="frozen"`` the start's alone (the model is linearized
+    there, whatever the target).
 
     A light satellite between heavy ones is pushed by the forces that hold the heavy
     ones, so its in-plane mode is fast: 21.3 n for masses 1000/10/10/1000 kg in a chain,
     against 1.41 n for the two-craft pair. The trajectory's own forces can exceed the
-    equilibria's, so this is an estimate, not a bound (the evidence recomputes every
-    interval with scipy whatever it is).
+    equilibria's (three times the forces raise the rate by sqrt(3)), so this is an
+    estimate, not a bound (the evidence recomputes every interval with scipy whatever it
+    is). Dense up to :data:`DENSE_RATE_MAX` satellites, ARPACK above; cached per
+    equilibrium.
     """
-    from ..linear import inplane_matrices, outofplane_matrices
-    rate = 0.0
-    for eq in (problem.start, problem.target):
-        for A in (inplane_matrices(eq)[0], outofplane_matrices(eq)[0]):
-            if A.size:
-                rate = max(rate, float(np.abs(np.linalg.eigvals(A)).max()))
+    eqs = (problem.start,) if problem.dynamics == "frozen" else (problem.start, problem.target)
+    rate = problem.n
+    for eq in eqs:
+        key = _rate_key(eq)
+        if key not in _RATES:
+            if len(_RATES) > 256:
+                _RATES.clear()
+            _RATES[key] = _inplane_rate(eq) if eq.nsats else 0.0
+        rate = max(rate, _RATES[key])
     return rate
+
+
+def _count(h, f, target):
+    """RK4 substeps of an interval ``h`` at rate ``f`` (both in the optimizer's units)."""
+    f = max(f, 1e-300)
+    step = min(target, (120.0 * INTERVAL_ERROR / (h * f ** 5)) ** 0.25)
+    return max(1, int(math.ceil(h / step)))
 
 
 def substeps_for(problem, scaling, target=5e-3):
@@ -240,19 +293,42 @@ def substeps_for(problem, scaling, target=5e-3):
     shortened for fast dynamics.
 
     A classical RK4 step of length h has a local error ~ (f h)^5/120 on dynamics of
-    rate f; h = 5e-3 keeps the transcription error of an interval near 1e-10 of the
-    state at rates up to ~1 (measured 7.4e-11 at random states, tests/test_ocp_models.py;
-    the interval defects recomputed with scipy in the evidence show it for each
-    solution). Above :data:`RATE_CALIBRATED` (:func:`fastest_rate` in these time units)
-    the step is cut by ``(f / RATE_CALIBRATED)^(5/4)``, which keeps ``f^5 h^4`` (the
-    error of an interval) at its value there: with the plain step, a chain of masses
-    1000/10/10/1000 kg (f = 21.3) had a transcription error of 9e-8 of its length
-    scale, nine times the defects the optimizer converges to (``feas_tol`` 1e-8).
+    rate f, so an interval of length dt (dt / h steps) ~ dt f^5 h^4 / 120 of the state.
+    At rates ~1, h = 5e-3 keeps that near 1e-13 (measured 7.4e-11 at random states with
+    the beams turning, tests/test_ocp_models.py; the interval defects recomputed with
+    scipy in the evidence show it for each solution). When that estimate at
+    :func:`fastest_rate` exceeds :data:`INTERVAL_ERROR` (1e-9), the step is shortened
+    to meet it: with the plain step, a chain of masses 1000/10/10/1000 kg (21.3 n) at 60
+    intervals had an interval error of 1.3e-6 of the state (tests/test_ocp_fast_modes.py).
     """
-    h = problem.dt * scaling.n
+    return _count(problem.dt * scaling.n, fastest_rate(problem) / scaling.n, target)
+
+
+def plain_substeps(problem, scaling, target=5e-3):
+    """The substeps of :func:`substeps_for` without the shortening for fast dynamics."""
+    return max(1, int(math.ceil(problem.dt * scaling.n / target)))
+
+
+def fewest_intervals(problem, scaling, most, target=5e-3):
+    """Fewest intervals whose automatic substeps (:func:`substeps_for`) are at most
+    ``most``: the count is monotone in the intervals, found by bisection; None beyond
+    1e12."""
+    T = problem.duration * scaling.n
     f = fastest_rate(problem) / scaling.n
-    step = target / max(1.0, f / RATE_CALIBRATED) ** 1.25
-    return max(1, int(math.ceil(h / step)))
+    ok = lambda K: _count(T / K, f, target) <= most
+    hi = 1
+    while not ok(hi):
+        hi *= 2
+        if hi > 1e12:
+            return None
+    lo = hi // 2                       # not ok(lo) unless lo == 0
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
 
 
 def interval_function(f, dt, substeps):

@@ -255,14 +255,16 @@ def check_substeps(problem, scaling, substeps=None):
     M = substeps or substeps_for(problem, scaling)
     if M > MAX_SUBSTEPS:
         from ..exceptions import InputError
-        need = int(np.ceil(problem.intervals * M / MAX_SUBSTEPS))
-        why = ""
+        from .models import fastest_rate, fewest_intervals, plain_substeps
         if substeps is None:
-            from .models import RATE_CALIBRATED, fastest_rate
-            f = fastest_rate(problem)
-            if f / scaling.n > RATE_CALIBRATED:
-                why = (f" (the formation's fastest mode at the start or target has rate "
-                       f"{f / problem.n:.3g} n, so the steps are shortened)")
+            need = fewest_intervals(problem, scaling, MAX_SUBSTEPS)
+        else:
+            need = int(np.ceil(problem.intervals * M / MAX_SUBSTEPS))
+        why = ""
+        if substeps is None and plain_substeps(problem, scaling) <= MAX_SUBSTEPS:
+            # the plain step alone would fit: the fast mode is the reason
+            why = (f" (the formation's fastest mode at the start or target has rate "
+                   f"{fastest_rate(problem) / problem.n:.3g} n, so the steps are shortened)")
         raise InputError(f"intervals = {problem.intervals}: each interval of {problem.dt:.4g} s "
                          f"would need {M} Runge-Kutta substeps (more than "
                          f"{MAX_SUBSTEPS}){why}; use at least {need} intervals",
