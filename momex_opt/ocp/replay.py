@@ -236,6 +236,45 @@ def _plan(solution, problem):
     return t, hill, alpha, thrust
 
 
+#: Without a bound of the problem's own, a replay's collision (beam) threshold is at
+#: most this fraction of the closest pair (satellite and beam) at the initial state and
+#: at the target: the fraction at which the optimizer's advice calls a pass close.
+CLOSE_FRACTION = 0.1
+
+
+def _distance_defaults(problem, params, given):
+    """simulate's collision_distance and beam_clearance for a replay the caller left
+    at their defaults: the default (0.1 m), capped by the problem's own geometry, so a
+    formation a few mm across is not "a collision" at t = 0. The cap is half the
+    problem's ``min_distance`` (``beam_clearance``) if it has one, else
+    :data:`CLOSE_FRACTION` of the closest pair (satellite and beam) at the initial
+    state and at the target. Never the plan's own distances: a plan that passes the
+    satellites through each other must still be stopped (red team: capped at half the
+    plan's closest pass, 8e-11 m, a pass 6 mm apart flew on as "completed")."""
+    from ..sim.simulate import _beam_pairs, min_beam_distance, min_pair_distance
+    out = {}
+    N = problem.nsats
+    ends = (problem.initial_state()[:, :3], problem.target.positions)
+    links = np.asarray(problem.start.links).reshape(-1, 2)
+    for name, bound, rows in (
+            ("collision_distance", problem.min_distance,
+             np.triu_indices(N, 1) if N > 1 else None),
+            ("beam_clearance", problem.beam_clearance,
+             _beam_pairs(links, N) if len(links) else None)):
+        default = params[name].default
+        if name in given or default is None or rows is None or rows[0].size == 0:
+            continue
+        if bound is not None:
+            cap = 0.5 * float(bound)
+        elif name == "collision_distance":
+            cap = CLOSE_FRACTION * min(min_pair_distance(e, rows) for e in ends)
+        else:
+            cap = CLOSE_FRACTION * min(min_beam_distance(e, links, rows) for e in ends)
+        if np.isfinite(cap) and cap < default:
+            out[name] = cap
+    return out
+
+
 def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
            inclination=None, control_period=None, allow_unsolved=False, **simulate_kwargs):
     """Fly ``solution`` in the nonlinear simulator as feedforward plus tracking.
@@ -270,9 +309,9 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
         Further arguments of :func:`momex_opt.sim.simulate` (``rtol``, ``t_eval``,
         ``max_thrust``, ``reference_start``, ...), except those set here. A ``t_eval``
         must end at the end of the run (the terminal figures are read there). Without
-        ``collision_distance``, simulate's default (0.1 m) is used, capped at half the
-        plan's closest pass at its nodes (a formation planned a few mm apart is not a
-        collision at t = 0).
+        ``collision_distance`` (``beam_clearance``), simulate's default (0.1 m) is
+        used, capped by the problem's geometry (:func:`_distance_defaults`): a
+        formation a few mm across is not a collision at t = 0.
 
     Returns
     -------
@@ -350,15 +389,7 @@ def replay(solution, j2=True, tracking="pd", kp=None, kd=None, orbits_after=0.0,
                              f"read", field="t_eval")
     if inclination is not None:
         simulate_kwargs["inclination"] = inclination
-    if "collision_distance" not in simulate_kwargs and eq.nsats > 1:
-        # simulate's default (0.1 m) stops a formation planned closer than that at
-        # t = 0 ("start closer than collision_distance"): a collision is a pass much
-        # closer than the plan's own closest one, so the default is capped at half of it
-        i, j = np.triu_indices(eq.nsats, 1)
-        plan_min = float(np.linalg.norm(hill[:, i, :3] - hill[:, j, :3], axis=2).min())
-        default = params["collision_distance"].default
-        if default is not None and np.isfinite(plan_min) and plan_min < 2.0 * default:
-            simulate_kwargs["collision_distance"] = 0.5 * plan_min
+    simulate_kwargs.update(_distance_defaults(problem, params, simulate_kwargs))
     sim = simulate(eq, t_span=duration, controller=ctrl, j2=j2,
                    perturbation=problem.initial_deviation, control_period=control_period,
                    **simulate_kwargs)
