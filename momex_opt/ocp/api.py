@@ -367,6 +367,34 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         other_tag = "frozen-stiffness warm start" if run is again else "straight-line start"
         run["message"] = (f"{run['message']} [kept: the {tag}; the {other_tag} ended "
                           f"{other['status'].value}: {other['message']}]")
+    if (proof is None and run["res"].status is SolveStatus.MAX_ITER and not run["bad"]
+            and run["own_defect"] is not None and run["own_defect"] <= options.feas_tol
+            and "max_iter" not in (solver_options or {})):
+        # a feasible point at max_iter is creeping to a stationary one (a first-order
+        # method near a curved optimum): continued once from there, with its trust
+        # radius and penalty, for max_iter more subproblems (the four-craft chain of
+        # the sweep, 1 m / 1 mm/s deviations: feasible at 100 from both starts, solved
+        # at 141 from the straight guess). An explicit max_iter is the caller's bound.
+        last = run["res"].history[-1] if run["res"].history else {}
+        radius = float(last.get("trust_radius", options.trust_radius))
+        oc = dataclasses.replace(
+            options, penalty=float(run["res"].penalty),
+            penalty_max=max(options.penalty_max, float(run["res"].penalty)),
+            trust_radius=radius if options.trust_min < radius <= 1e3 else options.trust_radius)
+        more = _exact_stage(problem, sc, oc, run["res"].X, run["res"].U, None, None,
+                            progress)
+        for h in more["res"].history:
+            h.setdefault("stage", problem.dynamics)
+            h["start"] = "continued"
+        history += more["res"].history
+        iters += more["res"].iterations
+        if _better(more, run):
+            more["message"] = (f"{more['message']} [continued from a feasible max_iter point "
+                               f"after {run['res'].iterations} subproblems: {run['message']}]")
+            run = more
+        else:
+            run["message"] += (f" [continued {more['res'].iterations} more subproblems from "
+                               f"it without a better point: {more['message']}]")
     res, tr, ev, tol = run["res"], run["tr"], run["ev"], run["tol"]
     status, message = run["status"], run["message"] + frozen_note
     if not status.ok and run["own_defect"] is not None:
@@ -522,7 +550,8 @@ def _advice(problem, options, res, ev, tol, bad, own_defect, hill, tried_both=Fa
     tips += list(extra)
     from .models import fastest_rate
     f = fastest_rate(problem)
-    if f * problem.dt > FAST_MODE_STEP:
+    if problem.dynamics != "frozen" and f * problem.dt > FAST_MODE_STEP:
+        # (the frozen model is linear: its subproblems' linearization is exact)
         need = int(np.ceil(f * problem.duration / FAST_MODE_STEP))
         tips.append(f"the formation's fastest mode at the start or target has rate "
                     f"{f / problem.n:.3g} n, {f * problem.dt:.3g} per interval (it grows or "
