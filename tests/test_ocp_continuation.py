@@ -45,7 +45,7 @@ def test_a_feasible_max_iter_point_is_continued_to_a_solution(small_default):
     s = solve_reconfiguration(p)
     cont = [h for h in s.history if h.get("start") == "continued"]
     assert s.success and s.status is SolveStatus.SOLVED, s.message
-    assert cont and "continued from a feasible max_iter point after 22 subproblems" in s.message
+    assert cont and "subproblems continued a feasible max_iter point, reached after 22" in s.message
     # the continuation is bounded by max_iter too, and counted
     assert sum(1 + ("certificate" in h) + ("second_order" in h) for h in cont) <= 22
     assert s.iterations > 44
@@ -74,3 +74,16 @@ def test_an_infeasible_max_iter_point_is_not_continued(monkeypatch):
     s = solve_reconfiguration(_pair())
     assert s.status is SolveStatus.MAX_ITER and not s.success
     assert not any(h.get("start") == "continued" for h in s.history)
+
+
+def test_a_run_already_solved_is_not_continued(monkeypatch):
+    # staying put at max_iter 1: the evidence finds zero propellant and feasibility, a
+    # global optimum (SOLVED); it was continued anyway (red team)
+    real = api.ScpOptions.from_dict.__func__
+    monkeypatch.setattr(api.ScpOptions, "from_dict", classmethod(
+        lambda cls, o: dataclasses.replace(real(cls, o), max_iter=1)))
+    a = chain_equilibrium([100.0, 100.0, 100.0], [10.0, 10.0], ORBIT)
+    s = solve_reconfiguration(ReconfigurationProblem(a, a, ORBIT.period, intervals=10))
+    assert s.status is SolveStatus.SOLVED and s.objective == 0.0
+    assert not any(h.get("start") == "continued" for h in s.history)
+    assert "continued" not in s.message

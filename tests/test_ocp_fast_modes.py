@@ -208,3 +208,53 @@ def test_an_unsolved_fast_formation_is_told_how_many_intervals():
     s2 = solve_reconfiguration(_pair(50, min_distance=5.0, initial_deviation=dev),
                                solver_options={"max_iter": 2})
     assert not s2.success and "fastest mode" not in s2.message
+
+
+@pytest.mark.parametrize("masses, orbits, K", [([1e6, 1e-3, 1e6], 1.0, 2000),
+                                               ([1e12, 1e-12, 1e12], 50.0, 10)])
+def test_no_allowed_count_is_said_so_not_a_count_the_problem_refuses(masses, orbits, K):
+    # red team: "use at least 98183 intervals" (the problem allows 20000) and "use at
+    # least None intervals" (the bisection gives up past 1e12)
+    from momex_opt.ocp.problem import MAX_INTERVALS
+    a = chain_equilibrium(masses, [10.0] * (len(masses) - 1), ORBIT)
+    p = ReconfigurationProblem(a, a, orbits * ORBIT.period, intervals=K)
+    with pytest.raises(InputError) as e:
+        check_substeps(p, Scaling.of(p))
+    msg = str(e.value)
+    assert e.value.field == "intervals"
+    assert f"no allowed count of intervals (at most {MAX_INTERVALS}) is enough" in msg
+    assert "use at least" not in msg and "None" not in msg
+
+
+@pytest.mark.parametrize("K, T", [(85, 85), (30, 31)])
+def test_the_advice_and_the_check_agree_at_exactly_200_substeps(K, T):
+    # duration = T / n: one interval is exactly 1 / n, 200 plain steps of 5e-3. dt n and
+    # T n / K differ by an ulp, and 201 substeps refused the count advised (red team)
+    import dataclasses
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+    p = ReconfigurationProblem(a, a, T / ORBIT.n, intervals=K)
+    sc = Scaling.of(p)
+    need = models.fewest_intervals(p, sc, 200)
+    assert need in (T, T + 1)              # T itself at 200 or 201, by rounding
+    assert check_substeps(dataclasses.replace(p, intervals=need), sc) <= 200
+    with pytest.raises(InputError, match=f"use at least {need} intervals"):
+        check_substeps(dataclasses.replace(p, intervals=need - 1), sc)
+    if K < need:
+        with pytest.raises(InputError, match=f"use at least {need} intervals"):
+            check_substeps(p, sc)
+
+
+def test_an_arpack_failure_falls_back_to_the_dense_solve(monkeypatch):
+    import scipy.sparse.linalg
+    from momex_opt.linear import inplane_matrices
+
+    def fail(*a, **k):
+        raise scipy.sparse.linalg.ArpackNoConvergence("no", np.array([]), np.array([]))
+
+    monkeypatch.setattr(scipy.sparse.linalg, "eigs", fail)
+    N = models.DENSE_RATE_MAX + 1
+    eq = chain_equilibrium([1000.0] * N, [10.0] * (N - 1), ORBIT)
+    dense = float(np.abs(np.linalg.eigvals(inplane_matrices(eq)[0])).max())
+    # (the row-sum bound it replaced said 888 n for this chain's 28.7 n)
+    assert models._inplane_rate(eq) == dense
+    assert dense / ORBIT.n == pytest.approx(28.7, rel=1e-2, abs=0)

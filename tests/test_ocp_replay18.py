@@ -89,3 +89,17 @@ def test_a_plan_through_a_collision_is_still_stopped():
         r = replay(s, allow_unsolved=True, tracking=tracking)
         assert r.simulation.settings["collision_distance"] == DEFAULT
         assert r.simulation.status.value == "collision"
+
+
+def test_a_start_on_a_beam_turns_the_uncapped_beam_check_off():
+    # satellite 2 starts on the beam of link (0, 1) (the problem has no beam_clearance):
+    # a cap of 0.1 x 0 m refused the replay "within beam_clearance = 0.0 m" (red team)
+    a = chain_equilibrium([100.0] * 3, [10.0, 10.0], ORBIT)
+    dev = np.zeros((3, 6))
+    dev[2, 2] = (a.positions[0, 2] + a.positions[1, 2]) / 2 - a.positions[2, 2]
+    p = ReconfigurationProblem(a, a, 0.25 * ORBIT.period, intervals=10,
+                               initial_deviation=dev)
+    s = solve_reconfiguration(p, solver_options={"max_iter": 1}, warm_start="straight")
+    r = replay(s, allow_unsolved=True, j2=False)
+    assert r.simulation.settings["beam_clearance"] is None
+    assert r.simulation.settings["collision_distance"] == DEFAULT

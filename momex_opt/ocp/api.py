@@ -367,7 +367,7 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         other_tag = "frozen-stiffness warm start" if run is again else "straight-line start"
         run["message"] = (f"{run['message']} [kept: the {tag}; the {other_tag} ended "
                           f"{other['status'].value}: {other['message']}]")
-    if (proof is None and run["res"].status is SolveStatus.MAX_ITER and not run["bad"]
+    if (proof is None and run["status"] is SolveStatus.MAX_ITER and not run["bad"]
             and run["own_defect"] is not None and run["own_defect"] <= options.feas_tol
             and "max_iter" not in (solver_options or {})):
         # a feasible point at max_iter is creeping to a stationary one (a first-order
@@ -389,8 +389,9 @@ def solve_reconfiguration(problem, method="auto", warm_start=None, solver_option
         history += more["res"].history
         iters += more["res"].iterations
         if _better(more, run):
-            more["message"] = (f"{more['message']} [continued from a feasible max_iter point "
-                               f"after {run['res'].iterations} subproblems: {run['message']}]")
+            more["message"] = (f"{more['message']} [these {more['res'].iterations} "
+                               f"subproblems continued a feasible max_iter point, reached "
+                               f"after {run['res'].iterations}: {run['message']}]")
             run = more
         else:
             run["message"] += (f" [continued {more['res'].iterations} more subproblems from "

@@ -241,8 +241,9 @@ def _inplane_rate(eq):
                    maxiter=20 * A.shape[0])
         return float(np.abs(lam).max())
     except (ArpackNoConvergence, ArpackError):
-        # an upper bound on every eigenvalue (the largest absolute row sum)
-        return float(abs(A).sum(axis=1).max())
+        # the dense solve, slow but exact (a row-sum bound mixes the units of the
+        # position and velocity rows: >= 1 rad/s, 31x a 41-craft chain's rate)
+        return float(np.abs(np.linalg.eigvals(inplane_matrices(eq)[0])).max())
 
 
 def _rate_key(eq):
@@ -301,21 +302,28 @@ def substeps_for(problem, scaling, target=5e-3):
     to meet it: with the plain step, a chain of masses 1000/10/10/1000 kg (21.3 n) at 60
     intervals had an interval error of 1.3e-6 of the state (tests/test_ocp_fast_modes.py).
     """
-    return _count(problem.dt * scaling.n, fastest_rate(problem) / scaling.n, target)
+    return _count(_interval(problem, scaling, problem.intervals),
+                  fastest_rate(problem) / scaling.n, target)
+
+
+def _interval(problem, scaling, K):
+    """Interval length of ``problem`` at ``K`` intervals, optimizer units: one formula
+    for the substeps and for :func:`fewest_intervals` (``dt n`` and ``T n / K`` differ by
+    an ulp, and at exactly 200 substeps that refused the count it advised)."""
+    return (problem.duration * scaling.n) / K
 
 
 def plain_substeps(problem, scaling, target=5e-3):
     """The substeps of :func:`substeps_for` without the shortening for fast dynamics."""
-    return max(1, int(math.ceil(problem.dt * scaling.n / target)))
+    return max(1, int(math.ceil(_interval(problem, scaling, problem.intervals) / target)))
 
 
 def fewest_intervals(problem, scaling, most, target=5e-3):
     """Fewest intervals whose automatic substeps (:func:`substeps_for`) are at most
     ``most``: the count is monotone in the intervals, found by bisection; None beyond
     1e12."""
-    T = problem.duration * scaling.n
     f = fastest_rate(problem) / scaling.n
-    ok = lambda K: _count(T / K, f, target) <= most
+    ok = lambda K: _count(_interval(problem, scaling, K), f, target) <= most
     hi = 1
     while not ok(hi):
         hi *= 2

@@ -271,7 +271,10 @@ def _distance_defaults(problem, params, given):
         else:
             cap = CLOSE_FRACTION * min(min_beam_distance(e, links, rows) for e in ends)
         if np.isfinite(cap) and cap < default:
-            out[name] = cap
+            # a start or target on the threshold itself (a satellite on a beam line, a
+            # clearance of 0) leaves no threshold to cap: that check is off, as the
+            # problem itself has no bound (red team: "within beam_clearance = 0.0 m")
+            out[name] = cap if cap > 0.0 else None
     return out
 
 

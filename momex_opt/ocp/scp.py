@@ -256,10 +256,16 @@ def check_substeps(problem, scaling, substeps=None):
     if M > MAX_SUBSTEPS:
         from ..exceptions import InputError
         from .models import fastest_rate, fewest_intervals, plain_substeps
+        from .problem import MAX_INTERVALS
         if substeps is None:
             need = fewest_intervals(problem, scaling, MAX_SUBSTEPS)
         else:
             need = int(np.ceil(problem.intervals * M / MAX_SUBSTEPS))
+        fix = f"use at least {need} intervals"
+        if need is None or need > MAX_INTERVALS:
+            # no count the problem allows fits: say so, not a count it would refuse
+            fix = (f"no allowed count of intervals (at most {MAX_INTERVALS}) is enough; "
+                   f"shorten the manoeuvre")
         why = ""
         if substeps is None and plain_substeps(problem, scaling) <= MAX_SUBSTEPS:
             # the plain step alone would fit: the fast mode is the reason
@@ -267,8 +273,7 @@ def check_substeps(problem, scaling, substeps=None):
                    f"{fastest_rate(problem) / problem.n:.3g} n, so the steps are shortened)")
         raise InputError(f"intervals = {problem.intervals}: each interval of {problem.dt:.4g} s "
                          f"would need {M} Runge-Kutta substeps (more than "
-                         f"{MAX_SUBSTEPS}){why}; use at least {need} intervals",
-                         field="intervals")
+                         f"{MAX_SUBSTEPS}){why}; {fix}", field="intervals")
     return M
 
 
