@@ -258,3 +258,56 @@ def test_an_arpack_failure_falls_back_to_the_dense_solve(monkeypatch):
     # (the row-sum bound it replaced said 888 n for this chain's 28.7 n)
     assert models._inplane_rate(eq) == dense
     assert dense / ORBIT.n == pytest.approx(28.7, rel=1e-2, abs=0)
+
+
+def test_substeps_are_the_fewest_that_meet_the_error_estimate():
+    # a duration placed so that the rule's ratio h / step is 150.1: 151 substeps, and
+    # the estimate dt f^5 (dt / M)^4 / 120 <= INTERVAL_ERROR holds at 151, not at 150
+    K = 60
+    a = chain_equilibrium(LIGHT, [10.0] * 3, ORBIT)
+    p0 = ReconfigurationProblem(a, a, ORBIT.period, intervals=K)
+    sc = Scaling.of(p0)
+    f = models.fastest_rate(p0) / sc.n
+    h = (150.1 * (120 * models.INTERVAL_ERROR) ** 0.25 / f ** 1.25) ** 0.8
+    p = ReconfigurationProblem(a, a, h * K / sc.n, intervals=K)
+    assert Scaling.of(p) == sc
+    M = models.substeps_for(p, sc)
+    assert M == 151
+    est = lambda m: h * f ** 5 * (h / m) ** 4 / 120
+    assert est(M) <= models.INTERVAL_ERROR < est(M - 1)
+
+
+def test_a_short_interval_takes_one_substep():
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+    p = ReconfigurationProblem(a, a, ORBIT.period, intervals=20000)
+    sc = Scaling.of(p)
+    assert p.dt * sc.n < 5e-3
+    assert models.substeps_for(p, sc) == models.plain_substeps(p, sc) == 1
+
+
+def test_arpack_agrees_where_the_orbit_terms_matter():
+    # 21 slow pairs (1.41 n each, Coriolis and the 3 n^2 term of the same size as the
+    # coupling): the sparse blocks of the ARPACK path against the dense Eq. (24)
+    from momex_opt import combine_equilibria
+    from momex_opt.linear import inplane_matrices
+    pairs = [chain_equilibrium([1000.0, 100.0 + 10 * k], [110.0], ORBIT, y=1000.0 * k)
+             for k in range(21)]
+    eq = combine_equilibria(pairs)
+    assert eq.nsats > models.DENSE_RATE_MAX
+    dense = float(np.abs(np.linalg.eigvals(inplane_matrices(eq)[0])).max())
+    assert dense / ORBIT.n < 3
+    assert models._inplane_rate(eq) == pytest.approx(dense, rel=1e-6, abs=0)
+
+
+def test_the_cache_returns_each_formation_its_own_rate():
+    # formations that share all but one of the key's parts: each gets its own rate
+    forms = [chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0),
+             chain_equilibrium([1000.0, 100.0], [220.0], ORBIT, y=10.0),
+             chain_equilibrium([1000.0, 10.0], [110.0], ORBIT, y=10.0),
+             chain_equilibrium(LIGHT, [10.0] * 3, ORBIT),
+             chain_equilibrium([1000.0, 10.0, 10.0, 100.0], [10.0] * 3, ORBIT),
+             chain_equilibrium(LIGHT, [10.0] * 3, Orbit(radius=7000e3))]
+    for a in forms + forms[::-1]:
+        p = ReconfigurationProblem(a, a, ORBIT.period, intervals=200)
+        assert models.fastest_rate(p) == pytest.approx(
+            max(models._inplane_rate(a), a.n), rel=1e-12, abs=0)

@@ -103,3 +103,31 @@ def test_a_start_on_a_beam_turns_the_uncapped_beam_check_off():
     r = replay(s, allow_unsolved=True, j2=False)
     assert r.simulation.settings["beam_clearance"] is None
     assert r.simulation.settings["collision_distance"] == DEFAULT
+
+
+def test_the_caps_take_positions_only_and_each_threshold_on_its_own():
+    from momex_opt.ocp.replay import _distance_defaults
+    # a 2 mm chain whose middle craft starts with 1 cm/s: distances are of positions
+    # (with velocities counted the closest "distance" would be 1e-2, not 2e-3)
+    # (re-spaced to 4 mm, so the start is the closer end)
+    a = chain_equilibrium([1000.0, 100.0, 1000.0], [0.002, 0.002], ORBIT)
+    b = chain_equilibrium([1000.0, 100.0, 1000.0], [0.004, 0.004], ORBIT)
+    dev = np.zeros((3, 6))
+    dev[1, 3:] = 0.01
+    p = ReconfigurationProblem(a, b, ORBIT.period, intervals=20, initial_deviation=dev)
+    got = _distance_defaults(p, PARAMS, {})
+    assert got["collision_distance"] == pytest.approx(CLOSE_FRACTION * 0.002, rel=1e-9, abs=0)
+    assert got["beam_clearance"] == pytest.approx(CLOSE_FRACTION * 0.002, rel=1e-9, abs=0)
+    # a collision distance given by the caller leaves the beam cap to be computed
+    got = _distance_defaults(p, PARAMS, {"collision_distance": 1e-4})
+    assert "collision_distance" not in got
+    assert got["beam_clearance"] == pytest.approx(CLOSE_FRACTION * 0.002, rel=1e-9, abs=0)
+
+
+def test_a_lone_satellite_replays_with_the_defaults():
+    from momex_opt.ocp.replay import _distance_defaults
+    a = chain_equilibrium([100.0], [], ORBIT)
+    p = ReconfigurationProblem(a, a, ORBIT.period, intervals=40)
+    assert _distance_defaults(p, PARAMS, {}) == {}
+    r = replay(solve_reconfiguration(p))
+    assert r.simulation.settings["collision_distance"] == DEFAULT
