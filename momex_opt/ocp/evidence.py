@@ -70,6 +70,14 @@ def tolerances(problem):
             "beam_clearance_m": r * sc.ell, "link_length_m": r * sc.ell}
     # the link floors are bounds too (a 0.1 mm floor with a tolerance of 0.2 mm would
     # let a link collapse to zero)
+    # the sign of the forces and the hold at the target are orbital quantities: in the
+    # force unit of a short manoeuvre (m_ref ell / T^2, Scaling.of) a 1 s pair's
+    # tolerance was 0.2 N against a target force of 0.025 N, so a plan ending with no
+    # force at all, or pulling with 0.1 N, passed. They take the orbital force unit
+    # m_ref ell n^2 (= sc.force w^2; the same for a manoeuvre of at least 1/n)
+    orbital = r * sc.force * sc.w ** 2
+    out["alpha_negative_N"] = min(out["alpha_negative_N"], orbital)
+    out["alpha_final_N"] = min(out["alpha_final_N"], orbital)
     out["link_length_m"] = low(out["link_length_m"], link_floors(problem))
     out["thrust_max_m_s2"] = low(out["thrust_max_m_s2"], problem.thrust_max)
     out["alpha_max_N"] = low(out["alpha_max_N"], problem.alpha_max)
