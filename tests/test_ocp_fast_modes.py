@@ -311,3 +311,26 @@ def test_the_cache_returns_each_formation_its_own_rate():
         p = ReconfigurationProblem(a, a, ORBIT.period, intervals=200)
         assert models.fastest_rate(p) == pytest.approx(
             max(models._inplane_rate(a), a.n), rel=1e-12, abs=0)
+
+
+def test_the_refusal_messages_word_for_word():
+    # a slow formation, 30 orbits in one interval: no reason added
+    a = chain_equilibrium([1000.0, 100.0], [110.0], ORBIT, y=10.0)
+    p = ReconfigurationProblem(a, a, 30 * ORBIT.period, intervals=1)
+    sc = Scaling.of(p)
+    M, need = models.substeps_for(p, sc), models.fewest_intervals(p, sc, 200)
+    with pytest.raises(InputError) as e:
+        check_substeps(p, sc)
+    assert str(e.value) == (f"intervals = 1: each interval of {p.dt:.4g} s would need {M} "
+                            f"Runge-Kutta substeps (more than 200); use at least {need} "
+                            f"intervals")
+    # the light chain with intervals of exactly 1 / n: the plain step needs exactly 200,
+    # which fits, so the shortening (the fast mode) is the reason
+    q = ReconfigurationProblem(*(chain_equilibrium(LIGHT, [s] * 3, ORBIT) for s in (10., 20.)),
+                               40 / ORBIT.n, intervals=40)
+    sq = Scaling.of(q)
+    assert models.plain_substeps(q, sq) == 200 < models.substeps_for(q, sq)
+    with pytest.raises(InputError, match=r"\(the formation's fastest mode at the start or "
+                                         r"target has rate 21.3 n, so the steps are "
+                                         r"shortened\); use at least"):
+        check_substeps(q, sq)
