@@ -55,7 +55,7 @@ import tomllib
 
 import numpy as np
 
-from ._validate import integer_value, shown
+from ._validate import boolean, integer_value, shown
 from .exceptions import InputError, ProblemFileError
 from .formation import (chain_equilibrium, chain_equilibrium_from_positions,
                         combine_equilibria, dispersed_pairs, solve_equilibrium)
@@ -794,6 +794,7 @@ def load_reconfiguration(path, check_intervals=True):
     from .ocp.problem import ReconfigurationProblem
     from .ocp.scp import check_substeps
 
+    check_intervals = boolean("check_intervals", check_intervals)
     path = Path(path)
     top = _check_keys(path, "", _read_toml(path), RECONFIGURATION_TOP_FIELDS)
     orbit = _orbit_of(path, top["orbit"])

@@ -164,3 +164,14 @@ def test_intervals_option_replaces_a_file_count_too_few_for_its_substeps(tmp_pat
                  "--quiet"]) == 0
     (run,) = _runs(out)
     assert json.loads((run / "solution.json").read_text())["problem"]["intervals"] == 10
+
+
+@pytest.mark.parametrize("bad", [float("nan"), 1, "yes", None])
+def test_check_intervals_must_be_a_bool(bad):
+    from momex_opt.exceptions import InputError
+    from momex_opt.problems import load_reconfiguration
+    with pytest.raises(InputError, match="check_intervals") as e:
+        load_reconfiguration(RECONF / "reconf_eq45_pair.toml", check_intervals=bad)
+    assert e.value.field == "check_intervals"
+    f = load_reconfiguration(RECONF / "reconf_eq45_pair.toml", check_intervals=False)
+    assert f.problem.intervals == 200
