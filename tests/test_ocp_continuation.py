@@ -46,9 +46,19 @@ def test_a_feasible_max_iter_point_is_continued_to_a_solution(small_default):
     cont = [h for h in s.history if h.get("start") == "continued"]
     assert s.success and s.status is SolveStatus.SOLVED, s.message
     assert cont and "subproblems continued a feasible max_iter point, reached after 22" in s.message
+    # it starts where the kept run (the straight-line start's) stopped: the trust radius
+    # and the penalty of its last subproblem
+    kept = [h for h in s.history if h.get("start") == "straight"]
+    assert kept and cont[0]["trust_radius"] == kept[-1]["trust_radius"] != 1.0
+    assert cont[0]["penalty"] == kept[-1]["penalty"]
     # the continuation is bounded by max_iter too, and counted
     assert sum(1 + ("certificate" in h) + ("second_order" in h) for h in cont) <= 22
     assert s.iterations > 44
+    # every subproblem counted once, the continuation's included (the frozen stage, both
+    # exact runs and the continuation, each record one subproblem plus its certificate
+    # and second-order correction)
+    assert s.iterations == sum(1 + ("certificate" in h) + ("second_order" in h)
+                               for h in s.history)
     # evidence of the returned point, recomputed
     ev = evidence.evaluate(p, s.hill, s.alpha, s.thrust)
     assert not evidence.within(p, ev["violations"])
@@ -87,3 +97,18 @@ def test_a_run_already_solved_is_not_continued(monkeypatch):
     assert s.status is SolveStatus.SOLVED and s.objective == 0.0
     assert not any(h.get("start") == "continued" for h in s.history)
     assert "continued" not in s.message
+
+
+def test_a_continuation_without_a_better_point_keeps_the_first_and_says_so(small_default,
+                                                                            monkeypatch):
+    # the continuation judged no better: the run continued is kept, its message tells of
+    # the continuation (the choice between the two starts is left as it is)
+    real = api._better
+    monkeypatch.setattr(api, "_better", lambda a, b: False if any(
+        h.get("start") == "continued" for h in a["res"].history) else real(a, b))
+    s = solve_reconfiguration(_pair())
+    cont = [h for h in s.history if h.get("start") == "continued"]
+    n = sum(1 + ("certificate" in h) + ("second_order" in h) for h in cont)
+    assert cont and s.status is SolveStatus.MAX_ITER and not s.success
+    assert s.message.startswith("not converged in 22 subproblems (max_iter)")
+    assert f" [continued {n} more subproblems from it without a better point: converged in " in s.message
